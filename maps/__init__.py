@@ -1,0 +1,1 @@
+"""The building-map domain: model, validation, YAML I/O, survey, routing."""

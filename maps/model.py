@@ -1,0 +1,128 @@
+"""The building map: floors, ceiling landmarks, key points, paths, stations, elevators, doors.
+
+These pydantic models are the map file format (YAML in `maps/buildings/`) and the map the
+server sends to robots. Coordinates are metres, angles degrees.
+
+Frames (paper 3.1, eqs. 1-4): a landmark's and a node's `x, y` are relative to its floor's
+start point; the floor's `reference` (X_rF, Y_rF) places that frame in one building frame.
+Robot poses are reported in the building frame (eqs. 6-7): floor-local + reference.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+NodeKind = Literal["key", "station", "charger", "elevator_entry", "door"]
+PathKind = Literal["backbone", "subpath", "elevator"]
+# "lab" stations accept both grasp and place; "grasp"/"place" only one of them.
+StationKind = Literal["lab", "grasp", "place", "charger"]
+
+
+class MapModel(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=False)
+
+
+class Reference(MapModel):
+    """Multifloor reference of a floor (eq. 4): where its start point lies in the building."""
+
+    x: float = 0.0
+    y: float = 0.0
+
+
+class Landmark(MapModel):
+    """A ceiling landmark. `id` is the StarGazer ID, unique in the whole building."""
+
+    id: int = Field(ge=0, le=65535)
+    x: float
+    y: float
+    orientation: float = Field(0.0, description="installed orientation theta_R, degrees")
+    height: float = Field(2.4, gt=0, description="ceiling height above the floor, metres")
+
+
+class Measurement(MapModel):
+    """A cart measurement between two neighbouring landmarks (eq. 2), in floor axes."""
+
+    from_id: int
+    to_id: int
+    dx: float
+    dy: float
+
+
+class Node(MapModel):
+    """A key point on the floor (backbone key point, station point, entry point, ...)."""
+
+    id: str = Field(min_length=1, max_length=64)
+    x: float
+    y: float
+    kind: NodeKind = "key"
+
+
+class Path(MapModel):
+    """A polyline through nodes of one floor, driven in either direction."""
+
+    id: str = Field(min_length=1, max_length=64)
+    kind: PathKind
+    nodes: list[str] = Field(min_length=2)
+
+
+class Station(MapModel):
+    """A place a robot grasps, places or charges at; it sits on node `node`."""
+
+    id: str = Field(min_length=1, max_length=64)
+    name: str
+    kind: StationKind = "lab"
+    node: str
+    heading: float = Field(0.0, description="heading the robot faces at the station, degrees")
+
+
+class Door(MapModel):
+    """An automatic door on the stretch of `path` between nodes `a` and `b`."""
+
+    id: str = Field(min_length=1, max_length=64)
+    path: str
+    a: str
+    b: str
+    controller: str | None = Field(None, description="host:port of its controller")
+
+
+class Floor(MapModel):
+    number: int
+    name: str = ""
+    elevation: float = Field(0.0, description="height of the floor in the 3D view, metres")
+    reference: Reference = Field(default_factory=Reference)
+    origin_landmark: int | None = Field(
+        None, description="landmark at the floor's start point (survey origin)"
+    )
+    landmarks: list[Landmark] = Field(default_factory=list)
+    measurements: list[Measurement] = Field(default_factory=list)
+    nodes: list[Node] = Field(default_factory=list)
+    paths: list[Path] = Field(default_factory=list)
+    stations: list[Station] = Field(default_factory=list)
+    doors: list[Door] = Field(default_factory=list)
+
+
+class Elevator(MapModel):
+    """An elevator: an entry node per served floor and a landmark on the cabin ceiling."""
+
+    id: str = Field(min_length=1, max_length=64)
+    name: str = ""
+    entries: dict[int, str] = Field(description="floor number -> entry node id on that floor")
+    cabin_landmark: int = Field(description="StarGazer ID of the cabin landmark")
+    cabin_landmark_clearance: float = Field(
+        1.3, description="metres between the sensor and the cabin landmark (paper: >= 1.1)"
+    )
+    cabin_depth: float = Field(1.5, gt=0, description="metres from the entry point into the cabin")
+    controller: str | None = Field(None, description="host:port of the automated controller")
+    travel_time_per_floor: float = Field(4.0, gt=0, description="seconds")
+    door_time: float = Field(3.0, gt=0, description="seconds the doors stay open")
+    button_labels: dict[int, str] = Field(
+        default_factory=dict, description="floor number -> label on the panel, e.g. 0 -> 'G'"
+    )
+
+
+class Building(MapModel):
+    name: str
+    floors: list[Floor] = Field(min_length=1)
+    elevators: list[Elevator] = Field(default_factory=list)

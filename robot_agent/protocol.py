@@ -1,0 +1,267 @@
+"""The wire contract between the RRC (backend) and a robot's MFS (robot_agent).
+
+JSON messages over one websocket per robot. Every message has `type`, a per-sender
+increasing `seq` and a timestamp `ts` (seconds since the epoch). Parse incoming text with
+`parse_to_agent` / `parse_to_server`; both raise `ProtocolError` naming the problem.
+
+Soft state (`state`): the newest wins, old ones may be dropped, never acknowledged.
+Hard state (`assign_job`, `job_event`): written to the database before it is acknowledged
+with `ack`, retransmitted after a reconnect until acknowledged, idempotent by job id and
+event seq. Field names follow VDA 5050 where it fits (order ids, state of charge, map ids).
+
+This module must stay free of heavy imports: the server imports it, and the agent runs on
+robots without the server's dependencies.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
+
+PROTOCOL_VERSION = 1
+MAX_MESSAGE_BYTES = 1_000_000  # a whole map fits; anything larger is refused
+
+RobotStatus = Literal["unknown", "idle", "executing", "charging", "error"]
+# ITMS phases (paper 3.3.2 a-f); elevator phases happen inside the legs that need them.
+Phase = Literal[
+    "to_source",
+    "grasping",
+    "to_destination",
+    "placing",
+    "to_charger",
+    "docking",
+    "elevator_entry",
+    "elevator_ride",
+    "charging",
+]
+JobEventKind = Literal[
+    "accepted",  # the robot took the job (robot busy)
+    "started",  # transportation started
+    "phase",  # a new phase began
+    "problem",  # something went wrong; the job stops, the robot returns to its charger
+    "finished",  # placed; transportation finished (robot may still be driving home)
+    "failed",  # the job ended without success (reason in `reason`)
+    "cancelled",  # the job was cancelled at a safe point
+]
+ProblemReason = Literal[
+    "wrong_points", "arm_failure", "elevator_failure", "battery_low", "cancelled", "lost"
+]
+
+
+class Message(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    seq: int = Field(ge=0)
+    ts: float = Field(default_factory=time.time)
+
+
+# ---------------------------------------------------------------- shared parts
+
+
+class Pose(BaseModel):
+    """A pose in the building frame (eqs. 6-7); `inferred` when no landmark was read."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    x: float
+    y: float
+    theta: float  # degrees, (-180, 180]
+    floor: int
+    landmark: int | None = None
+    inferred: bool = False
+
+
+class Battery(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    name: str  # "main" (drive) or "aux" (arm, computer); the H20 has two
+    percent: float = Field(ge=0, le=100)
+    charging: bool = False
+
+
+# ---------------------------------------------------------------- agent -> server
+
+
+class Hello(Message):
+    """First message after connecting. `active_jobs` lets the server reconcile."""
+
+    type: Literal["hello"] = "hello"
+    robot_id: str
+    protocol: int = PROTOCOL_VERSION
+    agent_version: str = ""
+    map_version: int | None = None
+    active_jobs: list[int] = Field(default_factory=list)
+
+
+class State(Message):
+    """Soft state, sent at a steady rate."""
+
+    type: Literal["state"] = "state"
+    status: RobotStatus
+    pose: Pose | None = None
+    batteries: list[Battery] = Field(default_factory=list)
+    job_id: int | None = None
+    phase: Phase | None = None
+    map_version: int | None = None
+    charger: str | None = None  # station id of the robot's home charger
+
+
+class JobEvent(Message):
+    """Hard state: one event of a job. `event_seq` increases per job from 1."""
+
+    type: Literal["job_event"] = "job_event"
+    job_id: int
+    event_seq: int = Field(ge=1)
+    kind: JobEventKind
+    phase: Phase | None = None
+    reason: ProblemReason | None = None
+    detail: str = ""
+    map_version: int | None = None
+
+
+class MapAck(Message):
+    """The robot loaded map version `map_version`."""
+
+    type: Literal["map_ack"] = "map_ack"
+    map_version: int
+
+
+class LeaseRequest(Message):
+    """Ask for the elevator before driving into it (paper 3.4: one robot per car)."""
+
+    type: Literal["lease_request"] = "lease_request"
+    elevator_id: str
+    job_id: int | None = None
+    from_floor: int
+    to_floor: int
+
+
+class LeaseRelease(Message):
+    type: Literal["lease_release"] = "lease_release"
+    elevator_id: str
+
+
+class Ack(Message):
+    """Acknowledges the peer's hard message with sequence number `ack_seq`."""
+
+    type: Literal["ack"] = "ack"
+    ack_seq: int
+
+
+class ErrorReply(Message):
+    """A message was refused; `code` is machine-readable, `message` names the problem."""
+
+    type: Literal["error"] = "error"
+    code: str
+    message: str
+    ref_seq: int | None = None
+
+
+ToServer = Annotated[
+    Hello | State | JobEvent | MapAck | LeaseRequest | LeaseRelease | Ack | ErrorReply,
+    Field(discriminator="type"),
+]
+
+# ---------------------------------------------------------------- server -> agent
+
+
+class Welcome(Message):
+    type: Literal["welcome"] = "welcome"
+    robot_id: str
+    protocol: int = PROTOCOL_VERSION
+
+
+class MapUpdate(Message):
+    """The current map; the robot answers with `map_ack` once it has loaded it."""
+
+    type: Literal["map"] = "map"
+    map_version: int
+    building: dict[str, Any]
+
+
+class AssignJob(Message):
+    """Hard state: run this transport job (charger -> source -> destination -> charger)."""
+
+    type: Literal["assign_job"] = "assign_job"
+    job_id: int
+    order_id: str  # VDA 5050 orderId
+    source: str  # station id (grasp)
+    destination: str  # station id (place)
+    map_version: int
+    priority: int = 0
+
+
+class CancelJob(Message):
+    type: Literal["cancel_job"] = "cancel_job"
+    job_id: int
+    reason: str = ""
+
+
+class LeaseGranted(Message):
+    type: Literal["lease_granted"] = "lease_granted"
+    elevator_id: str
+    job_id: int | None = None
+
+
+class LeaseQueued(Message):
+    type: Literal["lease_queued"] = "lease_queued"
+    elevator_id: str
+    position: int  # 1 = next
+
+
+ToAgent = Annotated[
+    Welcome | MapUpdate | AssignJob | CancelJob | LeaseGranted | LeaseQueued | Ack | ErrorReply,
+    Field(discriminator="type"),
+]
+
+HARD_TO_SERVER = (JobEvent,)
+HARD_TO_AGENT = (AssignJob, CancelJob)
+
+
+class ProtocolError(ValueError):
+    """An incoming message could not be used; `code` says why in one word."""
+
+    def __init__(self, code: str, message: str, ref_seq: int | None = None) -> None:
+        super().__init__(message)
+        self.code = code
+        self.message = message
+        self.ref_seq = ref_seq
+
+
+_to_server: TypeAdapter[ToServer] = TypeAdapter(ToServer)
+_to_agent: TypeAdapter[ToAgent] = TypeAdapter(ToAgent)
+
+
+def _parse(adapter: TypeAdapter[Any], raw: str | bytes) -> Any:
+    if len(raw) > MAX_MESSAGE_BYTES:
+        raise ProtocolError("too_large", f"message of {len(raw)} bytes exceeds {MAX_MESSAGE_BYTES}")
+    try:
+        data = json.loads(raw)
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ProtocolError("bad_json", f"not JSON: {exc}") from None
+    if not isinstance(data, dict):
+        raise ProtocolError("bad_message", "a message must be a JSON object")
+    seq = data.get("seq") if isinstance(data.get("seq"), int) else None
+    try:
+        return adapter.validate_python(data)
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        where = ".".join(str(p) for p in first["loc"]) or "message"
+        raise ProtocolError("invalid", f"{where}: {first['msg']}", seq) from None
+
+
+def parse_to_server(raw: str | bytes) -> ToServer:
+    """Parse a message a robot sent; raises ProtocolError naming the field at fault."""
+    return _parse(_to_server, raw)
+
+
+def parse_to_agent(raw: str | bytes) -> ToAgent:
+    """Parse a message the server sent; raises ProtocolError naming the field at fault."""
+    return _parse(_to_agent, raw)
+
+
+def dump(message: Message) -> str:
+    return message.model_dump_json()
