@@ -14,7 +14,8 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-NodeKind = Literal["key", "station", "charger", "elevator_entry", "door"]
+# "cabin": the point inside an elevator car, under the cabin landmark, as seen from one floor.
+NodeKind = Literal["key", "station", "charger", "elevator_entry", "door", "cabin"]
 PathKind = Literal["backbone", "subpath", "elevator"]
 # "lab" stations accept both grasp and place; "grasp"/"place" only one of them.
 StationKind = Literal["lab", "grasp", "place", "charger"]
@@ -104,12 +105,24 @@ class Floor(MapModel):
 
 
 class Elevator(MapModel):
-    """An elevator: an entry node per served floor and a landmark on the cabin ceiling."""
+    """An elevator: an entry node per served floor and a landmark on the cabin ceiling.
+
+    The cabin moves, so its landmark belongs to no floor: on each served floor the car's
+    position is the `cabins` node (kind "cabin"), joined to the entry node by a path of kind
+    "elevator". A cabin-landmark reading is placed at the cabin node of the floor the car is
+    at (`Localizer.locate(..., floor_hint=...)`).
+    """
 
     id: str = Field(min_length=1, max_length=64)
     name: str = ""
     entries: dict[int, str] = Field(description="floor number -> entry node id on that floor")
-    cabin_landmark: int = Field(description="StarGazer ID of the cabin landmark")
+    cabins: dict[int, str] = Field(
+        default_factory=dict, description="floor number -> cabin node id on that floor"
+    )
+    cabin_landmark: int = Field(ge=0, le=65535, description="StarGazer ID of the cabin landmark")
+    cabin_landmark_orientation: float = Field(
+        0.0, description="installed orientation of the cabin landmark, degrees"
+    )
     cabin_landmark_clearance: float = Field(
         1.3, description="metres between the sensor and the cabin landmark (paper: >= 1.1)"
     )

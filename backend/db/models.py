@@ -1,0 +1,141 @@
+"""Tables of the RRC: robots, jobs and their events, map versions, users, API keys, alerts."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Any
+
+from sqlalchemy import JSON, ForeignKey, Index, Integer, String, Text, UniqueConstraint
+from sqlalchemy.orm import Mapped, mapped_column, relationship
+
+from backend.db.base import Base, UTCDateTime, utcnow
+
+
+class RobotRow(Base):
+    """A robot of the fleet (paper Table 3) with its last known soft state."""
+
+    __tablename__ = "robots"
+
+    id: Mapped[str] = mapped_column(String(32), primary_key=True)
+    name: Mapped[str] = mapped_column(String(128), default="")
+    token_hash: Mapped[str] = mapped_column(String(64), unique=True)
+    ip: Mapped[str | None] = mapped_column(String(64))
+    connected: Mapped[bool] = mapped_column(default=False)
+    status: Mapped[str] = mapped_column(String(16), default="unknown")
+    batteries: Mapped[list[dict[str, Any]]] = mapped_column(JSON, default=list)
+    floor: Mapped[int | None]
+    pose: Mapped[dict[str, Any] | None] = mapped_column(JSON)
+    current_job_id: Mapped[int | None]  # no FK: jobs already point at robots
+    phase: Mapped[str | None] = mapped_column(String(32))
+    map_version: Mapped[int | None]
+    charger: Mapped[str | None] = mapped_column(String(64))
+    last_seen: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+
+
+class JobRow(Base):
+    """A transport job: grasp at `source`, place at `destination` (paper 3.3.2)."""
+
+    __tablename__ = "jobs"
+    __table_args__ = (Index("ix_jobs_status_priority", "status", "priority", "created_at"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    source: Mapped[str] = mapped_column(String(64))
+    destination: Mapped[str] = mapped_column(String(64))
+    source_floor: Mapped[int | None]
+    destination_floor: Mapped[int | None]
+    floors: Mapped[list[int]] = mapped_column(JSON, default=list)
+    priority: Mapped[int] = mapped_column(default=0)
+    external_ref: Mapped[str | None] = mapped_column(String(256))
+    note: Mapped[str] = mapped_column(Text, default="")
+    idempotency_key: Mapped[str | None] = mapped_column(String(256), unique=True)
+    status: Mapped[str] = mapped_column(String(16), default="queued", index=True)
+    robot_id: Mapped[str | None] = mapped_column(
+        ForeignKey("robots.id", ondelete="SET NULL"), index=True
+    )
+    phase: Mapped[str | None] = mapped_column(String(32))
+    map_version: Mapped[int | None]
+    reason: Mapped[str | None] = mapped_column(String(64))
+    assign_acked: Mapped[bool] = mapped_column(default=False)
+    cancel_requested: Mapped[bool] = mapped_column(default=False)
+    created_by: Mapped[str] = mapped_column(String(128), default="")
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+    updated_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow, onupdate=utcnow)
+
+    events: Mapped[list[JobEventRow]] = relationship(
+        back_populates="job", order_by="JobEventRow.seq", cascade="all, delete-orphan"
+    )
+
+
+class JobEventRow(Base):
+    """One entry of a job's history; `robot_event_seq` makes robot events idempotent."""
+
+    __tablename__ = "job_events"
+    __table_args__ = (
+        UniqueConstraint("job_id", "seq"),
+        UniqueConstraint("job_id", "robot_event_seq"),
+    )
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    job_id: Mapped[int] = mapped_column(ForeignKey("jobs.id", ondelete="CASCADE"), index=True)
+    seq: Mapped[int]
+    robot_event_seq: Mapped[int | None]
+    robot_id: Mapped[str | None] = mapped_column(String(32), index=True)
+    kind: Mapped[str] = mapped_column(String(32))
+    phase: Mapped[str | None] = mapped_column(String(32))
+    reason: Mapped[str | None] = mapped_column(String(64))
+    detail: Mapped[str] = mapped_column(Text, default="")
+    ts: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+
+    job: Mapped[JobRow] = relationship(back_populates="events")
+
+
+class MapVersionRow(Base):
+    """One saved version of the building map; versions only grow."""
+
+    __tablename__ = "map_versions"
+
+    version: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=False)
+    building: Mapped[dict[str, Any]] = mapped_column(JSON)
+    created_by: Mapped[str] = mapped_column(String(128), default="")
+    note: Mapped[str] = mapped_column(Text, default="")
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+
+
+class UserRow(Base):
+    __tablename__ = "users"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    username: Mapped[str] = mapped_column(String(64), unique=True)
+    password_hash: Mapped[str] = mapped_column(String(256))
+    role: Mapped[str] = mapped_column(String(16))
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+
+
+class ApiKeyRow(Base):
+    """A LIMS client's key `lf_...`; only its sha256 is stored, and its prefix for display."""
+
+    __tablename__ = "api_keys"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    name: Mapped[str] = mapped_column(String(128))
+    prefix: Mapped[str] = mapped_column(String(16))
+    key_hash: Mapped[str] = mapped_column(String(64), unique=True)
+    role: Mapped[str] = mapped_column(String(16), default="operator")
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+    revoked_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+
+
+class AlertRow(Base):
+    """Something staff must see until acknowledged: failed job, disconnect, low battery."""
+
+    __tablename__ = "alerts"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    kind: Mapped[str] = mapped_column(String(32))
+    message: Mapped[str] = mapped_column(Text)
+    robot_id: Mapped[str | None] = mapped_column(String(32))
+    job_id: Mapped[int | None]
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+    acknowledged_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    acknowledged_by: Mapped[str | None] = mapped_column(String(128))

@@ -1,0 +1,1 @@
+"""Pydantic schemas of the REST and events API (kept apart from the SQLAlchemy tables)."""

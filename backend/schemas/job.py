@@ -1,0 +1,53 @@
+"""Transport jobs and their event history."""
+
+from __future__ import annotations
+
+from datetime import datetime
+
+from pydantic import BaseModel, ConfigDict, Field
+
+
+class JobCreate(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    source: str = Field(min_length=1, description="station id where the robot grasps")
+    destination: str = Field(min_length=1, description="station id where the robot places")
+    priority: int = Field(0, ge=0, le=10, description="higher runs first")
+    external_ref: str | None = Field(None, max_length=256, description="e.g. a LIMS order id")
+    note: str = Field("", max_length=2000)
+
+
+class JobEvent(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+
+    seq: int
+    kind: str
+    phase: str | None = None
+    reason: str | None = None
+    detail: str = ""
+    robot_id: str | None = None
+    ts: datetime
+
+
+class Job(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+
+    id: int
+    source: str
+    destination: str
+    source_floor: int | None = None
+    destination_floor: int | None = None
+    floors: list[int] = Field(default_factory=list)
+    priority: int = 0
+    external_ref: str | None = None
+    note: str = ""
+    status: str
+    robot_id: str | None = None
+    phase: str | None = None
+    map_version: int | None = None
+    reason: str | None = None
+    cancel_requested: bool = False
+    created_at: datetime
+    updated_at: datetime
+    created_by: str = ""
+    events: list[JobEvent] = Field(default_factory=list)

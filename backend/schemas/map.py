@@ -1,0 +1,41 @@
+"""Map versions and stations."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from maps.model import Building
+
+
+class MapVersionInfo(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+
+    version: int
+    created_at: datetime
+    created_by: str = ""
+    note: str = ""
+
+
+class MapVersion(MapVersionInfo):
+    building: dict[str, Any]
+
+
+class MapSave(BaseModel):
+    building: Building
+    note: str = Field("", max_length=2000)
+
+
+class Problem(BaseModel):
+    element: str
+    message: str
+
+
+class Station(BaseModel):
+    id: str
+    name: str
+    floor: int
+    kind: str
+    node: str

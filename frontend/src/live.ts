@@ -1,0 +1,163 @@
+// The events websocket (/api/v1/events) as a store: a snapshot first, then updates.
+// One connection per tab; it reconnects with exponential backoff while a session exists.
+
+import { useEffect, useState } from "preact/hooks";
+import { eventsUrl, getSession, onSessionChange } from "./api.ts";
+import type { Alert, ElevatorState, Job, Robot } from "./types.ts";
+
+export type Connection = "connecting" | "open" | "closed";
+
+export interface LiveState {
+  connection: Connection;
+  robots: Record<string, Robot>;
+  jobs: Record<number, Job>;
+  alerts: Record<number, Alert>;
+  elevators: Record<string, ElevatorState>;
+  mapVersion: number | null;
+  /** increases with every message; pages use it to refetch details */
+  tick: number;
+}
+
+type Message =
+  | { type: "snapshot"; robots?: Robot[]; jobs?: Job[]; alerts?: Alert[]; elevators?: ElevatorState[]; map_version?: number }
+  | { type: "robot"; robot: Robot }
+  | { type: "job"; job: Job }
+  | { type: "alert"; alert: Alert }
+  | { type: "elevator"; elevator: ElevatorState }
+  | { type: "map"; version: number };
+
+const empty = (): LiveState => ({
+  connection: "closed",
+  robots: {},
+  jobs: {},
+  alerts: {},
+  elevators: {},
+  mapVersion: null,
+  tick: 0,
+});
+
+let state: LiveState = empty();
+const listeners = new Set<(s: LiveState) => void>();
+let socket: WebSocket | null = null;
+let retryDelay = 500;
+let retryTimer: number | undefined;
+
+function set(patch: Partial<LiveState>): void {
+  state = { ...state, ...patch, tick: state.tick + 1 };
+  listeners.forEach((l) => l(state));
+}
+
+function byKey<T, K extends string | number>(items: T[] | undefined, key: (t: T) => K): Record<K, T> {
+  const out = {} as Record<K, T>;
+  for (const item of items ?? []) out[key(item)] = item;
+  return out;
+}
+
+/** Applies one server message to the state (exported for REST results too). */
+export function apply(msg: Message): void {
+  switch (msg.type) {
+    case "snapshot":
+      set({
+        robots: byKey(msg.robots, (r) => r.id),
+        // keep jobs we already know (older ones loaded over REST); the snapshot wins
+        jobs: { ...state.jobs, ...byKey(msg.jobs, (j) => j.id) },
+        alerts: byKey(msg.alerts, (a) => a.id),
+        elevators: byKey(msg.elevators, (e) => e.id),
+        mapVersion: msg.map_version ?? state.mapVersion,
+      });
+      break;
+    case "robot":
+      set({ robots: { ...state.robots, [msg.robot.id]: msg.robot } });
+      break;
+    case "job":
+      set({ jobs: { ...state.jobs, [msg.job.id]: { ...state.jobs[msg.job.id], ...msg.job } } });
+      break;
+    case "alert":
+      set({ alerts: { ...state.alerts, [msg.alert.id]: msg.alert } });
+      break;
+    case "elevator":
+      set({ elevators: { ...state.elevators, [msg.elevator.id]: msg.elevator } });
+      break;
+    case "map":
+      set({ mapVersion: msg.version });
+      break;
+  }
+}
+
+/** Merges jobs fetched over REST without dropping newer live ones. */
+export function mergeJobs(jobs: Job[]): void {
+  const next = { ...state.jobs };
+  for (const j of jobs) {
+    const known = next[j.id];
+    if (!known || (known.updated_at ?? "") <= (j.updated_at ?? "")) next[j.id] = { ...known, ...j };
+  }
+  set({ jobs: next });
+}
+
+export function mergeAlerts(alerts: Alert[]): void {
+  set({ alerts: { ...state.alerts, ...byKey(alerts, (a) => a.id) } });
+}
+
+export function mergeRobots(robots: Robot[]): void {
+  set({ robots: { ...state.robots, ...byKey(robots, (r) => r.id) } });
+}
+
+function connect(): void {
+  const session = getSession();
+  if (!session || socket) return;
+  set({ connection: "connecting" });
+  const ws = new WebSocket(eventsUrl(session.token));
+  socket = ws;
+  ws.onopen = () => {
+    retryDelay = 500;
+    set({ connection: "open" });
+  };
+  ws.onmessage = (ev) => {
+    try {
+      apply(JSON.parse(ev.data as string) as Message);
+    } catch {
+      /* ignore a malformed message */
+    }
+  };
+  ws.onclose = () => {
+    if (socket !== ws) return;
+    socket = null;
+    set({ connection: "closed" });
+    if (getSession()) {
+      retryTimer = window.setTimeout(connect, retryDelay);
+      retryDelay = Math.min(retryDelay * 2, 10_000);
+    }
+  };
+}
+
+function disconnect(): void {
+  window.clearTimeout(retryTimer);
+  const ws = socket;
+  socket = null;
+  ws?.close();
+  state = empty();
+  listeners.forEach((l) => l(state));
+}
+
+/** Starts the stream when a session exists and follows login/logout. */
+export function startLive(): void {
+  onSessionChange((s) => (s ? connect() : disconnect()));
+  if (getSession()) connect();
+}
+
+export function getLive(): LiveState {
+  return state;
+}
+
+/** Preact hook: the current live state, re-rendered on every change. */
+export function useLive(): LiveState {
+  const [s, setS] = useState(state);
+  useEffect(() => {
+    listeners.add(setS);
+    setS(state);
+    return () => {
+      listeners.delete(setS);
+    };
+  }, []);
+  return s;
+}

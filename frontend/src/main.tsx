@@ -1,0 +1,107 @@
+// The LabFleet web app: session, hash routing (#/jobs, #/robots, ...), navigation, alerts.
+
+import { render } from "preact";
+import { useEffect, useState } from "preact/hooks";
+import { can, getSession, logout, onSessionChange, type Session } from "./api.ts";
+import { startLive, useLive } from "./live.ts";
+import type { Role } from "./types.ts";
+import { AlertsBanner } from "./pages/Alerts.tsx";
+import { LoginPage } from "./pages/Login.tsx";
+import { JobsPage } from "./pages/Jobs.tsx";
+import { RobotsPage } from "./pages/Robots.tsx";
+import { LivePage } from "./pages/Live.tsx";
+import { MapEditorPage } from "./pages/MapEditor.tsx";
+import { AdminPage } from "./pages/Admin.tsx";
+import "./style.css";
+
+interface Route {
+  path: string;
+  title: string;
+  role: Role;
+  page: (p: { session: Session }) => preact.JSX.Element;
+}
+
+const ROUTES: Route[] = [
+  { path: "/jobs", title: "Jobs", role: "viewer", page: JobsPage },
+  { path: "/robots", title: "Robots", role: "viewer", page: RobotsPage },
+  { path: "/live", title: "Live view", role: "viewer", page: LivePage },
+  { path: "/map", title: "Map editor", role: "map_editor", page: MapEditorPage },
+  { path: "/admin", title: "Admin", role: "admin", page: AdminPage },
+];
+
+function currentPath(): string {
+  const p = location.hash.replace(/^#/, "");
+  return p || "/jobs";
+}
+
+export function navigate(path: string): void {
+  location.hash = path;
+}
+
+function useRoute(): string {
+  const [path, setPath] = useState(currentPath());
+  useEffect(() => {
+    const on = () => setPath(currentPath());
+    window.addEventListener("hashchange", on);
+    return () => window.removeEventListener("hashchange", on);
+  }, []);
+  return path;
+}
+
+function ConnectionBadge() {
+  const { connection } = useLive();
+  const text = { open: "Live", connecting: "Connecting…", closed: "Offline" }[connection];
+  return (
+    <span class={`badge conn-${connection}`} data-testid="connection" data-state={connection} title="Events stream">
+      {text}
+    </span>
+  );
+}
+
+function App() {
+  const [session, setSession] = useState<Session | null>(getSession());
+  const path = useRoute();
+  useEffect(() => onSessionChange(setSession), []);
+
+  if (!session) return <LoginPage />;
+
+  const route = ROUTES.find((r) => path === r.path || path.startsWith(r.path + "/")) ?? ROUTES[0];
+  const allowed = can(session.role, route.role);
+  const Page = route.page;
+  return (
+    <div class="app">
+      <header class="topbar">
+        <a class="brand" href="#/jobs">
+          LabFleet
+        </a>
+        <nav aria-label="Main">
+          {ROUTES.filter((r) => can(session.role, r.role)).map((r) => (
+            <a href={`#${r.path}`} aria-current={r === route ? "page" : undefined} data-testid={`nav-${r.path.slice(1)}`}>
+              {r.title}
+            </a>
+          ))}
+        </nav>
+        <div class="who">
+          <ConnectionBadge />
+          <span data-testid="whoami">
+            {session.username} <span class="role">({session.role})</span>
+          </span>
+          <button type="button" class="secondary" onClick={() => logout()}>
+            Log out
+          </button>
+        </div>
+      </header>
+      <AlertsBanner session={session} />
+      <main id="main">
+        {allowed ? (
+          <Page session={session} />
+        ) : (
+          <p role="alert">Your role ({session.role}) may not open {route.title}.</p>
+        )}
+      </main>
+    </div>
+  );
+}
+
+startLive();
+render(<App />, document.getElementById("app")!);

@@ -1,0 +1,57 @@
+// Alerts on every page: active alerts from GET /alerts?active=true and the events stream,
+// each with an Acknowledge button for operators and above.
+
+import { useEffect, useState } from "preact/hooks";
+import { api, can, errorMessage, type Session } from "../api.ts";
+import { mergeAlerts, useLive } from "../live.ts";
+import type { Alert } from "../types.ts";
+import { formatTime } from "../util.ts";
+
+export function AlertsBanner({ session }: { session: Session }) {
+  const live = useLive();
+  const [error, setError] = useState<string | null>(null);
+
+  useEffect(() => {
+    api<Alert[]>("/alerts?active=true")
+      .then(mergeAlerts)
+      .catch(() => undefined);
+  }, []);
+
+  const active = Object.values(live.alerts)
+    .filter((a) => !a.acknowledged_at)
+    .sort((a, b) => b.id - a.id);
+
+  async function ack(a: Alert) {
+    try {
+      mergeAlerts([await api<Alert>(`/alerts/${a.id}/ack`, { method: "POST" })]);
+      setError(null);
+    } catch (e) {
+      setError(errorMessage(e));
+    }
+  }
+
+  if (!active.length && !error) return null;
+  return (
+    <section class="alerts" aria-label="Alerts" data-testid="alerts">
+      {error && <p class="error" role="alert">{error}</p>}
+      <ul>
+        {active.map((a) => (
+          <li key={a.id} class={`alert alert-${a.kind}`} data-alert-id={a.id} data-kind={a.kind}>
+            <span class="alert-kind">{a.kind.replace(/_/g, " ")}</span>
+            <span class="alert-message" role="alert">{a.message}</span>
+            <span class="muted">
+              {a.robot_id ? `robot ${a.robot_id} · ` : ""}
+              {a.job_id ? `job ${a.job_id} · ` : ""}
+              {formatTime(a.created_at)}
+            </span>
+            {can(session.role, "operator") && (
+              <button type="button" onClick={() => ack(a)} aria-label={`Acknowledge alert ${a.id}`}>
+                Acknowledge
+              </button>
+            )}
+          </li>
+        ))}
+      </ul>
+    </section>
+  );
+}

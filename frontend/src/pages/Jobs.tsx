@@ -1,0 +1,313 @@
+// Jobs: submit a transport job (operator+), the live jobs list, a job's timeline, cancel.
+
+import { useEffect, useMemo, useState } from "preact/hooks";
+import { api, can, errorMessage, type Session } from "../api.ts";
+import { mergeJobs, useLive } from "../live.ts";
+import { ACTIVE_JOB_STATUSES, JOB_STATUSES, type Job, type Station } from "../types.ts";
+import { floorLabel, formatTime, useApi, useMap } from "../util.ts";
+
+type StationIndex = Map<string, Station>;
+
+function StationSelect(props: {
+  id: string;
+  label: string;
+  value: string;
+  stations: Station[];
+  floorName: (n: number) => string;
+  onChange: (v: string) => void;
+}) {
+  const floors = [...new Set(props.stations.map((s) => s.floor))].sort((a, b) => a - b);
+  return (
+    <div class="field">
+      <label for={props.id}>{props.label}</label>
+      <select id={props.id} name={props.id} required value={props.value} onChange={(e) => props.onChange(e.currentTarget.value)}>
+        <option value="">— choose a station —</option>
+        {floors.map((f) => (
+          <optgroup label={props.floorName(f)} key={f}>
+            {props.stations
+              .filter((s) => s.floor === f)
+              .map((s) => (
+                <option value={s.id} key={s.id}>
+                  {s.name} ({s.id})
+                </option>
+              ))}
+          </optgroup>
+        ))}
+      </select>
+    </div>
+  );
+}
+
+function SubmitJobForm({ stations, floorName }: { stations: Station[]; floorName: (n: number) => string }) {
+  const [source, setSource] = useState("");
+  const [destination, setDestination] = useState("");
+  const [priority, setPriority] = useState(5);
+  const [note, setNote] = useState("");
+  const [message, setMessage] = useState<{ ok: boolean; text: string } | null>(null);
+  const [busy, setBusy] = useState(false);
+  const usable = stations.filter((s) => s.kind !== "charger");
+
+  async function submit(e: Event) {
+    e.preventDefault();
+    setBusy(true);
+    try {
+      const job = await api<Job>("/jobs", {
+        method: "POST",
+        json: { source, destination, priority, ...(note.trim() ? { note: note.trim() } : {}) },
+        headers: { "Idempotency-Key": crypto.randomUUID?.() ?? `${Date.now()}-${Math.random()}` },
+      });
+      mergeJobs([job]);
+      setMessage({ ok: true, text: `Job ${job.id} submitted.` });
+      setNote("");
+    } catch (err) {
+      setMessage({ ok: false, text: errorMessage(err) });
+    } finally {
+      setBusy(false);
+    }
+  }
+
+  return (
+    <form class="card submit-job" onSubmit={submit} aria-labelledby="submit-title" data-testid="submit-job-form">
+      <h2 id="submit-title">New transport job</h2>
+      <div class="row">
+        <StationSelect id="job-source" label="Source" value={source} stations={usable} floorName={floorName} onChange={setSource} />
+        <StationSelect
+          id="job-destination"
+          label="Destination"
+          value={destination}
+          stations={usable}
+          floorName={floorName}
+          onChange={setDestination}
+        />
+        <div class="field narrow">
+          <label for="job-priority">Priority</label>
+          <input
+            id="job-priority"
+            type="number"
+            min={0}
+            max={10}
+            value={priority}
+            onInput={(e) => setPriority(Number(e.currentTarget.value))}
+          />
+        </div>
+        <div class="field grow">
+          <label for="job-note">Note</label>
+          <input id="job-note" value={note} maxLength={500} onInput={(e) => setNote(e.currentTarget.value)} />
+        </div>
+      </div>
+      <div class="actions">
+        <button type="submit" disabled={busy || !source || !destination}>
+          Submit job
+        </button>
+        {message && (
+          <span role="status" class={message.ok ? "ok" : "error"} data-testid="submit-result">
+            {message.text}
+          </span>
+        )}
+      </div>
+    </form>
+  );
+}
+
+function stationName(index: StationIndex, id: string): string {
+  return index.get(id)?.name ?? id;
+}
+
+function JobTimeline({ jobId, stations, onClose }: { jobId: number; stations: StationIndex; onClose: () => void }) {
+  const live = useLive();
+  const liveJob = live.jobs[jobId];
+  const { data: job, error } = useApi<Job>(`/jobs/${jobId}`, [liveJob?.updated_at, liveJob?.status, liveJob?.phase]);
+  const shown = job ?? liveJob;
+  return (
+    <section class="card timeline" aria-labelledby="timeline-title" data-testid="job-timeline" data-job-id={jobId}>
+      <div class="card-head">
+        <h2 id="timeline-title">Job {jobId}</h2>
+        <button type="button" class="secondary" onClick={onClose}>
+          Close
+        </button>
+      </div>
+      {error && <p class="error">{error}</p>}
+      {shown && (
+        <dl class="facts">
+          <dt>Route</dt>
+          <dd>
+            {stationName(stations, shown.source)} → {stationName(stations, shown.destination)}
+          </dd>
+          <dt>Status</dt>
+          <dd data-testid="timeline-status">{liveJob?.status ?? shown.status}</dd>
+          <dt>Robot</dt>
+          <dd>{shown.robot_id ?? "—"}</dd>
+          <dt>Priority</dt>
+          <dd>{shown.priority}</dd>
+          {shown.note && (
+            <>
+              <dt>Note</dt>
+              <dd>{shown.note}</dd>
+            </>
+          )}
+          {shown.reason && (
+            <>
+              <dt>Reason</dt>
+              <dd>{shown.reason}</dd>
+            </>
+          )}
+          <dt>Created</dt>
+          <dd>
+            {formatTime(shown.created_at)} {shown.created_by ? `by ${shown.created_by}` : ""}
+          </dd>
+        </dl>
+      )}
+      <ol class="events" aria-label="Events">
+        {(job?.events ?? []).map((ev) => (
+          <li key={ev.seq} data-kind={ev.kind}>
+            <time dateTime={ev.ts}>{formatTime(ev.ts)}</time> <strong>{ev.kind}</strong>
+            {ev.phase ? ` · ${ev.phase}` : ""}
+            {ev.reason ? ` · ${ev.reason}` : ""}
+          </li>
+        ))}
+      </ol>
+    </section>
+  );
+}
+
+export function JobsPage({ session }: { session: Session }) {
+  const live = useLive();
+  const map = useMap(live.mapVersion);
+  const stationsLoad = useApi<Station[]>("/stations", [live.mapVersion]);
+  const [filter, setFilter] = useState<string>("all");
+  const [selected, setSelected] = useState<number | null>(null);
+  const [confirming, setConfirming] = useState<number | null>(null);
+  const [cancelError, setCancelError] = useState<string | null>(null);
+  const operator = can(session.role, "operator");
+
+  useEffect(() => {
+    api<Job[]>("/jobs?limit=100")
+      .then(mergeJobs)
+      .catch(() => undefined);
+  }, []);
+
+  const stations = stationsLoad.data ?? [];
+  const index: StationIndex = useMemo(() => new Map(stations.map((s) => [s.id, s])), [stations]);
+  const floorName = (n: number) => floorLabel(map.data?.building ?? null, n);
+
+  const jobs = Object.values(live.jobs)
+    .filter((j) =>
+      filter === "all" ? true : filter === "active" ? ACTIVE_JOB_STATUSES.includes(j.status) : j.status === filter,
+    )
+    .sort((a, b) => b.id - a.id);
+
+  async function cancel(id: number) {
+    try {
+      mergeJobs([await api<Job>(`/jobs/${id}/cancel`, { method: "POST" })]);
+      setCancelError(null);
+    } catch (e) {
+      setCancelError(errorMessage(e));
+    }
+    setConfirming(null);
+  }
+
+  const floorsOf = (j: Job) =>
+    (j.floors?.length ? j.floors : [j.source_floor, j.destination_floor].filter((f) => f !== null && f !== undefined))
+      .map((f) => String(f))
+      .join(" → ");
+
+  return (
+    <div class="page jobs-page">
+      <h1>Jobs</h1>
+      {operator && <SubmitJobForm stations={stations} floorName={floorName} />}
+      {stationsLoad.error && <p class="error">Stations: {stationsLoad.error}</p>}
+      <div class="split">
+        <section class="card grow" aria-labelledby="jobs-title">
+          <div class="card-head">
+            <h2 id="jobs-title">Jobs list</h2>
+            <div class="field inline">
+              <label for="job-filter">Status filter</label>
+              <select id="job-filter" value={filter} onChange={(e) => setFilter(e.currentTarget.value)}>
+                <option value="all">all</option>
+                <option value="active">active</option>
+                {JOB_STATUSES.map((s) => (
+                  <option value={s} key={s}>
+                    {s}
+                  </option>
+                ))}
+              </select>
+            </div>
+          </div>
+          {cancelError && <p class="error" role="alert">{cancelError}</p>}
+          {confirming !== null && (
+            <div class="confirm" role="alertdialog" aria-labelledby="confirm-text" data-testid="cancel-confirm">
+              <p id="confirm-text">Cancel job {confirming}? The robot stops and returns to its charger.</p>
+              <button type="button" class="danger" onClick={() => cancel(confirming)}>
+                Confirm cancel
+              </button>
+              <button type="button" class="secondary" onClick={() => setConfirming(null)}>
+                Keep job
+              </button>
+            </div>
+          )}
+          <div class="table-wrap">
+            <table data-testid="jobs-table">
+              <thead>
+                <tr>
+                  <th scope="col">ID</th>
+                  <th scope="col">Source → Destination</th>
+                  <th scope="col">Floors</th>
+                  <th scope="col">Status</th>
+                  <th scope="col">Phase</th>
+                  <th scope="col">Robot</th>
+                  <th scope="col">Created</th>
+                  {operator && <th scope="col">Actions</th>}
+                </tr>
+              </thead>
+              <tbody>
+                {jobs.map((j) => (
+                  <tr key={j.id} data-job-id={j.id} data-status={j.status} class={selected === j.id ? "selected" : ""}>
+                    <td>
+                      <button type="button" class="link" onClick={() => setSelected(j.id)} aria-label={`Show job ${j.id}`}>
+                        {j.id}
+                      </button>
+                    </td>
+                    <td>
+                      {stationName(index, j.source)} → {stationName(index, j.destination)}
+                    </td>
+                    <td>{floorsOf(j)}</td>
+                    <td>
+                      <span class={`status status-${j.status}`} data-testid="job-status">
+                        {j.status}
+                      </span>
+                    </td>
+                    <td data-testid="job-phase">{j.phase ?? "—"}</td>
+                    <td>{j.robot_id ?? "—"}</td>
+                    <td>{formatTime(j.created_at)}</td>
+                    {operator && (
+                      <td>
+                        {ACTIVE_JOB_STATUSES.includes(j.status) && (
+                          <button
+                            type="button"
+                            class="danger small"
+                            onClick={() => setConfirming(j.id)}
+                            aria-label={`Cancel job ${j.id}`}
+                          >
+                            Cancel
+                          </button>
+                        )}
+                      </td>
+                    )}
+                  </tr>
+                ))}
+                {!jobs.length && (
+                  <tr>
+                    <td colSpan={8} class="muted">
+                      No jobs.
+                    </td>
+                  </tr>
+                )}
+              </tbody>
+            </table>
+          </div>
+        </section>
+        {selected !== null && <JobTimeline jobId={selected} stations={index} onClose={() => setSelected(null)} />}
+      </div>
+    </div>
+  );
+}

@@ -1,0 +1,61 @@
+// Small helpers shared by the pages: time formatting, the current map, async loading.
+
+import { useCallback, useEffect, useState } from "preact/hooks";
+import { api, errorMessage } from "./api.ts";
+import type { Building, MapVersion } from "./types.ts";
+
+/** "14:03:27" today, else "2024-05-01 14:03". */
+export function formatTime(iso: string | null | undefined): string {
+  if (!iso) return "—";
+  const d = new Date(iso);
+  if (Number.isNaN(d.getTime())) return iso;
+  const pad = (n: number) => String(n).padStart(2, "0");
+  const hms = `${pad(d.getHours())}:${pad(d.getMinutes())}:${pad(d.getSeconds())}`;
+  const today = new Date();
+  if (d.toDateString() === today.toDateString()) return hms;
+  return `${d.getFullYear()}-${pad(d.getMonth() + 1)}-${pad(d.getDate())} ${hms}`;
+}
+
+export function floorLabel(building: Building | null, n: number | null | undefined): string {
+  if (n === null || n === undefined) return "—";
+  const f = building?.floors.find((x) => x.number === n);
+  return f?.name ? f.name : `Floor ${n}`;
+}
+
+export interface Loaded<T> {
+  data: T | null;
+  error: string | null;
+  loading: boolean;
+  reload: () => void;
+}
+
+/** Loads `path` from the API; reloads when `deps` change or on reload(). */
+export function useApi<T>(path: string | null, deps: unknown[] = []): Loaded<T> {
+  const [data, setData] = useState<T | null>(null);
+  const [error, setError] = useState<string | null>(null);
+  const [loading, setLoading] = useState(false);
+  const [n, setN] = useState(0);
+  useEffect(() => {
+    if (!path) return;
+    let live = true;
+    setLoading(true);
+    api<T>(path)
+      .then((d) => live && (setData(d), setError(null)))
+      .catch((e) => live && setError(errorMessage(e)))
+      .finally(() => live && setLoading(false));
+    return () => {
+      live = false;
+    };
+  }, [path, n, ...deps]);
+  const reload = useCallback(() => setN((x) => x + 1), []);
+  return { data, error, loading, reload };
+}
+
+/** The current map version (GET /map), reloaded when the server announces a new one. */
+export function useMap(mapVersion: number | null): Loaded<MapVersion> {
+  return useApi<MapVersion>("/map", [mapVersion]);
+}
+
+export function clone<T>(v: T): T {
+  return JSON.parse(JSON.stringify(v)) as T;
+}

@@ -1,0 +1,83 @@
+"""`labfleet demo`: the whole system on the embedded defaults, in one command.
+
+SQLite in ./var, the sample building, three simulated robots with their agents, the server
+on port 8000 and the live 3D view. Stops everything on Ctrl-C.
+"""
+
+from __future__ import annotations
+
+import argparse
+import secrets
+import time
+from pathlib import Path
+
+from labfleet_cli.stack import Stack
+
+DEMO_ROBOTS = ["1A", "2B", "3C"]
+DEMO_BATTERIES = [95.0, 80.0, 65.0]
+
+
+def add_demo_command(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("demo", help="run server, simulated robots and agents")
+    parser.add_argument("--port", type=int, default=8000)
+    parser.add_argument("--live-view-port", type=int, default=8080)
+    parser.add_argument("--robots", type=int, default=3, choices=range(1, 4))
+    parser.add_argument("--speed", type=float, default=2.0, help="simulation time factor")
+    parser.add_argument("--dir", type=Path, default=Path("var/demo"), help="data folder")
+    parser.add_argument("--duration", type=float, default=0, help="stop after N s (0: never)")
+    parser.set_defaults(func=_run)
+
+
+def _admin_password(folder: Path) -> str:
+    """The demo admin's password: made once, kept beside the demo database (not in git)."""
+    path = folder / "admin-password.txt"
+    if path.exists():
+        return path.read_text().strip()
+    folder.mkdir(parents=True, exist_ok=True)
+    password = secrets.token_urlsafe(12)
+    path.write_text(password + "\n")
+    path.chmod(0o600)
+    return password
+
+
+def _run(args: argparse.Namespace) -> int:
+    folder = args.dir.resolve()
+    password = _admin_password(folder)
+    robots = DEMO_ROBOTS[: args.robots]
+    with Stack(folder, port=args.port, live_view_port=args.live_view_port,
+               admin_password=password) as stack:
+        print(f"starting LabFleet in {folder} ...", flush=True)
+        stack.start_server()
+        stack.start_sim(robots, speed=args.speed, batteries=DEMO_BATTERIES[: len(robots)])
+        for robot_id in robots:
+            if robot_id not in stack.robot_tokens:
+                try:
+                    stack.add_robot(robot_id, stack.sim_robots[robot_id].charger)
+                except Exception:  # already registered in an earlier demo run: rotate token
+                    token = stack.api("POST", f"/robots/{robot_id}/token")["token"]
+                    stack.robot_tokens[robot_id] = token
+            stack.start_agent(robot_id)
+        stack.wait_for(lambda: all(r["connected"] for r in stack.api("GET", "/robots")
+                                   if r["id"] in robots), timeout=60)
+        print(
+            f"\nLabFleet is running.\n"
+            f"  web app:    {stack.base_url}/\n"
+            f"  live view:  {stack.base_url}/live/  (also http://127.0.0.1:{stack.live_view_port}/)\n"
+            f"  API docs:   {stack.base_url}/docs\n"
+            f"  log in as:  admin / {password}\n"
+            f"  robots:     {', '.join(robots)} (simulated, time x{args.speed:g})\n"
+            f"  logs:       {folder}/*.log\n"
+            f"Press Ctrl-C to stop.",
+            flush=True,
+        )
+        deadline = time.monotonic() + args.duration if args.duration else None
+        try:
+            while deadline is None or time.monotonic() < deadline:
+                for name, proc in list(stack.processes.items()):
+                    if proc.poll() is not None:
+                        print(f"{name} exited with {proc.returncode}; see {folder}/{name}.log")
+                        return 1
+                time.sleep(1)
+        except KeyboardInterrupt:
+            print("stopping ...")
+    return 0

@@ -1,0 +1,233 @@
+"""Start and stop the whole system as real processes: server, simulator, agents.
+
+`labfleet demo` and the integration tests both use this, so the demo is what is tested.
+Every process is a `labfleet` subprocess on real sockets; logs go to files in `run_dir`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.error
+import urllib.request
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Self
+
+LABFLEET = [sys.executable, "-m", "labfleet_cli.main"]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class ApiError(RuntimeError):
+    def __init__(self, status: int, body: Any) -> None:
+        super().__init__(f"HTTP {status}: {body}")
+        self.status = status
+        self.body = body
+
+
+@dataclass
+class SimRobot:
+    robot_id: str
+    port: int
+    charger: str
+
+
+@dataclass
+class Stack:
+    """A running LabFleet system; use as a context manager so everything is stopped."""
+
+    run_dir: Path
+    port: int = 0
+    live_view_port: int = 0
+    admin_password: str = "admin-password-for-tests"
+    map_file: Path | None = None
+    env: dict[str, str] = field(default_factory=dict)
+    processes: dict[str, subprocess.Popen[bytes]] = field(default_factory=dict)
+    sim_robots: dict[str, SimRobot] = field(default_factory=dict)
+    sim_elevators: dict[str, int] = field(default_factory=dict)
+    robot_tokens: dict[str, str] = field(default_factory=dict)
+    _admin_token: str | None = None
+
+    def __post_init__(self) -> None:
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        self.port = self.port or free_port()
+        self.live_view_port = self.live_view_port or free_port()
+
+    @property
+    def base_url(self) -> str:
+        return f"http://127.0.0.1:{self.port}"
+
+    @property
+    def robot_ws_url(self) -> str:
+        return f"ws://127.0.0.1:{self.port}/api/v1/robots/ws"
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop_all()
+
+    # ------------------------------------------------------------- processes
+
+    def _spawn(self, name: str, args: list[str], env: dict[str, str] | None = None,
+               stdout_pipe: bool = False) -> subprocess.Popen[bytes]:
+        log = open(self.run_dir / f"{name}.log", "ab")  # noqa: SIM115 - lives with the process
+        full_env = {**os.environ, **self.env, **(env or {})}
+        proc = subprocess.Popen(
+            LABFLEET + args,
+            stdout=subprocess.PIPE if stdout_pipe else log,
+            stderr=log,
+            env=full_env,
+            cwd=self.run_dir,
+            start_new_session=True,
+        )
+        self.processes[name] = proc
+        return proc
+
+    def server_env(self) -> dict[str, str]:
+        return {
+            "LABFLEET_DATABASE_URL": f"sqlite:///{self.run_dir / 'labfleet.db'}",
+            "LABFLEET_ADMIN_PASSWORD": self.admin_password,
+            "LABFLEET_LIVE_VIEW_PORT": str(self.live_view_port),
+            "LABFLEET_DATA_DIR": str(self.run_dir),
+            **({"LABFLEET_MAP_FILE": str(self.map_file)} if self.map_file else {}),
+        }
+
+    def start_server(self, timeout: float = 60.0) -> None:
+        self._spawn("server", ["serve", "--host", "127.0.0.1", "--port", str(self.port)],
+                    env=self.server_env())
+        self.wait_healthy(timeout)
+
+    def wait_healthy(self, timeout: float = 60.0) -> None:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            proc = self.processes.get("server")
+            if proc and proc.poll() is not None:
+                raise RuntimeError(f"server exited with {proc.returncode}; see {self.run_dir}")
+            with contextlib.suppress(OSError, ApiError):
+                if self.api("GET", "/health", auth=False).get("status") == "ok":
+                    return
+            time.sleep(0.2)
+        raise TimeoutError(f"server not healthy after {timeout} s; see {self.run_dir}")
+
+    def kill(self, name: str, sig: int = signal.SIGTERM, timeout: float = 10.0) -> None:
+        proc = self.processes.pop(name, None)
+        if proc is None or proc.poll() is not None:
+            return
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, sig)
+        try:
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(5)
+
+    def stop_all(self) -> None:
+        for name in [n for n in self.processes if n.startswith("agent-")]:
+            self.kill(name)
+        for name in list(self.processes):
+            self.kill(name)
+
+    def start_sim(self, robots: list[str], speed: float = 20.0, batteries: list[float] | None = None,
+                  extra: list[str] | None = None, timeout: float = 30.0) -> None:
+        args = ["sim", "--robots", ",".join(robots), "--speed", str(speed), "--host", "127.0.0.1",
+                "--port-base", "0", "--seed", "1"]
+        if self.map_file:
+            args += ["--map", str(self.map_file)]
+        if batteries:
+            args += ["--batteries", ",".join(str(b) for b in batteries)]
+        proc = self._spawn("sim", args + (extra or []), stdout_pipe=True)
+        assert proc.stdout is not None
+        deadline = time.monotonic() + timeout
+        line = b""
+        while time.monotonic() < deadline and not line:
+            line = proc.stdout.readline()
+            if proc.poll() is not None:
+                raise RuntimeError(f"simulator exited with {proc.returncode}; see {self.run_dir}")
+        info = json.loads(line)
+        self.sim_robots = {
+            rid: SimRobot(rid, r["port"], r["charger"]) for rid, r in info["robots"].items()
+        }
+        self.sim_elevators = {eid: e["port"] for eid, e in info.get("elevators", {}).items()}
+
+    def add_robot(self, robot_id: str, charger: str | None = None) -> str:
+        """Register the robot with the server (admin) and keep its token."""
+        body = {"id": robot_id, "name": f"Robot {robot_id}", "charger": charger}
+        answer = self.api("POST", "/robots", body, token=self.admin_token())
+        self.robot_tokens[robot_id] = answer["token"]
+        return str(answer["token"])
+
+    def start_agent(self, robot_id: str) -> None:
+        robot = self.sim_robots[robot_id]
+        token = self.robot_tokens.get(robot_id) or self.add_robot(robot_id, robot.charger)
+        self._spawn(f"agent-{robot_id}", [
+            "agent", "--robot-id", robot_id, "--server", self.robot_ws_url, "--token", token,
+            "--rmc", f"127.0.0.1:{robot.port}", "--charger", robot.charger,
+        ], env={"LABFLEET_AGENT_STATE_INTERVAL_S": "0.2"})
+
+    def start_fleet(self, robots: list[str], speed: float = 20.0,
+                    batteries: list[float] | None = None, sim_extra: list[str] | None = None) -> None:
+        """Server, simulator and one agent per robot."""
+        if "server" not in self.processes:
+            self.start_server()
+        self.start_sim(robots, speed, batteries, sim_extra)
+        for robot_id in robots:
+            self.start_agent(robot_id)
+
+    # ------------------------------------------------------------- REST
+
+    def admin_token(self) -> str:
+        if self._admin_token is None:
+            self._admin_token = self.login("admin", self.admin_password)
+        return self._admin_token
+
+    def login(self, username: str, password: str) -> str:
+        answer = self.api("POST", "/auth/token", {"username": username, "password": password},
+                          auth=False)
+        return str(answer["access_token"])
+
+    def api(self, method: str, path: str, body: Any = None, token: str | None = None,
+            auth: bool = True, headers: dict[str, str] | None = None) -> Any:
+        """Call the REST API; returns the decoded JSON, raises ApiError on 4xx/5xx."""
+        data = json.dumps(body).encode() if body is not None else None
+        request = urllib.request.Request(self.base_url + "/api/v1" + path, data=data,
+                                         method=method)
+        request.add_header("Content-Type", "application/json")
+        for k, v in (headers or {}).items():
+            request.add_header(k, v)
+        if auth:
+            request.add_header("Authorization", f"Bearer {token or self.admin_token()}")
+        try:
+            with urllib.request.urlopen(request, timeout=30) as response:
+                raw = response.read()
+        except urllib.error.HTTPError as exc:
+            raw = exc.read()
+            try:
+                detail = json.loads(raw)
+            except ValueError:
+                detail = raw.decode(errors="replace")
+            raise ApiError(exc.code, detail) from None
+        return json.loads(raw) if raw else None
+
+    def wait_for(self, predicate: Any, timeout: float = 60.0, interval: float = 0.2) -> Any:
+        """Poll `predicate()` until it returns something truthy; return that."""
+        deadline = time.monotonic() + timeout
+        last: Any = None
+        while time.monotonic() < deadline:
+            last = predicate()
+            if last:
+                return last
+            time.sleep(interval)
+        raise TimeoutError(f"condition not met within {timeout} s (last: {last!r})")

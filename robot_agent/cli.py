@@ -1,0 +1,41 @@
+"""`labfleet agent`: run the robot agent (MFS) for one robot."""
+
+from __future__ import annotations
+
+import argparse
+
+from robot_agent.settings import AgentSettings
+
+
+def add_agent_commands(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("agent", help="run the robot agent for one robot")
+    parser.add_argument("--robot-id", help="robot id, e.g. 1A")
+    parser.add_argument("--server", help="RRC robot websocket URL")
+    parser.add_argument("--token", help="this robot's token (or LABFLEET_AGENT_TOKEN)")
+    parser.add_argument("--rmc", help="host:port of the robot's RMC (or the simulator)")
+    parser.add_argument("--charger", help="home charger station id")
+    parser.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from robot_agent.agent import run_agent
+
+    overrides: dict[str, object] = {}
+    if args.robot_id:
+        overrides["robot_id"] = args.robot_id
+    if args.server:
+        overrides["server_url"] = args.server
+    if args.token:
+        overrides["token"] = args.token
+    if args.charger:
+        overrides["charger"] = args.charger
+    if args.rmc:
+        host, _, port = args.rmc.rpartition(":")
+        if not host or not port.isdigit():
+            raise SystemExit(f"--rmc must be host:port, got {args.rmc!r}")
+        overrides["rmc_host"], overrides["rmc_port"] = host, int(port)
+    settings = AgentSettings(**overrides)
+    if not settings.token:
+        raise SystemExit("no robot token: pass --token or set LABFLEET_AGENT_TOKEN")
+    run_agent(settings)
+    return 0

@@ -1,0 +1,190 @@
+"""ITMS: one transport job split into sub-tasks and executed (paper 3.3.1, 3.3.2 a-f).
+
+charger -> source station (grasp) -> destination station (place) -> charger, each leg over
+the backbone (and through the elevator when the floors differ). Every phase is reported;
+on a problem the remaining sub-tasks are dropped, the RRC is told why, and the robot drives
+back to its charger.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Awaitable, Callable
+from dataclasses import dataclass
+
+from maps.index import BuildingIndex
+from maps.routing import DriveLeg, NoRoute, RideLeg, Route, Router, nearest_node
+from robot_agent.navigation import NavigationError, Navigator, Stopped
+from robot_agent.protocol import JobEventKind, Phase, ProblemReason
+from robot_agent.rmc import RmcClient, RmcError
+from robot_agent.settings import AgentSettings
+
+EmitEvent = Callable[..., Awaitable[None]]
+
+
+class Problem(Exception):
+    """A sub-task failed; `reason` is what the RRC is told."""
+
+    def __init__(self, reason: ProblemReason, detail: str) -> None:
+        super().__init__(detail)
+        self.reason = reason
+        self.detail = detail
+
+
+@dataclass
+class MapContext:
+    """Everything derived from one map version."""
+
+    version: int
+    index: BuildingIndex
+    router: Router
+
+
+class ElevatorRide:
+    """The elevator handler's interface as the ITMS sees it (paper 3.4)."""
+
+    async def ride(
+        self, leg: RideLeg, job_id: int, report: Callable[[Phase], Awaitable[None]]
+    ) -> None:  # pragma: no cover - interface
+        raise Problem("elevator_failure", "no elevator handler on this robot")
+
+
+class Transport:
+    """Executes one job on one robot."""
+
+    def __init__(
+        self,
+        job_id: int,
+        source: str,
+        destination: str,
+        charger: str,
+        ctx: MapContext,
+        nav: Navigator,
+        rmc: RmcClient,
+        settings: AgentSettings,
+        emit: EmitEvent,
+        elevator: ElevatorRide,
+        battery_percent: Callable[[], Awaitable[float]],
+    ) -> None:
+        self.job_id = job_id
+        self.source = source
+        self.destination = destination
+        self.charger = charger
+        self.ctx = ctx
+        self.nav = nav
+        self.rmc = rmc
+        self.settings = settings
+        self.emit = emit
+        self.elevator = elevator
+        self.battery_percent = battery_percent
+        self.phase: Phase | None = None
+        self.cancel_requested = False
+        self.nav.should_stop = lambda: self.cancel_requested
+
+    async def _event(
+        self, kind: JobEventKind, reason: ProblemReason | None = None, detail: str = ""
+    ) -> None:
+        await self.emit(kind=kind, phase=self.phase, reason=reason, detail=detail)
+
+    async def _phase(self, phase: Phase) -> None:
+        self.phase = phase
+        await self._event("phase")
+
+    async def run(self) -> None:
+        """Run the job to its end; never raises for job-level failures."""
+        await self._event("started")
+        try:
+            await self._check_battery_for_job()
+            for travel, station, op_phase, op in (
+                ("to_source", self.source, "grasping", self.rmc.grasp),
+                ("to_destination", self.destination, "placing", self.rmc.place),
+            ):
+                await self._phase(travel)
+                await self._drive_to_station(station)
+                await self._phase(op_phase)
+                await self._arm(op)
+        except Stopped:
+            await self._return_home(after="cancelled")
+            await self._event("cancelled", reason="cancelled", detail="cancelled by the RRC")
+            return
+        except Problem as problem:
+            await self._event("problem", reason=problem.reason, detail=problem.detail)
+            await self._return_home(after="failed")
+            await self._event("failed", reason=problem.reason, detail=problem.detail)
+            return
+        await self._return_home(after="finished")
+        await self._event("finished")
+
+    # ------------------------------------------------------------- sub-tasks
+
+    def _route_to_station(self, station_id: str) -> Route:
+        node = self.ctx.index.station_node(station_id)
+        if node is None:
+            raise Problem("wrong_points", f"station {station_id!r} is not in map version "
+                          f"{self.ctx.version}")
+        pose = self.nav.pose
+        if pose is None:
+            raise Problem("wrong_points", "the robot does not know where it is")
+        start = nearest_node(self.ctx.index, pose.floor, pose.x, pose.y)
+        try:
+            return self.ctx.router.route((pose.floor, start), (node.floor, node.node.id))
+        except NoRoute as exc:
+            raise Problem("wrong_points", str(exc)) from None
+
+    async def _check_battery_for_job(self) -> None:
+        """3.3.2 with a battery rule: do not start what the battery cannot finish."""
+        legs = [
+            self._route_to_station(self.source),
+            self.ctx.router.station_route(self.source, self.destination),
+            self.ctx.router.station_route(self.destination, self.charger),
+        ]
+        metres = sum(r.length_m for r in legs)
+        needed = metres * self.settings.battery_per_metre + self.settings.battery_reserve_percent
+        have = await self.battery_percent()
+        if have < needed:
+            raise Problem(
+                "battery_low",
+                f"battery {have:.0f}% is below the {needed:.0f}% this job needs ({metres:.0f} m)",
+            )
+
+    async def _drive_to_station(self, station_id: str) -> None:
+        route = self._route_to_station(station_id)
+        await self._drive(route)
+        found = self.ctx.index.station(station_id)
+        assert found is not None
+        await self.nav.turn_to(found[1].heading)
+
+    async def _drive(self, route: Route) -> None:
+        legs = route.legs
+        for k, leg in enumerate(legs):
+            if isinstance(leg, DriveLeg):
+                last = k == len(legs) - 1
+                tol = (
+                    self.settings.station_tolerance_m
+                    if last
+                    else self.settings.waypoint_tolerance_m
+                )
+                try:
+                    await self.nav.follow(leg.points, tol)
+                except NavigationError as exc:
+                    raise Problem("wrong_points", str(exc)) from None
+            else:
+                travel = self.phase
+                await self.elevator.ride(leg, self.job_id, self._phase)
+                if travel is not None:
+                    await self._phase(travel)
+
+    async def _arm(self, op: Callable[[], Awaitable[object]]) -> None:
+        try:
+            await op()
+        except RmcError as exc:
+            raise Problem("arm_failure", f"{exc.code}: {exc.message}") from None
+
+    async def _return_home(self, after: str) -> None:
+        """3.3.2 (e)-(f): back to the charger whatever happened before."""
+        self.cancel_requested = False  # the way home is never cancelled
+        try:
+            await self._phase("to_charger")
+            await self._drive_to_station(self.charger)
+            await self._phase("docking")
+        except (Problem, Stopped) as exc:
+            await self._event("problem", reason="lost", detail=f"could not return home: {exc}")

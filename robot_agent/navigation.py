@@ -1,0 +1,157 @@
+"""Driving along planned points with StarGazer fixes (paper 3.2-3.3).
+
+The robot's onboard computer only drives straight and turns; the agent closes the loop:
+fix the pose from ceiling landmarks, turn towards the next point, drive at most one step,
+fix again. Between fixes the pose is dead-reckoned from the commanded motion; a pose with
+no landmark in view is reported as inferred.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from robot_agent.localization import Localizer, normalize_angle
+from robot_agent.protocol import Pose
+from robot_agent.rmc import RmcClient
+from robot_agent.settings import AgentSettings
+from robot_agent.stargazer import StarGazerLineError, parse_line
+
+
+class Stopped(Exception):
+    """Raised between steps when the job must stop (cancel or problem elsewhere)."""
+
+
+class NavigationError(Exception):
+    """The robot could not reach a point (blocked, lost, or out of attempts)."""
+
+
+@dataclass
+class SensorStats:
+    """What the localization could not use; reported with the robot's state."""
+
+    dead_zones: int = 0
+    garbage_lines: int = 0
+    unknown_ids: int = 0
+
+
+class Navigator:
+    """Closed-loop driving of one robot; owns the robot's pose estimate."""
+
+    def __init__(
+        self,
+        rmc: RmcClient,
+        localizer: Localizer,
+        settings: AgentSettings,
+        pose: Pose | None = None,
+    ) -> None:
+        self.rmc = rmc
+        self.localizer = localizer
+        self.settings = settings
+        self.pose = pose
+        self.stats = SensorStats()
+        self.floor_hint: int | None = pose.floor if pose else None
+        self.should_stop: Callable[[], bool] = lambda: False
+
+    def _check_stop(self) -> None:
+        if self.should_stop():
+            raise Stopped()
+
+    async def fix(self, readings: int = 1) -> Pose:
+        """Fix the pose from up to `readings` StarGazer lines (averaged); dead-reckon otherwise."""
+        poses: list[Pose] = []
+        for _ in range(readings * 3):
+            if len(poses) >= readings:
+                break
+            line = await self.rmc.stargazer_line()
+            try:
+                parsed = parse_line(line)
+            except StarGazerLineError:
+                self.stats.garbage_lines += 1
+                continue
+            if not parsed:
+                self.stats.dead_zones += 1
+                break  # nothing overhead: asking again at the same spot will not help
+            pose = self.localizer.locate(parsed[0], floor_hint=self.floor_hint)
+            if pose is None:
+                self.stats.unknown_ids += 1
+                continue
+            poses.append(pose)
+        if poses:
+            self.pose = _mean_pose(poses)
+            self.floor_hint = self.pose.floor
+        elif self.pose is not None:
+            self.pose = self.pose.model_copy(update={"inferred": True})
+        else:
+            raise NavigationError("no landmark in view and no previous pose: the robot is lost")
+        return self.pose
+
+    async def rotate(self, degrees: float) -> None:
+        turned = await self.rmc.rotate(degrees)
+        if self.pose is not None:
+            theta = normalize_angle(self.pose.theta + turned)
+            self.pose = self.pose.model_copy(update={"theta": theta})
+
+    async def move(self, metres: float) -> None:
+        moved = await self.rmc.move(metres, self.settings.drive_speed)
+        if self.pose is not None:
+            t = math.radians(self.pose.theta)
+            self.pose = self.pose.model_copy(
+                update={
+                    "x": self.pose.x + moved * math.cos(t),
+                    "y": self.pose.y + moved * math.sin(t),
+                }
+            )
+
+    async def drive_to(self, x: float, y: float, tolerance: float, readings: int = 1) -> Pose:
+        """Drive until the fixed pose is within `tolerance` metres of (x, y)."""
+        for _ in range(60):
+            self._check_stop()
+            pose = await self.fix(readings)
+            dx, dy = x - pose.x, y - pose.y
+            distance = math.hypot(dx, dy)
+            if distance <= tolerance:
+                return pose
+            turn = normalize_angle(math.degrees(math.atan2(dy, dx)) - pose.theta)
+            direction = 1.0
+            if abs(turn) > 100 and distance < 0.3:
+                # Overshot a little: back up instead of turning round.
+                turn = normalize_angle(turn - 180)
+                direction = -1.0
+            if abs(turn) > self.settings.heading_tolerance_deg:
+                await self.rotate(turn)
+            await self.move(direction * min(distance, self.settings.max_step_m))
+        raise NavigationError(f"could not reach ({x:.2f}, {y:.2f}) after 60 steps")
+
+    async def turn_to(self, heading: float) -> None:
+        pose = await self.fix()
+        turn = normalize_angle(heading - pose.theta)
+        if abs(turn) > self.settings.heading_tolerance_deg:
+            await self.rotate(turn)
+
+    async def follow(self, points: list[tuple[float, float]], final_tolerance: float) -> Pose:
+        """Drive through `points` in order; the last one with `final_tolerance`."""
+        pose = self.pose
+        for k, (x, y) in enumerate(points):
+            last = k == len(points) - 1
+            tol = final_tolerance if last else self.settings.waypoint_tolerance_m
+            readings = self.settings.readings_per_fix if last else 1
+            pose = await self.drive_to(x, y, tol, readings)
+        if pose is None:
+            pose = await self.fix()
+        return pose
+
+
+def _mean_pose(poses: list[Pose]) -> Pose:
+    n = len(poses)
+    sx = sum(math.cos(math.radians(p.theta)) for p in poses)
+    sy = sum(math.sin(math.radians(p.theta)) for p in poses)
+    return poses[-1].model_copy(
+        update={
+            "x": sum(p.x for p in poses) / n,
+            "y": sum(p.y for p in poses) / n,
+            "theta": normalize_angle(math.degrees(math.atan2(sy, sx))),
+            "inferred": False,
+        }
+    )

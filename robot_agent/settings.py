@@ -1,0 +1,29 @@
+"""Settings of the robot agent (MFS), from `LABFLEET_AGENT_*` environment variables."""
+
+from __future__ import annotations
+
+from pydantic import Field
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+
+class AgentSettings(BaseSettings):
+    model_config = SettingsConfigDict(env_prefix="LABFLEET_AGENT_")
+
+    robot_id: str = Field("1A", min_length=1, max_length=32)
+    server_url: str = "ws://127.0.0.1:8000/api/v1/robots/ws"
+    token: str = ""
+    rmc_host: str = "127.0.0.1"
+    rmc_port: int = 9100
+    charger: str | None = Field(None, description="home charger station id")
+
+    state_interval_s: float = Field(0.5, gt=0, description="real seconds between state reports")
+    reconnect_max_s: float = Field(10.0, gt=0)
+    drive_speed: float = Field(0.5, gt=0, description="m/s")
+    waypoint_tolerance_m: float = Field(0.12, gt=0)
+    station_tolerance_m: float = Field(0.015, gt=0)
+    heading_tolerance_deg: float = Field(2.0, gt=0)
+    max_step_m: float = Field(1.0, gt=0, description="longest MOVE between two pose checks")
+    readings_per_fix: int = Field(3, ge=1, description="StarGazer readings averaged at a station")
+    # Battery needed, in percent per metre driven plus a reserve, for the leg check (issue 4).
+    battery_per_metre: float = Field(0.05, ge=0)
+    battery_reserve_percent: float = Field(10.0, ge=0)

@@ -1,0 +1,86 @@
+"""Vision settings: one `VisionSettings` class, read from `LABFLEET_VISION_*` variables."""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+from pydantic import Field, field_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+# A Kinect-like RGB camera at 640x480 (paper 3.4.1 (a)); fx = fy, principal point at the centre.
+KINECT_FX = 525.0
+KINECT_FY = 525.0
+KINECT_CX = 319.5
+KINECT_CY = 239.5
+
+# Camera frame: x right, y down, z forward (optical). Arm frame: x forward, y left, z up,
+# origin at the arm base, 5 cm ahead of and 30 cm below the camera. 3.4.1 (h).
+DEFAULT_CAMERA_TO_ARM: list[list[float]] = [
+    [0.0, 0.0, 1.0, 0.05],
+    [-1.0, 0.0, 0.0, 0.0],
+    [0.0, -1.0, 0.0, 0.30],
+    [0.0, 0.0, 0.0, 1.0],
+]
+
+
+class VisionSettings(BaseSettings):
+    """Thresholds, camera model and label aliases of the elevator vision (env `LABFLEET_VISION_`).
+
+    Hue is in OpenCV's HLS scale (0..180), lightness and saturation in 0..255.
+    """
+
+    model_config = SettingsConfigDict(env_prefix="LABFLEET_VISION_", extra="ignore")
+
+    # 3.4.1 (c): the landmark colour band in HLS (a saturated green frame by default).
+    hue_min: int = Field(40, ge=0, le=180)
+    hue_max: int = Field(85, ge=0, le=180)
+    saturation_min: int = Field(90, ge=0, le=255)
+    lightness_min: int = Field(25, ge=0, le=255)
+    lightness_max: int = Field(235, ge=0, le=255)
+    # The RGB baseline: the green channel must lead red and blue by this margin and be bright.
+    rgb_green_min: int = Field(120, ge=0, le=255)
+    rgb_margin: int = Field(60, ge=0, le=255)
+    # 3.4.1 (e)-(f): candidate size (pixels of the bounding box side) and squareness.
+    landmark_side_min_px: int = Field(40, ge=1)
+    landmark_side_max_px: int = Field(400, ge=1)
+    landmark_aspect_tolerance: float = Field(0.2, gt=0.0, lt=1.0)
+    landmark_fill_min: float = Field(0.25, gt=0.0, le=1.0)
+    landmark_fill_max: float = Field(0.8, gt=0.0, le=1.0)
+    # Camera intrinsics for 640x480 frames.
+    fx: float = KINECT_FX
+    fy: float = KINECT_FY
+    cx: float = KINECT_CX
+    cy: float = KINECT_CY
+    depth_window_px: int = Field(5, ge=1, description="side of the median-depth window")
+    depth_min_m: float = 0.3
+    depth_max_m: float = 4.0
+    camera_to_arm: list[list[float]] = Field(default_factory=lambda: DEFAULT_CAMERA_TO_ARM)
+    # 3.4.2: panel buttons and their labels. Aliases map a canonical floor label to the
+    # other ways a building writes it (per building; the ground floor by default).
+    floor_aliases: dict[str, list[str]] = Field(
+        default_factory=lambda: {"G": ["0", "E", "EG", "GF"]}
+    )
+    ocr_min_score: float = Field(0.6, ge=0.0, le=1.0, description="reject weaker label reads")
+    max_image_pixels: int = Field(40_000_000, ge=1, description="refuse larger images")
+    max_file_bytes: int = Field(50_000_000, ge=1)
+
+    @field_validator("camera_to_arm")
+    @classmethod
+    def _is_rigid_4x4(cls, value: list[list[float]]) -> list[list[float]]:
+        matrix = np.asarray(value, dtype=float)
+        if matrix.shape != (4, 4):
+            raise ValueError("camera_to_arm must be a 4x4 matrix")
+        if not np.allclose(matrix[3], [0.0, 0.0, 0.0, 1.0]):
+            raise ValueError("camera_to_arm's last row must be [0, 0, 0, 1]")
+        return value
+
+    def camera_to_arm_matrix(self) -> np.ndarray:
+        """The 4x4 homogeneous camera->arm transform as a float array."""
+        return np.asarray(self.camera_to_arm, dtype=float)
+
+
+@lru_cache(maxsize=1)
+def default_settings() -> VisionSettings:
+    """The settings read once from the environment (shared by callers that pass none)."""
+    return VisionSettings()
