@@ -44,8 +44,9 @@ def _run(args: argparse.Namespace) -> int:
     folder = args.dir.resolve()
     password = _admin_password(folder)
     robots = DEMO_ROBOTS[: args.robots]
-    with Stack(folder, port=args.port, live_view_port=args.live_view_port,
-               admin_password=password) as stack:
+    with Stack(
+        folder, port=args.port, live_view_port=args.live_view_port, admin_password=password
+    ) as stack:
         print(f"starting LabFleet in {folder} ...", flush=True)
         stack.start_server()
         stack.start_sim(robots, speed=args.speed, batteries=DEMO_BATTERIES[: len(robots)])
@@ -57,8 +58,10 @@ def _run(args: argparse.Namespace) -> int:
                     token = stack.api("POST", f"/robots/{robot_id}/token")["token"]
                     stack.robot_tokens[robot_id] = token
             stack.start_agent(robot_id)
-        stack.wait_for(lambda: all(r["connected"] for r in stack.api("GET", "/robots")
-                                   if r["id"] in robots), timeout=60)
+        stack.wait_for(
+            lambda: all(r["connected"] for r in stack.api("GET", "/robots") if r["id"] in robots),
+            timeout=60,
+        )
         print(
             f"\nLabFleet is running.\n"
             f"  web app:    {stack.base_url}/\n"

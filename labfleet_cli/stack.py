@@ -80,8 +80,13 @@ class Stack:
 
     # ------------------------------------------------------------- processes
 
-    def _spawn(self, name: str, args: list[str], env: dict[str, str] | None = None,
-               stdout_pipe: bool = False) -> subprocess.Popen[bytes]:
+    def _spawn(
+        self,
+        name: str,
+        args: list[str],
+        env: dict[str, str] | None = None,
+        stdout_pipe: bool = False,
+    ) -> subprocess.Popen[bytes]:
         log = open(self.run_dir / f"{name}.log", "ab")  # noqa: SIM115 - lives with the process
         full_env = {**os.environ, **self.env, **(env or {})}
         proc = subprocess.Popen(
@@ -105,8 +110,11 @@ class Stack:
         }
 
     def start_server(self, timeout: float = 60.0) -> None:
-        self._spawn("server", ["serve", "--host", "127.0.0.1", "--port", str(self.port)],
-                    env=self.server_env())
+        self._spawn(
+            "server",
+            ["serve", "--host", "127.0.0.1", "--port", str(self.port)],
+            env=self.server_env(),
+        )
         self.wait_healthy(timeout)
 
     def wait_healthy(self, timeout: float = 60.0) -> None:
@@ -140,10 +148,27 @@ class Stack:
         for name in list(self.processes):
             self.kill(name)
 
-    def start_sim(self, robots: list[str], speed: float = 20.0, batteries: list[float] | None = None,
-                  extra: list[str] | None = None, timeout: float = 30.0) -> None:
-        args = ["sim", "--robots", ",".join(robots), "--speed", str(speed), "--host", "127.0.0.1",
-                "--port-base", "0", "--seed", "1"]
+    def start_sim(
+        self,
+        robots: list[str],
+        speed: float = 20.0,
+        batteries: list[float] | None = None,
+        extra: list[str] | None = None,
+        timeout: float = 30.0,
+    ) -> None:
+        args = [
+            "sim",
+            "--robots",
+            ",".join(robots),
+            "--speed",
+            str(speed),
+            "--host",
+            "127.0.0.1",
+            "--port-base",
+            "0",
+            "--seed",
+            "1",
+        ]
         if self.map_file:
             args += ["--map", str(self.map_file)]
         if batteries:
@@ -172,13 +197,31 @@ class Stack:
     def start_agent(self, robot_id: str) -> None:
         robot = self.sim_robots[robot_id]
         token = self.robot_tokens.get(robot_id) or self.add_robot(robot_id, robot.charger)
-        self._spawn(f"agent-{robot_id}", [
-            "agent", "--robot-id", robot_id, "--server", self.robot_ws_url, "--token", token,
-            "--rmc", f"127.0.0.1:{robot.port}", "--charger", robot.charger,
-        ], env={"LABFLEET_AGENT_STATE_INTERVAL_S": "0.2"})
+        self._spawn(
+            f"agent-{robot_id}",
+            [
+                "agent",
+                "--robot-id",
+                robot_id,
+                "--server",
+                self.robot_ws_url,
+                "--token",
+                token,
+                "--rmc",
+                f"127.0.0.1:{robot.port}",
+                "--charger",
+                robot.charger,
+            ],
+            env={"LABFLEET_AGENT_STATE_INTERVAL_S": "0.2"},
+        )
 
-    def start_fleet(self, robots: list[str], speed: float = 20.0,
-                    batteries: list[float] | None = None, sim_extra: list[str] | None = None) -> None:
+    def start_fleet(
+        self,
+        robots: list[str],
+        speed: float = 20.0,
+        batteries: list[float] | None = None,
+        sim_extra: list[str] | None = None,
+    ) -> None:
         """Server, simulator and one agent per robot."""
         if "server" not in self.processes:
             self.start_server()
@@ -194,16 +237,23 @@ class Stack:
         return self._admin_token
 
     def login(self, username: str, password: str) -> str:
-        answer = self.api("POST", "/auth/token", {"username": username, "password": password},
-                          auth=False)
+        answer = self.api(
+            "POST", "/auth/token", {"username": username, "password": password}, auth=False
+        )
         return str(answer["access_token"])
 
-    def api(self, method: str, path: str, body: Any = None, token: str | None = None,
-            auth: bool = True, headers: dict[str, str] | None = None) -> Any:
+    def api(
+        self,
+        method: str,
+        path: str,
+        body: Any = None,
+        token: str | None = None,
+        auth: bool = True,
+        headers: dict[str, str] | None = None,
+    ) -> Any:
         """Call the REST API; returns the decoded JSON, raises ApiError on 4xx/5xx."""
         data = json.dumps(body).encode() if body is not None else None
-        request = urllib.request.Request(self.base_url + "/api/v1" + path, data=data,
-                                         method=method)
+        request = urllib.request.Request(self.base_url + "/api/v1" + path, data=data, method=method)
         request.add_header("Content-Type", "application/json")
         for k, v in (headers or {}).items():
             request.add_header(k, v)

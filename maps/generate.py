@@ -120,9 +120,7 @@ def celisca_building() -> Building:
     f2.node("f2_k4", 19.0, 0.0)
     f2.node("f2_lift", cab2[0] - 1.5, cab2[1], "elevator_entry")
     f2.node("f2_cabin", *cab2, "cabin")
-    f2.path(
-        "f2_backbone", "backbone", ["f2_k0", "f2_k1", "f2_k2", "f2_k3", "f2_k4", "f2_lift"]
-    )
+    f2.path("f2_backbone", "backbone", ["f2_k0", "f2_k1", "f2_k2", "f2_k3", "f2_k4", "f2_lift"])
     f2.station("ch_2a", "Charger 2A", 3.0, -1.5, "charger", -90.0)
     f2.station("ch_2b", "Charger 2B", 3.0, 1.5, "charger", 90.0)
     f2.station("st_sample_prep", "Sample prep", 8.0, 2.0, "lab", 90.0)

@@ -121,7 +121,9 @@ def _flow_leaves(data: Any) -> Any:
         return {k: _flow_leaves(v) for k, v in data.items()}
     if isinstance(data, list):
         return [
-            _FlowMap(v) if isinstance(v, dict) and all(map(_is_flat, v.values())) else _flow_leaves(v)
+            _FlowMap(v)
+            if isinstance(v, dict) and all(map(_is_flat, v.values()))
+            else _flow_leaves(v)
             for v in data
         ]
     return data
@@ -130,9 +132,7 @@ def _flow_leaves(data: Any) -> Any:
 def dump_building_yaml(building: Building) -> str:
     """The building as YAML in model field order; `load_building` reads it back equal."""
     data = _flow_leaves(building.model_dump())
-    return yaml.dump(
-        data, Dumper=_MapDumper, sort_keys=False, allow_unicode=True, width=120
-    )
+    return yaml.dump(data, Dumper=_MapDumper, sort_keys=False, allow_unicode=True, width=120)
 
 
 def save_building(building: Building, path: str | pathlib.Path) -> None:

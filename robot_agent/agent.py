@@ -89,8 +89,12 @@ class RobotAgent:
                 await self.rmc.connect(self.settings.rmc_host, self.settings.rmc_port)
                 return
             except OSError as exc:
-                log.warning("RMC %s:%s not reachable (%s); retrying",
-                            self.settings.rmc_host, self.settings.rmc_port, exc)
+                log.warning(
+                    "RMC %s:%s not reachable (%s); retrying",
+                    self.settings.rmc_host,
+                    self.settings.rmc_port,
+                    exc,
+                )
                 await asyncio.sleep(delay)
                 delay = min(delay * 2, self.settings.reconnect_max_s)
 
@@ -151,10 +155,9 @@ class RobotAgent:
     async def _send(self, message: p.Message) -> None:
         if self.ws is None:
             return
-        try:
+        # Hard messages stay in the outbox when this fails; soft ones are newer next time.
+        with contextlib.suppress(ConnectionClosed):
             await self.ws.send(p.dump(message))
-        except ConnectionClosed:
-            pass  # hard messages stay in the outbox; soft ones are simply newer next time
 
     async def send_soft(self, message: p.Message) -> None:
         await self._send(message)
@@ -208,8 +211,12 @@ class RobotAgent:
             building = building_from_dict(message.building)
         except ValueError as exc:
             await self._send(
-                p.ErrorReply(seq=self._next_seq(), code="bad_map", message=str(exc)[:500],
-                             ref_seq=message.seq)
+                p.ErrorReply(
+                    seq=self._next_seq(),
+                    code="bad_map",
+                    message=str(exc)[:500],
+                    ref_seq=message.seq,
+                )
             )
             return
         index = BuildingIndex(building)
@@ -254,8 +261,7 @@ class RobotAgent:
         if self.transport is not None or self.nav is None or self.charger is None:
             reason = "busy with another job" if self.transport else "not localized or no charger"
             await self._send(
-                p.ErrorReply(seq=self._next_seq(), code="busy", message=reason,
-                             ref_seq=message.seq)
+                p.ErrorReply(seq=self._next_seq(), code="busy", message=reason, ref_seq=message.seq)
             )
             return
         ctx = self.maps.get(message.map_version) or self.current_map
@@ -299,8 +305,9 @@ class RobotAgent:
         self.outbox.pop(message.ack_seq, None)
 
     async def _on_error(self, message: p.ErrorReply) -> None:
-        log.warning("the RRC refused message %s: %s %s", message.ref_seq, message.code,
-                    message.message)
+        log.warning(
+            "the RRC refused message %s: %s %s", message.ref_seq, message.code, message.message
+        )
 
     # ------------------------------------------------------------- job events
 
@@ -314,8 +321,14 @@ class RobotAgent:
             n = self.event_seq.get(job_id, 0) + 1
             self.event_seq[job_id] = n
             event = p.JobEvent(
-                seq=self._next_seq(), job_id=job_id, event_seq=n, kind=kind, phase=phase,
-                reason=reason, detail=detail, map_version=map_version,
+                seq=self._next_seq(),
+                job_id=job_id,
+                event_seq=n,
+                kind=kind,
+                phase=phase,
+                reason=reason,
+                detail=detail,
+                map_version=map_version,
             )
             self.outbox[event.seq] = event
             await self._send(event)
@@ -329,7 +342,9 @@ class RobotAgent:
 
 def run_agent(settings: AgentSettings) -> None:
     """Run the agent in this process until interrupted."""
-    logging.basicConfig(level=logging.INFO, format=f"%(asctime)s agent {settings.robot_id} "
-                        "%(levelname)s %(message)s")
+    logging.basicConfig(
+        level=logging.INFO,
+        format=f"%(asctime)s agent {settings.robot_id} %(levelname)s %(message)s",
+    )
     with contextlib.suppress(KeyboardInterrupt):
         asyncio.run(RobotAgent(settings).run())

@@ -43,7 +43,13 @@ class ElevatorRide:
     """The elevator handler's interface as the ITMS sees it (paper 3.4)."""
 
     async def ride(
-        self, leg: RideLeg, job_id: int, report: Callable[[Phase], Awaitable[None]]
+        self,
+        leg: RideLeg,
+        job_id: int,
+        report: Callable[[Phase], Awaitable[None]],
+        entry: tuple[float, float],
+        cabin: tuple[float, float],
+        exit_point: tuple[float, float],
     ) -> None:  # pragma: no cover - interface
         raise Problem("elevator_failure", "no elevator handler on this robot")
 
@@ -119,8 +125,9 @@ class Transport:
     def _route_to_station(self, station_id: str) -> Route:
         node = self.ctx.index.station_node(station_id)
         if node is None:
-            raise Problem("wrong_points", f"station {station_id!r} is not in map version "
-                          f"{self.ctx.version}")
+            raise Problem(
+                "wrong_points", f"station {station_id!r} is not in map version {self.ctx.version}"
+            )
         pose = self.nav.pose
         if pose is None:
             raise Problem("wrong_points", "the robot does not know where it is")
@@ -154,24 +161,43 @@ class Transport:
         await self.nav.turn_to(found[1].heading)
 
     async def _drive(self, route: Route) -> None:
+        """Follow a route; around each ride the elevator handler drives entry <-> cabin.
+
+        A leg into an elevator ends `..., entry, cabin`; the leg out of it starts
+        `cabin, entry, ...` (maps.routing). The ITMS drives up to the entry point and from
+        the exit point on; the handler does the rest (3.4).
+        """
         legs = route.legs
         for k, leg in enumerate(legs):
-            if isinstance(leg, DriveLeg):
-                last = k == len(legs) - 1
-                tol = (
-                    self.settings.station_tolerance_m
-                    if last
-                    else self.settings.waypoint_tolerance_m
-                )
-                try:
-                    await self.nav.follow(leg.points, tol)
-                except NavigationError as exc:
-                    raise Problem("wrong_points", str(exc)) from None
-            else:
+            if isinstance(leg, RideLeg):
+                before, after = legs[k - 1], legs[k + 1]
+                assert isinstance(before, DriveLeg) and isinstance(after, DriveLeg)
                 travel = self.phase
-                await self.elevator.ride(leg, self.job_id, self._phase)
+                await self.elevator.ride(
+                    leg,
+                    self.job_id,
+                    self._phase,
+                    entry=before.points[-2],
+                    cabin=before.points[-1],
+                    exit_point=after.points[1],
+                )
+                self.nav.check_stop()  # a cancel during the ride takes effect here
                 if travel is not None:
                     await self._phase(travel)
+                continue
+            points = leg.points
+            if k > 0 and isinstance(legs[k - 1], RideLeg):
+                points = points[2:]  # out of the cabin already
+            if k + 1 < len(legs) and isinstance(legs[k + 1], RideLeg):
+                points = points[:-2]  # the handler aligns at the entry point itself
+            if not points:
+                continue
+            last = k == len(legs) - 1
+            tol = self.settings.station_tolerance_m if last else self.settings.waypoint_tolerance_m
+            try:
+                await self.nav.follow(points, tol)
+            except NavigationError as exc:
+                raise Problem("wrong_points", str(exc)) from None
 
     async def _arm(self, op: Callable[[], Awaitable[object]]) -> None:
         try:

@@ -1,12 +1,35 @@
-"""Localization on the relative multifloor map (paper 3.2, Algorithm 1, eqs. 5-7)."""
+"""Localization on the relative multifloor map (paper 3.2, Algorithm 1, eqs. 5-7).
+
+`Localizer.locate` turns one reading into a building-frame pose; `Localizer.update` takes raw
+serial lines as they come, never raises, counts dead zones, garbage lines and unknown IDs,
+and infers a misread landmark from the last landmark seen and the next one on the planned
+path (paper 3.2), marking such poses `inferred`.
+"""
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
+from typing import Literal
 
 from maps.index import BuildingIndex, PlacedLandmark
 from robot_agent.protocol import Pose
-from robot_agent.stargazer import Reading
+from robot_agent.stargazer import Reading, StarGazerLineError, parse_line
+
+# ok: located from a landmark in the map; inferred: from a misread landmark, inferred;
+# dead_zone: no landmark in view (last pose kept, inferred); garbage: not a StarGazer line;
+# unknown: a landmark not in the map and nothing to infer it from.
+LocalizationStatus = Literal["ok", "inferred", "dead_zone", "garbage", "unknown"]
+
+
+@dataclass(frozen=True, slots=True)
+class LocalizationResult:
+    """What one serial line told: a pose (or None) and why."""
+
+    status: LocalizationStatus
+    pose: Pose | None
+    readings: list[Reading] = field(default_factory=list)
+    detail: str = ""
 
 
 def normalize_angle(degrees: float) -> float:
@@ -55,6 +78,10 @@ class Localizer:
     def __init__(self, index: BuildingIndex) -> None:
         self.index = index
         self.unknown_ids = 0
+        self.dead_zones = 0
+        self.garbage_lines = 0
+        self.inferred = 0
+        self.last_pose: Pose | None = None
 
     def locate(self, reading: Reading, floor_hint: int | None = None) -> Pose | None:
         """Pose from a reading, or None when its landmark is not in the map (Algorithm 1).
@@ -70,3 +97,84 @@ class Localizer:
             self.unknown_ids += 1
             return None
         return pose_from_reading(placed, reading)
+
+    def _placed(self, landmark_id: int, floor_hint: int | None) -> PlacedLandmark | None:
+        placed = self.index.landmark(landmark_id)
+        if placed is None:
+            if floor_hint is None and self.last_pose is not None:
+                floor_hint = self.last_pose.floor
+            if floor_hint is not None:
+                placed = self.index.cabin_landmark(landmark_id, floor_hint)
+        return placed
+
+    def update(
+        self,
+        line: str | None,
+        floor_hint: int | None = None,
+        planned_next_landmark: int | None = None,
+    ) -> LocalizationResult:
+        """Localize from one raw serial line; never raises.
+
+        - several landmarks in view (multi-ID line): the nearest one known to the map is used;
+        - a cabin landmark is placed on `floor_hint` (else on the last known floor);
+        - `~*DeadZone`` or a missing line (None or empty): counted; the last pose is returned,
+          marked inferred;
+        - a line that is not StarGazer output: counted, pose None;
+        - only unknown IDs: the reading is taken relative to the last landmark seen or
+          `planned_next_landmark`, whichever gives the pose nearer the last pose (3.2); the
+          pose is marked inferred.
+        """
+        if not line or not line.strip():
+            readings: list[Reading] = []
+        else:
+            try:
+                readings = parse_line(line)
+            except StarGazerLineError as exc:
+                self.garbage_lines += 1
+                return LocalizationResult("garbage", None, [], str(exc))
+        if not readings:
+            self.dead_zones += 1
+            last = self.last_pose
+            pose = None if last is None else last.model_copy(update={"inferred": True})
+            return LocalizationResult("dead_zone", pose, [], "no landmark in view")
+        known = []
+        for reading in readings:
+            placed = self._placed(reading.landmark_id, floor_hint)
+            if placed is None:
+                self.unknown_ids += 1
+            else:
+                known.append((reading.x * reading.x + reading.y * reading.y, placed, reading))
+        if known:
+            _, placed, reading = min(known, key=lambda item: item[0])
+            pose = pose_from_reading(placed, reading)
+            self.last_pose = pose
+            return LocalizationResult("ok", pose, readings)
+        return self._infer(readings, floor_hint, planned_next_landmark)
+
+    def _infer(
+        self, readings: list[Reading], floor_hint: int | None, planned_next: int | None
+    ) -> LocalizationResult:
+        """3.2: a landmark not recognised is the last one seen or the next planned one."""
+        last = self.last_pose
+        candidates = []
+        for landmark_id in (planned_next, None if last is None else last.landmark):
+            if landmark_id is None:
+                continue
+            placed = self._placed(landmark_id, floor_hint)
+            if placed is not None:
+                candidates.append(placed)
+        reading = min(readings, key=lambda r: r.x * r.x + r.y * r.y)
+        if not candidates:
+            ids = ", ".join(str(r.landmark_id) for r in readings)
+            return LocalizationResult("unknown", None, readings, f"landmark {ids} not in the map")
+        poses = [pose_from_reading(placed, reading) for placed in candidates]
+        if last is not None:
+            pose = min(poses, key=lambda p: math.hypot(p.x - last.x, p.y - last.y))
+        else:
+            pose = poses[0]
+        pose = pose.model_copy(update={"inferred": True})
+        self.inferred += 1
+        self.last_pose = pose
+        return LocalizationResult(
+            "inferred", pose, readings, f"landmark {reading.landmark_id} read as {pose.landmark}"
+        )

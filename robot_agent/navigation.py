@@ -54,7 +54,8 @@ class Navigator:
         self.floor_hint: int | None = pose.floor if pose else None
         self.should_stop: Callable[[], bool] = lambda: False
 
-    def _check_stop(self) -> None:
+    def check_stop(self) -> None:
+        """Raise Stopped when the job must stop."""
         if self.should_stop():
             raise Stopped()
 
@@ -107,7 +108,7 @@ class Navigator:
     async def drive_to(self, x: float, y: float, tolerance: float, readings: int = 1) -> Pose:
         """Drive until the fixed pose is within `tolerance` metres of (x, y)."""
         for _ in range(60):
-            self._check_stop()
+            self.check_stop()
             pose = await self.fix(readings)
             dx, dy = x - pose.x, y - pose.y
             distance = math.hypot(dx, dy)

@@ -28,7 +28,9 @@ def landmark_mask(bgr: np.ndarray, method: Method, settings: VisionSettings) -> 
     if method == "hsl":
         # OpenCV orders the channels H, L, S.
         hls = cv2.cvtColor(bgr, cv2.COLOR_BGR2HLS)
-        low = np.array([settings.hue_min, settings.lightness_min, settings.saturation_min], np.uint8)
+        low = np.array(
+            [settings.hue_min, settings.lightness_min, settings.saturation_min], np.uint8
+        )
         high = np.array([settings.hue_max, settings.lightness_max, 255], np.uint8)
         return cv2.inRange(hls, low, high)
     # The paper's first variant: fixed RGB thresholds, which drift with the light.
@@ -72,7 +74,10 @@ def detect_entry_button(
     best: Detection | None = None
     for index in range(1, count):
         x, y, w, h, area = (int(v) for v in stats[index])
-        if not (settings.landmark_side_min_px <= min(w, h) and max(w, h) <= settings.landmark_side_max_px):
+        if not (
+            settings.landmark_side_min_px <= min(w, h)
+            and max(w, h) <= settings.landmark_side_max_px
+        ):
             continue
         aspect_error = abs(w / h - 1.0)
         if aspect_error > settings.landmark_aspect_tolerance:

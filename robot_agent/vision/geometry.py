@@ -28,7 +28,9 @@ class Intrinsics:
     def scaled_to(self, width: int, height: int, base: tuple[int, int] = (640, 480)) -> Intrinsics:
         """The same camera at another resolution (intrinsics are given for 640x480)."""
         sx, sy = width / base[0], height / base[1]
-        return Intrinsics(self.fx * sx, self.fy * sy, (self.cx + 0.5) * sx - 0.5, (self.cy + 0.5) * sy - 0.5)
+        return Intrinsics(
+            self.fx * sx, self.fy * sy, (self.cx + 0.5) * sx - 0.5, (self.cy + 0.5) * sy - 0.5
+        )
 
 
 def pixel_to_camera(u: float, v: float, depth_m: float, intrinsics: Intrinsics) -> np.ndarray:
@@ -59,7 +61,10 @@ def median_depth(
     half = max(window_px // 2, 0)
     ui, vi = round(u), round(v)
     height, width = depth.shape
-    patch = depth[max(vi - half, 0) : min(vi + half + 1, height), max(ui - half, 0) : min(ui + half + 1, width)]
+    patch = depth[
+        max(vi - half, 0) : min(vi + half + 1, height),
+        max(ui - half, 0) : min(ui + half + 1, width),
+    ]
     values = patch.astype(float).ravel() * scale
     low, high = valid_range_m
     values = values[np.isfinite(values) & (values >= low) & (values <= high)]
@@ -112,7 +117,9 @@ def locate(
     """(camera xyz, arm xyz) of pixel (u, v) from a depth frame, or None without valid depth."""
     if depth is None:
         return None
-    z = median_depth(depth, u, v, settings.depth_window_px, (settings.depth_min_m, settings.depth_max_m))
+    z = median_depth(
+        depth, u, v, settings.depth_window_px, (settings.depth_min_m, settings.depth_max_m)
+    )
     if z is None:
         return None
     intrinsics = Intrinsics.from_settings(settings).scaled_to(depth.shape[1], depth.shape[0])

@@ -4,6 +4,7 @@ import { useEffect, useMemo, useState } from "preact/hooks";
 import { api, can, errorMessage, type Session } from "../api.ts";
 import { mergeJobs, useLive } from "../live.ts";
 import { ACTIVE_JOB_STATUSES, JOB_STATUSES, type Job, type Station } from "../types.ts";
+import { ConfirmButton } from "../confirm.tsx";
 import { floorLabel, formatTime, useApi, useMap } from "../util.ts";
 
 type StationIndex = Map<string, Station>;
@@ -176,7 +177,6 @@ export function JobsPage({ session }: { session: Session }) {
   const stationsLoad = useApi<Station[]>("/stations", [live.mapVersion]);
   const [filter, setFilter] = useState<string>("all");
   const [selected, setSelected] = useState<number | null>(null);
-  const [confirming, setConfirming] = useState<number | null>(null);
   const [cancelError, setCancelError] = useState<string | null>(null);
   const operator = can(session.role, "operator");
 
@@ -203,7 +203,6 @@ export function JobsPage({ session }: { session: Session }) {
     } catch (e) {
       setCancelError(errorMessage(e));
     }
-    setConfirming(null);
   }
 
   const floorsOf = (j: Job) =>
@@ -234,17 +233,6 @@ export function JobsPage({ session }: { session: Session }) {
             </div>
           </div>
           {cancelError && <p class="error" role="alert">{cancelError}</p>}
-          {confirming !== null && (
-            <div class="confirm" role="alertdialog" aria-labelledby="confirm-text" data-testid="cancel-confirm">
-              <p id="confirm-text">Cancel job {confirming}? The robot stops and returns to its charger.</p>
-              <button type="button" class="danger" onClick={() => cancel(confirming)}>
-                Confirm cancel
-              </button>
-              <button type="button" class="secondary" onClick={() => setConfirming(null)}>
-                Keep job
-              </button>
-            </div>
-          )}
           <div class="table-wrap">
             <table data-testid="jobs-table">
               <thead>
@@ -282,14 +270,14 @@ export function JobsPage({ session }: { session: Session }) {
                     {operator && (
                       <td>
                         {ACTIVE_JOB_STATUSES.includes(j.status) && (
-                          <button
-                            type="button"
-                            class="danger small"
-                            onClick={() => setConfirming(j.id)}
-                            aria-label={`Cancel job ${j.id}`}
-                          >
-                            Cancel
-                          </button>
+                          <ConfirmButton
+                            label="Cancel"
+                            ariaLabel={`Cancel job ${j.id}`}
+                            question={`Cancel job ${j.id}?`}
+                            confirmLabel="Confirm cancel"
+                            keepLabel="Keep job"
+                            onConfirm={() => cancel(j.id)}
+                          />
                         )}
                       </td>
                     )}

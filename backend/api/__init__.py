@@ -1,0 +1,1 @@
+"""The HTTP and websocket API (docs/api.md)."""

@@ -1,0 +1,35 @@
+"""One router module per resource; `api_router` collects them under /api/v1."""
+
+from fastapi import APIRouter
+
+from backend.api.routes import (
+    alerts,
+    api_keys,
+    auth,
+    elevators,
+    events,
+    health,
+    jobs,
+    maps,
+    robot_socket,
+    robots,
+    stations,
+    users,
+)
+
+api_router = APIRouter(prefix="/api/v1")
+for module in (
+    health,
+    auth,
+    robot_socket,
+    robots,
+    stations,
+    maps,
+    jobs,
+    elevators,
+    alerts,
+    users,
+    api_keys,
+    events,
+):
+    api_router.include_router(module.router)

@@ -1,0 +1,39 @@
+"""User accounts (admin)."""
+
+from fastapi import APIRouter, HTTPException, Response, status
+from sqlalchemy import select
+from sqlalchemy.exc import IntegrityError
+
+from backend.api.deps import Admin, SessionDep
+from backend.db.models import UserRow
+from backend.schemas.admin import User, UserCreate
+from backend.accounts import create_user
+
+router = APIRouter(prefix="/users", tags=["users"])
+
+
+@router.get("", response_model=list[User])
+def list_users(session: SessionDep, _: Admin) -> list[User]:
+    return [User.model_validate(u) for u in session.scalars(select(UserRow).order_by(UserRow.username))]
+
+
+@router.post("", response_model=User, status_code=status.HTTP_201_CREATED)
+def create_user(body: UserCreate, session: SessionDep, _: Admin) -> User:
+    try:
+        user = create_user(session, body.username, body.password, body.role)
+        session.commit()
+    except IntegrityError:
+        raise HTTPException(status.HTTP_409_CONFLICT, f"user {body.username!r} exists") from None
+    return User.model_validate(user)
+
+
+@router.delete("/{username}", status_code=status.HTTP_204_NO_CONTENT)
+def delete_user(username: str, session: SessionDep, admin: Admin) -> Response:
+    if username == admin.name:
+        raise HTTPException(status.HTTP_409_CONFLICT, "you cannot delete yourself")
+    user = session.scalar(select(UserRow).where(UserRow.username == username))
+    if user is None:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, f"no user {username!r}")
+    session.delete(user)
+    session.commit()
+    return Response(status_code=status.HTTP_204_NO_CONTENT)

@@ -1,0 +1,219 @@
+// Admin: users (list, create, delete) and API keys for LIMS clients (create shows the key
+// once, revoke).
+
+import { useState } from "preact/hooks";
+import { api, errorMessage, type Session } from "../api.ts";
+import type { ApiKey, Role, User } from "../types.ts";
+import { ConfirmButton } from "../confirm.tsx";
+import { formatTime, useApi } from "../util.ts";
+
+const ROLES: Role[] = ["viewer", "operator", "map_editor", "admin"];
+
+function Users({ session }: { session: Session }) {
+  const users = useApi<User[]>("/users");
+  const [username, setUsername] = useState("");
+  const [password, setPassword] = useState("");
+  const [role, setRole] = useState<Role>("operator");
+  const [message, setMessage] = useState<{ ok: boolean; text: string } | null>(null);
+
+  async function create(e: Event) {
+    e.preventDefault();
+    try {
+      await api("/users", { method: "POST", json: { username: username.trim(), password, role } });
+      setMessage({ ok: true, text: `User ${username.trim()} created.` });
+      setUsername("");
+      setPassword("");
+      users.reload();
+    } catch (err) {
+      setMessage({ ok: false, text: errorMessage(err) });
+    }
+  }
+
+  async function remove(name: string) {
+    try {
+      await api(`/users/${encodeURIComponent(name)}`, { method: "DELETE" });
+      setMessage({ ok: true, text: `User ${name} deleted.` });
+      users.reload();
+    } catch (err) {
+      setMessage({ ok: false, text: errorMessage(err) });
+    }
+  }
+
+  return (
+    <section class="card" aria-labelledby="users-title">
+      <h2 id="users-title">Users</h2>
+      {users.error && <p class="error">{users.error}</p>}
+      <table data-testid="users-table">
+        <thead>
+          <tr>
+            <th scope="col">Username</th>
+            <th scope="col">Role</th>
+            <th scope="col">Created</th>
+            <th scope="col">Actions</th>
+          </tr>
+        </thead>
+        <tbody>
+          {(users.data ?? []).map((u) => (
+            <tr key={u.username} data-username={u.username}>
+              <td>{u.username}</td>
+              <td>{u.role}</td>
+              <td>{formatTime(u.created_at)}</td>
+              <td>
+                {u.username !== session.username && (
+                  <ConfirmButton
+                    label="Delete"
+                    ariaLabel={`Delete user ${u.username}`}
+                    question={`Delete ${u.username}?`}
+                    confirmLabel="Confirm delete"
+                    onConfirm={() => remove(u.username)}
+                  />
+                )}
+              </td>
+            </tr>
+          ))}
+        </tbody>
+      </table>
+      <form onSubmit={create} class="row" aria-label="Create user">
+        <div class="field">
+          <label for="user-name">New username</label>
+          <input id="user-name" required value={username} onInput={(e) => setUsername(e.currentTarget.value)} />
+        </div>
+        <div class="field">
+          <label for="user-password">Password</label>
+          <input
+            id="user-password"
+            type="password"
+            autoComplete="new-password"
+            required
+            value={password}
+            onInput={(e) => setPassword(e.currentTarget.value)}
+          />
+        </div>
+        <div class="field">
+          <label for="user-role">Role</label>
+          <select id="user-role" value={role} onChange={(e) => setRole(e.currentTarget.value as Role)}>
+            {ROLES.map((r) => (
+              <option value={r} key={r}>
+                {r}
+              </option>
+            ))}
+          </select>
+        </div>
+        <div class="field end">
+          <button type="submit">Create user</button>
+        </div>
+      </form>
+      {message && (
+        <p role="status" class={message.ok ? "ok" : "error"}>
+          {message.text}
+        </p>
+      )}
+    </section>
+  );
+}
+
+function ApiKeys() {
+  const keys = useApi<ApiKey[]>("/api-keys");
+  const [name, setName] = useState("");
+  const [created, setCreated] = useState<{ name: string; key: string } | null>(null);
+  const [error, setError] = useState<string | null>(null);
+
+  async function create(e: Event) {
+    e.preventDefault();
+    try {
+      const r = await api<{ id: number; name: string; key: string }>("/api-keys", { method: "POST", json: { name: name.trim() } });
+      setCreated({ name: r.name, key: r.key });
+      setName("");
+      setError(null);
+      keys.reload();
+    } catch (err) {
+      setError(errorMessage(err));
+    }
+  }
+
+  async function revoke(k: ApiKey) {
+    try {
+      await api(`/api-keys/${k.id}`, { method: "DELETE" });
+      keys.reload();
+    } catch (err) {
+      setError(errorMessage(err));
+    }
+  }
+
+  return (
+    <section class="card" aria-labelledby="keys-title">
+      <h2 id="keys-title">API keys</h2>
+      <p class="muted">LIMS clients use API keys; they act with the operator role.</p>
+      {keys.error && <p class="error">{keys.error}</p>}
+      {error && <p class="error" role="alert">{error}</p>}
+      {created && (
+        <div class="once" role="status" data-testid="new-api-key">
+          <p>
+            Key <strong>{created.name}</strong> — copy it now, it is shown only once:
+          </p>
+          <code data-testid="api-key-value">{created.key}</code>
+          <button type="button" class="secondary small" onClick={() => setCreated(null)}>
+            Done
+          </button>
+        </div>
+      )}
+      <table data-testid="keys-table">
+        <thead>
+          <tr>
+            <th scope="col">Name</th>
+            <th scope="col">Prefix</th>
+            <th scope="col">Role</th>
+            <th scope="col">Created</th>
+            <th scope="col">Revoked</th>
+            <th scope="col">Actions</th>
+          </tr>
+        </thead>
+        <tbody>
+          {(keys.data ?? []).map((k) => (
+            <tr key={k.id} data-key-id={k.id}>
+              <td>{k.name}</td>
+              <td>
+                <code>{k.prefix ?? ""}…</code>
+              </td>
+              <td>{k.role ?? "operator"}</td>
+              <td>{formatTime(k.created_at)}</td>
+              <td>{k.revoked_at ? formatTime(k.revoked_at) : "—"}</td>
+              <td>
+                {!k.revoked_at && (
+                  <ConfirmButton
+                    label="Revoke"
+                    ariaLabel={`Revoke key ${k.name}`}
+                    question={`Revoke ${k.name}?`}
+                    confirmLabel="Confirm revoke"
+                    onConfirm={() => revoke(k)}
+                  />
+                )}
+              </td>
+            </tr>
+          ))}
+        </tbody>
+      </table>
+      <form onSubmit={create} class="row" aria-label="Create API key">
+        <div class="field">
+          <label for="key-name">Key name</label>
+          <input id="key-name" required value={name} onInput={(e) => setName(e.currentTarget.value)} />
+        </div>
+        <div class="field end">
+          <button type="submit">Create key</button>
+        </div>
+      </form>
+    </section>
+  );
+}
+
+export function AdminPage({ session }: { session: Session }) {
+  return (
+    <div class="page admin-page">
+      <h1>Admin</h1>
+      <div class="two-col">
+        <Users session={session} />
+        <ApiKeys />
+      </div>
+    </div>
+  );
+}
