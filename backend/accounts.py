@@ -16,7 +16,9 @@ def create_user(session: Session, username: str, password: str, role: Role) -> U
     return user
 
 
-def create_api_key(session: Session, name: str, role: Role = Role.operator) -> tuple[ApiKeyRow, str]:
+def create_api_key(
+    session: Session, name: str, role: Role = Role.operator
+) -> tuple[ApiKeyRow, str]:
     """Store a new key's sha256; returns the row and the key itself (never stored)."""
     key = new_api_key()
     row = ApiKeyRow(name=name, prefix=key[:8], key_hash=sha256_hex(key), role=role.value)

@@ -35,7 +35,9 @@ def ensure_admin(sessions: sessionmaker[Session], settings: Settings) -> str | N
         if session.scalar(select(func.count(UserRow.id))):
             return None
         password = settings.admin_password or new_password()
-        session.add(UserRow(username="admin", password_hash=hash_password(password), role=Role.admin))
+        session.add(
+            UserRow(username="admin", password_hash=hash_password(password), role=Role.admin)
+        )
     if settings.admin_password:
         return None
     print(

@@ -9,6 +9,7 @@ neighbouring-landmark measurements (eq. 2) is written too, so the survey can reb
 
 from __future__ import annotations
 
+import itertools
 import math
 import pathlib
 
@@ -61,7 +62,7 @@ class FloorBuilder:
     def path(self, path_id: str, kind: PathKind, nodes: list[str], landmarks: bool = True) -> str:
         self.floor.paths.append(Path(id=path_id, kind=kind, nodes=nodes))
         if landmarks:
-            for a, b in zip(nodes, nodes[1:], strict=False):
+            for a, b in itertools.pairwise(nodes):
                 self._landmarks_along(self._nodes[a], self._nodes[b])
         return path_id
 

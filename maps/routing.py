@@ -14,6 +14,7 @@ start-portal / portal-goal combinations and walks the predecessor tables.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 
@@ -245,7 +246,7 @@ class Router:
         legs: list[DriveLeg | RideLeg] = []
         first = self._portals[p]
         legs.append(self._drive(start_graph, s, first.node))
-        for a, b in zip(chain, chain[1:], strict=False):
+        for a, b in itertools.pairwise(chain):
             pa, pb = self._portals[a], self._portals[b]
             if pa.floor == pb.floor:
                 legs.append(self._drive(self._floors[pa.floor], pa.node, pb.node))
@@ -265,13 +266,17 @@ class Router:
     ) -> str:
         where_s = f"floor {start[0]} / {start[1]}"
         where_g = f"floor {goal[0]} / {goal[1]}"
-        if start_graph is goal_graph and not start_graph.portals:
-            return f"{where_g} is not connected to {where_s} (and floor {goal[0]} has no elevator)"
+        if start_graph is goal_graph:
+            return f"{where_g} is not connected to {where_s}"
+        for number, graph in ((start[0], start_graph), (goal[0], goal_graph)):
+            if not graph.portals:
+                return (
+                    f"no elevator connects floor {start[0]} to floor {goal[0]} "
+                    f"(floor {number} has no elevator cabin)"
+                )
         if not any(
             math.isfinite(start_graph.cost[s, self._portals[p].node]) for p in start_graph.portals
         ):
-            if start_graph is goal_graph:
-                return f"{where_g} is not connected to {where_s}"
             return f"{where_s} cannot reach any elevator on floor {start[0]}"
         if not any(
             math.isfinite(goal_graph.cost[self._portals[q].node, g]) for q in goal_graph.portals

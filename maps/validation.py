@@ -10,6 +10,7 @@ closer than 1.1 m to the sensor (paper 3.1: it cannot read them).
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections import Counter
 from dataclasses import dataclass
@@ -152,7 +153,7 @@ def _components(floor: Floor) -> dict[str, int]:
 
     for path in floor.paths:
         known = [n for n in path.nodes if n in parent]
-        for a, b in zip(known, known[1:], strict=False):
+        for a, b in itertools.pairwise(known):
             parent[find(a)] = find(b)
     roots: dict[str, int] = {}
     return {n: roots.setdefault(find(n), len(roots)) for n in parent}
@@ -271,7 +272,9 @@ def _uncovered(
         t0 = (-half_b[hit] - root) / length2
         t1 = (-half_b[hit] + root) / length2
         keep = (t1 >= 0) & (t0 <= 1)
-        covered = sorted(zip(np.maximum(t0[keep], 0).tolist(), np.minimum(t1[keep], 1).tolist()))
+        covered = sorted(
+            zip(np.maximum(t0[keep], 0).tolist(), np.minimum(t1[keep], 1).tolist(), strict=False)
+        )
     gaps = []
     reach = 0.0
     eps = 1e-9

@@ -10,6 +10,7 @@ transaction before it is acknowledged or sent; soft state (poses, batteries) liv
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import inspect
 import itertools
 import logging
@@ -137,10 +138,8 @@ class FleetHub:
         for task in self._tasks:
             task.cancel()
         for task in self._tasks:
-            try:
+            with contextlib.suppress(asyncio.CancelledError):
                 await task
-            except asyncio.CancelledError:
-                pass
         self._tasks = []
         self._flush_robots()
 

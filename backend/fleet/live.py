@@ -47,7 +47,9 @@ class RobotLive:
             name=row.name,
             ip=row.ip,
             connected=False,
-            status=RobotStatus(row.status) if row.status in RobotStatus else RobotStatus.unknown,
+            status=RobotStatus(row.status)
+            if row.status in RobotStatus.__members__
+            else RobotStatus.unknown,
             batteries=[Battery.model_validate(b) for b in row.batteries or []],
             pose=Pose.model_validate(row.pose) if row.pose else None,
             phase=row.phase,

@@ -7,8 +7,6 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from maps.model import Building
-
 
 class MapVersionInfo(BaseModel):
     model_config = ConfigDict(from_attributes=True)
@@ -24,7 +22,7 @@ class MapVersion(MapVersionInfo):
 
 
 class MapSave(BaseModel):
-    building: Building
+    building: dict[str, Any] = Field(description="a building; its schema is GET /map/schema")
     note: str = Field("", max_length=2000)
 
 

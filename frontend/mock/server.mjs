@@ -171,7 +171,7 @@ async function handleApi(req, res, path) {
     if (!need("map_editor")) return;
     const { building: b, note } = JSON.parse((await body(req)).toString());
     const problems = [];
-    b.floors.forEach((f) => f.stations.forEach((s) => { if (!f.nodes.some((n) => n.id === s.node)) problems.push({ element: `floor ${f.number} station ${s.id}`, message: `node ${s.node} does not exist` }); }));
+    b.floors.forEach((f) => f.stations.forEach((s) => { if (!f.nodes.some((n) => n.id === s.node)) problems.push({ element: `floor ${f.number} / station ${s.id}`, message: `node ${s.node} does not exist` }); }));
     if (problems.length) return send(res, 422, { detail: { problems } });
     building = b;
     const v = { version: versions.length + 1, created_at: now(), created_by: user.username, note: note ?? "", building };

@@ -119,9 +119,15 @@ class SimElevator:
         self.moving = True
         # The served floors between here and the target, in travel order.
         up = target > self.car_floor
-        passed = [f for f in self.floors if (self.car_floor < f <= target if up else target <= f < self.car_floor)]
+        passed = [
+            f
+            for f in self.floors
+            if (self.car_floor < f <= target if up else target <= f < self.car_floor)
+        ]
         for floor in passed if up else reversed(passed):
-            await self.clock.sleep(abs(floor - self.car_floor) * self.elevator.travel_time_per_floor)
+            await self.clock.sleep(
+                abs(floor - self.car_floor) * self.elevator.travel_time_per_floor
+            )
             old, self.car_floor = self.car_floor, floor
             self.on_arrival(old, floor)  # riders change floor with the car
         self.moving = False

@@ -60,7 +60,9 @@ def first_contact(
     return max(0.0, best), hit
 
 
-def ray_distance(x: float, y: float, heading_deg: float, walls: list[Wall], max_range: float) -> float:
+def ray_distance(
+    x: float, y: float, heading_deg: float, walls: list[Wall], max_range: float
+) -> float:
     """Distance from (x, y) along `heading_deg` to the nearest wall, at most `max_range`."""
     a = math.radians(heading_deg)
     dx, dy = math.cos(a), math.sin(a)

@@ -67,7 +67,9 @@ class Shaft:
     hall_button: Button = field(init=False)
 
     def __post_init__(self) -> None:
-        self.door_wall = wall_across(*self.at(self.door_s, 0.0), self.direction, ELEVATOR_DOOR_HALF_WIDTH)
+        self.door_wall = wall_across(
+            *self.at(self.door_s, 0.0), self.direction, ELEVATOR_DOOR_HALF_WIDTH
+        )
         self.back_wall = wall_across(*self.at(self.back_s, 0.0), self.direction, CABIN_HALF_WIDTH)
         self.hall_button = Button(*self.at(self.door_s, HALL_BUTTON_LATERAL), HALL_BUTTON_HEIGHT)
 
@@ -143,7 +145,9 @@ def shafts_of(index: BuildingIndex, elevator: Elevator) -> dict[int, Shaft]:
     return shafts
 
 
-def cabin_landmark_on(index: BuildingIndex, elevator: Elevator, shaft: Shaft, sensor_height: float) -> PlacedLandmark:
+def cabin_landmark_on(
+    index: BuildingIndex, elevator: Elevator, shaft: Shaft, sensor_height: float
+) -> PlacedLandmark:
     """The cabin landmark as placed while the car is at `shaft.floor` (above the cabin node)."""
     ref = index.floors[shaft.floor].reference
     landmark = Landmark(
@@ -177,4 +181,3 @@ def doors_of(index: BuildingIndex) -> list[DoorPlace]:
             wall = wall_across((a.x + b.x) / 2, (a.y + b.y) / 2, direction, AUTO_DOOR_HALF_WIDTH)
             places.append(DoorPlace(door, floor.number, wall))
     return places
-

@@ -72,7 +72,10 @@ class StarGazerModel:
                 if rng.random() < 0.5:
                     return DEAD_ZONE
                 wrong = reading_for_pose(
-                    cabin, x + rng.uniform(-0.6, 0.6), y + rng.uniform(-0.6, 0.6), rng.uniform(-180, 180)
+                    cabin,
+                    x + rng.uniform(-0.6, 0.6),
+                    y + rng.uniform(-0.6, 0.6),
+                    rng.uniform(-180, 180),
                 )
                 return format_line([dataclasses.replace(wrong, z=clearance)])
             visible = [cabin] if math.hypot(cabin.x - x, cabin.y - y) <= s.view_radius else []
@@ -88,7 +91,9 @@ class StarGazerModel:
             readings[0] = dataclasses.replace(first, landmark_id=flipped)
         return format_line(readings)
 
-    def _reading(self, placed: PlacedLandmark, x: float, y: float, theta: float, rng: random.Random) -> Reading:
+    def _reading(
+        self, placed: PlacedLandmark, x: float, y: float, theta: float, rng: random.Random
+    ) -> Reading:
         s = self.settings
         exact = reading_for_pose(placed, x, y, theta)
         return Reading(

@@ -10,6 +10,7 @@ sensor noise and blur. Only numpy and OpenCV are used, and a frame takes a few m
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Literal
 
 import cv2
@@ -197,6 +198,22 @@ def _truth(
     )
 
 
+@lru_cache(maxsize=1)
+def _noise_bank() -> np.ndarray:
+    """Standard normal noise, drawn once; frames cut seeded windows from it (fast)."""
+    return np.random.default_rng(12345).standard_normal((2 * HEIGHT, 2 * WIDTH)).astype(np.float32)
+
+
+def _noise(rng: np.random.Generator, shape: tuple[int, int]) -> np.ndarray:
+    """A (h, w) window of unit normal noise at a seeded offset (h <= 960, w <= 1280)."""
+    bank = _noise_bank()
+    h, w = shape
+    y = int(rng.integers(0, bank.shape[0] - h + 1))
+    x = int(rng.integers(0, bank.shape[1] - w + 1))
+    window = bank[y : y + h, x : x + w]
+    return window if rng.random() < 0.5 else window[::-1, ::-1]
+
+
 def _brushed_metal(rng: np.random.Generator, shape: tuple[int, int], base: float) -> np.ndarray:
     """A grey brushed-steel texture: horizontal streaks plus a soft vertical sheen."""
     h, w = shape
@@ -204,17 +221,15 @@ def _brushed_metal(rng: np.random.Generator, shape: tuple[int, int], base: float
         np.float32
     )
     sheen = 18 * np.sin(np.linspace(0, np.pi * rng.uniform(1, 3), w, dtype=np.float32))[None, :]
-    grey = np.clip(base + streaks + sheen, 0, 255)
-    tint = np.array([1.02, 1.0, 0.97], np.float32)  # steel is slightly blue
-    return np.clip(grey[:, :, None] * tint, 0, 255).astype(np.uint8)
+    grey = streaks + sheen
+    # Steel is slightly blue.
+    return cv2.merge([cv2.convertScaleAbs(grey, alpha=a, beta=base * a) for a in (1.02, 1.0, 0.97)])
 
 
 def _wall(rng: np.random.Generator, shape: tuple[int, int]) -> np.ndarray:
     colour = rng.uniform(150, 215, 3) * np.array([0.92, 0.98, 1.0])
-    wall = np.empty((*shape, 3), np.float32)
-    wall[:] = colour
-    wall += rng.normal(0, 3, (*shape, 1)).astype(np.float32)
-    return np.clip(wall, 0, 255).astype(np.uint8)
+    grain = _noise(rng, shape)
+    return cv2.merge([cv2.convertScaleAbs(grain, alpha=3.0, beta=float(c)) for c in colour])
 
 
 def _apply_lighting(image: np.ndarray, lighting: Lighting, rng: np.random.Generator) -> np.ndarray:
@@ -222,7 +237,7 @@ def _apply_lighting(image: np.ndarray, lighting: Lighting, rng: np.random.Genera
     # Colour temperature: warm light boosts red and cuts blue, cool light the reverse.
     w = lighting.warmth
     gains = np.array([1.0 - 0.28 * w, 1.0 + 0.02 * w, 1.0 + 0.28 * w], np.float32)  # B, G, R
-    img *= lighting.brightness * gains
+    img = cv2.multiply(img, tuple(float(g) for g in lighting.brightness * gains) + (0.0,))
     if lighting.sun_strength > 0:
         # Sunlight through a window: a linear ramp of warm light across the frame.
         xs = np.linspace(-1, 1, WIDTH, dtype=np.float32)[None, :]
@@ -251,17 +266,22 @@ def _apply_lighting(image: np.ndarray, lighting: Lighting, rng: np.random.Genera
     if lighting.blur_sigma > 0:
         img = cv2.GaussianBlur(img, (0, 0), lighting.blur_sigma)
     if lighting.noise_sigma > 0:
-        img += rng.normal(0, lighting.noise_sigma, (HEIGHT, WIDTH, 1)).astype(np.float32)
-        img += rng.normal(0, lighting.noise_sigma * 0.5, img.shape).astype(np.float32)
-    return np.clip(img, 0, 255).astype(np.uint8)
+        # Luminance noise shared by the channels plus weaker per-channel chroma noise.
+        luma = lighting.noise_sigma * _noise(rng, (HEIGHT, WIDTH))
+        chroma = cv2.merge([_noise(rng, (HEIGHT, WIDTH)) for _ in range(3)])
+        img += cv2.merge([luma, luma, luma])
+        img = cv2.scaleAdd(chroma, 0.5 * lighting.noise_sigma, img)
+    # Saturates to 0..255 (a negative noise value on black folds to a small positive one).
+    return cv2.convertScaleAbs(img)
 
 
 def _sensor_depth(view: _View, rng: np.random.Generator) -> np.ndarray:
     """The plane's depth with Kinect-like noise (~1 mm at 0.5 m) and a few dropouts (0)."""
     depth = view.depth()
-    depth += rng.normal(0, 0.0008, depth.shape).astype(np.float32) * depth / 0.5
-    dropouts = rng.random(depth.shape) < 0.01
-    depth[dropouts] = 0.0
+    noise = _noise(rng, depth.shape)
+    depth += (0.0016 * noise) * depth
+    # About 1% of pixels drop out (the tail of the same noise, beyond 2.33 sigma).
+    depth[_noise(rng, depth.shape) > 2.33] = 0.0
     return depth
 
 

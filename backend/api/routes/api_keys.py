@@ -5,17 +5,19 @@ from datetime import UTC, datetime
 from fastapi import APIRouter, HTTPException, Response, status
 from sqlalchemy import select
 
+from backend.accounts import create_api_key
 from backend.api.deps import Admin, SessionDep
 from backend.db.models import ApiKeyRow
 from backend.schemas.admin import ApiKey, ApiKeyCreate, ApiKeyCreated
-from backend.accounts import create_api_key
 
 router = APIRouter(prefix="/api-keys", tags=["api-keys"])
 
 
 @router.get("", response_model=list[ApiKey])
 def list_api_keys(session: SessionDep, _: Admin) -> list[ApiKey]:
-    return [ApiKey.model_validate(k) for k in session.scalars(select(ApiKeyRow).order_by(ApiKeyRow.id))]
+    return [
+        ApiKey.model_validate(k) for k in session.scalars(select(ApiKeyRow).order_by(ApiKeyRow.id))
+    ]
 
 
 @router.post("", response_model=ApiKeyCreated, status_code=status.HTTP_201_CREATED)

@@ -28,7 +28,7 @@ async def create_job(
         job, created = await hub.call(hub.create_job, body, user.name, idempotency_key)
     except JobRejected as exc:
         raise HTTPException(
-            status.HTTP_422_UNPROCESSABLE_ENTITY,
+            422,
             [{"loc": ["body", exc.field], "msg": exc.message, "type": "value_error"}],
         ) from None
     if not created:
@@ -53,9 +53,14 @@ def list_jobs(
         unknown = [s for s in wanted if s not in JobStatus.__members__]
         if unknown:
             raise HTTPException(
-                status.HTTP_422_UNPROCESSABLE_ENTITY,
-                [{"loc": ["query", "status"], "msg": f"unknown status {unknown[0]!r}",
-                  "type": "value_error"}],
+                422,
+                [
+                    {
+                        "loc": ["query", "status"],
+                        "msg": f"unknown status {unknown[0]!r}",
+                        "type": "value_error",
+                    }
+                ],
             )
         query = query.where(JobRow.status.in_(wanted))
     if robot_id:

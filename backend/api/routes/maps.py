@@ -3,6 +3,7 @@
 from typing import Any
 
 from fastapi import APIRouter, HTTPException, status
+from pydantic import ValidationError
 from sqlalchemy import select
 
 from backend.api.deps import CurrentUser, HubDep, MapEditor, SessionDep
@@ -13,13 +14,22 @@ from maps.model import Building
 router = APIRouter(prefix="/map", tags=["map"])
 
 
-def problems_of(building: Building) -> list[Problem]:
-    """Every problem `maps.validation` finds (none when it is not installed yet)."""
+def check_building(data: dict[str, Any]) -> tuple[Building | None, list[Problem]]:
+    """Parse and validate a building; every problem found, each naming its element."""
+    try:
+        building = Building.model_validate(data)
+    except ValidationError as exc:
+        return None, [
+            Problem(
+                element=".".join(str(part) for part in err["loc"]) or "building", message=err["msg"]
+            )
+            for err in exc.errors()
+        ]
     try:
         from maps.validation import validate
     except ImportError:  # pragma: no cover - lands separately
-        return []
-    return [Problem(element=p.element, message=p.message) for p in validate(building)]
+        return building, []
+    return building, [Problem(element=p.element, message=p.message) for p in validate(building)]
 
 
 @router.get("", response_model=MapVersion)
@@ -33,13 +43,13 @@ def current_map(session: SessionDep, hub: HubDep, _: CurrentUser) -> MapVersion:
 @router.put("", response_model=MapVersion, status_code=status.HTTP_201_CREATED)
 async def save_map(body: MapSave, hub: HubDep, user: MapEditor) -> MapVersion:
     """Validate and save a new version; robots are pushed it. A failure saves nothing."""
-    problems = problems_of(body.building)
-    if problems:
+    building, problems = check_building(body.building)
+    if building is None or problems:
         raise HTTPException(
-            status.HTTP_422_UNPROCESSABLE_ENTITY,
+            422,
             {"problems": [p.model_dump() for p in problems]},
         )
-    row = await hub.call(hub.save_map, body.building, body.note, user.name)
+    row = await hub.call(hub.save_map, building, body.note, user.name)
     return MapVersion.model_validate(row)
 
 

@@ -4,21 +4,23 @@ from fastapi import APIRouter, HTTPException, Response, status
 from sqlalchemy import select
 from sqlalchemy.exc import IntegrityError
 
+from backend.accounts import create_user
 from backend.api.deps import Admin, SessionDep
 from backend.db.models import UserRow
 from backend.schemas.admin import User, UserCreate
-from backend.accounts import create_user
 
 router = APIRouter(prefix="/users", tags=["users"])
 
 
 @router.get("", response_model=list[User])
 def list_users(session: SessionDep, _: Admin) -> list[User]:
-    return [User.model_validate(u) for u in session.scalars(select(UserRow).order_by(UserRow.username))]
+    return [
+        User.model_validate(u) for u in session.scalars(select(UserRow).order_by(UserRow.username))
+    ]
 
 
 @router.post("", response_model=User, status_code=status.HTTP_201_CREATED)
-def create_user(body: UserCreate, session: SessionDep, _: Admin) -> User:
+def add_user(body: UserCreate, session: SessionDep, _: Admin) -> User:
     try:
         user = create_user(session, body.username, body.password, body.role)
         session.commit()

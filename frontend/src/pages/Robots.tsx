@@ -88,7 +88,7 @@ export function RobotsPage(_props: { session: Session }) {
   return (
     <div class="page robots-page">
       <h1>Robots</h1>
-      <div class="split">
+      <div class="stack">
         <section class="card grow" aria-labelledby="fleet-title">
           <h2 id="fleet-title">Fleet</h2>
           <div class="table-wrap">

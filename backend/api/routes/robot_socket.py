@@ -1,0 +1,125 @@
+"""The robot websocket: one per robot, authenticated by the robot's own token.
+
+Close codes: 4401 no or bad token; 4403 first message not a `hello` from this token's
+robot; 1009 a frame larger than the server accepts (smaller oversized messages get an
+`error` reply instead). Every message is parsed with `robot_agent.protocol`; a bad one
+gets an `error` reply and the connection stays up.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+
+from fastapi import APIRouter, WebSocket, WebSocketDisconnect
+
+from backend.api.deps import authenticate_robot, websocket_credential
+from backend.fleet.hub import Connection, FleetHub
+from robot_agent import protocol as p
+
+router = APIRouter(prefix="/robots", tags=["robots"])
+log = logging.getLogger(__name__)
+
+HELLO_TIMEOUT_S = 10.0
+CLOSE_UNAUTHORIZED = 4401
+CLOSE_FORBIDDEN = 4403
+
+
+def _error(code: str, message: str, ref_seq: int | None = None) -> str:
+    return p.dump(p.ErrorReply(seq=0, code=code, message=message, ref_seq=ref_seq))
+
+
+async def _receive(websocket: WebSocket) -> str | bytes:
+    """The next text or binary frame; raises WebSocketDisconnect when the robot leaves."""
+    frame = await websocket.receive()
+    if frame["type"] == "websocket.disconnect":
+        raise WebSocketDisconnect(frame.get("code", 1000))
+    return frame.get("text") if frame.get("text") is not None else frame.get("bytes") or b""
+
+
+@router.websocket("/ws")
+async def robot_socket(websocket: WebSocket) -> None:
+    hub: FleetHub = websocket.app.state.hub
+    token = websocket_credential(websocket)
+    with websocket.app.state.sessions() as session:
+        robot_id = await asyncio.to_thread(authenticate_robot, session, token)
+    await websocket.accept()
+    if robot_id is None:
+        await websocket.close(CLOSE_UNAUTHORIZED, "missing or invalid robot token")
+        return
+    try:
+        hello = await _hello(websocket, robot_id)
+    except WebSocketDisconnect:
+        return
+    if hello is None:
+        return
+    client = websocket.client
+    conn = Connection(robot_id=robot_id, ip=client.host if client else None)
+    writer = asyncio.create_task(_write(websocket, conn))
+    try:
+        await hub.call(hub.robot_connected, conn, hello)
+        await _read(websocket, hub, conn)
+    except WebSocketDisconnect:
+        pass
+    finally:
+        hub.post(hub.robot_disconnected, conn)
+        conn.close()
+        writer.cancel()
+        with contextlib.suppress(asyncio.CancelledError, Exception):
+            await writer
+
+
+async def _hello(websocket: WebSocket, robot_id: str) -> p.Hello | None:
+    """Wait for the first message; it must be this robot's hello (else close 4403)."""
+    try:
+        raw = await asyncio.wait_for(_receive(websocket), HELLO_TIMEOUT_S)
+    except TimeoutError:
+        await websocket.close(CLOSE_FORBIDDEN, "no hello")
+        return None
+    try:
+        message = p.parse_to_server(raw)
+    except p.ProtocolError as exc:
+        await websocket.send_text(_error(exc.code, exc.message, exc.ref_seq))
+        await websocket.close(CLOSE_FORBIDDEN, "first message must be hello")
+        return None
+    if not isinstance(message, p.Hello):
+        await websocket.send_text(
+            _error("hello_expected", "first message must be hello", message.seq)
+        )
+        await websocket.close(CLOSE_FORBIDDEN, "first message must be hello")
+        return None
+    if message.robot_id != robot_id:
+        await websocket.send_text(
+            _error(
+                "wrong_robot",
+                f"this token belongs to {robot_id}, not {message.robot_id}",
+                message.seq,
+            )
+        )
+        await websocket.close(CLOSE_FORBIDDEN, "token is for another robot")
+        return None
+    return message
+
+
+async def _read(websocket: WebSocket, hub: FleetHub, conn: Connection) -> None:
+    while True:
+        raw = await _receive(websocket)
+        try:
+            message = p.parse_to_server(raw)
+        except p.ProtocolError as exc:
+            log.info("robot %s sent a bad message: %s", conn.robot_id, exc.message)
+            conn.outbox.put_nowait(_error(exc.code, exc.message, exc.ref_seq))
+            continue
+        hub.post(hub.on_message, message, conn)
+
+
+async def _write(websocket: WebSocket, conn: Connection) -> None:
+    """Drain the connection's outbox; `None` means close."""
+    while True:
+        text = await conn.outbox.get()
+        if text is None:
+            with contextlib.suppress(Exception):
+                await websocket.close(1000)
+            return
+        await websocket.send_text(text)

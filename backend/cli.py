@@ -1,0 +1,118 @@
+"""Server commands of the `labfleet` CLI: `serve` and `user ...`."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from backend.settings import Settings
+from backend.states import Role
+
+
+def add_server_commands(subparsers: Any) -> None:
+    """Register `serve` and `user {create,api-key,robot-token}` on `subparsers`."""
+    serve = subparsers.add_parser("serve", help="run the RRC server (REST, websockets, live view)")
+    serve.add_argument("--host", help="bind address (default LABFLEET_HOST or 127.0.0.1)")
+    serve.add_argument("--port", type=int, help="port (default LABFLEET_PORT or 8000)")
+    serve.add_argument("--live-view-port", type=int, help="viser port (0 = any free port)")
+    serve.add_argument("--no-live-view", action="store_true", help="do not start the 3D view")
+    serve.add_argument("--log-level", default="info")
+    serve.set_defaults(func=cmd_serve)
+
+    user = subparsers.add_parser("user", help="manage users, API keys and robot tokens")
+    user_commands = user.add_subparsers(dest="user_command", metavar="ACTION", required=True)
+
+    create = user_commands.add_parser("create", help="create a user")
+    create.add_argument("username")
+    create.add_argument("--role", choices=[r.value for r in Role], default=Role.viewer.value)
+    create.add_argument("--password", help="default: generated and printed once")
+    create.set_defaults(func=cmd_user_create)
+
+    api_key = user_commands.add_parser("api-key", help="API keys for LIMS clients")
+    api_key_commands = api_key.add_subparsers(
+        dest="api_key_command", metavar="ACTION", required=True
+    )
+    key_create = api_key_commands.add_parser("create", help="create a key (printed once)")
+    key_create.add_argument("name")
+    key_create.set_defaults(func=cmd_api_key_create)
+
+    robot_token = user_commands.add_parser(
+        "robot-token", help="create a robot or rotate its token (printed once)"
+    )
+    robot_token.add_argument("robot_id")
+    robot_token.add_argument("--name", default="")
+    robot_token.add_argument("--charger", help="station id of the robot's home charger")
+    robot_token.set_defaults(func=cmd_robot_token)
+
+
+def cmd_serve(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from backend.main import create_app
+
+    overrides: dict[str, Any] = {}
+    if args.host:
+        overrides["host"] = args.host
+    if args.port is not None:
+        overrides["port"] = args.port
+    if args.live_view_port is not None:
+        overrides["live_view_port"] = args.live_view_port
+    if args.no_live_view:
+        overrides["live_view_enabled"] = False
+    settings = Settings(**overrides)
+    uvicorn.run(
+        create_app(settings),
+        host=settings.host,
+        port=settings.port,
+        log_level=args.log_level,
+        ws_max_size=4 * 1024 * 1024,
+    )
+    return 0
+
+
+def _sessions(settings: Settings) -> Any:
+    from backend.db.migrate import upgrade_head
+    from backend.db.session import make_engine, make_session_factory
+
+    upgrade_head(settings.database_url)
+    return make_session_factory(make_engine(settings.database_url))
+
+
+def cmd_user_create(args: argparse.Namespace) -> int:
+    from sqlalchemy.exc import IntegrityError
+
+    from backend.accounts import create_user
+    from backend.security import new_password
+
+    password = args.password or new_password()
+    try:
+        with _sessions(Settings()).begin() as session:
+            create_user(session, args.username, password, Role(args.role))
+    except IntegrityError:
+        print(f"user {args.username!r} already exists", file=sys.stderr)
+        return 1
+    print(f"created {args.role} {args.username!r}")
+    if not args.password:
+        print(f"password: {password}")
+    return 0
+
+
+def cmd_api_key_create(args: argparse.Namespace) -> int:
+    from backend.accounts import create_api_key
+
+    with _sessions(Settings()).begin() as session:
+        _, key = create_api_key(session, args.name)
+    print(key)
+    return 0
+
+
+def cmd_robot_token(args: argparse.Namespace) -> int:
+    from backend.fleet.hub import upsert_robot_token
+    from backend.security import new_robot_token
+
+    token = new_robot_token(args.robot_id)
+    with _sessions(Settings()).begin() as session:
+        upsert_robot_token(session, args.robot_id, token, name=args.name, charger=args.charger)
+    print(token)
+    return 0

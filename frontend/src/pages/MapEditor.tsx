@@ -1,0 +1,978 @@
+// Map editor (map_editor+): per floor, the measured offsets between landmarks (the Excel
+// sheet's job, paper 3.1) with positions and residuals computed as you type, the landmarks,
+// key points, paths, stations and doors in forms, the 2D plan highlighting what is edited,
+// CSV/XLSX import and export, Save (a new map version), the versions and robots' versions.
+
+import { useEffect, useMemo, useState } from "preact/hooks";
+import { API, api, ApiError, errorMessage, getSession, type Session } from "../api.ts";
+import { ConfirmButton } from "../confirm.tsx";
+import { HiddenLabel, NumberInput } from "../fields.tsx";
+import { useLive } from "../live.ts";
+import { Plan, PlanLegend, type PlanKind } from "../plan.tsx";
+import { RESIDUAL_LIMIT, solveSurvey, type Solution } from "../survey.ts";
+import type { Building, Floor, MapVersion, Problem } from "../types.ts";
+import { clone, formatTime, useApi } from "../util.ts";
+
+type Tab = "measurements" | "landmarks" | "nodes" | "paths" | "stations" | "doors" | "floor";
+const TABS: { id: Tab; title: string }[] = [
+  { id: "measurements", title: "Measurements" },
+  { id: "landmarks", title: "Landmarks" },
+  { id: "nodes", title: "Nodes" },
+  { id: "paths", title: "Paths" },
+  { id: "stations", title: "Stations" },
+  { id: "doors", title: "Doors" },
+  { id: "floor", title: "Floor" },
+];
+const TAB_OF: Record<PlanKind, Tab> = {
+  landmark: "landmarks",
+  node: "nodes",
+  path: "paths",
+  station: "stations",
+  door: "doors",
+  elevator: "floor",
+};
+
+const round = (v: number) => Math.round(v * 10000) / 10000;
+const fmt = (v: number | null | undefined, digits = 3) =>
+  v === null || v === undefined || !Number.isFinite(v) ? "—" : v.toFixed(digits);
+
+/** The origin landmark's position: its stored position, else the floor's start point. */
+function originAt(floor: Floor, origin: number | null) {
+  const lm = floor.landmarks.find((l) => l.id === origin);
+  return lm ? { x: lm.x, y: lm.y } : { x: 0, y: 0 };
+}
+
+function solveFloor(floor: Floor): Solution {
+  const origin = floor.origin_landmark ?? floor.measurements.find((m) => Number.isFinite(m.from_id))?.from_id ?? null;
+  return solveSurvey(floor.measurements, origin, originAt(floor, origin));
+}
+
+/** Writes the solved positions into the floor's landmarks; adds landmarks named only by measurements. */
+function applySurvey(floor: Floor): void {
+  if (!floor.measurements.length) return;
+  const s = solveFloor(floor);
+  for (const [id, p] of s.positions) {
+    const lm = floor.landmarks.find((l) => l.id === id);
+    if (lm) {
+      lm.x = round(p.x);
+      lm.y = round(p.y);
+    } else {
+      floor.landmarks.push({ id, x: round(p.x), y: round(p.y), orientation: 0, height: 2.4 });
+    }
+  }
+}
+
+/** Where a problem points: maps/validation.py names elements "floor 2 / station st_prep",
+ * "floor 2 / measurement 3", "elevator E1"; pydantic names them "floors.0.stations.1.node". */
+interface Target {
+  floor: number | null;
+  floorIndex: number | null;
+  kind: string | null;
+  id: string | null;
+  index: number | null;
+}
+
+function target(element: string | undefined): Target {
+  const t: Target = { floor: null, floorIndex: null, kind: null, id: null, index: null };
+  const e = element ?? "";
+  const loc = e.match(/^floors\.(\d+)(?:\.(\w+)\.(\d+))?/);
+  if (loc) {
+    t.floorIndex = Number(loc[1]);
+    if (loc[2]) {
+      t.kind = loc[2].replace(/s$/, "").replace(/^measurement$/, "measurement");
+      t.index = Number(loc[3]);
+    }
+    return t;
+  }
+  for (const part of e.split("/").map((x) => x.trim())) {
+    const m = part.match(/^(\w+)\s+(.+)$/);
+    if (!m) continue;
+    if (m[1] === "floor") t.floor = Number(m[2]);
+    else {
+      t.kind = m[1];
+      t.id = m[2];
+    }
+  }
+  return t;
+}
+
+/** Problems that name element `id` (or the `index`th) of `kind` on `floor`. */
+function problemsFor(problems: Problem[], floor: Floor, floorIndex: number, kind: string, id: string, index: number): Problem[] {
+  return problems.filter((p) => {
+    const t = target(p.element);
+    if (t.kind !== kind) return false;
+    if (t.floorIndex !== null) return t.floorIndex === floorIndex && t.index === index;
+    if (t.floor !== null && t.floor !== floor.number) return false;
+    return t.id === id;
+  });
+}
+
+/** Problems about the floor itself ("floor 2") or an elevator ("elevator E1"). */
+function floorProblems(problems: Problem[], floor: Floor, floorIndex: number): Problem[] {
+  return problems.filter((p) => {
+    const t = target(p.element);
+    return t.kind === null && (t.floor === floor.number || t.floorIndex === floorIndex);
+  });
+}
+
+function ProblemNote({ problems }: { problems: Problem[] }) {
+  if (!problems.length) return null;
+  return (
+    <div class="problem" role="note" data-testid="element-problem">
+      {problems.map((p) => p.message).join("; ")}
+    </div>
+  );
+}
+
+// ---------- generic entity table ----------
+
+interface Col {
+  key: string;
+  label: string;
+  type: "text" | "number" | "select" | "list";
+  options?: string[];
+  readOnly?: (row: Record<string, unknown>) => boolean;
+}
+
+function EntityTable(props: {
+  kind: PlanKind;
+  noun: string;
+  rows: Record<string, unknown>[];
+  cols: Col[];
+  selected: string | null;
+  problems: Problem[];
+  floor: Floor;
+  floorIndex: number;
+  onSelect: (id: string) => void;
+  onChange: (index: number, key: string, value: unknown) => void;
+  onAdd: () => void;
+  onDelete: (index: number) => void;
+  note?: string;
+}) {
+  const { kind, noun } = props;
+  return (
+    <div>
+      {props.note && <p class="muted">{props.note}</p>}
+      <div class="table-wrap">
+        <table class="edit-table" data-testid={`${kind}-table`}>
+          <thead>
+            <tr>
+              {props.cols.map((c) => (
+                <th scope="col" key={c.key}>
+                  {c.label}
+                </th>
+              ))}
+              <th scope="col">
+                <span class="sr-only">Actions</span>
+              </th>
+            </tr>
+          </thead>
+          <tbody>
+            {props.rows.map((row, i) => {
+              const id = String(row.id);
+              const probs = problemsFor(props.problems, props.floor, props.floorIndex, kind, id, i);
+              return (
+                <>
+                  <tr
+                    key={`${i}`}
+                    data-row={i + 1}
+                    data-id={id}
+                    class={`${props.selected === id ? "selected" : ""}${probs.length ? " has-problem" : ""}`}
+                  >
+                    {props.cols.map((c) => {
+                      const fid = `${kind}-${i + 1}-${c.key}`;
+                      const label = `${c.label} of ${noun} ${i + 1}`;
+                      const v = row[c.key];
+                      const ro = c.readOnly?.(row) ?? false;
+                      const focus = () => props.onSelect(id);
+                      return (
+                        <td key={c.key}>
+                          <HiddenLabel for={fid}>{label}</HiddenLabel>
+                          {c.type === "number" ? (
+                            <NumberInput
+                              id={fid}
+                              value={v as number}
+                              disabled={ro}
+                              onFocus={focus}
+                              onChange={(n) => props.onChange(i, c.key, n)}
+                            />
+                          ) : c.type === "select" ? (
+                            <select id={fid} value={String(v ?? "")} onFocus={focus} onChange={(e) => props.onChange(i, c.key, e.currentTarget.value)}>
+                              {!c.options?.includes(String(v ?? "")) && <option value={String(v ?? "")}>{String(v ?? "")}</option>}
+                              {c.options!.map((o) => (
+                                <option value={o} key={o}>
+                                  {o}
+                                </option>
+                              ))}
+                            </select>
+                          ) : c.type === "list" ? (
+                            <input
+                              id={fid}
+                              value={(v as string[]).join(", ")}
+                              onFocus={focus}
+                              onChange={(e) =>
+                                props.onChange(
+                                  i,
+                                  c.key,
+                                  e.currentTarget.value
+                                    .split(",")
+                                    .map((s) => s.trim())
+                                    .filter(Boolean),
+                                )
+                              }
+                            />
+                          ) : (
+                            <input
+                              id={fid}
+                              value={String(v ?? "")}
+                              onFocus={focus}
+                              onInput={(e) => props.onChange(i, c.key, e.currentTarget.value)}
+                            />
+                          )}
+                        </td>
+                      );
+                    })}
+                    <td>
+                      <button type="button" class="secondary small" aria-label={`Delete ${noun} ${i + 1}`} onClick={() => props.onDelete(i)}>
+                        Delete
+                      </button>
+                    </td>
+                  </tr>
+                  {probs.length > 0 && (
+                    <tr class="problem-row" key={`${i}-p`}>
+                      <td colSpan={props.cols.length + 1}>
+                        <ProblemNote problems={probs} />
+                      </td>
+                    </tr>
+                  )}
+                </>
+              );
+            })}
+          </tbody>
+        </table>
+      </div>
+      <button type="button" class="secondary" onClick={props.onAdd}>
+        Add {noun}
+      </button>
+    </div>
+  );
+}
+
+// ---------- measurements (eq. 2) ----------
+
+function MeasurementsTable(props: {
+  floor: Floor;
+  solution: Solution;
+  selectedRow: number | null;
+  onSelectRow: (i: number) => void;
+  update: (fn: (f: Floor) => void) => void;
+  problems: Problem[];
+  floorIndex: number;
+}) {
+  const { floor, solution, update } = props;
+  const bad = solution.measurements.filter((m) => m.bad).length;
+  const field = (i: number, key: "from_id" | "to_id" | "dx" | "dy", label: string) => {
+    const id = `meas-${i + 1}-${key}`;
+    return (
+      <td>
+        <HiddenLabel for={id}>{`${label}, row ${i + 1}`}</HiddenLabel>
+        <NumberInput
+          id={id}
+          value={floor.measurements[i][key]}
+          onFocus={() => props.onSelectRow(i)}
+          onChange={(v) =>
+            update((f) => {
+              f.measurements[i][key] = v;
+            })
+          }
+        />
+      </td>
+    );
+  };
+  return (
+    <div>
+      <p class="muted">
+        Measured offsets dX, dY (metres, floor axes) from one landmark to its neighbour. Positions follow eq. 2, X
+        <sub>n+1</sub> = X<sub>n</sub> + dX<sub>n</sub>, from the origin landmark; loops are solved by least squares and
+        residuals above {RESIDUAL_LIMIT} m are flagged.
+      </p>
+      <p data-testid="survey-summary" role="status">
+        {floor.measurements.length} measurement(s), origin {solution.origin ?? "—"}, {solution.loops} loop(s), max residual{" "}
+        {fmt(solution.maxResidual)} m
+        {bad > 0 && (
+          <strong class="error">
+            {" "}
+            · {bad} bad measurement{bad > 1 ? "s" : ""}
+          </strong>
+        )}
+      </p>
+      <div class="table-wrap">
+        <table class="edit-table" data-testid="measurements-table">
+          <thead>
+            <tr>
+              <th scope="col">Row</th>
+              <th scope="col">From ID</th>
+              <th scope="col">To ID</th>
+              <th scope="col">dX (m)</th>
+              <th scope="col">dY (m)</th>
+              <th scope="col">Computed To (x, y)</th>
+              <th scope="col">Residual (m)</th>
+              <th scope="col">
+                <span class="sr-only">Actions</span>
+              </th>
+            </tr>
+          </thead>
+          <tbody>
+            {floor.measurements.map((m, i) => {
+              const r = solution.measurements[i];
+              const to = solution.positions.get(m.to_id);
+              const probs = problemsFor(props.problems, floor, props.floorIndex, "measurement", String(i + 1), i);
+              return (
+                <tr
+                  key={i}
+                  data-row={i + 1}
+                  data-bad={String(!!r?.bad)}
+                  class={`${props.selectedRow === i ? "selected" : ""}${r?.bad ? " bad" : ""}`}
+                >
+                  <td>{i + 1}</td>
+                  {field(i, "from_id", "From ID")}
+                  {field(i, "to_id", "To ID")}
+                  {field(i, "dx", "dX")}
+                  {field(i, "dy", "dY")}
+                  <td data-testid="computed-to">{to ? `${fmt(to.x)}, ${fmt(to.y)}` : "—"}</td>
+                  <td data-testid="residual" class={r?.bad ? "error" : ""}>
+                    {r?.problem ? <span class="error">{r.problem}</span> : fmt(r?.residual)}
+                    {r?.bad && <strong> bad</strong>}
+                    <ProblemNote problems={probs} />
+                  </td>
+                  <td>
+                    <button
+                      type="button"
+                      class="secondary small"
+                      aria-label={`Delete measurement row ${i + 1}`}
+                      onClick={() => update((f) => void f.measurements.splice(i, 1))}
+                    >
+                      Delete
+                    </button>
+                  </td>
+                </tr>
+              );
+            })}
+          </tbody>
+        </table>
+      </div>
+      <button
+        type="button"
+        class="secondary"
+        onClick={() =>
+          update((f) => {
+            const last = f.measurements.at(-1);
+            f.measurements.push({ from_id: last ? last.to_id : (f.origin_landmark ?? Number.NaN), to_id: Number.NaN, dx: Number.NaN, dy: Number.NaN });
+          })
+        }
+      >
+        Add measurement
+      </button>
+      <h3>Computed landmark positions</h3>
+      <div class="table-wrap">
+        <table data-testid="computed-positions">
+          <thead>
+            <tr>
+              <th scope="col">Landmark</th>
+              <th scope="col">x (m)</th>
+              <th scope="col">y (m)</th>
+            </tr>
+          </thead>
+          <tbody>
+            {[...solution.positions.entries()]
+              .sort((a, b) => a[0] - b[0])
+              .map(([id, p]) => (
+                <tr key={id} data-landmark-id={id}>
+                  <td>
+                    {id}
+                    {id === solution.origin ? " (origin)" : ""}
+                  </td>
+                  <td data-testid="pos-x">{fmt(p.x)}</td>
+                  <td data-testid="pos-y">{fmt(p.y)}</td>
+                </tr>
+              ))}
+          </tbody>
+        </table>
+      </div>
+    </div>
+  );
+}
+
+// ---------- import / export ----------
+
+function SheetTools({ onImported }: { onImported: (floors: Record<string, Partial<Floor>>) => void }) {
+  const [file, setFile] = useState<File | null>(null);
+  const [problems, setProblems] = useState<Problem[]>([]);
+  const [message, setMessage] = useState<{ ok: boolean; text: string } | null>(null);
+
+  async function importSheet(e: Event) {
+    e.preventDefault();
+    if (!file) return;
+    const form = new FormData();
+    form.append("file", file);
+    setProblems([]);
+    try {
+      const r = await api<{ floors: Record<string, Partial<Floor>> }>("/map/sheet", { method: "POST", body: form });
+      onImported(r.floors ?? {});
+      const n = Object.keys(r.floors ?? {}).length;
+      setMessage({ ok: true, text: `Imported ${file.name}: ${n} floor(s). Review, then Save map to keep it.` });
+    } catch (err) {
+      setProblems(err instanceof ApiError ? err.problems : []);
+      setMessage({ ok: false, text: `Import failed: ${errorMessage(err)}. Nothing was changed.` });
+    }
+  }
+
+  async function exportSheet(format: "csv" | "xlsx") {
+    try {
+      const res = await fetch(`${API}/map/sheet?format=${format}`, {
+        headers: { Authorization: `Bearer ${getSession()?.token ?? ""}` },
+      });
+      if (!res.ok) throw new Error(`HTTP ${res.status}`);
+      const url = URL.createObjectURL(await res.blob());
+      const a = document.createElement("a");
+      a.href = url;
+      a.download = `labfleet-map.${format}`;
+      document.body.appendChild(a);
+      a.click();
+      a.remove();
+      setTimeout(() => URL.revokeObjectURL(url), 10_000);
+    } catch (err) {
+      setMessage({ ok: false, text: `Export failed: ${errorMessage(err)}` });
+    }
+  }
+
+  return (
+    <section class="card" aria-labelledby="sheet-title">
+      <h2 id="sheet-title">Survey sheet</h2>
+      <form class="row" onSubmit={importSheet}>
+        <div class="field grow">
+          <label for="sheet-file">Sheet file (CSV or XLSX)</label>
+          <input
+            id="sheet-file"
+            type="file"
+            accept=".csv,.xlsx,text/csv,application/vnd.openxmlformats-officedocument.spreadsheetml.sheet"
+            onChange={(e) => setFile(e.currentTarget.files?.[0] ?? null)}
+          />
+        </div>
+        <div class="field end">
+          <button type="submit" disabled={!file}>
+            Import
+          </button>
+        </div>
+        <div class="field end">
+          <button type="button" class="secondary" onClick={() => exportSheet("csv")}>
+            Export CSV
+          </button>
+        </div>
+        <div class="field end">
+          <button type="button" class="secondary" onClick={() => exportSheet("xlsx")}>
+            Export XLSX
+          </button>
+        </div>
+      </form>
+      {message && (
+        <p role="status" class={message.ok ? "ok" : "error"} data-testid="import-result">
+          {message.text}
+        </p>
+      )}
+      {problems.length > 0 && (
+        <ul class="problems" data-testid="import-problems">
+          {problems.map((p, i) => (
+            <li key={i} data-row={p.row}>
+              {p.row !== undefined ? `Row ${p.row}` : "Sheet"}
+              {p.column ? `, column ${p.column}` : ""}: {p.message}
+            </li>
+          ))}
+        </ul>
+      )}
+    </section>
+  );
+}
+
+// ---------- versions ----------
+
+function Versions({ current, reloadKey }: { current: number | null; reloadKey: number }) {
+  const live = useLive();
+  const versions = useApi<MapVersion[]>("/map/versions", [reloadKey, live.mapVersion]);
+  const robots = Object.values(live.robots).sort((a, b) => a.id.localeCompare(b.id));
+  return (
+    <div class="two-col">
+      <section class="card" aria-labelledby="versions-title">
+        <h2 id="versions-title">Map versions</h2>
+        {versions.error && <p class="error">{versions.error}</p>}
+        <div class="table-wrap short">
+          <table data-testid="versions-table">
+            <thead>
+              <tr>
+                <th scope="col">Version</th>
+                <th scope="col">Saved</th>
+                <th scope="col">By</th>
+                <th scope="col">Note</th>
+              </tr>
+            </thead>
+            <tbody>
+              {(versions.data ?? [])
+                .slice()
+                .sort((a, b) => b.version - a.version)
+                .map((v) => (
+                  <tr key={v.version} data-version={v.version} class={v.version === current ? "selected" : ""}>
+                    <td>{v.version}</td>
+                    <td>{formatTime(v.created_at)}</td>
+                    <td>{v.created_by ?? "—"}</td>
+                    <td>{v.note || ""}</td>
+                  </tr>
+                ))}
+            </tbody>
+          </table>
+        </div>
+      </section>
+      <section class="card" aria-labelledby="robot-versions-title">
+        <h2 id="robot-versions-title">Robots' map versions</h2>
+        <table data-testid="robot-map-versions">
+          <thead>
+            <tr>
+              <th scope="col">Robot</th>
+              <th scope="col">Map version</th>
+              <th scope="col">State</th>
+            </tr>
+          </thead>
+          <tbody>
+            {robots.map((r) => (
+              <tr key={r.id} data-robot-id={r.id} data-map-version={r.map_version ?? ""}>
+                <td>{r.id}</td>
+                <td>{r.map_version ?? "—"}</td>
+                <td>{!r.connected ? "disconnected" : r.map_version === current ? "up to date" : "behind"}</td>
+              </tr>
+            ))}
+          </tbody>
+        </table>
+      </section>
+    </div>
+  );
+}
+
+// ---------- the page ----------
+
+export function MapEditorPage(_props: { session: Session }) {
+  const live = useLive();
+  const [base, setBase] = useState<MapVersion | null>(null);
+  const [draft, setDraft] = useState<Building | null>(null);
+  const [loadError, setLoadError] = useState<string | null>(null);
+  const [floorNo, setFloorNo] = useState<number | null>(null);
+  const [tab, setTab] = useState<Tab>("measurements");
+  const [selected, setSelected] = useState<{ kind: PlanKind; id: string } | null>(null);
+  const [selectedRow, setSelectedRow] = useState<number | null>(null);
+  const [follow, setFollow] = useState(true);
+  const [note, setNote] = useState("");
+  const [problems, setProblems] = useState<Problem[]>([]);
+  const [saveMessage, setSaveMessage] = useState<{ ok: boolean; text: string } | null>(null);
+  const [dirty, setDirty] = useState(false);
+  const [saving, setSaving] = useState(false);
+  const [versionsKey, setVersionsKey] = useState(0);
+
+  async function load() {
+    try {
+      const v = await api<MapVersion>("/map");
+      setBase(v);
+      setDraft(clone(v.building!));
+      setDirty(false);
+      setProblems([]);
+      setLoadError(null);
+    } catch (e) {
+      setLoadError(errorMessage(e));
+    }
+  }
+  useEffect(() => {
+    void load();
+  }, []);
+
+  const floor = draft?.floors.find((f) => f.number === floorNo) ?? draft?.floors[0] ?? null;
+  const solution = useMemo(() => (floor ? solveFloor(floor) : null), [floor]);
+
+  /** Applies a change to the selected floor of a copy of the draft. */
+  function update(fn: (f: Floor) => void) {
+    if (!draft || !floor) return;
+    const next = clone(draft);
+    const f = next.floors.find((x) => x.number === floor.number)!;
+    fn(f);
+    if (follow) applySurvey(f);
+    setDraft(next);
+    setDirty(true);
+  }
+
+  function importFloors(floors: Record<string, Partial<Floor>>) {
+    if (!draft) return;
+    const next = clone(draft);
+    for (const [key, part] of Object.entries(floors)) {
+      const number = part.number ?? Number(key);
+      let f = next.floors.find((x) => x.number === number);
+      if (!f) {
+        f = { number, name: `Floor ${number}`, elevation: 0, reference: { x: 0, y: 0 }, origin_landmark: null,
+          landmarks: [], measurements: [], nodes: [], paths: [], stations: [], doors: [] };
+        next.floors.push(f);
+      }
+      Object.assign(f, part, { number });
+      if (follow) applySurvey(f);
+    }
+    next.floors.sort((a, b) => a.number - b.number);
+    setDraft(next);
+    setDirty(true);
+  }
+
+  async function save() {
+    if (!draft) return;
+    const incomplete = draft.floors.flatMap((f) =>
+      f.measurements
+        .map((m, i) => ({ m, i }))
+        .filter(({ m }) => ![m.from_id, m.to_id, m.dx, m.dy].every(Number.isFinite))
+        .map(({ i }) => `floor ${f.number} measurement row ${i + 1}`),
+    );
+    if (incomplete.length) {
+      setSaveMessage({ ok: false, text: `Not saved: incomplete ${incomplete.join(", ")}.` });
+      return;
+    }
+    setSaving(true);
+    try {
+      const v = await api<MapVersion>("/map", { method: "PUT", json: { building: draft, note } });
+      setSaveMessage({ ok: true, text: `Saved map version ${v.version}.` });
+      setProblems([]);
+      setNote("");
+      setBase({ ...v, building: v.building ?? draft });
+      setDirty(false);
+      setVersionsKey((k) => k + 1);
+    } catch (e) {
+      setProblems(e instanceof ApiError ? e.problems : []);
+      setSaveMessage({ ok: false, text: `Not saved: ${errorMessage(e)}` });
+    } finally {
+      setSaving(false);
+    }
+  }
+
+  if (loadError) return <p class="error">Map: {loadError}</p>;
+  if (!draft || !floor || !solution) return <p>Loading map…</p>;
+
+  const highlight = new Set<string>();
+  if (selected) highlight.add(`${selected.kind}:${selected.id}`);
+  if (tab === "measurements" && selectedRow !== null && floor.measurements[selectedRow]) {
+    highlight.add(`landmark:${floor.measurements[selectedRow].from_id}`);
+    highlight.add(`landmark:${floor.measurements[selectedRow].to_id}`);
+  }
+  const solved = new Set(solution.positions.keys());
+  const nodeIds = floor.nodes.map((n) => n.id);
+  const pathIds = floor.paths.map((p) => p.id);
+  const select = (kind: PlanKind) => (id: string) => setSelected({ kind, id });
+  const setField =
+    (list: "landmarks" | "nodes" | "paths" | "stations" | "doors") => (i: number, key: string, value: unknown) =>
+      update((f) => {
+        (f[list][i] as unknown as Record<string, unknown>)[key] = value;
+      });
+  const del = (list: "landmarks" | "nodes" | "paths" | "stations" | "doors") => (i: number) =>
+    update((f) => void f[list].splice(i, 1));
+  const floorIndex = draft.floors.indexOf(floor);
+  const KIND_OF_TAB: Record<Tab, string | null> = {
+    measurements: "measurement", landmarks: "landmark", nodes: "node", paths: "path", stations: "station", doors: "door", floor: null,
+  };
+  const tabProblems = (t: Tab) =>
+    problems.filter((p) => {
+      const at = target(p.element);
+      const onFloor = at.floorIndex !== null ? at.floorIndex === floorIndex : at.floor === null || at.floor === floor.number;
+      return onFloor && (KIND_OF_TAB[t] === null ? at.kind === null || at.kind === "elevator" : at.kind === KIND_OF_TAB[t]);
+    }).length;
+  const newerOnServer = live.mapVersion !== null && base !== null && live.mapVersion > base.version;
+
+  return (
+    <div class="page map-page">
+      <div class="page-head">
+        <h1>Map editor</h1>
+        <span class="muted" data-testid="map-base-version">
+          {draft.name} · editing version {base?.version ?? "—"}
+          {dirty ? " · unsaved changes" : ""}
+        </span>
+      </div>
+      {newerOnServer && (
+        <p class="warn" role="status">
+          Version {live.mapVersion} was saved meanwhile.{" "}
+          <button type="button" class="secondary small" onClick={() => void load()}>
+            Load version {live.mapVersion}
+          </button>
+        </p>
+      )}
+      <div class="toolbar">
+        <div class="field inline">
+          <label for="map-floor">Floor</label>
+          <select
+            id="map-floor"
+            value={floor.number}
+            onChange={(e) => {
+              setFloorNo(Number(e.currentTarget.value));
+              setSelected(null);
+              setSelectedRow(null);
+            }}
+          >
+            {draft.floors.map((f) => (
+              <option value={f.number} key={f.number}>
+                {f.name || `Floor ${f.number}`}
+              </option>
+            ))}
+          </select>
+        </div>
+        <div class="field inline">
+          <input id="map-follow" type="checkbox" checked={follow} onChange={(e) => setFollow(e.currentTarget.checked)} />
+          <label for="map-follow">Landmark positions follow measurements</label>
+        </div>
+        <div class="field inline grow">
+          <label for="map-note">Version note</label>
+          <input id="map-note" value={note} onInput={(e) => setNote(e.currentTarget.value)} />
+        </div>
+        <button type="button" onClick={save} disabled={saving}>
+          Save map
+        </button>
+        {dirty && (
+          <ConfirmButton label="Discard changes" question="Discard all unsaved changes?" confirmLabel="Discard" onConfirm={() => void load()} />
+        )}
+      </div>
+      {saveMessage && (
+        <p role="status" class={saveMessage.ok ? "ok" : "error"} data-testid="save-result">
+          {saveMessage.text}
+        </p>
+      )}
+      {problems.length > 0 && (
+        <ul class="problems" data-testid="save-problems" aria-label="Validation problems">
+          {problems.map((p, i) => (
+            <li key={i}>
+              {p.element ? <code>{p.element}</code> : null} {p.message}
+            </li>
+          ))}
+        </ul>
+      )}
+      <div class="editor-grid">
+        <section class="card plan-card" aria-labelledby="editor-plan-title">
+          <h2 id="editor-plan-title">Plan of {floor.name || `floor ${floor.number}`}</h2>
+          <Plan
+            floor={floor}
+            elevators={draft.elevators}
+            robots={Object.values(live.robots)}
+            highlight={highlight}
+            onSelect={(kind, id) => {
+              setSelected({ kind, id });
+              setTab(TAB_OF[kind]);
+            }}
+          />
+          <PlanLegend />
+        </section>
+        <section class="card forms-card" aria-label="Edit floor">
+          <div class="tabs" role="tablist" aria-label="What to edit">
+            {TABS.map((t) => (
+              <button
+                type="button"
+                role="tab"
+                key={t.id}
+                id={`tab-${t.id}`}
+                aria-selected={tab === t.id}
+                class={tab === t.id ? "tab active" : "tab"}
+                onClick={() => setTab(t.id)}
+              >
+                {t.title}
+                {t.id !== "floor" ? ` (${floor[t.id].length})` : ""}
+                {tabProblems(t.id) > 0 && <span class="tab-problems" aria-label={`${tabProblems(t.id)} problems`}> ⚠ {tabProblems(t.id)}</span>}
+              </button>
+            ))}
+          </div>
+          <div role="tabpanel" aria-labelledby={`tab-${tab}`}>
+            {tab === "measurements" && (
+              <MeasurementsTable
+                floor={floor}
+                floorIndex={floorIndex}
+                problems={problems}
+                solution={solution}
+                selectedRow={selectedRow}
+                onSelectRow={setSelectedRow}
+                update={update}
+              />
+            )}
+            {tab === "landmarks" && (
+              <EntityTable
+                kind="landmark"
+                noun="landmark"
+                rows={floor.landmarks as unknown as Record<string, unknown>[]}
+                note={follow ? "x and y of landmarks reached by measurements are computed (Measurements tab)." : undefined}
+                cols={[
+                  { key: "id", label: "ID", type: "number" },
+                  { key: "x", label: "x (m)", type: "number", readOnly: (r) => follow && solved.has(r.id as number) },
+                  { key: "y", label: "y (m)", type: "number", readOnly: (r) => follow && solved.has(r.id as number) },
+                  { key: "orientation", label: "Orientation θR (°)", type: "number" },
+                  { key: "height", label: "Height (m)", type: "number" },
+                ]}
+                selected={selected?.kind === "landmark" ? selected.id : null}
+                problems={problems}
+                floor={floor}
+                floorIndex={floorIndex}
+                onSelect={select("landmark")}
+                onChange={setField("landmarks")}
+                onDelete={del("landmarks")}
+                onAdd={() =>
+                  update((f) => {
+                    const id = Math.max(0, ...draft.floors.flatMap((x) => x.landmarks.map((l) => l.id))) + 1;
+                    f.landmarks.push({ id, x: 0, y: 0, orientation: 0, height: 2.4 });
+                  })
+                }
+              />
+            )}
+            {tab === "nodes" && (
+              <EntityTable
+                kind="node"
+                noun="node"
+                rows={floor.nodes as unknown as Record<string, unknown>[]}
+                cols={[
+                  { key: "id", label: "ID", type: "text" },
+                  { key: "x", label: "x (m)", type: "number" },
+                  { key: "y", label: "y (m)", type: "number" },
+                  { key: "kind", label: "Kind", type: "select", options: ["key", "station", "charger", "elevator_entry", "door"] },
+                ]}
+                selected={selected?.kind === "node" ? selected.id : null}
+                problems={problems}
+                floor={floor}
+                floorIndex={floorIndex}
+                onSelect={select("node")}
+                onChange={setField("nodes")}
+                onDelete={del("nodes")}
+                onAdd={() => update((f) => void f.nodes.push({ id: `f${f.number}_n${f.nodes.length + 1}`, x: 0, y: 0, kind: "key" }))}
+              />
+            )}
+            {tab === "paths" && (
+              <EntityTable
+                kind="path"
+                noun="path"
+                rows={floor.paths as unknown as Record<string, unknown>[]}
+                note="Nodes: the path's node ids in order, separated by commas."
+                cols={[
+                  { key: "id", label: "ID", type: "text" },
+                  { key: "kind", label: "Kind", type: "select", options: ["backbone", "subpath", "elevator"] },
+                  { key: "nodes", label: "Nodes", type: "list" },
+                ]}
+                selected={selected?.kind === "path" ? selected.id : null}
+                problems={problems}
+                floor={floor}
+                floorIndex={floorIndex}
+                onSelect={select("path")}
+                onChange={setField("paths")}
+                onDelete={del("paths")}
+                onAdd={() =>
+                  update((f) => void f.paths.push({ id: `f${f.number}_p${f.paths.length + 1}`, kind: "subpath", nodes: nodeIds.slice(0, 2) }))
+                }
+              />
+            )}
+            {tab === "stations" && (
+              <EntityTable
+                kind="station"
+                noun="station"
+                rows={floor.stations as unknown as Record<string, unknown>[]}
+                cols={[
+                  { key: "id", label: "ID", type: "text" },
+                  { key: "name", label: "Name", type: "text" },
+                  { key: "kind", label: "Kind", type: "select", options: ["lab", "grasp", "place", "charger"] },
+                  { key: "node", label: "Node", type: "select", options: nodeIds },
+                  { key: "heading", label: "Heading (°)", type: "number" },
+                ]}
+                selected={selected?.kind === "station" ? selected.id : null}
+                problems={problems}
+                floor={floor}
+                floorIndex={floorIndex}
+                onSelect={select("station")}
+                onChange={setField("stations")}
+                onDelete={del("stations")}
+                onAdd={() =>
+                  update(
+                    (f) =>
+                      void f.stations.push({ id: `st_new_${f.stations.length + 1}`, name: "New station", kind: "lab", node: nodeIds[0] ?? "", heading: 0 }),
+                  )
+                }
+              />
+            )}
+            {tab === "doors" && (
+              <EntityTable
+                kind="door"
+                noun="door"
+                rows={floor.doors as unknown as Record<string, unknown>[]}
+                cols={[
+                  { key: "id", label: "ID", type: "text" },
+                  { key: "path", label: "Path", type: "select", options: pathIds },
+                  { key: "a", label: "Node a", type: "select", options: nodeIds },
+                  { key: "b", label: "Node b", type: "select", options: nodeIds },
+                  { key: "controller", label: "Controller host:port", type: "text" },
+                ]}
+                selected={selected?.kind === "door" ? selected.id : null}
+                problems={problems}
+                floor={floor}
+                floorIndex={floorIndex}
+                onSelect={select("door")}
+                onChange={setField("doors")}
+                onDelete={del("doors")}
+                onAdd={() =>
+                  update(
+                    (f) =>
+                      void f.doors.push({ id: `door_${f.doors.length + 1}`, path: pathIds[0] ?? "", a: nodeIds[0] ?? "", b: nodeIds[1] ?? "", controller: null }),
+                  )
+                }
+              />
+            )}
+            {tab === "floor" && <FloorForm floor={floor} floorIndex={floorIndex} draft={draft} update={update} problems={problems} />}
+          </div>
+        </section>
+      </div>
+      <SheetTools onImported={importFloors} />
+      <Versions current={base?.version ?? null} reloadKey={versionsKey} />
+    </div>
+  );
+}
+
+function FloorForm(props: { floor: Floor; floorIndex: number; draft: Building; update: (fn: (f: Floor) => void) => void; problems: Problem[] }) {
+  const { floor, draft, update, problems } = props;
+  const elevators = draft.elevators.filter((e) => e.entries[String(floor.number)] !== undefined);
+  return (
+    <div class="floor-form">
+      <ProblemNote problems={floorProblems(problems, floor, props.floorIndex)} />
+      <div class="row">
+        <div class="field">
+          <label for="floor-name">Name</label>
+          <input id="floor-name" value={floor.name} onInput={(e) => update((f) => void (f.name = e.currentTarget.value))} />
+        </div>
+        <div class="field narrow">
+          <label for="floor-elevation">Elevation (m)</label>
+          <NumberInput id="floor-elevation" value={floor.elevation} onChange={(v) => update((f) => void (f.elevation = v))} />
+        </div>
+        <div class="field narrow">
+          <label for="floor-ref-x">Reference X_rF (m)</label>
+          <NumberInput id="floor-ref-x" value={floor.reference.x} onChange={(v) => update((f) => void (f.reference.x = v))} />
+        </div>
+        <div class="field narrow">
+          <label for="floor-ref-y">Reference Y_rF (m)</label>
+          <NumberInput id="floor-ref-y" value={floor.reference.y} onChange={(v) => update((f) => void (f.reference.y = v))} />
+        </div>
+        <div class="field narrow">
+          <label for="floor-origin">Origin landmark</label>
+          <NumberInput
+            id="floor-origin"
+            value={floor.origin_landmark ?? Number.NaN}
+            onChange={(v) => update((f) => void (f.origin_landmark = Number.isFinite(v) ? v : null))}
+          />
+        </div>
+      </div>
+      <h3>Elevators on this floor</h3>
+      <ul>
+        {elevators.map((e) => (
+          <li key={e.id}>
+            {e.name || e.id}: entry node <code>{e.entries[String(floor.number)]}</code>, cabin landmark {e.cabin_landmark}
+            <ProblemNote problems={problems.filter((p) => p.element === `elevator ${e.id}`)} />
+          </li>
+        ))}
+        {!elevators.length && <li class="muted">None.</li>}
+      </ul>
+    </div>
+  );
+}

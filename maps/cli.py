@@ -1,0 +1,234 @@
+"""`labfleet map ...`: validate, locate, survey, stats, export and schema for map files.
+
+Exit codes: 0 success; 1 the map, sheet or line has problems (each printed); 2 usage.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import sys
+from collections import defaultdict
+
+from maps.index import BuildingIndex
+from maps.io import MapFileError, load_building, save_building
+from maps.model import Building, Floor, Landmark
+from maps.schema import write_building_json_schema
+from maps.sheets import SheetError, SheetRow, read_sheet, rows_from_building, write_sheet
+from maps.stats import format_path_counts, path_counts
+from maps.survey import SurveyError, SurveyResult, solve_survey
+from maps.validation import DEFAULT_COVERAGE_RADIUS_M, validate
+
+
+def _load(path: str) -> Building | None:
+    try:
+        return load_building(path)
+    except MapFileError as exc:
+        for problem in exc.problems:
+            print(problem, file=sys.stderr)
+        return None
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    building = _load(args.file)
+    if building is None:
+        return 1
+    problems = validate(building, coverage_radius_m=args.radius)
+    for problem in problems:
+        print(f"{args.file}: {problem}")
+    if problems:
+        print(f"{len(problems)} problem(s)", file=sys.stderr)
+        return 1
+    floors = len(building.floors)
+    landmarks = sum(len(f.landmarks) for f in building.floors)
+    stations = sum(len(f.stations) for f in building.floors)
+    print(f"{args.file}: ok ({floors} floors, {landmarks} landmarks, {stations} stations)")
+    return 0
+
+
+def cmd_locate(args: argparse.Namespace) -> int:
+    from robot_agent.localization import Localizer  # the agent's localization (3.2)
+
+    building = _load(args.map)
+    if building is None:
+        return 1
+    localizer = Localizer(BuildingIndex(building))
+    result = localizer.update(args.line, floor_hint=args.floor, planned_next_landmark=args.next)
+    if result.pose is None:
+        print(f"no pose: {result.status}: {result.detail}", file=sys.stderr)
+        return 1
+    print(json.dumps(result.pose.model_dump()))
+    return 0
+
+
+def _survey_floor(
+    number: int, rows: list[SheetRow], base: Floor | None
+) -> tuple[Floor, SurveyResult]:
+    orientation: dict[int, float] = {}
+    if base is not None:
+        orientation.update({lm.id: lm.orientation for lm in base.landmarks})
+    for r in rows:
+        if r.orientation is not None:
+            orientation[r.measurement.to_id] = r.orientation
+    base_xy = {lm.id: (lm.x, lm.y) for lm in base.landmarks} if base else {}
+    origin = base.origin_landmark if base and base.origin_landmark is not None else None
+    if origin is None:
+        origin = rows[0].measurement.from_id
+    result = solve_survey(
+        {lid: orientation.get(lid, 0.0) for lid in orientation},
+        [r.measurement for r in rows],
+        origin,
+        base_xy.get(origin, (0.0, 0.0)),
+    )
+    heights = {lm.id: lm.height for lm in base.landmarks} if base else {}
+    landmarks = [
+        Landmark(
+            id=lm.id,
+            x=lm.x,
+            y=lm.y,
+            orientation=lm.orientation,
+            height=heights.get(lm.id, lm.height),
+        )
+        for lm in result.landmarks()
+    ]
+    if base is not None:
+        # Landmarks of the base map the sheet does not mention stay as they were.
+        surveyed = {lm.id for lm in landmarks}
+        landmarks += [lm for lm in base.landmarks if lm.id not in surveyed]
+        floor = base.model_copy(deep=True)
+    else:
+        floor = Floor(number=number, name=f"floor {number}")
+    floor.origin_landmark = origin
+    floor.landmarks = landmarks
+    floor.measurements = [r.measurement for r in rows]
+    return floor, result
+
+
+def cmd_survey(args: argparse.Namespace) -> int:
+    try:
+        rows = read_sheet(args.sheet)
+    except SheetError as exc:
+        for problem in exc.problems:
+            print(f"{args.sheet}: {problem}", file=sys.stderr)
+        return 1
+    base = None
+    if args.map:
+        base = _load(args.map)
+        if base is None:
+            return 1
+    by_floor: dict[int, list[SheetRow]] = defaultdict(list)
+    for r in rows:
+        by_floor[r.floor].append(r)
+    base_floors = {f.number: f for f in base.floors} if base else {}
+    floors: dict[int, Floor] = dict(base_floors)
+    trouble = 0
+    for number in sorted(by_floor):
+        try:
+            floor, result = _survey_floor(number, by_floor[number], base_floors.get(number))
+        except SurveyError as exc:
+            print(f"floor {number}: {exc}", file=sys.stderr)
+            return 1
+        floors[number] = floor
+        row_of = {id(r.measurement): r.row for r in by_floor[number]}
+        print(
+            f"floor {number}: {len(result.positions)} landmarks from "
+            f"{len(by_floor[number])} measurements, origin {floor.origin_landmark}, "
+            f"noise sigma {result.sigma_m * 100:.2f} cm"
+        )
+        outliers = {id(m) for m in result.outliers}
+        for m, residual in result.residuals:
+            flag = "  OUTLIER (left out)" if id(m) in outliers else ""
+            print(
+                f"  row {row_of.get(id(m), '?')}: {m.from_id} -> {m.to_id} "
+                f"residual {residual * 100:.2f} cm{flag}"
+            )
+        for lid in result.disconnected:
+            print(f"  landmark {lid}: not linked to the origin by any measurement")
+        trouble += len(result.outliers) + len(result.disconnected)
+    name = base.name if base else pathlib.Path(args.sheet).stem
+    elevators = base.elevators if base else []
+    building = Building(name=name, floors=[floors[n] for n in sorted(floors)], elevators=elevators)
+    save_building(building, args.out)
+    print(f"wrote {args.out}")
+    return 1 if trouble else 0
+
+
+def cmd_stats(args: argparse.Namespace) -> int:
+    building = _load(args.file)
+    if building is None:
+        return 1
+    print(format_path_counts(path_counts(building)))
+    return 0
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    building = _load(args.file)
+    if building is None:
+        return 1
+    try:
+        write_sheet(rows_from_building(building), args.out)
+    except SheetError as exc:
+        print(exc, file=sys.stderr)
+        return 1
+    print(f"wrote {args.out}")
+    return 0
+
+
+def cmd_schema(args: argparse.Namespace) -> int:
+    write_building_json_schema(args.out)
+    print(f"wrote {args.out}")
+    return 0
+
+
+def add_map_commands(subparsers: argparse._SubParsersAction) -> None:
+    """Register the `map` command group on a `labfleet` subparsers object."""
+    group = subparsers.add_parser("map", help="building map files: validate, locate, survey, ...")
+    commands = group.add_subparsers(dest="map_command", metavar="MAP_COMMAND", required=True)
+
+    p = commands.add_parser("validate", help="check a map file; print each problem")
+    p.add_argument("file")
+    p.add_argument(
+        "--radius",
+        type=float,
+        default=DEFAULT_COVERAGE_RADIUS_M,
+        help="landmark coverage radius, metres (default %(default)s)",
+    )
+    p.set_defaults(func=cmd_validate)
+
+    p = commands.add_parser("locate", help="pose from one raw StarGazer line (Algorithm 1)")
+    p.add_argument("--map", required=True, help="building map file")
+    p.add_argument("--floor", type=int, default=None, help="floor the elevator car is at")
+    p.add_argument("--next", type=int, default=None, help="next landmark on the planned path")
+    p.add_argument("line", help="raw serial line, e.g. '~^I2101|+0.00|+10.00|-5.00|240.00`'")
+    p.set_defaults(func=cmd_locate)
+
+    p = commands.add_parser("survey", help="landmark positions from a measurement sheet (eq. 2)")
+    p.add_argument("sheet", help=".csv or .xlsx with floor, from, to, dx, dy, orientation")
+    p.add_argument("--out", required=True, help="map file to write")
+    p.add_argument("--map", default=None, help="base map whose floors get the new positions")
+    p.set_defaults(func=cmd_survey)
+
+    p = commands.add_parser("stats", help="paths to author: backbone method vs static (Table 1)")
+    p.add_argument("file")
+    p.set_defaults(func=cmd_stats)
+
+    p = commands.add_parser("export", help="write the map's measurements as a sheet")
+    p.add_argument("file")
+    p.add_argument("--out", required=True, help=".csv or .xlsx")
+    p.set_defaults(func=cmd_export)
+
+    p = commands.add_parser("schema", help="write the JSON Schema of map files")
+    p.add_argument("--out", required=True)
+    p.set_defaults(func=cmd_schema)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="labfleet")
+    add_map_commands(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

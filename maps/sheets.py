@@ -1,0 +1,207 @@
+"""The survey measurement sheet, as CSV or XLSX, in and out (paper 3.1 used an Excel sheet).
+
+Layout: one header row, then one row per measurement, with the columns `floor, from, to, dx,
+dy, orientation` in any order and any letter case. `dx, dy` are the offset from the `from`
+landmark to the `to` landmark in floor axes, metres (eq. 2); `orientation` is the installed
+orientation of the `to` landmark, degrees (eq. 3; may be empty when not known). Row numbers
+in errors are the sheet's own (the header is row 1). Reading is all or nothing: any bad cell
+raises SheetError listing every problem, and no rows are returned.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import pathlib
+from dataclasses import dataclass
+
+from maps.model import Building, Measurement
+
+COLUMNS = ("floor", "from", "to", "dx", "dy", "orientation")
+
+
+@dataclass(frozen=True, slots=True)
+class SheetProblem:
+    row: int  # sheet row number, header = 1
+    column: str  # column name, "" for the whole row
+    message: str
+
+    def __str__(self) -> str:
+        where = f"row {self.row}" + (f", column {self.column}" if self.column else "")
+        return f"{where}: {self.message}"
+
+
+class SheetError(ValueError):
+    """The sheet cannot be read; `problems` names each bad row and column."""
+
+    def __init__(self, problems: list[SheetProblem]) -> None:
+        self.problems = problems
+        super().__init__("; ".join(str(p) for p in problems))
+
+
+@dataclass(frozen=True, slots=True)
+class SheetRow:
+    row: int
+    floor: int
+    measurement: Measurement
+    orientation: float | None  # installed orientation of the `to` landmark
+
+
+def _header(cells: list[object]) -> tuple[dict[str, int], list[SheetProblem]]:
+    names = [str(c).strip().lower() if c is not None else "" for c in cells]
+    position = {name: k for k, name in enumerate(names) if name}
+    missing = [c for c in COLUMNS if c not in position]
+    problems = [SheetProblem(1, c, "column missing from the header row") for c in missing]
+    return position, problems
+
+
+def _integer(value: object) -> int:
+    if isinstance(value, bool):
+        raise ValueError
+    if isinstance(value, int):
+        return value
+    number = float(str(value).strip())
+    if not number.is_integer():
+        raise ValueError
+    return int(number)
+
+
+def _number(value: object) -> float:
+    if isinstance(value, bool):
+        raise ValueError
+    number = float(str(value).strip().replace(",", ".")) if isinstance(value, str) else float(value)  # type: ignore[arg-type]
+    if not math.isfinite(number):
+        raise ValueError
+    return number
+
+
+def _blank(value: object) -> bool:
+    return value is None or (isinstance(value, str) and not value.strip())
+
+
+def rows_from_cells(table: list[list[object]]) -> list[SheetRow]:
+    """Rows from a table of cells whose first row is the header; raises SheetError."""
+    if not table:
+        raise SheetError([SheetProblem(1, "", "the sheet is empty; expected a header row")])
+    position, problems = _header(table[0])
+    if problems:
+        raise SheetError(problems)
+    rows: list[SheetRow] = []
+    for number, cells in enumerate(table[1:], start=2):
+        if all(_blank(c) for c in cells):
+            continue
+
+        def cell(name: str, cells: list[object] = cells) -> object:
+            k = position[name]
+            return cells[k] if k < len(cells) else None
+
+        values: dict[str, object] = {}
+        for name, parse, kind in (
+            ("floor", _integer, "an integer floor number"),
+            ("from", _integer, "a landmark ID (integer)"),
+            ("to", _integer, "a landmark ID (integer)"),
+            ("dx", _number, "a number (metres)"),
+            ("dy", _number, "a number (metres)"),
+            ("orientation", _number, "a number (degrees) or empty"),
+        ):
+            raw = cell(name)
+            if _blank(raw):
+                if name == "orientation":
+                    values[name] = None
+                    continue
+                problems.append(SheetProblem(number, name, f"empty; expected {kind}"))
+                continue
+            try:
+                values[name] = parse(raw)
+            except (TypeError, ValueError):
+                problems.append(SheetProblem(number, name, f"{raw!r} is not {kind}"))
+        if any(p.row == number for p in problems):
+            continue
+        for name in ("from", "to"):
+            if not 0 <= values[name] <= 65535:  # type: ignore[operator]
+                problems.append(SheetProblem(number, name, "landmark ID out of 0..65535"))
+        if values["from"] == values["to"]:
+            problems.append(SheetProblem(number, "to", "a measurement needs two landmarks"))
+        if any(p.row == number for p in problems):
+            continue
+        rows.append(
+            SheetRow(
+                row=number,
+                floor=values["floor"],  # type: ignore[arg-type]
+                measurement=Measurement(
+                    from_id=values["from"],  # type: ignore[arg-type]
+                    to_id=values["to"],  # type: ignore[arg-type]
+                    dx=values["dx"],  # type: ignore[arg-type]
+                    dy=values["dy"],  # type: ignore[arg-type]
+                ),
+                orientation=values["orientation"],  # type: ignore[arg-type]
+            )
+        )
+    if problems:
+        raise SheetError(problems)
+    return rows
+
+
+def read_sheet(path: str | pathlib.Path) -> list[SheetRow]:
+    """Read a measurement sheet (.csv, or .xlsx: the first worksheet); raises SheetError."""
+    path = pathlib.Path(path)
+    suffix = path.suffix.lower()
+    try:
+        if suffix == ".csv":
+            with path.open(newline="", encoding="utf-8-sig") as handle:
+                table: list[list[object]] = [list(r) for r in csv.reader(handle)]
+        elif suffix in (".xlsx", ".xlsm"):
+            import openpyxl
+
+            book = openpyxl.load_workbook(path, read_only=True, data_only=True)
+            try:
+                table = [list(r) for r in book.worksheets[0].iter_rows(values_only=True)]
+            finally:
+                book.close()
+        else:
+            raise SheetError(
+                [SheetProblem(0, "", f"unknown sheet type {suffix!r}; use .csv or .xlsx")]
+            )
+    except OSError as exc:
+        raise SheetError([SheetProblem(0, "", f"cannot read {path}: {exc}")]) from None
+    except SheetError:
+        raise
+    except Exception as exc:  # openpyxl raises many kinds for a broken file
+        raise SheetError([SheetProblem(0, "", f"cannot read {path} as XLSX: {exc}")]) from None
+    return rows_from_cells(table)
+
+
+def rows_from_building(building: Building) -> list[SheetRow]:
+    """The building's measurements as sheet rows (orientation of each `to` landmark)."""
+    rows: list[SheetRow] = []
+    for floor in building.floors:
+        orientation = {lm.id: lm.orientation for lm in floor.landmarks}
+        for m in floor.measurements:
+            rows.append(SheetRow(len(rows) + 2, floor.number, m, orientation.get(m.to_id)))
+    return rows
+
+
+def write_sheet(rows: list[SheetRow], path: str | pathlib.Path) -> None:
+    """Write rows in the sheet layout, as CSV or XLSX by the file's suffix."""
+    path = pathlib.Path(path)
+    table: list[list[object]] = [list(COLUMNS)]
+    for r in rows:
+        m = r.measurement
+        table.append([r.floor, m.from_id, m.to_id, m.dx, m.dy, r.orientation])
+    suffix = path.suffix.lower()
+    if suffix == ".csv":
+        with path.open("w", newline="", encoding="utf-8") as handle:
+            writer = csv.writer(handle)
+            for line in table:
+                writer.writerow(["" if v is None else v for v in line])
+    elif suffix == ".xlsx":
+        import openpyxl
+
+        book = openpyxl.Workbook()
+        sheet = book.active
+        sheet.title = "measurements"
+        for line in table:
+            sheet.append(line)
+        book.save(path)
+    else:
+        raise SheetError([SheetProblem(0, "", f"unknown sheet type {suffix!r}; use .csv or .xlsx")])

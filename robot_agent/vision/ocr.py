@@ -1,0 +1,160 @@
+"""The OCR engine: rapidocr's bundled ONNX models, loaded once, run on candidate crops.
+
+Only the recogniser runs per candidate (3.4.2: "each extracted candidate passes to OCR"),
+batched, on crops resized to the model's 48 px height and kept narrow, and its output is
+decoded over the characters a floor label can hold, so that a Chinese glyph or a symbol
+never wins over a digit. The text detector is loaded only if a caller asks for it.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+REC_HEIGHT = 48
+# Characters a floor label may contain (upper case after normalisation).
+LABEL_CHARACTERS = "0123456789ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz-"
+
+
+@dataclass(frozen=True)
+class TextRead:
+    """What the recogniser read in one crop and its confidence (mean character probability)."""
+
+    text: str
+    score: float
+
+
+class OcrEngine:
+    """rapidocr's recogniser (and, on demand, its detector), loaded lazily and thread-safely.
+
+    One engine per process is enough: share it (see `shared_engine`). The models ship in
+    the rapidocr wheel, so nothing is downloaded.
+    """
+
+    def __init__(self, max_width: int = 128, batch_size: int = 8) -> None:
+        self._lock = threading.Lock()
+        self._run_lock = threading.Lock()
+        self._ocr = None
+        self._rec_session = None
+        self._allowed: np.ndarray | None = None
+        self._characters: list[str] = []
+        self.max_width = max_width
+        self.batch_size = batch_size
+
+    def _load(self) -> None:
+        if self._rec_session is not None:
+            return
+        with self._lock:
+            if self._rec_session is not None:
+                return
+            from rapidocr import RapidOCR  # heavy import, only when OCR is needed
+
+            ocr = RapidOCR(params={"Global.log_level": "error"})
+            recogniser = ocr._load_rec_model()  # rapidocr's own lazy loader (thread-safe)
+            characters = list(recogniser.postprocess_op.character)
+            allowed = [0] + [i for i, ch in enumerate(characters) if ch in LABEL_CHARACTERS]
+            self._characters = characters
+            self._allowed = np.array(allowed, dtype=np.int64)
+            self._ocr = ocr
+            self._rec_session = recogniser.session
+
+    def warm_up(self) -> None:
+        """Load the models now (else the first call pays ~1 s)."""
+        self._load()
+        self.read([np.full((REC_HEIGHT, REC_HEIGHT, 3), 255, np.uint8)])
+
+    def _prepare(self, crop: np.ndarray, width: int) -> np.ndarray:
+        h, w = crop.shape[:2]
+        resized_w = int(min(width, max(8, round(REC_HEIGHT * w / max(h, 1)))))
+        if crop.ndim == 2:
+            crop = cv2.cvtColor(crop, cv2.COLOR_GRAY2BGR)
+        resized = cv2.resize(crop, (resized_w, REC_HEIGHT), interpolation=cv2.INTER_LINEAR)
+        # rapidocr's normalisation: (x / 255 - 0.5) / 0.5, zero padding on the right.
+        out = np.zeros((3, REC_HEIGHT, width), np.float32)
+        out[:, :, :resized_w] = resized.transpose(2, 0, 1).astype(np.float32) / 127.5 - 1.0
+        return out
+
+    def read(self, crops: list[np.ndarray]) -> list[TextRead]:
+        """The label text read in each crop (BGR or grayscale), in order."""
+        if not crops:
+            return []
+        self._load()
+        assert self._rec_session is not None and self._allowed is not None
+        widths = [
+            int(
+                min(
+                    self.max_width,
+                    max(REC_HEIGHT, round(REC_HEIGHT * c.shape[1] / max(c.shape[0], 1))),
+                )
+            )
+            for c in crops
+        ]
+        order = np.argsort(widths, kind="stable")
+        results: list[TextRead | None] = [None] * len(crops)
+        for start in range(0, len(crops), self.batch_size):
+            chunk = order[start : start + self.batch_size]
+            # Round the batch width up to a multiple of 16 to reuse ONNX shapes.
+            width = -(-max(widths[i] for i in chunk) // 16) * 16
+            batch = np.stack([self._prepare(crops[i], width) for i in chunk])
+            with self._run_lock:
+                probs = self._rec_session(batch)
+            for i, read in zip(chunk, self._decode(probs), strict=True):
+                results[i] = read
+        return [r for r in results if r is not None]
+
+    def _decode(self, probs: np.ndarray) -> list[TextRead]:
+        """Greedy CTC decoding restricted to label characters."""
+        assert self._allowed is not None
+        restricted = probs[:, :, self._allowed]
+        best = restricted.argmax(axis=2)
+        best_prob = restricted.max(axis=2)
+        reads = []
+        for sequence, confidence in zip(best, best_prob, strict=True):
+            chars: list[str] = []
+            scores: list[float] = []
+            previous = -1
+            for k, p in zip(sequence, confidence, strict=True):
+                if k != previous and k != 0:
+                    chars.append(self._characters[int(self._allowed[k])])
+                    scores.append(float(p))
+                previous = k
+            reads.append(TextRead("".join(chars), float(np.mean(scores)) if scores else 0.0))
+        return reads
+
+    def detect(self, bgr: np.ndarray) -> list[np.ndarray]:
+        """Text boxes (4x2 corner arrays) from rapidocr's detector, for whole-image search."""
+        self._load()
+        assert self._ocr is not None
+        detector = self._ocr._load_det_model()
+        with self._run_lock:
+            result = detector(bgr)
+        return [] if result.boxes is None else list(result.boxes)
+
+    def read_whole_image(self, bgr: np.ndarray) -> list[tuple[np.ndarray, TextRead]]:
+        """The baseline: rapidocr's full pipeline (detect, classify, recognise) on the image."""
+        self._load()
+        assert self._ocr is not None
+        with self._run_lock:
+            result = self._ocr(bgr)
+        if not getattr(result, "txts", None):
+            return []
+        return [
+            (np.asarray(b), TextRead(t, float(s)))
+            for b, t, s in zip(result.boxes, result.txts, result.scores, strict=True)
+        ]
+
+
+_shared: OcrEngine | None = None
+_shared_lock = threading.Lock()
+
+
+def shared_engine() -> OcrEngine:
+    """The process-wide engine (created on first use)."""
+    global _shared
+    with _shared_lock:
+        if _shared is None:
+            _shared = OcrEngine()
+        return _shared
