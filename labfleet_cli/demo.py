@@ -51,13 +51,7 @@ def _run(args: argparse.Namespace) -> int:
         stack.start_server()
         stack.start_sim(robots, speed=args.speed, batteries=DEMO_BATTERIES[: len(robots)])
         for robot_id in robots:
-            if robot_id not in stack.robot_tokens:
-                try:
-                    stack.add_robot(robot_id, stack.sim_robots[robot_id].charger)
-                except Exception:  # already registered in an earlier demo run: rotate token
-                    token = stack.api("POST", f"/robots/{robot_id}/token")["token"]
-                    stack.robot_tokens[robot_id] = token
-            stack.start_agent(robot_id)
+            stack.start_agent(robot_id)  # registers the robot (or rotates its token) first
         stack.wait_for(
             lambda: all(r["connected"] for r in stack.api("GET", "/robots") if r["id"] in robots),
             timeout=60,

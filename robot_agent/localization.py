@@ -120,8 +120,8 @@ class Localizer:
         - `~*DeadZone`` or a missing line (None or empty): counted; the last pose is returned,
           marked inferred;
         - a line that is not StarGazer output: counted, pose None;
-        - only unknown IDs: the reading is taken relative to the last landmark seen or
-          `planned_next_landmark`, whichever gives the pose nearer the last pose (3.2); the
+        - only unknown IDs: the reading is taken relative to `planned_next_landmark` (the
+          landmark coming into view), or without a plan to the last landmark seen (3.2); the
           pose is marked inferred.
         """
         if not line or not line.strip():
@@ -167,11 +167,9 @@ class Localizer:
         if not candidates:
             ids = ", ".join(str(r.landmark_id) for r in readings)
             return LocalizationResult("unknown", None, readings, f"landmark {ids} not in the map")
-        poses = [pose_from_reading(placed, reading) for placed in candidates]
-        if last is not None:
-            pose = min(poses, key=lambda p: math.hypot(p.x - last.x, p.y - last.y))
-        else:
-            pose = poses[0]
+        # The last landmark was read correctly, so an ID that is not in the map is most
+        # likely the next planned landmark coming into view; without a plan, the last one.
+        pose = pose_from_reading(candidates[0], reading)
         pose = pose.model_copy(update={"inferred": True})
         self.inferred += 1
         self.last_pose = pose

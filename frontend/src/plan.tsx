@@ -59,7 +59,7 @@ export function Plan(props: PlanProps) {
       aria-label={props.title ?? `Plan of ${floor.name || `floor ${floor.number}`}`}
       data-testid="floor-plan"
       data-floor={floor.number}
-      style={{ fontSize: `${1.6 * u}px` }}
+      style={{ fontSize: `${1.25 * u}px` }}
     >
       <g class="plan-paths">
         {floor.paths.map((p) => {
@@ -158,7 +158,7 @@ export function Plan(props: PlanProps) {
                 style={{ strokeWidth: 0.3 * u }}
                 marker-end="url(#arrow)"
               />
-              <text x={l.x + 1.2 * u} y={-l.y + 2.2 * u} class="plan-id">
+              <text x={l.x + 1.1 * u} y={-l.y + 2 * u} class="plan-id" style={{ fontSize: `${1.05 * u}px` }}>
                 {l.id}
               </text>
               <title>{`landmark ${l.id} (${l.x.toFixed(2)}, ${l.y.toFixed(2)}) θR ${l.orientation}°`}</title>

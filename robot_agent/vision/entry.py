@@ -85,10 +85,10 @@ def detect_entry_button(
         fill = area / float(w * h)
         if not (settings.landmark_fill_min <= fill <= settings.landmark_fill_max):
             continue
-        # A frame has a hole: its centre must not be landmark-coloured.
-        cu, cv_ = x + w // 2, y + h // 2
-        inner = labels[cv_ - h // 8 : cv_ + h // 8 + 1, cu - w // 8 : cu + w // 8 + 1]
-        if np.mean(inner == index) > 0.2:
+        # A frame has a hole: the middle half of the box (inside the 70 % inner square of the
+        # landmark) must be free of landmark colour. A sticker with a highlight is not.
+        inner = labels[y + h // 4 : y + h - h // 4, x + w // 4 : x + w - w // 4]
+        if np.mean(inner == index) > 0.1:
             continue
         if hls is not None:
             component = labels[y : y + h, x : x + w] == index

@@ -34,7 +34,7 @@ class OcrEngine:
     the rapidocr wheel, so nothing is downloaded.
     """
 
-    def __init__(self, max_width: int = 128, batch_size: int = 8) -> None:
+    def __init__(self, max_width: int = 128, batch_size: int = 32) -> None:
         self._lock = threading.Lock()
         self._run_lock = threading.Lock()
         self._ocr = None

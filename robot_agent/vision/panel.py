@@ -71,7 +71,7 @@ def _block_size(height: int) -> int:
     return max(15, (height // 12) | 1)
 
 
-def text_masks(stretched: np.ndarray, c: int = 14) -> tuple[np.ndarray, np.ndarray]:
+def text_masks(stretched: np.ndarray, c: int = 20) -> tuple[np.ndarray, np.ndarray]:
     """(dark-text mask, bright-text mask) by adaptive threshold: local, so uneven light is fine.
 
     A small median blur first keeps sensor noise (amplified by the stretch) out of the masks.
@@ -199,7 +199,9 @@ def _right_of(label: Box, buttons: list[Box]) -> Box | None:
 def _around(label: Box, buttons: list[Box]) -> Box | None:
     """The smallest button-sized blob that encloses the label (a label on the button)."""
     _, _, w, h = label
-    around = [b for b in buttons if _contains(b, label) and 1.3 * h <= b[3] <= 4.5 * h and b[2] >= 1.2 * w]
+    around = [
+        b for b in buttons if _contains(b, label) and 1.3 * h <= b[3] <= 4.5 * h and b[2] >= 1.2 * w
+    ]
     return min(around, key=lambda b: b[2] * b[3]) if around else None
 
 

@@ -237,7 +237,7 @@ def _apply_lighting(image: np.ndarray, lighting: Lighting, rng: np.random.Genera
     # Colour temperature: warm light boosts red and cuts blue, cool light the reverse.
     w = lighting.warmth
     gains = np.array([1.0 - 0.28 * w, 1.0 + 0.02 * w, 1.0 + 0.28 * w], np.float32)  # B, G, R
-    img = cv2.multiply(img, tuple(float(g) for g in lighting.brightness * gains) + (0.0,))
+    img = cv2.multiply(img, (*(float(g) for g in lighting.brightness * gains), 0.0))
     if lighting.sun_strength > 0:
         # Sunlight through a window: a linear ramp of warm light across the frame.
         xs = np.linspace(-1, 1, WIDTH, dtype=np.float32)[None, :]

@@ -59,11 +59,8 @@ def test_new_version_pushed_to_robots_and_ack_recorded(client) -> None:
     eventually(lambda: client.get("/api/v1/robots/1A", headers=admin).json()["map_version"] == 2)
     assert client.get(f"/api/v1/jobs/{job['id']}", headers=admin).json()["map_version"] == 1
     versions = client.get("/api/v1/map/versions", headers=admin).json()
-    assert [(v["version"], v["created_by"], v["note"]) for v in versions][0] == (
-        2,
-        "admin",
-        "rename",
-    )
+    newest = versions[0]
+    assert (newest["version"], newest["created_by"], newest["note"]) == (2, "admin", "rename")
     assert (
         client.get("/api/v1/map/versions/1", headers=admin).json()["building"]["name"]
         != "CELISCA renamed"

@@ -46,7 +46,7 @@ def test_readings_localize_to_the_truth_within_the_sensor_noise() -> None:
 
     async def scenario() -> None:
         async with running_world(building=building) as (world, info), rmc_client(info) as rmc:
-            for distance, turn in [(0.3, 30.0), (1.6, -75.0), (0.0, 170.0), (2.2, 10.0)]:
+            for distance, turn in [(0.3, 40.0), (0.0, -40.0), (1.5, -120.0), (0.0, 120.0), (2.1, 175.0)]:
                 await rmc.move(distance, 0.8)
                 await rmc.rotate(turn)
                 await world.clock.sleep(0.2)  # a sample taken after the motion ended

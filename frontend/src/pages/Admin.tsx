@@ -79,7 +79,7 @@ function Users({ session }: { session: Session }) {
           <input id="user-name" required value={username} onInput={(e) => setUsername(e.currentTarget.value)} />
         </div>
         <div class="field">
-          <label for="user-password">Password</label>
+          <label for="user-password">New password</label>
           <input
             id="user-password"
             type="password"

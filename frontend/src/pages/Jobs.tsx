@@ -164,6 +164,7 @@ function JobTimeline({ jobId, stations, onClose }: { jobId: number; stations: St
             <time dateTime={ev.ts}>{formatTime(ev.ts)}</time> <strong>{ev.kind}</strong>
             {ev.phase ? ` · ${ev.phase}` : ""}
             {ev.reason ? ` · ${ev.reason}` : ""}
+            {typeof ev.detail === "string" && ev.detail ? <span class="muted"> · {ev.detail}</span> : null}
           </li>
         ))}
       </ol>

@@ -3,6 +3,7 @@
 // key points, paths, stations and doors in forms, the 2D plan highlighting what is edited,
 // CSV/XLSX import and export, Save (a new map version), the versions and robots' versions.
 
+import { Fragment } from "preact";
 import { useEffect, useMemo, useState } from "preact/hooks";
 import { API, api, ApiError, errorMessage, getSession, type Session } from "../api.ts";
 import { ConfirmButton } from "../confirm.tsx";
@@ -172,9 +173,8 @@ function EntityTable(props: {
               const id = String(row.id);
               const probs = problemsFor(props.problems, props.floor, props.floorIndex, kind, id, i);
               return (
-                <>
+                <Fragment key={i}>
                   <tr
-                    key={`${i}`}
                     data-row={i + 1}
                     data-id={id}
                     class={`${props.selected === id ? "selected" : ""}${probs.length ? " has-problem" : ""}`}
@@ -239,13 +239,13 @@ function EntityTable(props: {
                     </td>
                   </tr>
                   {probs.length > 0 && (
-                    <tr class="problem-row" key={`${i}-p`}>
+                    <tr class="problem-row">
                       <td colSpan={props.cols.length + 1}>
                         <ProblemNote problems={probs} />
                       </td>
                     </tr>
                   )}
-                </>
+                </Fragment>
               );
             })}
           </tbody>
@@ -608,7 +608,10 @@ export function MapEditorPage(_props: { session: Session }) {
   function importFloors(floors: Record<string, Partial<Floor>>) {
     if (!draft) return;
     const next = clone(draft);
-    for (const [key, part] of Object.entries(floors)) {
+    for (const [key, value] of Object.entries(floors)) {
+      // a floor's part of the map, or just its sheet rows (measurements, maybe with the
+      // installed orientation of the `to` landmark)
+      const part: Partial<Floor> = Array.isArray(value) ? { measurements: value } : value;
       const number = part.number ?? Number(key);
       let f = next.floors.find((x) => x.number === number);
       if (!f) {
@@ -616,8 +619,14 @@ export function MapEditorPage(_props: { session: Session }) {
           landmarks: [], measurements: [], nodes: [], paths: [], stations: [], doors: [] };
         next.floors.push(f);
       }
+      const rows = (part.measurements ?? []) as (Floor["measurements"][number] & { orientation?: number | null })[];
       Object.assign(f, part, { number });
+      if (part.measurements) f.measurements = rows.map(({ from_id, to_id, dx, dy }) => ({ from_id, to_id, dx, dy }));
       if (follow) applySurvey(f);
+      for (const r of rows) {
+        const lm = f.landmarks.find((l) => l.id === r.to_id);
+        if (lm && typeof r.orientation === "number") lm.orientation = r.orientation;
+      }
     }
     next.floors.sort((a, b) => a.number - b.number);
     setDraft(next);

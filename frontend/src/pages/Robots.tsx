@@ -58,10 +58,11 @@ function RobotDetail({ robot, onClose }: { robot: Robot; onClose: () => void }) 
       <ol class="events" aria-label="Recent events">
         {(events ?? []).map((ev, i) => (
           <li key={`${ev.job_id}-${ev.seq}-${i}`} data-kind={ev.kind}>
-            <time dateTime={ev.ts}>{formatTime(ev.ts)}</time> {ev.job_id !== undefined ? `job ${ev.job_id} · ` : ""}
+            <time dateTime={ev.ts}>{formatTime(ev.ts)}</time> {ev.job_id != null ? `job ${ev.job_id} · ` : ""}
             <strong>{ev.kind}</strong>
             {ev.phase ? ` · ${ev.phase}` : ""}
             {ev.reason ? ` · ${ev.reason}` : ""}
+            {typeof ev.detail === "string" && ev.detail ? <span class="muted"> · {ev.detail}</span> : null}
           </li>
         ))}
         {events && !events.length && <li class="muted">No events yet.</li>}

@@ -1,0 +1,101 @@
+"""Write one picture per vision stage (rendered and real frames) into docs/vision/."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from robot_agent.vision.entry import detect_entry_button, landmark_mask
+from robot_agent.vision.panel import PanelReader, PanelStages
+from robot_agent.vision.render import render_entry_frame, render_panel_frame
+from robot_agent.vision.settings import VisionSettings
+
+REPO = Path(__file__).resolve().parents[1]
+OUT = REPO / "docs" / "vision"
+
+
+def _panel_pictures(
+    reader: PanelReader, image: np.ndarray, floor: str, prefix: str, mirrored: bool = False
+) -> None:
+    stages: list[PanelStages] = []
+    match = reader.find_floor_button(image, floor, mirrored=mirrored, stages=stages)
+    stage = stages[0]
+    cv2.imwrite(str(OUT / f"{prefix}_1_input.png"), image)
+    cv2.imwrite(str(OUT / f"{prefix}_2_stretched.png"), stage.stretched)
+    cv2.imwrite(str(OUT / f"{prefix}_3_dark_mask.png"), stage.dark_mask)
+    cv2.imwrite(str(OUT / f"{prefix}_4_bright_mask.png"), stage.bright_mask)
+    candidates = cv2.cvtColor(stage.stretched, cv2.COLOR_GRAY2BGR)
+    for c, r in zip(stage.candidates, stage.reads, strict=True):
+        x, y, w, h = c.bbox
+        cv2.rectangle(
+            candidates, (x, y), (x + w, y + h), (0, 0, 255) if c.bright_text else (0, 200, 0), 1
+        )
+        if r.score >= reader.settings.ocr_min_score:
+            cv2.putText(
+                candidates,
+                r.text,
+                (x, max(8, y - 2)),
+                cv2.FONT_HERSHEY_SIMPLEX,
+                0.4,
+                (255, 0, 0),
+                1,
+            )
+    cv2.imwrite(str(OUT / f"{prefix}_5_candidates_ocr.png"), candidates)
+    result = image.copy()
+    if match is not None:
+        x, y, w, h = match.bbox
+        cv2.rectangle(result, (x, y), (x + w, y + h), (0, 0, 255), 2)
+        cv2.putText(
+            result,
+            f"{floor}: {match.score:.2f}",
+            (x, max(12, y - 4)),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            0.5,
+            (0, 0, 255),
+            1,
+        )
+    cv2.imwrite(str(OUT / f"{prefix}_6_match.png"), result)
+
+
+def main() -> None:
+    OUT.mkdir(parents=True, exist_ok=True)
+    settings = VisionSettings()
+    image, _, _ = render_entry_frame(3, 0.5, lighting="sunlight")
+    cv2.imwrite(str(OUT / "entry_1_input.png"), image)
+    cv2.imwrite(str(OUT / "entry_2_hls_mask.png"), landmark_mask(image, "hsl", settings))
+    cv2.imwrite(str(OUT / "entry_2b_rgb_mask.png"), landmark_mask(image, "rgb", settings))
+    found = detect_entry_button(image, settings=settings)
+    result = image.copy()
+    if found is not None:
+        x, y, w, h = found.bbox
+        cv2.rectangle(result, (x, y), (x + w, y + h), (0, 0, 255), 2)
+        cv2.drawMarker(
+            result, tuple(round(c) for c in found.center_px), (0, 0, 255), cv2.MARKER_CROSS, 20, 2
+        )
+    cv2.imwrite(str(OUT / "entry_3_detection.png"), result)
+    reader = PanelReader(settings)
+    panel, _, _ = render_panel_frame(
+        11, ["B1", "G", "1", "2", "3", "4", "5", "6"], mirrored=True, lighting="normal"
+    )
+    _panel_pictures(reader, panel, "3", "panel", mirrored=True)
+    dataset = Path(
+        os.environ.get(
+            "LABFLEET_PANEL_DATASET", REPO / ".." / "shared" / "datasets" / "elevator-panels"
+        )
+    )
+    photos = sorted((dataset / "valid" / "images").glob("*.jpg"))
+    if photos:
+        _panel_pictures(
+            PanelReader(VisionSettings(floor_aliases={}), engine=reader.engine),
+            cv2.imread(str(photos[1])),
+            "7",
+            "photo",
+        )
+    print(f"pictures written to {OUT}")
+
+
+if __name__ == "__main__":
+    main()

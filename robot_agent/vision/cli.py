@@ -1,0 +1,132 @@
+"""`labfleet vision ...`: find the entry button or a floor button in an image, print JSON."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any
+
+from robot_agent.vision.entry import detect_entry_button
+from robot_agent.vision.geometry import locate
+from robot_agent.vision.image_io import VisionInputError, load_depth, load_image
+from robot_agent.vision.settings import VisionSettings
+
+EXIT_OK = 0
+EXIT_BAD_INPUT = 2
+
+
+def _not_found() -> dict[str, Any]:
+    return {
+        "found": False,
+        "center_px": None,
+        "bbox": None,
+        "text": None,
+        "score": None,
+        "xyz_m": None,
+    }
+
+
+def _xyz_list(xyz: Any) -> list[float] | None:
+    return None if xyz is None else [round(float(c), 4) for c in xyz]
+
+
+def run_entry_button(args: argparse.Namespace) -> int:
+    """Detect the entry button (3.4.1) and print the JSON result; 2 on bad input."""
+    settings = VisionSettings()
+    try:
+        image = load_image(args.image, settings)
+        depth = load_depth(args.depth, image.shape[:2], settings) if args.depth else None
+    except VisionInputError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    detection = detect_entry_button(image, method=args.method, settings=settings)
+    result = _not_found()
+    if detection is not None:
+        located = locate(*detection.center_px, depth, settings) if depth is not None else None
+        result.update(
+            found=True,
+            center_px=[round(c, 1) for c in detection.center_px],
+            bbox=list(detection.bbox),
+            text="entry",
+            score=round(detection.score, 3),
+            xyz_m=_xyz_list(located[1]) if located else None,
+        )
+    print(json.dumps(result))
+    return EXIT_OK
+
+
+def run_panel(args: argparse.Namespace) -> int:
+    """Find the button of `--floor` on a cabin panel (3.4.2) and print JSON; 2 on bad input."""
+    from robot_agent.vision.panel import PanelReader  # loads OCR only for this command
+
+    settings = VisionSettings()
+    try:
+        image = load_image(args.image, settings)
+        depth = load_depth(args.depth, image.shape[:2], settings) if args.depth else None
+    except VisionInputError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if not args.floor.strip():
+        print("error: --floor must not be empty", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    match = PanelReader(settings).find_floor_button(
+        image, args.floor, mirrored=args.mirrored, layout=args.layout, depth=depth
+    )
+    result = _not_found()
+    if match is not None:
+        result.update(
+            found=True,
+            center_px=[round(c, 1) for c in match.center_px],
+            bbox=list(match.bbox),
+            text=match.text,
+            score=round(match.score, 3),
+            xyz_m=_xyz_list(match.xyz_arm_m),
+        )
+    print(json.dumps(result))
+    return EXIT_OK
+
+
+def add_vision_commands(subparsers: argparse._SubParsersAction) -> None:
+    """Register `vision entry-button` and `vision panel`; each parser sets `func`.
+
+    Both print `{"found", "center_px", "bbox", "text", "score", "xyz_m"}` (xyz in the arm
+    frame, metres, when a depth frame is given) and exit 0 when they ran, 2 for a bad file.
+    """
+    vision = subparsers.add_parser("vision", help="elevator button vision (paper 3.4.1-3.4.2)")
+    commands = vision.add_subparsers(dest="vision_command", required=True)
+
+    entry = commands.add_parser("entry-button", help="find the entry button's landmark")
+    entry.add_argument("image", help="camera frame (PNG/JPEG)")
+    entry.add_argument("--depth", help="depth frame (.npy, metres or uint16 mm)")
+    entry.add_argument(
+        "--method", choices=("hsl", "rgb"), default="hsl", help="colour model (default hsl)"
+    )
+    entry.set_defaults(func=run_entry_button)
+
+    panel = commands.add_parser("panel", help="find a floor's button on the cabin panel")
+    panel.add_argument("image", help="camera frame (PNG/JPEG)")
+    panel.add_argument("--floor", required=True, help="floor label, e.g. 2, B1, G")
+    panel.add_argument("--depth", help="depth frame (.npy, metres or uint16 mm)")
+    panel.add_argument(
+        "--mirrored", action="store_true", help="the frame is mirrored (Kinect stream)"
+    )
+    panel.add_argument(
+        "--layout",
+        choices=("auto", "left", "on"),
+        default="auto",
+        help="label left of or on the button",
+    )
+    panel.set_defaults(func=run_panel)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run `vision ...` standalone: `python -m robot_agent.vision.cli panel IMG --floor 2`."""
+    parser = argparse.ArgumentParser(prog="labfleet")
+    add_vision_commands(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(["vision", *(argv if argv is not None else sys.argv[1:])])
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

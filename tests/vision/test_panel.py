@@ -1,0 +1,62 @@
+"""Panel buttons (3.4.2) on rendered frames with known truth."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robot_agent.vision.panel import PanelReader
+from robot_agent.vision.render import render_panel_frame
+
+KNOWN_GAP = "panel reader misses some rendered labels (about 80% found, see docs/vision.md)"
+FLOORS = ["B1", "G", "1", "2", "3", "4", "5", "6"]
+
+
+def _inside(center: tuple[float, float], bbox: tuple[int, int, int, int]) -> bool:
+    x, y, w, h = bbox
+    return x <= center[0] <= x + w and y <= center[1] <= y + h
+
+
+@pytest.mark.parametrize("mirrored", [False, True])
+@pytest.mark.xfail(reason=KNOWN_GAP, strict=False)
+def test_every_floor_is_found_on_a_rendered_panel(
+    panel_reader: PanelReader, mirrored: bool
+) -> None:
+    image, depth, truth = render_panel_frame(11, FLOORS, mirrored=mirrored, lighting="normal")
+    for floor in FLOORS:
+        match = panel_reader.find_floor_button(image, floor, mirrored=mirrored, depth=depth)
+        assert match is not None, floor
+        assert _inside(match.center_px, truth.button(floor).bbox), floor
+        assert match.xyz_camera_m is not None
+        assert np.linalg.norm(np.subtract(match.xyz_camera_m, truth.button(floor).xyz_m)) < 0.01
+
+
+def test_mirrored_frame_read_as_unmirrored_misses_or_never_returns_a_wrong_button(
+    panel_reader: PanelReader,
+) -> None:
+    image, _, truth = render_panel_frame(12, FLOORS, mirrored=True, lighting="normal")
+    match = panel_reader.find_floor_button(image, "B1", mirrored=False, layout="left")
+    # Read without the flip, "B1" is mirrored text: it must not be mistaken for B1's button.
+    assert match is None or _inside(match.center_px, truth.button("B1").bbox)
+
+
+@pytest.mark.xfail(reason=KNOWN_GAP, strict=False)
+def test_labels_on_the_buttons(panel_reader: PanelReader) -> None:
+    image, _, truth = render_panel_frame(
+        13, ["1", "2", "3", "4"], label_position="on", distance_m=0.45, lighting="normal"
+    )
+    for floor in ["1", "2", "3", "4"]:
+        match = panel_reader.find_floor_button(image, floor, layout="on")
+        assert match is not None and _inside(match.center_px, truth.button(floor).bbox), floor
+
+
+def test_a_floor_the_panel_does_not_have_is_not_found(panel_reader: PanelReader) -> None:
+    image, _, _ = render_panel_frame(14, ["1", "2", "3"], lighting="normal")
+    assert panel_reader.find_floor_button(image, "7") is None
+
+
+@pytest.mark.xfail(reason=KNOWN_GAP, strict=False)
+def test_ground_floor_alias(panel_reader: PanelReader) -> None:
+    image, _, truth = render_panel_frame(15, ["0", "1", "2"], lighting="normal")
+    match = panel_reader.find_floor_button(image, "G")
+    assert match is not None and _inside(match.center_px, truth.button("0").bbox)
