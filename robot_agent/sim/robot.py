@@ -148,7 +148,8 @@ class SimRobot:
             while True:
                 await env.clock.sleep(self._step(env))
                 t = min(env.clock.now(), t0 + duration)
-                target = true_total * ((t - t0) / duration) if duration > 0 else true_total
+                finished = t >= t0 + duration
+                target = true_total if finished else true_total * ((t - t0) / duration)
                 # Constant heading drift along the way: an arc, integrated at its mid heading.
                 heading = th0 + drift * abs(target)
                 mid = th0 + drift * abs(target) / 2
@@ -171,7 +172,7 @@ class SimRobot:
                 if wall is not None:
                     name = next(n for w, n in named if w is wall)
                     raise MotionError("blocked", f"by {name}", done / scale)
-                if self.stop_requested or t >= t0 + duration:
+                if self.stop_requested or finished:
                     return done / scale
                 if self.batteries.main <= 0.0:
                     raise MotionError("battery_empty", "main battery is empty", done / scale)
@@ -196,11 +197,12 @@ class SimRobot:
                 if duration > 0:
                     await env.clock.sleep(self._step(env))
                 t = min(env.clock.now(), t0 + duration)
-                frac = (t - t0) / duration if duration > 0 else 1.0
+                finished = t >= t0 + duration
+                frac = 1.0 if finished else (t - t0) / duration
                 self.theta = wrap(th0 + true_total * frac)
                 self.record(t)
                 env.moved(self)
-                if self.stop_requested or frac >= 1.0:
+                if self.stop_requested or finished:
                     return degrees * frac
         finally:
             self.in_motion = False

@@ -8,7 +8,7 @@ import pytest
 from robot_agent.vision.panel import PanelReader
 from robot_agent.vision.render import render_panel_frame
 
-KNOWN_GAP = "panel reader misses some rendered labels (about 80% found, see docs/vision.md)"
+KNOWN_GAP = "panel reader misses some rendered labels (~66%, docs/vision.md)"
 FLOORS = ["B1", "G", "1", "2", "3", "4", "5", "6"]
 
 

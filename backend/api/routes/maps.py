@@ -1,17 +1,44 @@
-"""The versioned building map: read, save a new version (validated), versions, schema."""
+"""The versioned building map: read, save a new version (validated), versions, schema, YAML.
 
-from typing import Any
+Every route that changes the map goes through `save_change`: it copies the current building,
+applies one change, validates the result and saves it as a new version, all on the hub's
+owner task (so two editors cannot overwrite each other's change), or saves nothing and
+answers 422 with every problem.
+"""
 
-from fastapi import APIRouter, HTTPException, status
-from pydantic import ValidationError
+from collections.abc import Callable, Sequence
+from typing import Annotated, Any
+
+import yaml
+from fastapi import APIRouter, HTTPException, Query, Request, Response, status
+from pydantic import BaseModel, ValidationError
 from sqlalchemy import select
+from starlette.concurrency import run_in_threadpool
 
 from backend.api.deps import CurrentUser, HubDep, MapEditor, SessionDep
 from backend.db.models import MapVersionRow
+from backend.fleet.hub import FleetHub
 from backend.schemas.map import MapSave, MapVersion, MapVersionInfo, Problem
+from maps.io import dump_building_yaml
 from maps.model import Building
 
 router = APIRouter(prefix="/map", tags=["map"])
+
+MAX_UPLOAD_BYTES = 5 * 1024 * 1024
+NoteQuery = Annotated[str, Query(max_length=2000, description="why this version was saved")]
+Change = Callable[[Building], Building]
+
+
+class MapRejected(ValueError):
+    """A change that would make an unusable map; `problems` names each. Nothing is saved."""
+
+    def __init__(self, problems: Sequence[BaseModel]) -> None:
+        self.problems = list(problems)
+        super().__init__(f"{len(self.problems)} problem(s)")
+
+
+class MapElementMissing(LookupError):
+    """A change names a floor or element the current map does not have."""
 
 
 def check_building(data: dict[str, Any]) -> tuple[Building | None, list[Problem]]:
@@ -32,11 +59,46 @@ def check_building(data: dict[str, Any]) -> tuple[Building | None, list[Problem]
     return building, [Problem(element=p.element, message=p.message) for p in validate(building)]
 
 
-@router.get("", response_model=MapVersion)
-def current_map(session: SessionDep, hub: HubDep, _: CurrentUser) -> MapVersion:
+def _apply_and_save(hub: FleetHub, change: Change, note: str, by: str) -> MapVersionRow:
+    """Copy the current building, apply `change`, validate, save (runs on the owner task)."""
+    if hub.map is None:
+        raise MapElementMissing("no map version yet")
+    draft = change(hub.map.building.model_copy(deep=True))
+    building, problems = check_building(draft.model_dump(mode="json"))
+    if building is None or problems:
+        raise MapRejected(problems)
+    return hub.save_map(building, note, by)
+
+
+def rejected(problems: Sequence[BaseModel]) -> HTTPException:
+    """The 422 answer that lists every problem."""
+    return HTTPException(
+        status.HTTP_422_UNPROCESSABLE_ENTITY, {"problems": [p.model_dump() for p in problems]}
+    )
+
+
+async def save_change(hub: FleetHub, change: Change, note: str, by: str) -> MapVersion:
+    """Save the current building with `change` applied as a new version; 422/404 saves nothing."""
+    try:
+        row = await hub.call(_apply_and_save, hub, change, note, by)
+    except MapRejected as exc:
+        raise rejected(exc.problems) from None
+    except MapElementMissing as exc:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, str(exc)) from None
+    return MapVersion.model_validate(row)
+
+
+def current_building(hub: FleetHub) -> tuple[int, Building]:
+    """The current version number and building (404 when there is none yet)."""
     if hub.map is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, "no map version yet")
-    row = session.get(MapVersionRow, hub.map.version)
+    return hub.map.version, hub.map.building
+
+
+@router.get("", response_model=MapVersion)
+def current_map(session: SessionDep, hub: HubDep, _: CurrentUser) -> MapVersion:
+    version, _building = current_building(hub)
+    row = session.get(MapVersionRow, version)
     return MapVersion.model_validate(row)
 
 
@@ -45,10 +107,7 @@ async def save_map(body: MapSave, hub: HubDep, user: MapEditor) -> MapVersion:
     """Validate and save a new version; robots are pushed it. A failure saves nothing."""
     building, problems = check_building(body.building)
     if building is None or problems:
-        raise HTTPException(
-            422,
-            {"problems": [p.model_dump() for p in problems]},
-        )
+        raise rejected(problems)
     row = await hub.call(hub.save_map, building, body.note, user.name)
     return MapVersion.model_validate(row)
 
@@ -78,3 +137,95 @@ def get_version(version: int, session: SessionDep, _: CurrentUser) -> MapVersion
 def map_schema(_: CurrentUser) -> dict[str, Any]:
     """JSON Schema of the map file (and of `building` in PUT /map)."""
     return Building.model_json_schema()
+
+
+@router.get(
+    "/export.yaml",
+    response_class=Response,
+    responses={200: {"content": {"application/yaml": {}}}},
+)
+def export_yaml(hub: HubDep, _: CurrentUser) -> Response:
+    """The current building as a map file (the format of `maps/buildings/*.yaml`)."""
+    version, building = current_building(hub)
+    return Response(
+        dump_building_yaml(building),
+        media_type="application/yaml",
+        headers={"Content-Disposition": f'attachment; filename="labfleet-map-v{version}.yaml"'},
+    )
+
+
+async def _upload_text(request: Request) -> str:
+    """The YAML text of an import: the multipart field `file`, or the request body itself."""
+    declared = request.headers.get("content-length")
+    if declared is not None and declared.isdigit() and int(declared) > MAX_UPLOAD_BYTES + 4096:
+        raise _too_large()
+    if request.headers.get("content-type", "").startswith("multipart/form-data"):
+        form = await request.form()
+        upload = form.get("file")
+        if upload is None or isinstance(upload, str):
+            raise rejected([Problem(element="file", message="multipart field 'file' is missing")])
+        content = await upload.read(MAX_UPLOAD_BYTES + 1)
+    else:
+        content = await request.body()
+    if len(content) > MAX_UPLOAD_BYTES:
+        raise _too_large()
+    try:
+        return content.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise rejected(
+            [Problem(element="file", message=f"not UTF-8 text (byte {exc.start})")]
+        ) from None
+
+
+def _too_large() -> HTTPException:
+    return HTTPException(
+        status.HTTP_413_REQUEST_ENTITY_TOO_LARGE,
+        {"message": f"the file is larger than {MAX_UPLOAD_BYTES // (1024 * 1024)} MB"},
+    )
+
+
+def _building_from_yaml(text: str) -> Building:
+    """Parse and validate a map file's text; raises MapRejected naming lines and fields."""
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}" if mark is not None else "file"
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise MapRejected([Problem(element=where, message=f"not valid YAML: {problem}")]) from None
+    if not isinstance(data, dict):
+        raise MapRejected([Problem(element="file", message="expected a building mapping")])
+    building, problems = check_building(data)
+    if building is None or problems:
+        raise MapRejected(problems)
+    return building
+
+
+@router.post(
+    "/import",
+    response_model=MapVersion,
+    status_code=status.HTTP_201_CREATED,
+    openapi_extra={
+        "requestBody": {
+            "content": {
+                "application/yaml": {"schema": {"type": "string"}},
+                "multipart/form-data": {
+                    "schema": {
+                        "type": "object",
+                        "properties": {"file": {"type": "string", "format": "binary"}},
+                    }
+                },
+            }
+        }
+    },
+)
+async def import_yaml(
+    request: Request, hub: HubDep, user: MapEditor, note: NoteQuery = ""
+) -> MapVersion:
+    """Replace the whole building with a map file (YAML body or multipart `file`)."""
+    text = await _upload_text(request)
+    try:
+        building = await run_in_threadpool(_building_from_yaml, text)
+    except MapRejected as exc:
+        raise rejected(exc.problems) from None
+    return await save_change(hub, lambda _current: building, note or "YAML import", user.name)

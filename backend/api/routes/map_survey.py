@@ -1,0 +1,359 @@
+"""Survey previews and the measurement sheet (paper 3.1): offsets in, positions and residuals out.
+
+`POST /map/survey` solves one floor's measured offsets as the map editor types them;
+`POST /map/sheet` does the same for every floor of an uploaded CSV/XLSX sheet and, with
+`?apply=true`, saves the measurements and solved positions as a new map version;
+`GET /map/sheet` exports the current version's measurements in the same layout.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+import tempfile
+from collections import defaultdict
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Annotated, Literal
+
+from fastapi import APIRouter, HTTPException, Query, Response, UploadFile, status
+from starlette.concurrency import run_in_threadpool
+
+from backend.api.deps import CurrentUser, HubDep, MapEditor
+from backend.api.routes.maps import (
+    MAX_UPLOAD_BYTES,
+    MapRejected,
+    NoteQuery,
+    current_building,
+    rejected,
+    save_change,
+)
+from backend.schemas.map import Problem
+from backend.schemas.survey import (
+    FloorSurvey,
+    Residual,
+    SheetFloor,
+    SheetMeasurement,
+    SheetPreview,
+    SheetProblem,
+    SurveyRequest,
+)
+from maps import sheets
+from maps.model import Building, Floor, Landmark, Measurement
+from maps.survey import SurveyError, SurveyResult, solve_survey
+
+router = APIRouter(prefix="/map", tags=["map"])
+
+SHEET_MEDIA_TYPES = {
+    "csv": "text/csv; charset=utf-8",
+    "xlsx": "application/vnd.openxmlformats-officedocument.spreadsheetml.sheet",
+}
+POSITION_DECIMALS = 4  # 0.1 mm, as `SurveyResult.landmarks` stores them
+
+
+@dataclass(frozen=True, slots=True)
+class SolvedFloor:
+    """One floor's survey: the measurements solved, the origin used, and the solution."""
+
+    measurements: list[Measurement]
+    origin_id: int
+    result: SurveyResult
+
+    def unfit(self) -> list[tuple[int, str]]:
+        """(measurement index, message) for each outlier and each landmark cut off the origin."""
+        index = {id(m): k for k, m in enumerate(self.measurements)}
+        outliers = {id(m) for m in self.result.outliers}
+        issues = [
+            (
+                index[id(m)],
+                f"measurement {m.from_id} -> {m.to_id} does not fit the others "
+                f"(residual {r:.3f} m); check it, or remove it",
+            )
+            for m, r in self.result.residuals
+            if id(m) in outliers
+        ]
+        for landmark_id in self.result.disconnected:
+            first = next(
+                k for k, m in enumerate(self.measurements) if landmark_id in (m.from_id, m.to_id)
+            )
+            issues.append(
+                (
+                    first,
+                    f"landmark {landmark_id} is not linked to the origin {self.origin_id} "
+                    "by any chain of measurements",
+                )
+            )
+        return sorted(issues)
+
+
+def survey_floor(
+    floor: Floor | None,
+    measurements: list[Measurement],
+    origin_id: int | None = None,
+    orientations: dict[int, float] | None = None,
+) -> SolvedFloor:
+    """Solve one floor's offsets (eq. 2, least squares on loops); raises SurveyError.
+
+    The origin is `origin_id`, else the floor's origin landmark when it was measured, else the
+    first measurement's `from` landmark; it keeps its current position (the start point when
+    it is new). Orientations come from `orientations` (a sheet), else the map, else 0.
+    """
+    if not measurements:
+        raise SurveyError("no measurements to solve")
+    landmarks = {lm.id: lm for lm in floor.landmarks} if floor is not None else {}
+    measured = [m.from_id for m in measurements] + [m.to_id for m in measurements]
+    if origin_id is None:
+        preferred = floor.origin_landmark if floor is not None else None
+        origin_id = preferred if preferred in measured else measured[0]
+    installed = {
+        lid: (orientations or {}).get(lid, landmarks[lid].orientation if lid in landmarks else 0.0)
+        for lid in {*measured, origin_id}
+    }
+    origin = landmarks.get(origin_id)
+    origin_xy = (origin.x, origin.y) if origin is not None else (0.0, 0.0)
+    result = solve_survey(installed, measurements, origin_id, origin_xy)
+    return SolvedFloor(list(measurements), origin_id, result)
+
+
+def apply_survey(
+    floor: Floor, solved: SolvedFloor, orientations: dict[int, float] | None = None
+) -> None:
+    """Set the floor's measurements and its landmarks' solved positions (adding new ones).
+
+    Landmarks the survey does not reach keep their place; `orientations` (installed, from a
+    sheet) replace the landmarks' orientations.
+    """
+    orientations = orientations or {}
+    floor.measurements = list(solved.measurements)
+    by_id = {lm.id: lm for lm in floor.landmarks}
+    height = (
+        floor.landmarks[0].height if floor.landmarks else Landmark.model_fields["height"].default
+    )
+    for landmark_id, (x, y) in sorted(solved.result.positions.items()):
+        x, y = round(x, POSITION_DECIMALS), round(y, POSITION_DECIMALS)
+        landmark = by_id.get(landmark_id)
+        if landmark is None:
+            landmark = Landmark(id=landmark_id, x=x, y=y, height=height)
+            floor.landmarks.append(landmark)
+        landmark.x, landmark.y = x, y
+        if landmark_id in orientations:
+            landmark.orientation = orientations[landmark_id]
+
+
+def floor_survey(solved: SolvedFloor, rows: Sequence[int] | None = None) -> FloorSurvey:
+    """The REST shape of a solved floor; `rows` numbers the measurements by sheet row."""
+    outliers = {id(m) for m in solved.result.outliers}
+    index = {id(m): k for k, m in enumerate(solved.measurements)}
+    return FloorSurvey(
+        origin_id=solved.origin_id,
+        positions={
+            lid: (round(x, POSITION_DECIMALS), round(y, POSITION_DECIMALS))
+            for lid, (x, y) in sorted(solved.result.positions.items())
+        },
+        residuals=[
+            Residual(
+                from_id=m.from_id,
+                to_id=m.to_id,
+                residual_m=round(r, 6),
+                outlier=id(m) in outliers,
+                row=rows[index[id(m)]] if rows is not None else None,
+            )
+            for m, r in solved.result.residuals
+        ],
+        disconnected=solved.result.disconnected,
+    )
+
+
+@router.post("/survey", response_model=FloorSurvey)
+def preview_survey(body: SurveyRequest, hub: HubDep, _: MapEditor) -> FloorSurvey:
+    """Positions and residuals of one floor's measurements (current map); saves nothing."""
+    if not body.measurements:
+        return FloorSurvey(origin_id=body.origin_id, positions={}, residuals=[])
+    building = hub.map.building if hub.map is not None else None
+    floor = next((f for f in building.floors if f.number == body.floor), None) if building else None
+    try:
+        solved = survey_floor(floor, body.measurements, body.origin_id)
+    except SurveyError as exc:
+        raise rejected([Problem(element="origin_id", message=str(exc))]) from None
+    return floor_survey(solved)
+
+
+# ------------------------------------------------------------ sheets
+
+
+def _problem(row: int, column: str, message: str) -> SheetProblem:
+    where = (f"row {row}" + (f", column {column}" if column else "")) if row else "file"
+    return SheetProblem(row=row, column=column, message=message, element=where)
+
+
+def _sheet_suffix(filename: str, content: bytes) -> str:
+    """`.xlsx` for a zip (an XLSX workbook) or an .xlsx/.xlsm name, else `.csv`."""
+    if content.startswith(b"PK\x03\x04"):
+        return ".xlsx"
+    return ".xlsx" if pathlib.PurePath(filename).suffix.lower() in (".xlsx", ".xlsm") else ".csv"
+
+
+def parse_sheet(filename: str, content: bytes) -> list[sheets.SheetRow]:
+    """The rows of an uploaded sheet (CSV or XLSX by name or content); raises SheetError."""
+    suffix = _sheet_suffix(filename, content)
+    if suffix == ".csv":
+        try:
+            content.decode("utf-8-sig")
+        except UnicodeDecodeError as exc:
+            message = f"not UTF-8 text (byte {exc.start}); save the sheet as CSV UTF-8 or XLSX"
+            raise sheets.SheetError([sheets.SheetProblem(0, "", message)]) from None
+    with tempfile.TemporaryDirectory(prefix="labfleet-sheet-") as folder:
+        path = pathlib.Path(folder) / f"sheet{suffix}"
+        path.write_bytes(content)
+        try:
+            return sheets.read_sheet(path)
+        except sheets.SheetError as exc:
+            # Name the uploaded file, not the temporary copy.
+            problems = [
+                dataclasses.replace(p, message=p.message.replace(str(path), filename or "the file"))
+                for p in exc.problems
+            ]
+            raise sheets.SheetError(problems) from None
+
+
+def survey_sheet(
+    building: Building | None, rows: list[sheets.SheetRow]
+) -> tuple[dict[int, SolvedFloor], dict[int, list[sheets.SheetRow]], list[SheetProblem]]:
+    """Solve each floor of the sheet against `building`; problems name the sheet's rows."""
+    by_floor: dict[int, list[sheets.SheetRow]] = defaultdict(list)
+    for row in rows:
+        by_floor[row.floor].append(row)
+    floors = {f.number: f for f in building.floors} if building is not None else {}
+    solved: dict[int, SolvedFloor] = {}
+    problems: list[SheetProblem] = []
+    for number, floor_rows in sorted(by_floor.items()):
+        orientations = {
+            r.measurement.to_id: r.orientation for r in floor_rows if r.orientation is not None
+        }
+        try:
+            solved[number] = survey_floor(
+                floors.get(number), [r.measurement for r in floor_rows], orientations=orientations
+            )
+        except SurveyError as exc:
+            problems.append(_problem(floor_rows[0].row, "floor", str(exc)))
+    return solved, dict(by_floor), problems
+
+
+def sheet_preview(
+    solved: dict[int, SolvedFloor], by_floor: dict[int, list[sheets.SheetRow]]
+) -> SheetPreview:
+    floors: dict[int, SheetFloor] = {}
+    for number, floor in solved.items():
+        rows = by_floor[number]
+        survey = floor_survey(floor, [r.row for r in rows])
+        floors[number] = SheetFloor(
+            **survey.model_dump(),
+            measurements=[
+                SheetMeasurement(**r.measurement.model_dump(), orientation=r.orientation, row=r.row)
+                for r in rows
+            ],
+        )
+    return SheetPreview(floors=floors)
+
+
+async def _read_upload(file: UploadFile) -> bytes:
+    limit_mb = MAX_UPLOAD_BYTES // (1024 * 1024)
+    too_large = HTTPException(
+        status.HTTP_413_REQUEST_ENTITY_TOO_LARGE,
+        {"message": f"the sheet is larger than {limit_mb} MB; split it by floor"},
+    )
+    if file.size is not None and file.size > MAX_UPLOAD_BYTES:
+        raise too_large
+    content = await file.read(MAX_UPLOAD_BYTES + 1)
+    if len(content) > MAX_UPLOAD_BYTES:
+        raise too_large
+    return content
+
+
+@router.post("/sheet", response_model=SheetPreview)
+async def import_sheet(
+    file: UploadFile,
+    hub: HubDep,
+    user: MapEditor,
+    response: Response,
+    apply: bool = False,
+    note: NoteQuery = "",
+) -> SheetPreview:
+    """Positions and residuals per floor of a measurement sheet; `?apply=true` also saves them.
+
+    Applying replaces each sheet floor's measurements with the sheet's and sets the solved
+    positions (adding landmarks the map lacks); it is refused, saving nothing, when a row is
+    bad, a floor is not in the map, a measurement is an outlier or the map does not validate.
+    """
+    content = await _read_upload(file)
+    filename = file.filename or ""
+    try:
+        rows = await run_in_threadpool(parse_sheet, filename, content)
+    except sheets.SheetError as exc:
+        raise rejected([_problem(p.row, p.column, p.message) for p in exc.problems]) from None
+    if not apply:
+        building = hub.map.building if hub.map is not None else None
+        solved, by_floor, problems = await run_in_threadpool(survey_sheet, building, rows)
+        if problems:
+            raise rejected(problems)
+        return sheet_preview(solved, by_floor)
+
+    current_building(hub)  # 404 before any work when there is no map yet
+    outcome: dict[str, SheetPreview] = {}
+
+    def change(building: Building) -> Building:
+        solved, by_floor, problems = survey_sheet(building, rows)
+        floors = {f.number: f for f in building.floors}
+        for number, floor_rows in sorted(by_floor.items()):
+            if number not in floors:
+                problems.append(
+                    _problem(
+                        floor_rows[0].row,
+                        "floor",
+                        f"floor {number} is not in the map; add it first",
+                    )
+                )
+        for number, floor in solved.items():
+            row_of = [r.row for r in by_floor[number]]
+            problems += [_problem(row_of[k], "", message) for k, message in floor.unfit()]
+        if problems:
+            raise MapRejected(problems)
+        for number, floor in solved.items():
+            orientations = {
+                r.measurement.to_id: r.orientation
+                for r in by_floor[number]
+                if r.orientation is not None
+            }
+            apply_survey(floors[number], floor, orientations)
+        outcome["preview"] = sheet_preview(solved, by_floor)
+        return building
+
+    saved = await save_change(hub, change, note or f"sheet {filename}".strip(), user.name)
+    response.status_code = status.HTTP_201_CREATED
+    return outcome["preview"].model_copy(update={"version": saved.version})
+
+
+@router.get(
+    "/sheet",
+    response_class=Response,
+    responses={200: {"content": {media: {} for media in SHEET_MEDIA_TYPES.values()}}},
+)
+def export_sheet(
+    hub: HubDep,
+    _: CurrentUser,
+    sheet_format: Annotated[Literal["csv", "xlsx"], Query(alias="format")] = "csv",
+) -> Response:
+    """The current version's measurements in the sheet layout (as a download)."""
+    version, building = current_building(hub)
+    rows = sheets.rows_from_building(building)
+    with tempfile.TemporaryDirectory(prefix="labfleet-sheet-") as folder:
+        path = pathlib.Path(folder) / f"measurements.{sheet_format}"
+        sheets.write_sheet(rows, path)
+        content = path.read_bytes()
+    return Response(
+        content,
+        media_type=SHEET_MEDIA_TYPES[sheet_format],
+        headers={
+            "Content-Disposition": f'attachment; filename="labfleet-map-v{version}.{sheet_format}"'
+        },
+    )

@@ -1,0 +1,65 @@
+"""Survey previews and measurement sheets (paper 3.1: offsets between neighbouring landmarks)."""
+
+from __future__ import annotations
+
+from pydantic import BaseModel, Field
+
+from maps.model import Measurement
+
+
+class SurveyRequest(BaseModel):
+    """Measured offsets of one floor, to solve without saving (the map editor, as you type)."""
+
+    floor: int
+    measurements: list[Measurement] = Field(max_length=20_000)
+    origin_id: int | None = Field(
+        None, description="landmark fixed at its current position (default: the floor's origin)"
+    )
+
+
+class Residual(BaseModel):
+    """How far one measurement misses the solved positions; outliers were left out."""
+
+    from_id: int
+    to_id: int
+    residual_m: float
+    outlier: bool
+    row: int | None = Field(None, description="sheet row of the measurement (sheets only)")
+
+
+class FloorSurvey(BaseModel):
+    """Solved landmark positions of one floor (floor frame, metres) and every residual."""
+
+    origin_id: int | None = Field(description="the landmark held fixed")
+    positions: dict[int, tuple[float, float]]
+    residuals: list[Residual]
+    disconnected: list[int] = Field(
+        default_factory=list, description="landmarks no measurement chain links to the origin"
+    )
+
+
+class SheetMeasurement(Measurement):
+    """A sheet row: a measurement and the installed orientation of its `to` landmark."""
+
+    orientation: float | None = None
+    row: int
+
+
+class SheetFloor(FloorSurvey):
+    measurements: list[SheetMeasurement]
+
+
+class SheetPreview(BaseModel):
+    """The survey of every floor in an uploaded sheet; `version` is set when it was applied."""
+
+    floors: dict[int, SheetFloor]
+    version: int | None = None
+
+
+class SheetProblem(BaseModel):
+    """A bad cell or row of a sheet; `row` 1 is the header, 0 the whole file."""
+
+    row: int
+    column: str
+    message: str
+    element: str = Field(description="`row 3, column dx`: where, for display")
