@@ -9,6 +9,8 @@ from typing import Literal
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+from maps.io import default_building_path
+
 Environment = Literal["development", "test", "production"]
 # Secrets that must never be used outside development.
 KNOWN_DEFAULT_SECRETS = frozenset({"", "changeme", "change-me", "secret", "labfleet"})
@@ -24,7 +26,7 @@ class Settings(BaseSettings):
     data_dir: Path = Field(Path("./var"), description="where a generated secret key is kept")
     secret_key: str | None = None
     admin_password: str | None = None
-    map_file: Path = Path("maps/buildings/celisca.yaml")
+    map_file: Path = Field(default_factory=default_building_path)  # the sample building
     frontend_dir: Path = Path("frontend/dist")
     host: str = "127.0.0.1"
     port: int = 8000

@@ -55,7 +55,7 @@ class Stack:
     env: dict[str, str] = field(default_factory=dict)
     processes: dict[str, subprocess.Popen[bytes]] = field(default_factory=dict)
     sim_robots: dict[str, SimRobot] = field(default_factory=dict)
-    sim_elevators: dict[str, int] = field(default_factory=dict)
+    sim_controllers: dict[str, int] = field(default_factory=dict)  # elevator/door id -> port
     robot_tokens: dict[str, str] = field(default_factory=dict)
     _admin_token: str | None = None
 
@@ -185,7 +185,12 @@ class Stack:
         self.sim_robots = {
             rid: SimRobot(rid, r["port"], r["charger"]) for rid, r in info["robots"].items()
         }
-        self.sim_elevators = {eid: e["port"] for eid, e in info.get("elevators", {}).items()}
+        self.sim_controllers = {
+            element_id: spec["port"]
+            for group in ("elevators", "doors")
+            for element_id, spec in info.get(group, {}).items()
+            if spec.get("port")
+        }
 
     def add_robot(self, robot_id: str, charger: str | None = None) -> str:
         """Register the robot with the server (admin) and keep its token."""

@@ -27,8 +27,8 @@ from robot_agent.elevator import ElevatorHandler
 from robot_agent.itms import MapContext, Transport
 from robot_agent.localization import Localizer
 from robot_agent.navigation import NavigationError, Navigator
-from robot_agent.rmc import RmcClient, RmcConnectionError, RmcError
-from robot_agent.settings import AgentSettings
+from robot_agent.rmc import DoorControllerClient, RmcClient, RmcConnectionError, RmcError
+from robot_agent.settings import AgentSettings, controller_address
 
 log = logging.getLogger("labfleet.agent")
 
@@ -225,6 +225,7 @@ class RobotAgent:
         self.current_map = ctx
         if self.nav is None:
             self.nav = Navigator(self.rmc, Localizer(index), self.settings)
+            self.nav.open_door = self._open_door
             try:
                 await self.nav.fix(self.settings.readings_per_fix)
             except NavigationError as exc:
@@ -234,6 +235,35 @@ class RobotAgent:
         if self.charger is None:
             self.charger = self._nearest_charger(ctx)
         await self._send(p.MapAck(seq=self._next_seq(), map_version=message.map_version))
+
+    async def _open_door(self, door_id: str) -> bool:
+        """Open an automatic door on the path through its controller; True once it is open."""
+        ctx = self.current_map
+        door = (
+            next((d for f in ctx.index.building.floors for d in f.doors if d.id == door_id), None)
+            if ctx
+            else None
+        )
+        if door is None:
+            return False
+        address = controller_address(self.settings, door.id, door.controller)
+        if address is None:
+            await asyncio.sleep(0.2)  # a door without a controller opens by itself
+            return True
+        client = DoorControllerClient()
+        try:
+            await client.connect(*address)
+            await client.open()
+            started = await self.rmc.clock()
+            while await self.rmc.clock() - started < 30.0:
+                if await client.status() == "open":
+                    return True
+                await asyncio.sleep(0.02)
+        except (OSError, RmcError, RmcConnectionError) as exc:
+            log.warning("door %s: %s", door_id, exc)
+        finally:
+            await client.close()
+        return False
 
     def _nearest_charger(self, ctx: MapContext) -> str | None:
         pose = self.nav.pose if self.nav else None

@@ -14,6 +14,13 @@ def add_agent_commands(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--token", help="this robot's token (or LABFLEET_AGENT_TOKEN)")
     parser.add_argument("--rmc", help="host:port of the robot's RMC (or the simulator)")
     parser.add_argument("--charger", help="home charger station id")
+    parser.add_argument(
+        "--controller",
+        action="append",
+        default=[],
+        metavar="ID=HOST:PORT",
+        help="address of an elevator or door controller (overrides the map; repeatable)",
+    )
     parser.set_defaults(func=_run)
 
 
@@ -34,6 +41,14 @@ def _run(args: argparse.Namespace) -> int:
         if not host or not port.isdigit():
             raise SystemExit(f"--rmc must be host:port, got {args.rmc!r}")
         overrides["rmc_host"], overrides["rmc_port"] = host, int(port)
+    if args.controller:
+        pairs = [c.partition("=") for c in args.controller]
+        bad = [
+            c for c, (_, eq, addr) in zip(args.controller, pairs, strict=True) if not eq or not addr
+        ]
+        if bad:
+            raise SystemExit(f"--controller must be ID=host:port, got {bad[0]!r}")
+        overrides["controllers"] = {k: v for k, _, v in pairs}
     settings = AgentSettings(**overrides)
     if not settings.token:
         raise SystemExit("no robot token: pass --token or set LABFLEET_AGENT_TOKEN")

@@ -30,6 +30,7 @@ from robot_agent.itms import ElevatorRide, Problem
 from robot_agent.localization import normalize_angle
 from robot_agent.navigation import NavigationError
 from robot_agent.rmc import ElevatorControllerClient, RmcConnectionError, RmcError
+from robot_agent.settings import controller_address
 
 if TYPE_CHECKING:
     from robot_agent.agent import RobotAgent
@@ -148,13 +149,13 @@ class ElevatorHandler(ElevatorRide):
         raise Problem("elevator_failure", "could not reach the elevator entry point (PAE)")
 
     async def _controller(self, elevator: Elevator) -> ElevatorControllerClient | None:
-        if not elevator.controller:
+        address = controller_address(self.agent.settings, elevator.id, elevator.controller)
+        if address is None:
             return None
-        host, _, port = elevator.controller.rpartition(":")
         client = ElevatorControllerClient()
         try:
-            await client.connect(host, int(port))
-        except (OSError, ValueError, RmcConnectionError) as exc:
+            await client.connect(*address)
+        except (OSError, RmcConnectionError) as exc:
             log.warning("elevator controller %s unreachable: %s", elevator.controller, exc)
             return None
         return client
@@ -165,8 +166,8 @@ class ElevatorHandler(ElevatorRide):
     async def _watch_door(self, world_seconds: float) -> bool:
         """Watch the door with the ultrasonic sensor for up to `world_seconds`."""
         clock = self.agent.rmc
-        started = await clock.world_time()
-        while await clock.world_time() - started < world_seconds:
+        started = await clock.clock()
+        while await clock.clock() - started < world_seconds:
             if await self._door_open():
                 return True
             await asyncio.sleep(0.02)
@@ -229,8 +230,8 @@ class ElevatorHandler(ElevatorRide):
         pose = await nav.fix()
         heading = math.degrees(math.atan2(exit_point[1] - cabin[1], exit_point[0] - cabin[0]))
         await nav.rotate(normalize_angle(heading - pose.theta))
-        started = await self.agent.rmc.world_time()
-        while await self.agent.rmc.world_time() - started < self.settings.arrival_wait_s:
+        started = await self.agent.rmc.clock()
+        while await self.agent.rmc.clock() - started < self.settings.arrival_wait_s:
             car_floor = None
             if aec is not None:
                 with contextlib.suppress(RmcError, RmcConnectionError):

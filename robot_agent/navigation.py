@@ -9,12 +9,12 @@ no landmark in view is reported as inferred.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 
 from robot_agent.localization import Localizer, normalize_angle
 from robot_agent.protocol import Pose
-from robot_agent.rmc import RmcClient
+from robot_agent.rmc import RmcClient, RmcError
 from robot_agent.settings import AgentSettings
 from robot_agent.stargazer import StarGazerLineError, parse_line
 
@@ -53,6 +53,8 @@ class Navigator:
         self.stats = SensorStats()
         self.floor_hint: int | None = pose.floor if pose else None
         self.should_stop: Callable[[], bool] = lambda: False
+        # Opens the automatic door with this id (paper 4: doors on the robot's path).
+        self.open_door: Callable[[str], Awaitable[bool]] | None = None
 
     def check_stop(self) -> None:
         """Raise Stopped when the job must stop."""
@@ -95,7 +97,12 @@ class Navigator:
             self.pose = self.pose.model_copy(update={"theta": theta})
 
     async def move(self, metres: float) -> None:
-        moved = await self.rmc.move(metres, self.settings.drive_speed)
+        try:
+            moved = await self.rmc.move(metres, self.settings.drive_speed)
+        except RmcError as exc:
+            if exc.code != "blocked":
+                raise NavigationError(f"{exc.code}: {exc.message}") from None
+            moved = await self._blocked(exc.message)
         if self.pose is not None:
             t = math.radians(self.pose.theta)
             self.pose = self.pose.model_copy(
@@ -104,6 +111,15 @@ class Navigator:
                     "y": self.pose.y + moved * math.sin(t),
                 }
             )
+
+    async def _blocked(self, message: str) -> float:
+        """A closed door stopped the move: open it and carry on; returns the metres moved."""
+        words = message.split()
+        moved = float(words[0]) if words and _is_number(words[0]) else 0.0
+        door = words[-1] if len(words) >= 3 and words[-2] == "door" else None
+        if door is None or self.open_door is None or not await self.open_door(door):
+            raise NavigationError(f"blocked: {message}")
+        return moved
 
     async def drive_to(self, x: float, y: float, tolerance: float, readings: int = 1) -> Pose:
         """Drive until the fixed pose is within `tolerance` metres of (x, y)."""
@@ -142,6 +158,14 @@ class Navigator:
         if pose is None:
             pose = await self.fix()
         return pose
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def _mean_pose(poses: list[Pose]) -> Pose:

@@ -183,6 +183,10 @@ class RmcClient:
         reply = await self._main.request(f"MOVE {metres:.4f} {speed:.4f}")
         return float(_word(reply, 1))
 
+    async def clock(self) -> float:
+        """The robot's monotonic clock in seconds (world seconds on the simulator)."""
+        return float(_word(await self._main.request("TIME"), 1))
+
     async def rotate(self, degrees: float) -> float:
         """Turn in place (counter-clockwise positive); returns the degrees turned."""
         reply = await self._main.request(f"ROTATE {degrees:.3f}")

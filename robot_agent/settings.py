@@ -15,6 +15,10 @@ class AgentSettings(BaseSettings):
     rmc_host: str = "127.0.0.1"
     rmc_port: int = 9100
     charger: str | None = Field(None, description="home charger station id")
+    controllers: dict[str, str] = Field(
+        default_factory=dict,
+        description="elevator/door id -> host:port of its controller, overriding the map",
+    )
 
     state_interval_s: float = Field(0.5, gt=0, description="real seconds between state reports")
     reconnect_max_s: float = Field(10.0, gt=0)
@@ -27,3 +31,16 @@ class AgentSettings(BaseSettings):
     # Battery needed, in percent per metre driven plus a reserve, for the leg check (issue 4).
     battery_per_metre: float = Field(0.05, ge=0)
     battery_reserve_percent: float = Field(10.0, ge=0)
+
+
+def controller_address(
+    settings: AgentSettings, element_id: str, map_address: str | None
+) -> tuple[str, int] | None:
+    """Where the controller of an elevator or door listens: this site's override, else the map."""
+    address = settings.controllers.get(element_id) or map_address
+    if not address:
+        return None
+    host, _, port = address.rpartition(":")
+    if not host or not port.isdigit() or int(port) == 0:
+        return None  # a placeholder address in the map: no controller to talk to
+    return host, int(port)

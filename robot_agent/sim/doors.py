@@ -33,13 +33,28 @@ class SimDoor:
         self.clock = clock
         self.settings = settings
         self.robot_near = robot_near
-        self.state: DoorState = "closed"
+        self._state: DoorState = "closed"
+        self._moving_until = 0.0
         self.open_until = 0.0
         self._wake = asyncio.Event()
 
     @property
     def id(self) -> str:
         return self.place.door.id
+
+    @property
+    def state(self) -> DoorState:
+        """The door's state now; an opening door is open the moment its motion time is over
+        (not when its loop next wakes), so a robot arriving then is not stopped."""
+        if self._state == "opening" and self.clock.now() >= self._moving_until:
+            return "open"
+        if self._state == "closing" and self.clock.now() >= self._moving_until:
+            return "closed"
+        return self._state
+
+    def _begin(self, state: DoorState) -> None:
+        self._state = state
+        self._moving_until = self.clock.now() + self.settings.door_motion_time
 
     @property
     def controlled(self) -> bool:
@@ -68,14 +83,14 @@ class SimDoor:
                     continue
                 await self.clock.sleep(s.poll)
                 continue
-            self.state = "opening"
+            self._begin("opening")
             await self.clock.sleep(s.door_motion_time)
-            self.state = "open"
+            self._state = "open"
             while self._wanted_open():
                 await self.clock.sleep(s.poll)
-            self.state = "closing"
-            end = self.clock.now() + s.door_motion_time
+            self._begin("closing")
+            end = self._moving_until
             while self.clock.now() < end and not self._wanted_open():
                 await self.clock.sleep(min(s.poll, end - self.clock.now()))
             if self.clock.now() >= end:
-                self.state = "closed"
+                self._state = "closed"

@@ -25,6 +25,7 @@ USAGE = {
     "ARM": "ARM PRESS <x> <y> <z>",
     "CAMERA": "CAMERA <entry|panel>",
     "TRUTH": "TRUTH",
+    "TIME": "TIME",
 }
 
 
@@ -46,6 +47,10 @@ class RmcHandler:
 
     async def do_ping(self, _args: list[str]) -> str:
         return "OK PONG"
+
+    async def do_time(self, _args: list[str]) -> str:
+        """The robot's monotonic clock: world seconds in the simulator."""
+        return f"OK TIME {self.world.clock.now():.4f}"
 
     async def do_move(self, args: list[str]) -> str:
         distance = number(args[0], "metres")

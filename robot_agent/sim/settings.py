@@ -63,6 +63,6 @@ class SimSettings(BaseModel):
     door_motion_time: float = Field(1.5, gt=0, description="world s to open or close")
     door_stuck: float = Field(0.0, ge=0, le=1, description="rate of elevator doors sticking")
     controller_offline: bool = False
-    auto_door_range: float = Field(2.0, gt=0, description="m; an auto door opens within it")
+    auto_door_range: float = Field(3.0, gt=0, description="m; an auto door opens within it")
     door_hold: float = Field(10.0, gt=0, description="world s a controlled door stays open")
     poll: float = Field(0.1, gt=0, description="world s between door/car state checks")

@@ -158,8 +158,15 @@ class World:
             if spec.start is not None:
                 placed = self.index.node(*spec.start)
                 if placed is None:
-                    raise ValueError(f"robot {spec.id}: no node {spec.start[1]!r} on floor {spec.start[0]}")
-                robot.floor, robot.x, robot.y, robot.theta = placed.floor, placed.x, placed.y, spec.heading
+                    raise ValueError(
+                        f"robot {spec.id}: no node {spec.start[1]!r} on floor {spec.start[0]}"
+                    )
+                robot.floor, robot.x, robot.y, robot.theta = (
+                    placed.floor,
+                    placed.x,
+                    placed.y,
+                    spec.heading,
+                )
                 robot.batteries.charging = False
                 self.start_nodes[spec.id] = placed.node.id
             self.robots[spec.id] = robot
@@ -378,7 +385,9 @@ class World:
             shaft = min(
                 shafts, key=lambda sh: math.hypot(sh.entry_x - robot.x, sh.entry_y - robot.y)
             )
-            distance = max(0.05, shaft.local(robot.x, robot.y)[0] * -1 + shaft.door_s)
+            # The camera looks from the robot's front at the door's wall.
+            front = shaft.local(robot.x, robot.y)[0] + self.settings.robot_radius
+            distance = max(0.05, shaft.door_s - front)
             bgr, depth, _truth = render.render_entry_frame(seed, distance, with_landmark=True)
         elif name == "panel":
             elevator = self.cabin_of(robot)

@@ -1,9 +1,12 @@
 """The destination floor's button on the cabin panel, found by reading its label (3.4.2).
 
-Pipeline: grayscale, contrast stretch, adaptive threshold in both polarities, label
-candidates by character size (grouped into words), inverted to dark-on-light, flipped when
-the stream is mirrored, OCR of each candidate (batched, recogniser only), label match with
-aliases, then the button: the label is left of it (ADA) or on it.
+Pipeline: grayscale and contrast stretch; button proposals (round buttons by a Hough
+circle search on a downscaled copy); for each button the places its label can be (left of
+it, ADA, or on it); an adaptive threshold in both polarities keeps a place only when it
+holds character-sized ink, and cuts a tight crop around that ink; crops of bright text are
+inverted and, on a mirrored stream, flipped (the Kinect's stream is a mirror image); all
+crops go through the OCR recogniser in one batch; the read labels are matched with
+normalisation and aliases, and the button that owns the best read is the answer.
 """
 
 from __future__ import annotations
@@ -22,16 +25,42 @@ from robot_agent.vision.settings import VisionSettings, default_settings
 
 Box = tuple[int, int, int, int]  # x, y, w, h
 Layout = Literal["auto", "left", "on"]
-Proposals = Literal["components", "detector", "both"]
+Place = Literal["left", "on"]
+
+# Proposals run on a copy about this many pixels high (0.75x of a 640x480 frame).
+PROPOSAL_HEIGHT = 360
+# Where an ADA label sits, in detected button radii (the Hough radius is the ring's edge):
+# its centre about 2.6 r left of the button centre, at most 1 r high, clear of the ring.
+LEFT_WINDOW = (-3.9, -1.2, 0.85)  # x from, x to, half height (in r)
+ON_WINDOW = 0.74  # half side of the face's inner square, in r
+
+
+@dataclass(frozen=True)
+class ButtonCircle:
+    """A round button proposal in input pixels: centre and radius."""
+
+    x: float
+    y: float
+    r: float
+
+    @property
+    def bbox(self) -> Box:
+        return (
+            round(self.x - self.r),
+            round(self.y - self.r),
+            round(2 * self.r),
+            round(2 * self.r),
+        )
 
 
 @dataclass(frozen=True)
 class LabelCandidate:
-    """A region that may hold a label; `bright_text` if it is light text on a dark ground."""
+    """A tight box of ink where `button`'s label may be; `bright_text` for light-on-dark."""
 
     bbox: Box
     bright_text: bool
-    source: Literal["components", "detector"] = "components"
+    button: ButtonCircle
+    place: Place
 
 
 @dataclass(frozen=True)
@@ -54,13 +83,16 @@ class PanelStages:
     stretched: np.ndarray
     dark_mask: np.ndarray
     bright_mask: np.ndarray
+    buttons: list[ButtonCircle]
     candidates: list[LabelCandidate]
     reads: list[TextRead]
 
 
 def stretch_contrast(gray: np.ndarray) -> np.ndarray:
     """Map the 1st..99th intensity percentiles to 0..255 (robust to a few specular pixels)."""
-    low, high = np.percentile(gray, (1, 99))
+    hist = cv2.calcHist([gray], [0], None, [256], [0, 256]).ravel().cumsum()
+    low = int(np.searchsorted(hist, 0.01 * hist[-1]))
+    high = int(np.searchsorted(hist, 0.99 * hist[-1]))
     if high - low < 1:
         return gray.copy()
     scale = 255.0 / (high - low)
@@ -68,156 +100,146 @@ def stretch_contrast(gray: np.ndarray) -> np.ndarray:
 
 
 def _block_size(height: int) -> int:
-    return max(15, (height // 12) | 1)
+    return max(15, (height // 24) | 1)
 
 
-def text_masks(stretched: np.ndarray, c: int = 20) -> tuple[np.ndarray, np.ndarray]:
-    """(dark-text mask, bright-text mask) by adaptive threshold: local, so uneven light is fine.
+def text_masks(stretched: np.ndarray, c: int = 12) -> tuple[np.ndarray, np.ndarray]:
+    """(dark-ink mask, bright-ink mask) by adaptive threshold: local, so uneven light is fine.
 
     A small median blur first keeps sensor noise (amplified by the stretch) out of the masks.
     """
     block = _block_size(stretched.shape[0])
-    stretched = cv2.medianBlur(stretched, 3)
+    smooth = cv2.medianBlur(stretched, 3)
     dark = cv2.adaptiveThreshold(
-        stretched, 255, cv2.ADAPTIVE_THRESH_MEAN_C, cv2.THRESH_BINARY_INV, block, c
+        smooth, 255, cv2.ADAPTIVE_THRESH_MEAN_C, cv2.THRESH_BINARY_INV, block, c
     )
     bright = cv2.adaptiveThreshold(
-        stretched, 255, cv2.ADAPTIVE_THRESH_MEAN_C, cv2.THRESH_BINARY, block, c
+        smooth, 255, cv2.ADAPTIVE_THRESH_MEAN_C, cv2.THRESH_BINARY, block, c
     )
     return dark, bright
 
 
-def _character_boxes(mask: np.ndarray, min_h: int, max_h: int) -> list[Box]:
-    count, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
-    boxes: list[Box] = []
-    for index in range(1, count):
-        x, y, w, h, area = (int(v) for v in stats[index])
-        # Up to 3.5 h wide: thick characters of a word often touch and form one component.
-        if not (min_h <= h <= max_h) or w > 3.5 * h or w < 0.08 * h:
+def find_button_circles(
+    stretched: np.ndarray, radius_range: tuple[float, float] = (0.017, 0.09)
+) -> list[ButtonCircle]:
+    """Round buttons (rings or faces) by a Hough circle search on a downscaled copy.
+
+    `radius_range` is the button radius as a fraction of the image height. The gradient
+    ("ALT") variant scores how complete each circle is, so brushed-metal streaks and
+    label strokes do not pass.
+    """
+    height = stretched.shape[0]
+    scale = min(1.0, PROPOSAL_HEIGHT / height)
+    small = (
+        cv2.resize(stretched, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+        if scale < 1.0
+        else stretched
+    )
+    small = cv2.GaussianBlur(small, (5, 5), 1.2)
+    h = small.shape[0]
+    min_r, max_r = max(4, int(radius_range[0] * h)), max(6, int(radius_range[1] * h))
+    found = cv2.HoughCircles(
+        small,
+        cv2.HOUGH_GRADIENT_ALT,
+        dp=1.5,
+        minDist=2 * min_r,
+        param1=100,
+        param2=0.7,
+        minRadius=min_r,
+        maxRadius=max_r,
+    )
+    if found is None:
+        return []
+    return [
+        ButtonCircle(float(x) / scale, float(y) / scale, float(r) / scale) for x, y, r in found[0]
+    ]
+
+
+def _window(button: ButtonCircle, place: Place, mirrored: bool) -> tuple[int, int, int, int]:
+    """(x0, y0, x1, y1) of where `button`'s label may be, in input pixels (unclipped)."""
+    x, y, r = button.x, button.y, button.r
+    if place == "on":
+        half = ON_WINDOW * r
+        return round(x - half), round(y - half), round(x + half) + 1, round(y + half) + 1
+    near, far, half_h = LEFT_WINDOW[1], LEFT_WINDOW[0], LEFT_WINDOW[2]
+    if mirrored:  # the label left of the button appears right of it in a mirror image
+        x0, x1 = x - near * r, x - far * r
+    else:
+        x0, x1 = x + far * r, x + near * r
+    return round(x0), round(y - half_h * r), round(x1) + 1, round(y + half_h * r) + 1
+
+
+def _ink_box(mask: np.ndarray, min_h: float, max_h: float) -> Box | None:
+    """The box around character-sized ink components that do not touch the window edge."""
+    count, _, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    wh, ww = mask.shape
+    x0 = y0 = 1 << 30
+    x1 = y1 = -1
+    for x, y, w, h, area in stats[1:count]:
+        if x == 0 or y == 0 or x + w >= ww or y + h >= wh:
             continue
-        fill = area / float(w * h)
-        if fill < 0.12 or fill > 0.9:
+        if not (min_h <= h <= max_h) or area < 0.1 * h * h:
             continue
-        if 0.85 <= w / h <= 1.18:
-            # A button's ring outline has an empty middle; a "G" or "8" does not.
-            middle = labels[y + h // 4 : y + h - h // 4, x + w // 4 : x + w - w // 4] == index
-            if middle.mean() < 0.03:
-                continue
-        boxes.append((x, y, w, h))
-    return boxes
+        x0, y0, x1, y1 = min(x0, x), min(y0, y), max(x1, x + w), max(y1, y + h)
+    if x1 < 0:
+        return None
+    return int(x0), int(y0), int(x1 - x0), int(y1 - y0)
 
 
-def _group_words(chars: list[Box], max_chars: int = 4) -> list[Box]:
-    """Join characters of similar height on one line with small gaps into word boxes."""
-    chars = sorted(chars)
-    used = [False] * len(chars)
-    words: list[Box] = []
-    for i, (x, y, w, h) in enumerate(chars):
-        if used[i]:
-            continue
-        x0, y0, x1, y1, n = x, y, x + w, y + h, 1
-        used[i] = True
-        for j in range(i + 1, len(chars)):
-            if used[j] or n >= max_chars:
-                continue
-            cx, cy, cw, ch = chars[j]
-            height = max(y1 - y0, ch)
-            if cx - x1 > 0.6 * height:
-                continue
-            if cx < x1 - 0.3 * cw or (x1 - x0) + cw > 3.5 * height:
-                continue
-            overlap = min(y1, cy + ch) - max(y0, cy)
-            if overlap < 0.6 * min(y1 - y0, ch) or max(ch, y1 - y0) > 1.6 * min(ch, y1 - y0):
-                continue
-            x1, y0, y1 = max(x1, cx + cw), min(y0, cy), max(y1, cy + ch)
-            used[j] = True
-            n += 1
-        words.append((x0, y0, x1 - x0, y1 - y0))
-        if n > 1:  # the first character alone is a candidate too ("1" vs "1A" mistakes)
-            words.append((x, y, w, h))
-    return words
-
-
-def component_candidates(
-    dark: np.ndarray, bright: np.ndarray, max_candidates: int = 80
+def label_candidates(
+    dark: np.ndarray,
+    bright: np.ndarray,
+    buttons: list[ButtonCircle],
+    layout: Layout,
+    mirrored: bool,
 ) -> list[LabelCandidate]:
-    """Label candidates from both threshold polarities, selected by character size."""
-    height = dark.shape[0]
-    min_h, max_h = max(6, int(0.02 * height)), int(0.2 * height)
+    """Tight ink boxes at each button's label places ("left" of it and/or "on" it)."""
+    places: tuple[Place, ...] = ("left", "on") if layout == "auto" else (layout,)
+    height, width = dark.shape
     found: list[LabelCandidate] = []
-    for mask, bright_text in ((dark, False), (bright, True)):
-        for box in _group_words(_character_boxes(mask, min_h, max_h)):
-            found.append(LabelCandidate(box, bright_text))
-    # Larger candidates first: small specks are the likeliest noise.
-    found.sort(key=lambda c: -c.bbox[3])
-    return found[:max_candidates]
+    for button in buttons:
+        for place in places:
+            x0, y0, x1, y1 = _window(button, place, mirrored)
+            x0, y0, x1, y1 = max(0, x0), max(0, y0), min(width, x1), min(height, y1)
+            if x1 - x0 < 6 or y1 - y0 < 6:
+                continue
+            # A label is 0.8 r (on the face) to 1 r (ADA) high; its characters at least half.
+            min_h, max_h = 0.35 * button.r, 1.4 * button.r
+            best: tuple[int, Box, bool] | None = None
+            for mask, bright_text in ((dark, False), (bright, True)):
+                window = mask[y0:y1, x0:x1]
+                if place == "on":  # only inside the face: the ring is not ink
+                    window = window & _disc(window.shape, button.x - x0, button.y - y0, button.r)
+                box = _ink_box(window, min_h, max_h)
+                if box is not None and (best is None or box[3] > best[0]):
+                    best = (box[3], box, bright_text)
+            if best is not None:
+                bx, by, bw, bh = best[1]
+                found.append(LabelCandidate((x0 + bx, y0 + by, bw, bh), best[2], button, place))
+    return found
 
 
-def _crop(stretched: np.ndarray, candidate: LabelCandidate, pad_ratio: float = 0.3) -> np.ndarray:
+def _disc(shape: tuple[int, int], cx: float, cy: float, r: float) -> np.ndarray:
+    """A 0/255 mask of the face inside the ring (radius ON_WINDOW * r)."""
+    mask = np.zeros(shape, np.uint8)
+    cv2.circle(mask, (round(cx), round(cy)), max(1, round(ON_WINDOW * r)), 255, -1)
+    return mask
+
+
+def _crop(stretched: np.ndarray, candidate: LabelCandidate, mirrored: bool) -> np.ndarray:
+    """The candidate's crop as dark text on light ground, reading left to right."""
     x, y, w, h = candidate.bbox
-    pad = max(2, int(pad_ratio * h))
+    pad = max(2, round(0.25 * h))
     height, width = stretched.shape
     crop = stretched[
         max(0, y - pad) : min(height, y + h + pad), max(0, x - pad) : min(width, x + w + pad)
     ]
-    # 3.4.2: invert bright text so the recogniser always sees dark text on a light ground.
-    return 255 - crop if candidate.bright_text else crop
-
-
-def _button_boxes(dark: np.ndarray, bright: np.ndarray, min_side: int) -> list[Box]:
-    """Square-ish blobs big enough to be buttons (ring outlines or lit faces)."""
-    boxes: list[Box] = []
-    for mask in (dark, bright):
-        count, _, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
-        for x, y, w, h, _area in stats[1:count]:
-            if min(w, h) >= min_side and 0.75 <= w / h <= 1.33:
-                boxes.append((int(x), int(y), int(w), int(h)))
-    return boxes
-
-
-def _contains(outer: Box, inner: Box) -> bool:
-    ox, oy, ow, oh = outer
-    ix, iy, iw, ih = inner
-    return ox <= ix and oy <= iy and ix + iw <= ox + ow and iy + ih <= oy + oh
-
-
-def _right_of(label: Box, buttons: list[Box]) -> Box | None:
-    """ADA: the nearest button right of the label on its line, within a few label heights."""
-    x, y, w, h = label
-    cy = y + h / 2
-    right = [
-        b
-        for b in buttons
-        if b[0] >= x + w - 0.2 * h
-        and b[0] - (x + w) <= 3.5 * h
-        and abs(b[1] + b[3] / 2 - cy) <= 0.6 * h
-        and 1.1 * h <= b[3] <= 4.5 * h
-    ]
-    return min(right, key=lambda b: b[0]) if right else None
-
-
-def _around(label: Box, buttons: list[Box]) -> Box | None:
-    """The smallest button-sized blob that encloses the label (a label on the button)."""
-    _, _, w, h = label
-    around = [
-        b for b in buttons if _contains(b, label) and 1.3 * h <= b[3] <= 4.5 * h and b[2] >= 1.2 * w
-    ]
-    return min(around, key=lambda b: b[2] * b[3]) if around else None
-
-
-def locate_button(label: Box, buttons: list[Box], layout: Layout) -> Box | None:
-    """The button that belongs to a label box: right of it ("left", ADA) or around it ("on").
-
-    "auto" tries the ADA place first (a label on a button has no button that close to its
-    right: the next column is further away), then a button around the label, else the
-    label's own box. "left" gives None when no button is found; "on" falls back to the label.
-    """
-    if layout == "on":
-        return _around(label, buttons) or label
-    beside = _right_of(label, buttons)
-    if beside is not None or layout == "left":
-        return beside
-    return _around(label, buttons) or label
+    # Local stretch: a blurred label is low in contrast even after the global stretch.
+    crop = cv2.normalize(crop, None, 0, 255, cv2.NORM_MINMAX)
+    # 3.4.2: invert bright text, and flip the candidate when the stream is mirrored.
+    if candidate.bright_text:
+        crop = 255 - crop
+    return np.ascontiguousarray(crop[:, ::-1]) if mirrored else crop
 
 
 class PanelReader:
@@ -230,12 +252,12 @@ class PanelReader:
         self,
         settings: VisionSettings | None = None,
         engine: OcrEngine | None = None,
-        proposals: Proposals = "components",
+        radius_range: tuple[float, float] = (0.017, 0.09),
     ) -> None:
         self.settings = settings or default_settings()
         self._engine = engine
         self._engine_lock = threading.Lock()
-        self.proposals = proposals
+        self.radius_range = radius_range
         self.matcher = LabelMatcher(self.settings.floor_aliases)
 
     @property
@@ -245,32 +267,24 @@ class PanelReader:
                 self._engine = shared_engine()
             return self._engine
 
-    def candidates(
-        self, bgr: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[LabelCandidate]]:
-        """(stretched gray, dark mask, bright mask, label candidates) of an unmirrored frame."""
-        gray = cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY)
-        stretched = stretch_contrast(gray)
+    def read_labels(
+        self,
+        bgr: np.ndarray,
+        mirrored: bool = False,
+        layout: Layout = "auto",
+        stages: list[PanelStages] | None = None,
+    ) -> list[tuple[LabelCandidate, TextRead]]:
+        """Every button proposal's label candidates with what the recogniser read in them."""
+        if bgr.ndim != 3 or bgr.shape[2] != 3:
+            raise ValueError(f"expected a BGR image (H, W, 3), got shape {bgr.shape}")
+        stretched = stretch_contrast(cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY))
+        buttons = find_button_circles(stretched, self.radius_range)
         dark, bright = text_masks(stretched)
-        found: list[LabelCandidate] = []
-        if self.proposals in ("components", "both"):
-            found += component_candidates(dark, bright)
-        if self.proposals in ("detector", "both"):
-            for corners in self.engine.detect(bgr):
-                x0, y0 = np.floor(corners.min(axis=0)).astype(int)
-                x1, y1 = np.ceil(corners.max(axis=0)).astype(int)
-                found.append(
-                    LabelCandidate(
-                        (int(x0), int(y0), int(x1 - x0), int(y1 - y0)), False, "detector"
-                    )
-                )
-        return stretched, dark, bright, found
-
-    def read_candidates(
-        self, stretched: np.ndarray, candidates: list[LabelCandidate]
-    ) -> list[TextRead]:
-        """OCR of every candidate crop, in one batched run."""
-        return self.engine.read([_crop(stretched, c) for c in candidates])
+        candidates = label_candidates(dark, bright, buttons, layout, mirrored)
+        reads = self.engine.read([_crop(stretched, c, mirrored) for c in candidates])
+        if stages is not None:
+            stages.append(PanelStages(stretched, dark, bright, buttons, candidates, reads))
+        return list(zip(candidates, reads, strict=True))
 
     def find_floor_button(
         self,
@@ -283,22 +297,14 @@ class PanelReader:
     ) -> PanelMatch | None:
         """The button of floor `label` in a BGR frame, or None if no read label matches well.
 
-        `mirrored` says the camera stream is mirrored (the Kinect's is): the frame is
-        flipped back before reading, and the result is given in the input's pixels.
-        `layout` says where labels sit: "left" of the button (ADA), "on" it, or "auto".
-        With `depth` (metres, or uint16 mm) the match carries its camera and arm xyz.
-        Pass a list as `stages` to receive the intermediate images.
+        `mirrored` says the camera stream is mirrored (the Kinect's is): label candidates are
+        looked for on the mirrored side and flipped before OCR; results are in the input's
+        pixels. `layout` says where labels sit: "left" of the button (ADA), "on" it, or
+        "auto" (both). With `depth` (metres, or uint16 mm) the match carries its camera and
+        arm xyz. Pass a list as `stages` to receive the intermediate images.
         """
-        if bgr.ndim != 3 or bgr.shape[2] != 3:
-            raise ValueError(f"expected a BGR image (H, W, 3), got shape {bgr.shape}")
-        # 3.4.2: the Kinect stream is a mirror image; flip so that text reads left to right.
-        work = np.ascontiguousarray(bgr[:, ::-1]) if mirrored else bgr
-        stretched, dark, bright, candidates = self.candidates(work)
-        reads = self.read_candidates(stretched, candidates)
-        if stages is not None:
-            stages.append(PanelStages(stretched, dark, bright, candidates, reads))
         best: tuple[float, LabelCandidate, TextRead] | None = None
-        for candidate, read in zip(candidates, reads, strict=True):
+        for candidate, read in self.read_labels(bgr, mirrored, layout, stages):
             quality = self.matcher.match_quality(label, read.text)
             score = quality * read.score
             if (
@@ -310,42 +316,24 @@ class PanelReader:
         if best is None:
             return None
         score, candidate, read = best
-        min_side = max(8, int(0.03 * work.shape[0]))
-        button = locate_button(candidate.bbox, _button_boxes(dark, bright, min_side), layout)
-        if button is None:
-            return None
-        return self._result(
-            button, candidate.bbox, read.text, score, mirrored, work.shape[1], depth
-        )
+        return self._result(candidate, read.text, score, depth)
 
     def _result(
-        self,
-        button: Box,
-        label_box: Box,
-        text: str,
-        score: float,
-        mirrored: bool,
-        width: int,
-        depth: np.ndarray | None,
+        self, candidate: LabelCandidate, text: str, score: float, depth: np.ndarray | None
     ) -> PanelMatch:
-        x, y, w, h = button
-        u, v = x + (w - 1) / 2.0, y + (h - 1) / 2.0
-        if mirrored:
-            x, u = width - x - w, width - 1 - u
-            lx, ly, lw, lh = label_box
-            label_box = (width - lx - lw, ly, lw, lh)
+        button = candidate.button
         xyz_cam = xyz_arm = None
-        located = locate(u, v, depth, self.settings) if depth is not None else None
+        located = locate(button.x, button.y, depth, self.settings) if depth is not None else None
         if located is not None:
             cam, arm = located
             xyz_cam = (float(cam[0]), float(cam[1]), float(cam[2]))
             xyz_arm = (float(arm[0]), float(arm[1]), float(arm[2]))
         return PanelMatch(
-            (float(u), float(v)),
-            (int(x), int(y), int(w), int(h)),
+            (button.x, button.y),
+            button.bbox,
             text,
             float(score),
-            label_box,
+            candidate.bbox,
             xyz_cam,
             xyz_arm,
         )

@@ -211,7 +211,7 @@ def test_export_unknown_format_is_422(client) -> None:
 def test_survey_preview_solves_loops_and_saves_nothing(client, editor) -> None:
     measurements = [
         {"from_id": f, "to_id": t, "dx": dx, "dy": dy}
-        for f, t, dx, dy, _ in grid_rows(floor=3, first_id=3201, bad=4)
+        for _, f, t, dx, dy, _ in grid_rows(floor=3, first_id=3201, bad=4)
     ]
     response = client.post(
         "/api/v1/map/survey", json={"floor": 3, "measurements": measurements}, headers=editor

@@ -46,7 +46,13 @@ def test_readings_localize_to_the_truth_within_the_sensor_noise() -> None:
 
     async def scenario() -> None:
         async with running_world(building=building) as (world, info), rmc_client(info) as rmc:
-            for distance, turn in [(0.3, 40.0), (0.0, -40.0), (1.5, -120.0), (0.0, 120.0), (2.1, 175.0)]:
+            for distance, turn in [
+                (0.3, 40.0),
+                (0.0, -40.0),
+                (1.5, -120.0),
+                (0.0, 120.0),
+                (2.1, 175.0),
+            ]:
                 await rmc.move(distance, 0.8)
                 await rmc.rotate(turn)
                 await world.clock.sleep(0.2)  # a sample taken after the motion ended
@@ -63,7 +69,7 @@ def test_readings_localize_to_the_truth_within_the_sensor_noise() -> None:
 
 def test_dead_zone_between_landmarks_far_apart() -> None:
     async def scenario() -> None:
-        async with running_world() as (world, info), rmc_client(info) as rmc:
+        async with running_world(speed=20.0) as (world, info), rmc_client(info) as rmc:
             await rmc.move(9.0, 1.0)  # landmarks at x=6 and x=12; the auto door opens on approach
             assert 7.6 < (await rmc.truth()).x < 10.4
             await world.clock.sleep(0.2)
@@ -114,27 +120,27 @@ def test_stop_from_a_second_connection_ends_a_move_early() -> None:
 
 def test_battery_drains_when_moving_and_charges_on_the_charger() -> None:
     async def scenario() -> None:
-        async with running_world([RobotSpec("1A", battery=50.0)], speed=200.0) as (world, info):
-            async with rmc_client(info) as rmc:
-                docked = await rmc.power()
-                assert docked.charging
-                await world.clock.sleep(120.0)  # two world minutes on the charger
-                charged = await rmc.power()
-                assert charged.main > docked.main + 1.5 and charged.aux > docked.aux + 1.5
-                await rmc.move(4.0, 1.0)
-                away = await rmc.power()
-                assert not away.charging and away.main < charged.main
-                await world.clock.sleep(60.0)
-                assert (await rmc.power()).aux < away.aux
-                # Drive back as an agent would: aim at the charger from the true pose.
-                for _ in range(4):
-                    t = await rmc.truth()
-                    if math.hypot(t.x, t.y) < 0.02:
-                        break
-                    bearing = math.degrees(math.atan2(-t.y, -t.x))
-                    await rmc.rotate(normalize_angle(bearing - t.theta))
-                    await rmc.move(math.hypot(t.x, t.y), 0.3)
-                assert (await rmc.power()).charging
+        robots = [RobotSpec("1A", battery=50.0)]
+        async with running_world(robots, speed=200.0) as (world, info), rmc_client(info) as rmc:
+            docked = await rmc.power()
+            assert docked.charging
+            await world.clock.sleep(120.0)  # two world minutes on the charger
+            charged = await rmc.power()
+            assert charged.main > docked.main + 1.5 and charged.aux > docked.aux + 1.5
+            await rmc.move(4.0, 1.0)
+            away = await rmc.power()
+            assert not away.charging and away.main < charged.main
+            await world.clock.sleep(60.0)
+            assert (await rmc.power()).aux < away.aux
+            # Drive back as an agent would: aim at the charger from the true pose.
+            for _ in range(4):
+                t = await rmc.truth()
+                if math.hypot(t.x, t.y) < 0.02:
+                    break
+                bearing = math.degrees(math.atan2(-t.y, -t.x))
+                await rmc.rotate(normalize_angle(bearing - t.theta))
+                await rmc.move(math.hypot(t.x, t.y), 0.3)
+            assert (await rmc.power()).charging
 
     run(scenario())
 

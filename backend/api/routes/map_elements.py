@@ -1,5 +1,5 @@
 """Edit one element of the map: floors, landmarks, measurements, nodes, paths, stations, doors,
-elevators. Each call makes a new map version after validation (`maps.save_change`).
+elevators. Each call makes a new map version after validation (`routes.maps.save_change`).
 
 PUT creates or replaces the element named by the path (the body's id must match it); DELETE
 removes it. A change that leaves a dangling reference (a path through a deleted node, a
@@ -15,7 +15,13 @@ from fastapi import APIRouter, Body, status
 
 from backend.api.deps import HubDep, MapEditor
 from backend.api.routes.map_survey import apply_survey, survey_floor
-from backend.api.routes.maps import MapElementMissing, MapRejected, NoteQuery, save_change
+from backend.api.routes.maps import (
+    Change,
+    MapElementMissing,
+    MapRejected,
+    NoteQuery,
+    save_change,
+)
 from backend.schemas.map import MapVersion, Problem
 from maps.model import Building, Door, Elevator, Floor, Landmark, Measurement, Node, Path, Station
 
@@ -44,7 +50,9 @@ def _same_id(what: str, path_id: int | str, body_id: int | str) -> None:
         )
 
 
-def put_in_floor(number: int, kind: FloorList, element_id: int | str, element: _Identified):
+def put_in_floor(
+    number: int, kind: FloorList, element_id: int | str, element: _Identified
+) -> Change:
     """A change: create or replace the floor's element with that id."""
     what = kind.removesuffix("s")
 
@@ -62,7 +70,7 @@ def put_in_floor(number: int, kind: FloorList, element_id: int | str, element: _
     return change
 
 
-def delete_from_floor(number: int, kind: FloorList, element_id: int | str):
+def delete_from_floor(number: int, kind: FloorList, element_id: int | str) -> Change:
     """A change: remove the floor's element with that id."""
 
     def change(building: Building) -> Building:

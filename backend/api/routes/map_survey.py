@@ -53,11 +53,15 @@ POSITION_DECIMALS = 4  # 0.1 mm, as `SurveyResult.landmarks` stores them
 
 @dataclass(frozen=True, slots=True)
 class SolvedFloor:
-    """One floor's survey: the measurements solved, the origin used, and the solution."""
+    """One floor's survey: the measurements solved, the origin used, and the solution.
+
+    `orientations` are installed orientations given with the measurements (a sheet's column).
+    """
 
     measurements: list[Measurement]
     origin_id: int
     result: SurveyResult
+    orientations: dict[int, float]
 
     def unfit(self) -> list[tuple[int, str]]:
         """(measurement index, message) for each outlier and each landmark cut off the origin."""
@@ -105,25 +109,24 @@ def survey_floor(
     if origin_id is None:
         preferred = floor.origin_landmark if floor is not None else None
         origin_id = preferred if preferred in measured else measured[0]
+    elif origin_id not in measured:
+        raise SurveyError(f"origin landmark {origin_id} is in none of the measurements")
     installed = {
         lid: (orientations or {}).get(lid, landmarks[lid].orientation if lid in landmarks else 0.0)
-        for lid in {*measured, origin_id}
+        for lid in set(measured)
     }
     origin = landmarks.get(origin_id)
     origin_xy = (origin.x, origin.y) if origin is not None else (0.0, 0.0)
     result = solve_survey(installed, measurements, origin_id, origin_xy)
-    return SolvedFloor(list(measurements), origin_id, result)
+    return SolvedFloor(list(measurements), origin_id, result, dict(orientations or {}))
 
 
-def apply_survey(
-    floor: Floor, solved: SolvedFloor, orientations: dict[int, float] | None = None
-) -> None:
+def apply_survey(floor: Floor, solved: SolvedFloor) -> None:
     """Set the floor's measurements and its landmarks' solved positions (adding new ones).
 
-    Landmarks the survey does not reach keep their place; `orientations` (installed, from a
-    sheet) replace the landmarks' orientations.
+    Landmarks the survey does not reach keep their place; orientations given with the
+    measurements replace the landmarks' installed orientations.
     """
-    orientations = orientations or {}
     floor.measurements = list(solved.measurements)
     by_id = {lm.id: lm for lm in floor.landmarks}
     height = (
@@ -136,8 +139,8 @@ def apply_survey(
             landmark = Landmark(id=landmark_id, x=x, y=y, height=height)
             floor.landmarks.append(landmark)
         landmark.x, landmark.y = x, y
-        if landmark_id in orientations:
-            landmark.orientation = orientations[landmark_id]
+        if landmark_id in solved.orientations:
+            landmark.orientation = solved.orientations[landmark_id]
 
 
 def floor_survey(solved: SolvedFloor, rows: Sequence[int] | None = None) -> FloorSurvey:
@@ -256,10 +259,32 @@ def sheet_preview(
     return SheetPreview(floors=floors)
 
 
+def merge_sheet(building: Building, rows: list[sheets.SheetRow]) -> SheetPreview:
+    """Put the sheet's measurements and solved positions into `building` (in place).
+
+    Raises MapRejected, naming sheet rows, for a floor the map lacks, an outlier, or a
+    landmark no chain of measurements links to its floor's origin.
+    """
+    solved, by_floor, problems = survey_sheet(building, rows)
+    floors = {f.number: f for f in building.floors}
+    for number, floor_rows in sorted(by_floor.items()):
+        if number not in floors:
+            message = f"floor {number} is not in the map; add it first"
+            problems.append(_problem(floor_rows[0].row, "floor", message))
+    for number, floor in solved.items():
+        row_of = [r.row for r in by_floor[number]]
+        problems += [_problem(row_of[k], "", message) for k, message in floor.unfit()]
+    if problems:
+        raise MapRejected(problems)
+    for number, floor in solved.items():
+        apply_survey(floors[number], floor)
+    return sheet_preview(solved, by_floor)
+
+
 async def _read_upload(file: UploadFile) -> bytes:
     limit_mb = MAX_UPLOAD_BYTES // (1024 * 1024)
     too_large = HTTPException(
-        status.HTTP_413_REQUEST_ENTITY_TOO_LARGE,
+        413,
         {"message": f"the sheet is larger than {limit_mb} MB; split it by floor"},
     )
     if file.size is not None and file.size > MAX_UPLOAD_BYTES:
@@ -299,38 +324,15 @@ async def import_sheet(
         return sheet_preview(solved, by_floor)
 
     current_building(hub)  # 404 before any work when there is no map yet
-    outcome: dict[str, SheetPreview] = {}
+    previews: list[SheetPreview] = []
 
     def change(building: Building) -> Building:
-        solved, by_floor, problems = survey_sheet(building, rows)
-        floors = {f.number: f for f in building.floors}
-        for number, floor_rows in sorted(by_floor.items()):
-            if number not in floors:
-                problems.append(
-                    _problem(
-                        floor_rows[0].row,
-                        "floor",
-                        f"floor {number} is not in the map; add it first",
-                    )
-                )
-        for number, floor in solved.items():
-            row_of = [r.row for r in by_floor[number]]
-            problems += [_problem(row_of[k], "", message) for k, message in floor.unfit()]
-        if problems:
-            raise MapRejected(problems)
-        for number, floor in solved.items():
-            orientations = {
-                r.measurement.to_id: r.orientation
-                for r in by_floor[number]
-                if r.orientation is not None
-            }
-            apply_survey(floors[number], floor, orientations)
-        outcome["preview"] = sheet_preview(solved, by_floor)
+        previews.append(merge_sheet(building, rows))
         return building
 
     saved = await save_change(hub, change, note or f"sheet {filename}".strip(), user.name)
     response.status_code = status.HTTP_201_CREATED
-    return outcome["preview"].model_copy(update={"version": saved.version})
+    return previews[-1].model_copy(update={"version": saved.version})
 
 
 @router.get(

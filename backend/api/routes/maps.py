@@ -72,9 +72,7 @@ def _apply_and_save(hub: FleetHub, change: Change, note: str, by: str) -> MapVer
 
 def rejected(problems: Sequence[BaseModel]) -> HTTPException:
     """The 422 answer that lists every problem."""
-    return HTTPException(
-        status.HTTP_422_UNPROCESSABLE_ENTITY, {"problems": [p.model_dump() for p in problems]}
-    )
+    return HTTPException(422, {"problems": [p.model_dump() for p in problems]})
 
 
 async def save_change(hub: FleetHub, change: Change, note: str, by: str) -> MapVersion:
@@ -179,7 +177,7 @@ async def _upload_text(request: Request) -> str:
 
 def _too_large() -> HTTPException:
     return HTTPException(
-        status.HTTP_413_REQUEST_ENTITY_TOO_LARGE,
+        413,
         {"message": f"the file is larger than {MAX_UPLOAD_BYTES // (1024 * 1024)} MB"},
     )
 
