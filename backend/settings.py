@@ -27,7 +27,10 @@ class Settings(BaseSettings):
     secret_key: str | None = None
     admin_password: str | None = None
     map_file: Path = Field(default_factory=default_building_path)  # the sample building
-    frontend_dir: Path = Path("frontend/dist")
+    # The built web app; by default the checkout's, wherever the server is started from.
+    frontend_dir: Path = Field(
+        default_factory=lambda: Path(__file__).resolve().parents[1] / "frontend" / "dist"
+    )
     host: str = "127.0.0.1"
     port: int = 8000
     token_ttl_s: int = 12 * 3600

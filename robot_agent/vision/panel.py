@@ -33,6 +33,8 @@ PROPOSAL_HEIGHT = 360
 # its centre about 2.6 r left of the button centre, at most 1 r high, clear of the ring.
 LEFT_WINDOW = (-3.9, -1.2, 0.85)  # x from, x to, half height (in r)
 ON_WINDOW = 0.74  # half side of the face's inner square, in r
+# Ink and ground must differ by this much (stretched levels) for a place to hold a label.
+MIN_INK_CONTRAST = 40.0
 
 
 @dataclass(frozen=True)
@@ -81,42 +83,24 @@ class PanelStages:
     """Intermediate images of one run, for pictures and debugging."""
 
     stretched: np.ndarray
-    dark_mask: np.ndarray
-    bright_mask: np.ndarray
+    ink_mask: np.ndarray
     buttons: list[ButtonCircle]
     candidates: list[LabelCandidate]
     reads: list[TextRead]
 
 
 def stretch_contrast(gray: np.ndarray) -> np.ndarray:
-    """Map the 1st..99th intensity percentiles to 0..255 (robust to a few specular pixels)."""
-    hist = cv2.calcHist([gray], [0], None, [256], [0, 256]).ravel().cumsum()
-    low = int(np.searchsorted(hist, 0.01 * hist[-1]))
-    high = int(np.searchsorted(hist, 0.99 * hist[-1]))
+    """Map the 1st..99th intensity percentiles to 0..255, clipping beyond them.
+
+    Percentiles, not the extremes, so a few specular or black pixels do not set the range.
+    """
+    cumulative = cv2.calcHist([gray], [0], None, [256], [0, 256]).ravel().cumsum()
+    low = int(np.searchsorted(cumulative, 0.01 * cumulative[-1]))
+    high = int(np.searchsorted(cumulative, 0.99 * cumulative[-1]))
     if high - low < 1:
         return gray.copy()
-    scale = 255.0 / (high - low)
-    return cv2.convertScaleAbs(gray, alpha=scale, beta=-low * scale)
-
-
-def _block_size(height: int) -> int:
-    return max(15, (height // 24) | 1)
-
-
-def text_masks(stretched: np.ndarray, c: int = 12) -> tuple[np.ndarray, np.ndarray]:
-    """(dark-ink mask, bright-ink mask) by adaptive threshold: local, so uneven light is fine.
-
-    A small median blur first keeps sensor noise (amplified by the stretch) out of the masks.
-    """
-    block = _block_size(stretched.shape[0])
-    smooth = cv2.medianBlur(stretched, 3)
-    dark = cv2.adaptiveThreshold(
-        smooth, 255, cv2.ADAPTIVE_THRESH_MEAN_C, cv2.THRESH_BINARY_INV, block, c
-    )
-    bright = cv2.adaptiveThreshold(
-        smooth, 255, cv2.ADAPTIVE_THRESH_MEAN_C, cv2.THRESH_BINARY, block, c
-    )
-    return dark, bright
+    levels = (np.arange(256, dtype=np.float32) - low) * (255.0 / (high - low))
+    return cv2.LUT(gray, np.clip(levels, 0, 255).astype(np.uint8))
 
 
 def find_button_circles(
@@ -178,7 +162,7 @@ def _ink_box(mask: np.ndarray, min_h: float, max_h: float) -> Box | None:
     for x, y, w, h, area in stats[1:count]:
         if x == 0 or y == 0 or x + w >= ww or y + h >= wh:
             continue
-        if not (min_h <= h <= max_h) or area < 0.1 * h * h:
+        if not (min_h <= h <= max_h) or w > 2.5 * max_h or area < 0.08 * h * h:
             continue
         x0, y0, x1, y1 = min(x0, x), min(y0, y), max(x1, x + w), max(y1, y + h)
     if x1 < 0:
@@ -186,16 +170,49 @@ def _ink_box(mask: np.ndarray, min_h: float, max_h: float) -> Box | None:
     return int(x0), int(y0), int(x1 - x0), int(y1 - y0)
 
 
+def _window_ink(
+    gray: np.ndarray, place: Place, button: ButtonCircle, origin: tuple[int, int]
+) -> tuple[Box, bool, np.ndarray] | None:
+    """(ink box in the window, bright text?, ink mask) of one label place, or None.
+
+    Otsu's threshold inside the window separates the label from its ground whatever the
+    light; ink is the class whose components sit inside the window (the ground touches its
+    edges), tried in both polarities (dark engraving, or light text on a dark plaque).
+    """
+    smooth = cv2.GaussianBlur(gray, (3, 3), 0.8)
+    if place == "on":  # only the face inside the ring: paint the rest with the face's colour
+        disc = _disc(smooth.shape, button.x - origin[0], button.y - origin[1], button.r)
+        smooth = smooth.copy()
+        smooth[disc == 0] = int(np.median(smooth[disc > 0]))
+    _, dark = cv2.threshold(smooth, 0, 255, cv2.THRESH_BINARY_INV + cv2.THRESH_OTSU)
+    low, high = smooth[dark > 0], smooth[dark == 0]
+    if low.size == 0 or high.size == 0 or float(high.mean()) - float(low.mean()) < MIN_INK_CONTRAST:
+        return None
+    # A label is 0.8 r (on the face) to 1 r (ADA) high; its characters at least a third.
+    min_h, max_h = 0.35 * button.r, 1.4 * button.r
+    best: tuple[Box, bool, np.ndarray] | None = None
+    for mask, bright_text in ((dark, False), (cv2.bitwise_not(dark), True)):
+        if place == "on" and bright_text:
+            continue  # a face is lit or light; its engraving is dark
+        box = _ink_box(mask, min_h, max_h)
+        if box is not None and (best is None or box[3] > best[0][3]):
+            best = (box, bright_text, mask)
+    return best
+
+
 def label_candidates(
-    dark: np.ndarray,
-    bright: np.ndarray,
+    stretched: np.ndarray,
     buttons: list[ButtonCircle],
     layout: Layout,
     mirrored: bool,
+    ink: np.ndarray | None = None,
 ) -> list[LabelCandidate]:
-    """Tight ink boxes at each button's label places ("left" of it and/or "on" it)."""
+    """Tight ink boxes at each button's label places ("left" of it and/or "on" it).
+
+    Pass a zero image as `ink` to receive the ink masks of the kept places (pictures).
+    """
     places: tuple[Place, ...] = ("left", "on") if layout == "auto" else (layout,)
-    height, width = dark.shape
+    height, width = stretched.shape
     found: list[LabelCandidate] = []
     for button in buttons:
         for place in places:
@@ -203,19 +220,13 @@ def label_candidates(
             x0, y0, x1, y1 = max(0, x0), max(0, y0), min(width, x1), min(height, y1)
             if x1 - x0 < 6 or y1 - y0 < 6:
                 continue
-            # A label is 0.8 r (on the face) to 1 r (ADA) high; its characters at least half.
-            min_h, max_h = 0.35 * button.r, 1.4 * button.r
-            best: tuple[int, Box, bool] | None = None
-            for mask, bright_text in ((dark, False), (bright, True)):
-                window = mask[y0:y1, x0:x1]
-                if place == "on":  # only inside the face: the ring is not ink
-                    window = window & _disc(window.shape, button.x - x0, button.y - y0, button.r)
-                box = _ink_box(window, min_h, max_h)
-                if box is not None and (best is None or box[3] > best[0]):
-                    best = (box[3], box, bright_text)
-            if best is not None:
-                bx, by, bw, bh = best[1]
-                found.append(LabelCandidate((x0 + bx, y0 + by, bw, bh), best[2], button, place))
+            got = _window_ink(stretched[y0:y1, x0:x1], place, button, (x0, y0))
+            if got is None:
+                continue
+            (bx, by, bw, bh), bright_text, mask = got
+            found.append(LabelCandidate((x0 + bx, y0 + by, bw, bh), bright_text, button, place))
+            if ink is not None:
+                ink[y0:y1, x0:x1] |= mask
     return found
 
 
@@ -279,11 +290,11 @@ class PanelReader:
             raise ValueError(f"expected a BGR image (H, W, 3), got shape {bgr.shape}")
         stretched = stretch_contrast(cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY))
         buttons = find_button_circles(stretched, self.radius_range)
-        dark, bright = text_masks(stretched)
-        candidates = label_candidates(dark, bright, buttons, layout, mirrored)
+        ink = np.zeros_like(stretched) if stages is not None else None
+        candidates = label_candidates(stretched, buttons, layout, mirrored, ink)
         reads = self.engine.read([_crop(stretched, c, mirrored) for c in candidates])
-        if stages is not None:
-            stages.append(PanelStages(stretched, dark, bright, buttons, candidates, reads))
+        if stages is not None and ink is not None:
+            stages.append(PanelStages(stretched, ink, buttons, candidates, reads))
         return list(zip(candidates, reads, strict=True))
 
     def find_floor_button(

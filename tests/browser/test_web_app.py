@@ -1,0 +1,232 @@
+"""The web app against the real stack: jobs, roles, live view, map editor, sheet import.
+
+One stack (server, simulator, one agent) is shared by the tests of this module; the tests
+run in file order and each leaves the robot idle on its charger.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterator
+from pathlib import Path
+
+import openpyxl
+import pytest
+from playwright.sync_api import Page, expect
+
+from labfleet_cli.stack import Stack
+from tests.browser.conftest import login, screenshot
+from tests.integration.conftest import job_done, robots_ready
+
+pytestmark = pytest.mark.browser
+
+SOURCE, DESTINATION = "st_sample_prep", "st_centrifuge"
+USERS = {
+    "olga": ("operator", "operator-password-1"),
+    "vera": ("viewer", "viewer-password-1"),
+    "mara": ("map_editor", "map-editor-password-1"),
+}
+JOB_TIMEOUT_MS = 90_000
+
+
+@pytest.fixture(scope="module")
+def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
+    with Stack(tmp_path_factory.mktemp("web") / "run") as running:
+        running.start_fleet(["1A"], speed=25)
+        for name, (role, password) in USERS.items():
+            running.api("POST", "/users", {"username": name, "password": password, "role": role})
+        running.wait_for(lambda: robots_ready(running, ["1A"]), timeout=60)
+        yield running
+
+
+def log_in_as(page: Page, stack: Stack, username: str, route: str) -> None:
+    password = USERS[username][1] if username in USERS else None
+    login(page, stack, username, password)
+    expect(page.get_by_role("button", name="Log out")).to_be_visible()
+    page.goto(f"{stack.base_url}/#/{route}")
+    expect(page.locator("[data-testid=connection][data-state=open]")).to_be_attached()
+
+
+def wait_idle(stack: Stack, job_id: int) -> dict:
+    job = stack.wait_for(lambda: job_done(stack, job_id), timeout=90)
+    stack.wait_for(lambda: robots_ready(stack, ["1A"]), timeout=60)
+    return job
+
+
+def test_operator_submits_job_and_watches_it_complete(stack: Stack, page: Page) -> None:
+    log_in_as(page, stack, "olga", "jobs")
+    page.evaluate("window.__notReloaded = true")
+    page.get_by_label("Source").select_option(SOURCE)
+    page.get_by_label("Destination").select_option(DESTINATION)
+    page.get_by_label("Note").fill("plate 17 to the centrifuge")
+    page.get_by_role("button", name="Submit job").click()
+
+    result = page.get_by_test_id("submit-result")
+    expect(result).to_have_text(re.compile(r"Job \d+ submitted\."))
+    job_id = int(re.search(r"\d+", result.inner_text()).group())  # type: ignore[union-attr]
+    row = page.locator(f"tr[data-job-id='{job_id}']")
+    expect(row).to_be_visible()
+    # The row follows the job through the events stream, without a reload.
+    expect(row).to_have_attribute("data-status", re.compile("assigned|running"), timeout=30_000)
+    page.get_by_role("button", name=f"Show job {job_id}").click()
+    expect(page.get_by_test_id("job-timeline")).to_be_visible()
+    screenshot(page, "jobs")
+    expect(row).to_have_attribute("data-status", "completed", timeout=JOB_TIMEOUT_MS)
+    expect(page.get_by_test_id("timeline-status")).to_have_text("completed")
+    assert page.evaluate("window.__notReloaded === true"), "the page was reloaded"
+    assert stack.api("GET", f"/jobs/{job_id}")["status"] == "completed"
+    wait_idle(stack, job_id)
+
+
+def test_viewer_sees_no_submit_and_forged_submit_is_refused(stack: Stack, page: Page) -> None:
+    page.goto(stack.base_url + "/")
+    expect(page.get_by_label("Username")).to_be_visible()
+    screenshot(page, "login")
+    log_in_as(page, stack, "vera", "jobs")
+    expect(page.get_by_role("heading", name="Jobs", exact=True)).to_be_visible()
+    expect(page.get_by_test_id("jobs-table")).to_be_visible()
+    expect(page.get_by_role("button", name="Submit job")).to_have_count(0)
+    expect(page.get_by_label("Source")).to_have_count(0)
+
+    status = page.evaluate(
+        """async ([source, destination]) => {
+            const token = JSON.parse(sessionStorage.getItem("labfleet.session")).token;
+            const res = await fetch("/api/v1/jobs", {
+                method: "POST",
+                headers: {"Content-Type": "application/json", Authorization: `Bearer ${token}`},
+                body: JSON.stringify({source, destination}),
+            });
+            return res.status;
+        }""",
+        [SOURCE, DESTINATION],
+    )
+    assert status == 403
+    assert not [j for j in stack.api("GET", "/jobs") if j.get("created_by") == "vera"]
+
+
+def test_robots_and_admin_pages(stack: Stack, page: Page) -> None:
+    log_in_as(page, stack, "admin", "robots")
+    row = page.locator("tr[data-robot-id='1A']")
+    expect(row).to_have_attribute("data-connected", "true")
+    expect(row).to_have_attribute("data-status", "idle")
+    screenshot(page, "robots")
+    page.get_by_test_id("nav-admin").click()
+    expect(page.get_by_role("heading", name="Admin", exact=True)).to_be_visible()
+    expect(page.get_by_role("cell", name="olga", exact=True)).to_be_visible()
+    screenshot(page, "admin")
+
+
+def test_live_view_shows_robot_nodes_moving(stack: Stack, page: Page) -> None:
+    log_in_as(page, stack, "olga", "live")
+    marker = page.locator("svg[data-testid=floor-plan] g.plan-robot[data-robot-id='1A']")
+    expect(marker).to_be_visible()
+    x0 = float(marker.get_attribute("data-x") or "nan")
+    y0 = float(marker.get_attribute("data-y") or "nan")
+
+    job = stack.api("POST", "/jobs", {"source": SOURCE, "destination": DESTINATION})
+    # Moved by more than half a metre: not localization noise.
+    page.wait_for_function(
+        """([x0, y0]) => {
+            const g = document.querySelector("g.plan-robot[data-robot-id='1A']");
+            if (!g) return false;
+            const dx = Number(g.dataset.x) - x0, dy = Number(g.dataset.y) - y0;
+            return Math.hypot(dx, dy) > 0.5;
+        }""",
+        arg=[x0, y0],
+        timeout=60_000,
+    )
+    viser = page.frame_locator("[data-testid=viser-frame]")
+    expect(viser.locator("#root, canvas").first).to_be_attached(timeout=30_000)
+    expect(viser.locator("canvas").first).to_be_attached(timeout=30_000)
+    screenshot(page, "live")
+    assert wait_idle(stack, job["id"])["status"] == "completed"
+
+
+def _landmark(stack: Stack, floor: int, landmark_id: int) -> dict:
+    building = stack.api("GET", "/map")["building"]
+    f = next(f for f in building["floors"] if f["number"] == floor)
+    return next(lm for lm in f["landmarks"] if lm["id"] == landmark_id)
+
+
+def test_map_editor_enters_five_measurements_and_saves(stack: Stack, page: Page) -> None:
+    before = {v["version"] for v in stack.api("GET", "/map/versions")}
+    origin = _landmark(stack, 2, 2101)
+    log_in_as(page, stack, "mara", "map")
+    expect(page.get_by_label("Floor", exact=True)).to_be_visible()
+    page.get_by_label("Floor", exact=True).select_option("2")
+    rows = page.locator("[data-testid=measurements-table] tbody tr")
+    expect(rows.first).to_be_visible()
+    n = rows.count()
+
+    # A chain of five new landmarks off the origin landmark 2101.
+    chain = [(2101, 2901, 0.4, 0.3), (2901, 2902, 0.5, 0.0), (2902, 2903, 0.5, -0.1)]
+    chain += [(2903, 2904, 0.0, 0.6), (2904, 2905, -0.25, 0.35)]
+    x, y = origin["x"], origin["y"]
+    expected = {}
+    for k, (a, b, dx, dy) in enumerate(chain):
+        r = n + k + 1
+        page.get_by_role("button", name="Add measurement").click()
+        expect(rows).to_have_count(r)
+        page.get_by_label(f"From ID, row {r}", exact=True).fill(str(a))
+        page.get_by_label(f"To ID, row {r}", exact=True).fill(str(b))
+        page.get_by_label(f"dX, row {r}", exact=True).fill(str(dx))
+        page.get_by_label(f"dY, row {r}", exact=True).fill(str(dy))
+        x, y = x + dx, y + dy
+        expected[b] = (x, y)
+
+    positions = page.get_by_test_id("computed-positions")
+    for landmark_id, (ex, ey) in expected.items():
+        tr = positions.locator(f"tr[data-landmark-id='{landmark_id}']")
+        expect(tr.get_by_test_id("pos-x")).to_have_text(f"{ex:.3f}")
+        expect(tr.get_by_test_id("pos-y")).to_have_text(f"{ey:.3f}")
+    for r in range(n + 1, n + 6):
+        measured = page.locator(f"[data-testid=measurements-table] tr[data-row='{r}']")
+        expect(measured).to_have_attribute("data-bad", "false")
+
+    page.get_by_label("Version note").fill("five landmarks surveyed in the browser")
+    page.get_by_role("button", name="Save map").click()
+    saved = page.get_by_test_id("save-result")
+    expect(saved).to_have_text(re.compile(r"Saved map version \d+\."))
+    version = int(re.search(r"\d+", saved.inner_text()).group())  # type: ignore[union-attr]
+
+    versions = {v["version"]: v for v in stack.api("GET", "/map/versions")}
+    assert version not in before and version in versions
+    assert versions[version]["created_by"] == "mara"
+    assert _landmark(stack, 2, 2905)["x"] == pytest.approx(expected[2905][0], abs=1e-3)
+    stack.wait_for(
+        lambda: all(r["map_version"] == version for r in stack.api("GET", "/robots")), timeout=30
+    )
+    expect(
+        page.locator("[data-testid=robot-map-versions] tr[data-robot-id='1A']")
+    ).to_have_attribute("data-map-version", str(version))
+    listed = page.locator(f"[data-testid=versions-table] tr[data-version='{version}']")
+    expect(listed).to_be_visible()
+    screenshot(page, "map-editor")
+
+
+def test_xlsx_import_with_bad_row_shows_row_number(
+    stack: Stack, page: Page, tmp_path: Path
+) -> None:
+    sheet = tmp_path / "survey.xlsx"
+    book = openpyxl.Workbook()
+    ws = book.active
+    ws.append(["floor", "from", "to", "dx", "dy", "orientation"])
+    ws.append([2, 2101, 2102, 1.5, 0.0, 0])
+    ws.append([2, 2102, 2103, 1.5, 0.0, 90])
+    ws.append([2, 2103, 2104, "one and a half", 0.0, 180])  # sheet row 4
+    ws.append([2, 2104, 2105, 1.5, 0.0, -90])
+    book.save(sheet)
+    before = [v["version"] for v in stack.api("GET", "/map/versions")]
+
+    log_in_as(page, stack, "mara", "map")
+    page.get_by_label("Sheet file (CSV or XLSX)").set_input_files(str(sheet))
+    page.get_by_role("button", name="Import", exact=True).click()
+
+    problem = page.locator("[data-testid=import-problems] li[data-row='4']")
+    expect(problem).to_be_visible()
+    expect(problem).to_contain_text("Row 4")
+    expect(problem).to_contain_text("dx")
+    expect(page.locator("[data-testid=import-problems] li")).to_have_count(1)
+    expect(page.get_by_test_id("import-result")).to_contain_text("Nothing was changed")
+    expect(page.get_by_test_id("map-base-version")).not_to_contain_text("unsaved changes")
+    assert [v["version"] for v in stack.api("GET", "/map/versions")] == before
