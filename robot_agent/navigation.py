@@ -8,6 +8,7 @@ no landmark in view is reported as inferred.
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
@@ -17,6 +18,8 @@ from robot_agent.protocol import Pose
 from robot_agent.rmc import RmcClient, RmcError
 from robot_agent.settings import AgentSettings
 from robot_agent.stargazer import StarGazerLineError, parse_line
+
+log = logging.getLogger("labfleet.navigation")
 
 
 class Stopped(Exception):
@@ -117,6 +120,7 @@ class Navigator:
         words = message.split()
         moved = float(words[0]) if words and _is_number(words[0]) else 0.0
         door = words[-1] if len(words) >= 3 and words[-2] == "door" else None
+        log.info("blocked after %.2f m by %s", moved, door or message)
         if door is None or self.open_door is None or not await self.open_door(door):
             raise NavigationError(f"blocked: {message}")
         return moved
@@ -139,7 +143,10 @@ class Navigator:
             if abs(turn) > self.settings.heading_tolerance_deg:
                 await self.rotate(turn)
             await self.move(direction * min(distance, self.settings.max_step_m))
-        raise NavigationError(f"could not reach ({x:.2f}, {y:.2f}) after 60 steps")
+        raise NavigationError(
+            f"could not reach ({x:.2f}, {y:.2f}) after 60 steps; last fix {pose.x:.2f}, "
+            f"{pose.y:.2f} ({'inferred' if pose.inferred else pose.landmark})"
+        )
 
     async def turn_to(self, heading: float) -> None:
         pose = await self.fix()

@@ -31,10 +31,10 @@ Place = Literal["left", "on"]
 PROPOSAL_HEIGHT = 360
 # Where an ADA label sits, in detected button radii (the Hough radius is the ring's edge):
 # its centre about 2.6 r left of the button centre, at most 1 r high, clear of the ring.
-LEFT_WINDOW = (-3.9, -1.2, 0.85)  # x from, x to, half height (in r)
+LEFT_WINDOW = (-3.9, -1.2, 1.0)  # x from, x to, half height (in r)
 ON_WINDOW = 0.74  # half side of the face's inner square, in r
 # Ink and ground must differ by this much (stretched levels) for a place to hold a label.
-MIN_INK_CONTRAST = 40.0
+MIN_INK_CONTRAST = 40
 
 
 @dataclass(frozen=True)
@@ -170,30 +170,44 @@ def _ink_box(mask: np.ndarray, min_h: float, max_h: float) -> Box | None:
     return int(x0), int(y0), int(x1 - x0), int(y1 - y0)
 
 
+def ink_maps(stretched: np.ndarray, stroke_px: int) -> tuple[np.ndarray, np.ndarray]:
+    """(dark ink, bright ink) responses: black-hat and top-hat with a kernel wider than a stroke.
+
+    Each is how much darker (brighter) a pixel is than its surroundings after thin details
+    are closed (opened) away, so a light gradient or a sun patch gives no response.
+    """
+    size = max(3, 2 * stroke_px + 1)
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
+    return (
+        cv2.morphologyEx(stretched, cv2.MORPH_BLACKHAT, kernel),
+        cv2.morphologyEx(stretched, cv2.MORPH_TOPHAT, kernel),
+    )
+
+
 def _window_ink(
-    gray: np.ndarray, place: Place, button: ButtonCircle, origin: tuple[int, int]
+    inks: tuple[np.ndarray, np.ndarray],
+    place: Place,
+    button: ButtonCircle,
+    origin: tuple[int, int],
 ) -> tuple[Box, bool, np.ndarray] | None:
     """(ink box in the window, bright text?, ink mask) of one label place, or None.
 
-    Otsu's threshold inside the window separates the label from its ground whatever the
-    light; ink is the class whose components sit inside the window (the ground touches its
-    edges), tried in both polarities (dark engraving, or light text on a dark plaque).
+    Otsu's threshold on the ink response inside the window, in both polarities (dark
+    engraving, or light text on a dark plaque); ink must reach MIN_INK_CONTRAST and form
+    character-sized components that do not touch the window's edge.
     """
-    smooth = cv2.GaussianBlur(gray, (3, 3), 0.8)
-    if place == "on":  # only the face inside the ring: paint the rest with the face's colour
-        disc = _disc(smooth.shape, button.x - origin[0], button.y - origin[1], button.r)
-        smooth = smooth.copy()
-        smooth[disc == 0] = int(np.median(smooth[disc > 0]))
-    _, dark = cv2.threshold(smooth, 0, 255, cv2.THRESH_BINARY_INV + cv2.THRESH_OTSU)
-    low, high = smooth[dark > 0], smooth[dark == 0]
-    if low.size == 0 or high.size == 0 or float(high.mean()) - float(low.mean()) < MIN_INK_CONTRAST:
-        return None
     # A label is 0.8 r (on the face) to 1 r (ADA) high; its characters at least a third.
     min_h, max_h = 0.35 * button.r, 1.4 * button.r
     best: tuple[Box, bool, np.ndarray] | None = None
-    for mask, bright_text in ((dark, False), (cv2.bitwise_not(dark), True)):
-        if place == "on" and bright_text:
-            continue  # a face is lit or light; its engraving is dark
+    for response, bright_text in ((inks[0], False), (inks[1], True)):
+        if place == "on":
+            if bright_text:
+                continue  # a face is lit or light; its engraving is dark
+            disc = _disc(response.shape, button.x - origin[0], button.y - origin[1], button.r)
+            response = response & disc  # only the face inside the ring
+        threshold, mask = cv2.threshold(response, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+        if threshold < MIN_INK_CONTRAST / 2 or float(response.max()) < MIN_INK_CONTRAST:
+            continue
         box = _ink_box(mask, min_h, max_h)
         if box is not None and (best is None or box[3] > best[0][3]):
             best = (box, bright_text, mask)
@@ -211,8 +225,13 @@ def label_candidates(
 
     Pass a zero image as `ink` to receive the ink masks of the kept places (pictures).
     """
+    if not buttons:
+        return []
     places: tuple[Place, ...] = ("left", "on") if layout == "auto" else (layout,)
     height, width = stretched.shape
+    # Strokes are about a tenth of a label's height, a label about one button radius.
+    stroke = round(0.2 * float(np.median([b.r for b in buttons])))
+    inks = ink_maps(stretched, stroke)
     found: list[LabelCandidate] = []
     for button in buttons:
         for place in places:
@@ -220,7 +239,8 @@ def label_candidates(
             x0, y0, x1, y1 = max(0, x0), max(0, y0), min(width, x1), min(height, y1)
             if x1 - x0 < 6 or y1 - y0 < 6:
                 continue
-            got = _window_ink(stretched[y0:y1, x0:x1], place, button, (x0, y0))
+            windows = (inks[0][y0:y1, x0:x1], inks[1][y0:y1, x0:x1])
+            got = _window_ink(windows, place, button, (x0, y0))
             if got is None:
                 continue
             (bx, by, bw, bh), bright_text, mask = got
