@@ -216,6 +216,10 @@ class Stack:
                 f"127.0.0.1:{robot.port}",
                 "--charger",
                 robot.charger,
+                *[
+                    f"--controller={cid}=127.0.0.1:{port}"
+                    for cid, port in self.sim_controllers.items()
+                ],
             ],
             env={"LABFLEET_AGENT_STATE_INTERVAL_S": "0.2"},
         )

@@ -248,7 +248,8 @@ class RobotAgent:
             return False
         address = controller_address(self.settings, door.id, door.controller)
         if address is None:
-            await asyncio.sleep(0.2)  # a door without a controller opens by itself
+            log.info("door %s has no controller; waiting for it to open by itself", door_id)
+            await asyncio.sleep(0.2)
             return True
         client = DoorControllerClient()
         try:
@@ -257,6 +258,7 @@ class RobotAgent:
             started = await self.rmc.clock()
             while await self.rmc.clock() - started < 30.0:
                 if await client.status() == "open":
+                    log.info("door %s is open", door_id)
                     return True
                 await asyncio.sleep(0.02)
         except (OSError, RmcError, RmcConnectionError) as exc:

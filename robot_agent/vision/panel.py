@@ -31,7 +31,7 @@ Place = Literal["left", "on"]
 PROPOSAL_HEIGHT = 360
 # Where an ADA label sits, in detected button radii (the Hough radius is the ring's edge):
 # its centre about 2.6 r left of the button centre, at most 1 r high, clear of the ring.
-LEFT_WINDOW = (-3.9, -1.2, 1.0)  # x from, x to, half height (in r)
+LEFT_WINDOW = (-4.3, -1.2, 1.0)  # x from, x to, half height (in r)
 ON_WINDOW = 0.74  # half side of the face's inner square, in r
 # Ink and ground must differ by this much (stretched levels) for a place to hold a label.
 MIN_INK_CONTRAST = 40
@@ -178,9 +178,10 @@ def ink_maps(stretched: np.ndarray, stroke_px: int) -> tuple[np.ndarray, np.ndar
     """
     size = max(3, 2 * stroke_px + 1)
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
+    smooth = cv2.GaussianBlur(stretched, (3, 3), 0.8)  # sensor noise is not ink
     return (
-        cv2.morphologyEx(stretched, cv2.MORPH_BLACKHAT, kernel),
-        cv2.morphologyEx(stretched, cv2.MORPH_TOPHAT, kernel),
+        cv2.morphologyEx(smooth, cv2.MORPH_BLACKHAT, kernel),
+        cv2.morphologyEx(smooth, cv2.MORPH_TOPHAT, kernel),
     )
 
 
@@ -205,9 +206,12 @@ def _window_ink(
                 continue  # a face is lit or light; its engraving is dark
             disc = _disc(response.shape, button.x - origin[0], button.y - origin[1], button.r)
             response = response & disc  # only the face inside the ring
-        threshold, mask = cv2.threshold(response, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
-        if threshold < MIN_INK_CONTRAST / 2 or float(response.max()) < MIN_INK_CONTRAST:
+        peak = float(np.percentile(response, 99))
+        if peak < MIN_INK_CONTRAST:
             continue
+        otsu, _ = cv2.threshold(response, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+        # Otsu splits ink from ground; a floor of 40 % of the peak keeps streaks out.
+        _, mask = cv2.threshold(response, max(otsu, 0.4 * peak), 255, cv2.THRESH_BINARY)
         box = _ink_box(mask, min_h, max_h)
         if box is not None and (best is None or box[3] > best[0][3]):
             best = (box, bright_text, mask)
@@ -229,8 +233,8 @@ def label_candidates(
         return []
     places: tuple[Place, ...] = ("left", "on") if layout == "auto" else (layout,)
     height, width = stretched.shape
-    # Strokes are about a tenth of a label's height, a label about one button radius.
-    stroke = round(0.2 * float(np.median([b.r for b in buttons])))
+    # The kernel must be wider than a bold character (about one button radius).
+    stroke = round(0.5 * float(np.median([b.r for b in buttons])))
     inks = ink_maps(stretched, stroke)
     found: list[LabelCandidate] = []
     for button in buttons:

@@ -70,8 +70,11 @@ class Lighting:
         return presets[name]
 
     @classmethod
-    def random(cls, rng: np.random.Generator) -> Lighting:
-        """A random mix of all factors (the benchmark's lighting distribution)."""
+    def random(cls, rng: np.random.Generator, max_blur: float = 2.0) -> Lighting:
+        """A random mix of all factors (the benchmark's lighting distribution).
+
+        Half the frames are blurred, with a sigma drawn up to `max_blur` pixels.
+        """
         return cls(
             brightness=float(rng.uniform(0.35, 1.6)),
             warmth=float(rng.uniform(-1.0, 1.0)),
@@ -80,7 +83,7 @@ class Lighting:
             specular_count=int(rng.integers(0, 4)),
             specular_gain=float(rng.uniform(60, 160)),
             noise_sigma=float(rng.uniform(1.0, 9.0)),
-            blur_sigma=float(rng.uniform(0.0, 2.0)) if rng.random() < 0.5 else 0.0,
+            blur_sigma=float(rng.uniform(0.0, max_blur)) if rng.random() < 0.5 else 0.0,
         )
 
 
@@ -285,9 +288,11 @@ def _sensor_depth(view: _View, rng: np.random.Generator) -> np.ndarray:
     return depth
 
 
-def _lighting_for(lighting: Lighting | LightingName | None, rng: np.random.Generator) -> Lighting:
+def _lighting_for(
+    lighting: Lighting | LightingName | None, rng: np.random.Generator, max_blur: float = 2.0
+) -> Lighting:
     if lighting is None:
-        return Lighting.random(rng)
+        return Lighting.random(rng, max_blur)
     if isinstance(lighting, str):
         return Lighting.named(lighting)
     return lighting
@@ -368,7 +373,22 @@ def render_entry_frame(
     return image, depth, FrameTruth(buttons=buttons, lighting=light, distance_m=distance_m)
 
 
+# ADA (and the paper, 3.4.2): characters 16-51 mm high; buttons at least 19 mm across.
+LABEL_HEIGHT_M = 0.020  # a label left of its button
+ON_LABEL_HEIGHT_M = 0.016  # a label engraved on the button face
+BUTTON_RADIUS_M = 0.0125  # a button with its label left of it: 25 mm across
+ON_BUTTON_RADIUS_M = 0.015  # a button that carries its label: 30 mm across
+# The arm camera focuses on the panel at 45-60 cm: less defocus than the entry camera.
+PANEL_MAX_BLUR = 1.2
+
 _FONTS = (cv2.FONT_HERSHEY_SIMPLEX, cv2.FONT_HERSHEY_DUPLEX, cv2.FONT_HERSHEY_TRIPLEX)
+
+
+def _label_width(text: str, height_px: int, font: int) -> int:
+    """Width in texture pixels of `text` drawn by `_draw_label` at `height_px`."""
+    scale = cv2.getFontScaleFromHeight(font, height_px, 2)
+    thickness = max(2, round(height_px / 9))
+    return cv2.getTextSize(text, font, scale, thickness)[0][0]
 
 
 def _draw_label(
@@ -398,14 +418,16 @@ def render_panel_frame(
     """(BGR uint8 640x480, depth float32 metres, truth) of the cabin's floor button panel.
 
     An ADA layout (3.4.2): round buttons of 2.5 cm in one or two columns, lowest floor at
-    the bottom, each label 1.6 cm high to the left of its button (or engraved on it), plus
-    door-open/close and alarm buttons. `mirrored` flips the frame as the Kinect's stream is
-    mirrored; the truth is flipped with it. Same arguments, same frame.
+    the bottom, each label 2 cm high to the left of its button (or buttons of 3 cm with a
+    1.6 cm label engraved on them), plus door-open/close and alarm buttons. Blur is at
+    most PANEL_MAX_BLUR (the arm camera focuses on the panel). `mirrored` flips the frame
+    as the Kinect's stream is mirrored; the truth is flipped with it. Same arguments, same
+    frame.
     """
     if not floors:
         raise ValueError("a panel needs at least one floor")
     rng = np.random.default_rng(seed)
-    light = _lighting_for(lighting, rng)
+    light = _lighting_for(lighting, rng, PANEL_MAX_BLUR)
     res = 0.0008
     columns = 1 if len(floors) <= 5 else 2
     rows = -(-len(floors) // columns)
@@ -428,9 +450,9 @@ def render_panel_frame(
     )
     font = _FONTS[int(rng.integers(len(_FONTS)))]
     dark_plaque = rng.random() < 0.3
-    radius = 0.0125
+    radius = BUTTON_RADIUS_M if label_position == "left" else ON_BUTTON_RADIUS_M
     radius_px = round(radius / res)
-    text_px = round(0.016 / res)
+    text_px = round(LABEL_HEIGHT_M / res)
     buttons: list[ButtonTruth] = []
     label_boxes: dict[str, tuple[int, int, int, int]] = {}
     for index, label in enumerate(floors):
@@ -441,15 +463,19 @@ def render_panel_frame(
         cv2.circle(texture, centre, radius_px + 5, (60, 60, 64), -1, cv2.LINE_AA)
         cv2.circle(texture, centre, radius_px, (190, 192, 195), -1, cv2.LINE_AA)
         if label_position == "on":
-            box = _draw_label(texture, label, centre, round(text_px * 0.8), font, (30, 30, 30))
+            box = _draw_label(
+                texture, label, centre, round(ON_LABEL_HEIGHT_M / res), font, (30, 30, 30)
+            )
         else:
             label_centre = px(s - 0.04, t)
             if dark_plaque:
-                half = round(0.015 / res)
+                # The plaque encloses its text with a 4 mm margin (at least 36 mm square).
+                half = round(0.018 / res)
+                half_w = max(half, _label_width(label, text_px, font) // 2 + round(0.004 / res))
                 cv2.rectangle(
                     texture,
-                    (label_centre[0] - half, label_centre[1] - half),
-                    (label_centre[0] + half, label_centre[1] + half),
+                    (label_centre[0] - half_w, label_centre[1] - half),
+                    (label_centre[0] + half_w, label_centre[1] + half),
                     (25, 25, 25),
                     -1,
                 )

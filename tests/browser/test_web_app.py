@@ -15,7 +15,7 @@ import pytest
 from playwright.sync_api import Page, expect
 
 from labfleet_cli.stack import Stack
-from tests.browser.conftest import login, screenshot
+from tests.browser.conftest import login, screenshot, start_fleet
 from tests.integration.conftest import job_done, robots_ready
 
 pytestmark = pytest.mark.browser
@@ -32,7 +32,7 @@ JOB_TIMEOUT_MS = 90_000
 @pytest.fixture(scope="module")
 def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
     with Stack(tmp_path_factory.mktemp("web") / "run") as running:
-        running.start_fleet(["1A"], speed=25)
+        start_fleet(running, ["1A"], speed=25)
         for name, (role, password) in USERS.items():
             running.api("POST", "/users", {"username": name, "password": password, "role": role})
         running.wait_for(lambda: robots_ready(running, ["1A"]), timeout=60)
@@ -71,10 +71,13 @@ def test_operator_submits_job_and_watches_it_complete(stack: Stack, page: Page) 
     page.get_by_role("button", name=f"Show job {job_id}").click()
     expect(page.get_by_test_id("job-timeline")).to_be_visible()
     screenshot(page, "jobs")
-    expect(row).to_have_attribute("data-status", "completed", timeout=JOB_TIMEOUT_MS)
+    terminal = re.compile("completed|failed|cancelled")
+    expect(row).to_have_attribute("data-status", terminal, timeout=JOB_TIMEOUT_MS)
+    job = stack.api("GET", f"/jobs/{job_id}")
+    assert job["status"] == "completed", job.get("reason")
+    expect(row).to_have_attribute("data-status", "completed")
     expect(page.get_by_test_id("timeline-status")).to_have_text("completed")
     assert page.evaluate("window.__notReloaded === true"), "the page was reloaded"
-    assert stack.api("GET", f"/jobs/{job_id}")["status"] == "completed"
     wait_idle(stack, job_id)
 
 
@@ -201,6 +204,7 @@ def test_map_editor_enters_five_measurements_and_saves(stack: Stack, page: Page)
     ).to_have_attribute("data-map-version", str(version))
     listed = page.locator(f"[data-testid=versions-table] tr[data-version='{version}']")
     expect(listed).to_be_visible()
+    page.evaluate("window.scrollTo(0, 0)")
     screenshot(page, "map-editor")
 
 

@@ -32,7 +32,7 @@ def robots_ready(stack: Stack, robot_ids: list[str]) -> bool:
     robots = {r["id"]: r for r in stack.api("GET", "/robots")}
     return all(
         robots.get(rid, {}).get("connected")
-        and robots[rid].get("status") == "idle"
+        and robots[rid].get("status") in ("idle", "charging")
         and robots[rid].get("map_version")
         for rid in robot_ids
     )

@@ -33,7 +33,7 @@ def test_job_goes_to_highest_battery_and_ends_on_charger(
     phases = [e["phase"] for e in done["events"] if e["kind"] == "phase"]
     assert [ph for ph in phases if ph in TRAVEL_ORDER] == TRAVEL_ORDER
     kinds = [e["kind"] for e in done["events"]]
-    assert kinds[0] == "accepted" and kinds[-1] == "finished"
+    assert kinds[:3] == ["created", "assigned", "accepted"] and kinds[-1] == "finished"
     seqs = [e["seq"] for e in done["events"]]
     assert seqs == sorted(set(seqs))
 
