@@ -34,13 +34,20 @@ async def robot(stack: Stack, robot_id: str, battery: float, received: dict[int,
             return seq
 
         async def state() -> None:
-            await ws.send(p.dump(p.State(
-                seq=nxt(), status="idle",
-                pose=p.Pose(x=13, y=3.5, theta=0, floor=2, landmark=None),
-                batteries=[p.Battery(name="main", percent=battery),
-                           p.Battery(name="aux", percent=battery)],
-                map_version=1,
-            )))
+            await ws.send(
+                p.dump(
+                    p.State(
+                        seq=nxt(),
+                        status="idle",
+                        pose=p.Pose(x=13, y=3.5, theta=0, floor=2, landmark=None),
+                        batteries=[
+                            p.Battery(name="main", percent=battery),
+                            p.Battery(name="aux", percent=battery),
+                        ],
+                        map_version=1,
+                    )
+                )
+            )
 
         await ws.send(p.dump(p.Hello(seq=nxt(), robot_id=robot_id, map_version=1)))
         await state()
@@ -50,8 +57,9 @@ async def robot(stack: Stack, robot_id: str, battery: float, received: dict[int,
                 received[message.job_id] = time.perf_counter()
                 await ws.send(p.dump(p.Ack(seq=nxt(), ack_seq=message.seq)))
                 for n, kind in enumerate(("accepted", "started", "finished"), start=1):
-                    await ws.send(p.dump(p.JobEvent(
-                        seq=nxt(), job_id=message.job_id, event_seq=n, kind=kind)))
+                    await ws.send(
+                        p.dump(p.JobEvent(seq=nxt(), job_id=message.job_id, event_seq=n, kind=kind))
+                    )
                 await state()
 
 
