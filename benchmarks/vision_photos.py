@@ -16,11 +16,15 @@ import cv2
 import yaml
 
 from robot_agent.vision.labels import normalise_label
-from robot_agent.vision.panel import PanelReader
+from robot_agent.vision.panel import PHOTO_RADIUS_RANGE, PanelReader
 from robot_agent.vision.settings import VisionSettings
 
 FLOOR = re.compile(r"^(-?\d{1,3}[A-Z]?|[A-Z]{1,2}\d{0,2}[A-Z]?)$")
 REPO = Path(__file__).resolve().parents[1]
+# Minimum OCR scores, tuned on train/ (first 120 images) for wrong buttons under 2 %:
+# labels read on round buttons, then the whole-frame text-component fallback.
+MIN_SCORE_ON_BUTTON = 0.8
+MIN_SCORE_FALLBACK = 0.95
 
 
 def dataset_dir() -> Path:
@@ -65,7 +69,7 @@ def _score(center, wanted, boxes, width, height) -> str:
 
 def main(split: str = "valid", limit: int | None = None) -> None:
     # Unknown buildings: no floor aliases (an alias would turn "0" into "G" on these).
-    reader = PanelReader(VisionSettings(floor_aliases={}))
+    reader = PanelReader(VisionSettings(floor_aliases={}), radius_range=PHOTO_RADIUS_RANGE)
     reader.engine.warm_up()
     counts = {k: {"hit": 0, "wrong": 0, "miss": 0} for k in ("ours", "whole-image OCR")}
     elapsed = {"ours": 0.0, "whole-image OCR": 0.0}
@@ -81,19 +85,32 @@ def main(split: str = "valid", limit: int | None = None) -> None:
         whole = reader.engine.read_whole_image(image)
         elapsed["whole-image OCR"] += time.perf_counter() - start
         start = time.perf_counter()
-        stretched, _dark, _bright, candidates = reader.candidates(image)
-        reads = reader.read_candidates(stretched, candidates)
+        # Labels on round buttons first; text components anywhere as the fallback.
+        on_buttons = [
+            (r, c.button.x, c.button.y) for c, r in reader.read_labels(image, layout="on")
+        ]
+        components = [
+            (r, c.bbox[0] + c.bbox[2] / 2, c.bbox[1] + c.bbox[3] / 2)
+            for c, r in reader.read_text_candidates(image)
+        ]
         elapsed["ours"] += time.perf_counter() - start
         for wanted in floors:
             queries += 1
-            found = [
-                (r.score, c.bbox)
-                for c, r in zip(candidates, reads, strict=True)
-                if normalise_label(r.text) == wanted and r.score >= reader.settings.ocr_min_score
-            ]
+            found = []
+            for reads, min_score in (
+                (on_buttons, MIN_SCORE_ON_BUTTON),
+                (components, MIN_SCORE_FALLBACK),
+            ):
+                found = [
+                    (r.score, u, v)
+                    for r, u, v in reads
+                    if normalise_label(r.text) == wanted and r.score >= min_score
+                ]
+                if found:
+                    break
             if found:
-                _, (x, y, bw, bh) = max(found)
-                counts["ours"][_score((x + bw / 2, y + bh / 2), wanted, boxes, w, h)] += 1
+                _, u, v = max(found)
+                counts["ours"][_score((u, v), wanted, boxes, w, h)] += 1
             else:
                 counts["ours"]["miss"] += 1
             base = [(r.score, box) for box, r in whole if normalise_label(r.text) == wanted]

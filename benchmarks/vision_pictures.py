@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 
 from robot_agent.vision.entry import detect_entry_button, landmark_mask
-from robot_agent.vision.panel import PanelReader, PanelStages
+from robot_agent.vision.panel import PHOTO_RADIUS_RANGE, Layout, PanelReader, PanelStages
 from robot_agent.vision.render import render_entry_frame, render_panel_frame
 from robot_agent.vision.settings import VisionSettings
 
@@ -18,15 +18,23 @@ OUT = REPO / "docs" / "vision"
 
 
 def _panel_pictures(
-    reader: PanelReader, image: np.ndarray, floor: str, prefix: str, mirrored: bool = False
+    reader: PanelReader,
+    image: np.ndarray,
+    floor: str,
+    prefix: str,
+    mirrored: bool = False,
+    layout: Layout = "auto",
 ) -> None:
     stages: list[PanelStages] = []
-    match = reader.find_floor_button(image, floor, mirrored=mirrored, stages=stages)
+    match = reader.find_floor_button(image, floor, mirrored=mirrored, layout=layout, stages=stages)
     stage = stages[0]
     cv2.imwrite(str(OUT / f"{prefix}_1_input.png"), image)
     cv2.imwrite(str(OUT / f"{prefix}_2_stretched.png"), stage.stretched)
-    cv2.imwrite(str(OUT / f"{prefix}_3_dark_mask.png"), stage.dark_mask)
-    cv2.imwrite(str(OUT / f"{prefix}_4_bright_mask.png"), stage.bright_mask)
+    proposals = cv2.cvtColor(stage.stretched, cv2.COLOR_GRAY2BGR)
+    for b in stage.buttons:
+        cv2.circle(proposals, (round(b.x), round(b.y)), round(b.r), (0, 0, 255), 1)
+    cv2.imwrite(str(OUT / f"{prefix}_3_buttons.png"), proposals)
+    cv2.imwrite(str(OUT / f"{prefix}_4_ink.png"), stage.ink_mask)
     candidates = cv2.cvtColor(stage.stretched, cv2.COLOR_GRAY2BGR)
     for c, r in zip(stage.candidates, stage.reads, strict=True):
         x, y, w, h = c.bbox
@@ -89,10 +97,15 @@ def main() -> None:
     photos = sorted((dataset / "valid" / "images").glob("*.jpg"))
     if photos:
         _panel_pictures(
-            PanelReader(VisionSettings(floor_aliases={}), engine=reader.engine),
+            PanelReader(
+                VisionSettings(floor_aliases={}),
+                engine=reader.engine,
+                radius_range=PHOTO_RADIUS_RANGE,
+            ),
             cv2.imread(str(photos[1])),
             "7",
             "photo",
+            layout="on",
         )
     print(f"pictures written to {OUT}")
 

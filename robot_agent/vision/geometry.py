@@ -113,8 +113,13 @@ def locate(
     v: float,
     depth: np.ndarray | None,
     settings: VisionSettings,
+    mirrored: bool = False,
 ) -> tuple[np.ndarray, np.ndarray] | None:
-    """(camera xyz, arm xyz) of pixel (u, v) from a depth frame, or None without valid depth."""
+    """(camera xyz, arm xyz) of pixel (u, v) from a depth frame, or None without valid depth.
+
+    With `mirrored`, (u, v) and the depth frame are of a mirrored stream (3.4.2): depth is
+    read where given, and the point is back-projected from the unmirrored column.
+    """
     if depth is None:
         return None
     z = median_depth(
@@ -123,5 +128,7 @@ def locate(
     if z is None:
         return None
     intrinsics = Intrinsics.from_settings(settings).scaled_to(depth.shape[1], depth.shape[0])
+    if mirrored:
+        u = depth.shape[1] - 1 - u
     cam = pixel_to_camera(u, v, z, intrinsics)
     return cam, camera_to_arm(cam, settings.camera_to_arm_matrix())

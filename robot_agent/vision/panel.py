@@ -22,6 +22,12 @@ from robot_agent.vision.geometry import locate
 from robot_agent.vision.labels import LabelMatcher
 from robot_agent.vision.ocr import OcrEngine, TextRead, shared_engine
 from robot_agent.vision.settings import VisionSettings, default_settings
+from robot_agent.vision.text_components import (
+    TextCandidate,
+    component_candidates,
+    text_crop,
+    text_masks,
+)
 
 Box = tuple[int, int, int, int]  # x, y, w, h
 Layout = Literal["auto", "left", "on"]
@@ -29,6 +35,10 @@ Place = Literal["left", "on"]
 
 # Proposals run on a copy about this many pixels high (0.75x of a 640x480 frame).
 PROPOSAL_HEIGHT = 360
+# Button radius as a fraction of the image height: a cabin frame at 45-60 cm, and close-up
+# photographs (elevator-panels dataset) where buttons fill more of the frame.
+CABIN_RADIUS_RANGE = (0.017, 0.09)
+PHOTO_RADIUS_RANGE = (0.025, 0.15)
 # Where an ADA label sits, in detected button radii (the Hough radius is the ring's edge):
 # its centre about 2.6 r left of the button centre, at most 1 r high, clear of the ring.
 LEFT_WINDOW = (-4.3, -1.2, 1.0)  # x from, x to, half height (in r)
@@ -104,7 +114,7 @@ def stretch_contrast(gray: np.ndarray) -> np.ndarray:
 
 
 def find_button_circles(
-    stretched: np.ndarray, radius_range: tuple[float, float] = (0.017, 0.09)
+    stretched: np.ndarray, radius_range: tuple[float, float] = CABIN_RADIUS_RANGE
 ) -> list[ButtonCircle]:
     """Round buttons (rings or faces) by a Hough circle search on a downscaled copy.
 
@@ -287,7 +297,7 @@ class PanelReader:
         self,
         settings: VisionSettings | None = None,
         engine: OcrEngine | None = None,
-        radius_range: tuple[float, float] = (0.017, 0.09),
+        radius_range: tuple[float, float] = CABIN_RADIUS_RANGE,
     ) -> None:
         self.settings = settings or default_settings()
         self._engine = engine
@@ -321,6 +331,14 @@ class PanelReader:
             stages.append(PanelStages(stretched, ink, buttons, candidates, reads))
         return list(zip(candidates, reads, strict=True))
 
+    def read_text_candidates(self, bgr: np.ndarray) -> list[tuple[TextCandidate, TextRead]]:
+        """Whole-frame label candidates by character size, read by OCR (for photographs)."""
+        stretched = stretch_contrast(cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY))
+        dark, bright = text_masks(stretched)
+        candidates = component_candidates(dark, bright)
+        reads = self.engine.read([text_crop(stretched, c) for c in candidates])
+        return list(zip(candidates, reads, strict=True))
+
     def find_floor_button(
         self,
         bgr: np.ndarray,
@@ -338,27 +356,31 @@ class PanelReader:
         "auto" (both). With `depth` (metres, or uint16 mm) the match carries its camera and
         arm xyz. Pass a list as `stages` to receive the intermediate images.
         """
-        best: tuple[float, LabelCandidate, TextRead] | None = None
+        matches: list[tuple[float, LabelCandidate, TextRead]] = []
         for candidate, read in self.read_labels(bgr, mirrored, layout, stages):
             quality = self.matcher.match_quality(label, read.text)
-            score = quality * read.score
-            if (
-                quality > 0
-                and read.score >= self.settings.ocr_min_score
-                and (best is None or score > best[0])
-            ):
-                best = (score, candidate, read)
-        if best is None:
+            if quality > 0 and read.score >= self.settings.ocr_min_score:
+                matches.append((quality * read.score, candidate, read))
+        if not matches:
             return None
-        score, candidate, read = best
-        return self._result(candidate, read.text, score, depth)
+        score, candidate, read = max(matches, key=lambda m: m[0])
+        return self._result(candidate, read.text, score, depth, mirrored)
 
     def _result(
-        self, candidate: LabelCandidate, text: str, score: float, depth: np.ndarray | None
+        self,
+        candidate: LabelCandidate,
+        text: str,
+        score: float,
+        depth: np.ndarray | None,
+        mirrored: bool,
     ) -> PanelMatch:
         button = candidate.button
         xyz_cam = xyz_arm = None
-        located = locate(button.x, button.y, depth, self.settings) if depth is not None else None
+        located = (
+            locate(button.x, button.y, depth, self.settings, mirrored)
+            if depth is not None
+            else None
+        )
         if located is not None:
             cam, arm = located
             xyz_cam = (float(cam[0]), float(cam[1]), float(cam[2]))

@@ -46,7 +46,6 @@ def test_entry_button_not_found_is_exit_zero(
     assert code == 0 and result == dict.fromkeys(KEYS) | {"found": False}
 
 
-@pytest.mark.xfail(reason="panel reader misses some rendered labels", strict=False)
 def test_panel_json(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], panel_reader: object
 ) -> None:

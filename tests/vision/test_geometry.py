@@ -81,3 +81,15 @@ def test_calibration_refuses_too_few_or_collinear_points() -> None:
     line = np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0]], float)
     with pytest.raises(ValueError):
         calibrate_camera_to_arm(line, line)
+
+
+def test_locate_in_a_mirrored_stream_back_projects_the_unmirrored_column() -> None:
+    from robot_agent.vision.geometry import locate
+    from robot_agent.vision.settings import VisionSettings
+
+    settings = VisionSettings()
+    depth = np.full((480, 640), 0.5, np.float32)
+    plain = locate(100.0, 240.0, depth, settings)
+    mirrored = locate(639.0 - 100.0, 240.0, depth, settings, mirrored=True)
+    assert plain is not None and mirrored is not None
+    assert mirrored[0] == pytest.approx(plain[0])

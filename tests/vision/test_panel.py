@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from robot_agent.vision.panel import PanelReader
+from robot_agent.vision.labels import normalise_label
+from robot_agent.vision.panel import PanelReader, stretch_contrast
 from robot_agent.vision.render import render_panel_frame
 
-KNOWN_GAP = "panel reader misses some rendered labels (~66%, docs/vision.md)"
 FLOORS = ["B1", "G", "1", "2", "3", "4", "5", "6"]
 
 
@@ -18,7 +18,6 @@ def _inside(center: tuple[float, float], bbox: tuple[int, int, int, int]) -> boo
 
 
 @pytest.mark.parametrize("mirrored", [False, True])
-@pytest.mark.xfail(reason=KNOWN_GAP, strict=False)
 def test_every_floor_is_found_on_a_rendered_panel(
     panel_reader: PanelReader, mirrored: bool
 ) -> None:
@@ -40,7 +39,6 @@ def test_mirrored_frame_read_as_unmirrored_misses_or_never_returns_a_wrong_butto
     assert match is None or _inside(match.center_px, truth.button("B1").bbox)
 
 
-@pytest.mark.xfail(reason=KNOWN_GAP, strict=False)
 def test_labels_on_the_buttons(panel_reader: PanelReader) -> None:
     image, _, truth = render_panel_frame(
         13, ["1", "2", "3", "4"], label_position="on", distance_m=0.45, lighting="normal"
@@ -55,8 +53,21 @@ def test_a_floor_the_panel_does_not_have_is_not_found(panel_reader: PanelReader)
     assert panel_reader.find_floor_button(image, "7") is None
 
 
-@pytest.mark.xfail(reason=KNOWN_GAP, strict=False)
 def test_ground_floor_alias(panel_reader: PanelReader) -> None:
     image, _, truth = render_panel_frame(15, ["0", "1", "2"], lighting="normal")
     match = panel_reader.find_floor_button(image, "G")
     assert match is not None and _inside(match.center_px, truth.button("0").bbox)
+
+
+def test_contrast_stretch_clips_dark_pixels_to_black_not_bright() -> None:
+    gray = np.full((100, 100), 128, np.uint8)
+    gray[:, :50] = 200
+    gray[0, :5] = 0  # a few pixels below the 1st percentile
+    stretched = stretch_contrast(gray)
+    assert stretched[0, 0] == 0 and stretched[50, 75] == 0 and stretched[50, 25] == 255
+
+
+def test_mirrored_stream_labels_are_flipped_before_ocr(panel_reader: PanelReader) -> None:
+    image, _, _ = render_panel_frame(16, ["1", "2", "3"], mirrored=True, lighting="normal")
+    reads = panel_reader.read_labels(image, mirrored=True, layout="left")
+    assert {normalise_label(r.text) for _, r in reads} >= {"1", "2", "3"}
