@@ -102,7 +102,7 @@ class ElevatorHandler(ElevatorRide):
         self,
         leg: RideLeg,
         job_id: int,
-        report: Callable[[p.Phase], Awaitable[None]],
+        report: Callable[..., Awaitable[None]],
         entry: Point,
         cabin: Point,
         exit_point: Point,
@@ -118,11 +118,11 @@ class ElevatorHandler(ElevatorRide):
         try:
             await self._align(entry, cabin)
             aec = await self._controller(elevator)
-            await self._open_door(elevator, leg.from_floor, aec)
+            await self._open_door(elevator, leg.from_floor, aec, report)
             nav.should_stop = lambda: False  # 3.4: never stop inside the cabin
             await self._enter(cabin)
             await report("elevator_ride")
-            await self._select_floor(elevator, leg.to_floor, aec)
+            await self._select_floor(elevator, leg.to_floor, aec, report)
             await self._wait_arrival(elevator, leg.to_floor, aec, exit_point, cabin)
             await nav.drive_to(*exit_point, self.agent.settings.waypoint_tolerance_m)
         finally:
@@ -174,7 +174,11 @@ class ElevatorHandler(ElevatorRide):
         return False
 
     async def _open_door(
-        self, elevator: Elevator, floor: int, aec: ElevatorControllerClient | None
+        self,
+        elevator: Elevator,
+        floor: int,
+        aec: ElevatorControllerClient | None,
+        report: Callable[..., Awaitable[None]],
     ) -> None:
         """Press the entry button until the door opens; then the AEC; else fail (PBE)."""
         if await self._door_open():
@@ -185,6 +189,11 @@ class ElevatorHandler(ElevatorRide):
             if pressed and await self._watch_door(self.settings.door_wait_s):
                 return
         if aec is not None:
+            await report(
+                "elevator_entry",
+                detail=f"entry button: door still closed after {self.settings.presses} presses; "
+                "calling the car through the elevator controller (AEC)",
+            )
             try:
                 await aec.call(floor)
                 await aec.hold(elevator.door_time * 3)
@@ -204,13 +213,21 @@ class ElevatorHandler(ElevatorRide):
             raise Problem("elevator_failure", f"could not enter the cabin: {exc}") from None
 
     async def _select_floor(
-        self, elevator: Elevator, floor: int, aec: ElevatorControllerClient | None
+        self,
+        elevator: Elevator,
+        floor: int,
+        aec: ElevatorControllerClient | None,
+        report: Callable[..., Awaitable[None]],
     ) -> None:
         label = elevator.button_labels.get(floor, str(floor))
         for _ in range(self.settings.presses):
             if await self._press("panel", label):
                 return
         if aec is not None:
+            await report(
+                "elevator_ride",
+                detail=f"panel button {label!r} not pressed; sending the car through the AEC",
+            )
             with contextlib.suppress(RmcError, RmcConnectionError):
                 await aec.goto(floor)
                 return

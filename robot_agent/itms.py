@@ -46,7 +46,7 @@ class ElevatorRide:
         self,
         leg: RideLeg,
         job_id: int,
-        report: Callable[[Phase], Awaitable[None]],
+        report: Callable[..., Awaitable[None]],
         entry: tuple[float, float],
         cabin: tuple[float, float],
         exit_point: tuple[float, float],
@@ -91,19 +91,19 @@ class Transport:
     ) -> None:
         await self.emit(kind=kind, phase=self.phase, reason=reason, detail=detail)
 
-    async def _phase(self, phase: Phase) -> None:
+    async def _phase(self, phase: Phase, detail: str = "") -> None:
         self.phase = phase
-        await self._event("phase")
+        await self._event("phase", detail=detail)
 
     async def run(self) -> None:
         """Run the job to its end; never raises for job-level failures."""
         await self._event("started")
         try:
-            await self._check_battery_for_job()
             for travel, station, op_phase, op in (
                 ("to_source", self.source, "grasping", self.rmc.grasp),
                 ("to_destination", self.destination, "placing", self.rmc.place),
             ):
+                await self._ensure_battery(station)
                 await self._phase(travel)
                 await self._drive_to_station(station)
                 await self._phase(op_phase)
@@ -137,21 +137,46 @@ class Transport:
         except NoRoute as exc:
             raise Problem("wrong_points", str(exc)) from None
 
-    async def _check_battery_for_job(self) -> None:
-        """3.3.2 with a battery rule: do not start what the battery cannot finish."""
-        legs = [
-            self._route_to_station(self.source),
-            self.ctx.router.station_route(self.source, self.destination),
-            self.ctx.router.station_route(self.destination, self.charger),
-        ]
+    def _battery_needed(self, station_id: str) -> tuple[float, float]:
+        """(percent, metres) for the next leg to `station_id` plus the way home from there."""
+        legs = [self._route_to_station(station_id)]
+        if station_id == self.source:
+            legs.append(self.ctx.router.station_route(self.source, self.destination))
+            station_id = self.destination
+        try:
+            legs.append(self.ctx.router.station_route(station_id, self.charger))
+        except NoRoute as exc:
+            raise Problem("wrong_points", str(exc)) from None
         metres = sum(r.length_m for r in legs)
-        needed = metres * self.settings.battery_per_metre + self.settings.battery_reserve_percent
+        percent = metres * self.settings.battery_per_metre + self.settings.battery_reserve_percent
+        return percent, metres
+
+    async def _ensure_battery(self, station_id: str) -> None:
+        """Issue 4: start a leg only if the battery covers it and the way back to a charger.
+
+        Otherwise report `battery_low`, drive to the charger, charge until it does, and go
+        on with the same job: the job is reported, never dropped.
+        """
+        needed, metres = self._battery_needed(station_id)
         have = await self.battery_percent()
-        if have < needed:
-            raise Problem(
-                "battery_low",
-                f"battery {have:.0f}% is below the {needed:.0f}% this job needs ({metres:.0f} m)",
-            )
+        if have >= needed:
+            return
+        await self._event(
+            "problem",
+            reason="battery_low",
+            detail=f"battery {have:.0f}% is below the {needed:.0f}% the next leg and the way "
+            f"home need ({metres:.0f} m); charging first",
+        )
+        travel = self.phase
+        await self._phase("to_charger")
+        await self._drive_to_station(self.charger)
+        await self._phase("charging")
+        while have < needed:
+            self.nav.check_stop()
+            await self.rmc.sleep(self.settings.charge_check_s)
+            have = await self.battery_percent()
+        if travel is not None:
+            self.phase = travel
 
     async def _drive_to_station(self, station_id: str) -> None:
         route = self._route_to_station(station_id)

@@ -187,6 +187,12 @@ class RmcClient:
         """The robot's monotonic clock in seconds (world seconds on the simulator)."""
         return float(_word(await self._main.request("TIME"), 1))
 
+    async def sleep(self, seconds: float, poll_s: float = 0.02) -> None:
+        """Wait `seconds` on the robot's clock (world seconds on the simulator)."""
+        until = await self.clock() + seconds
+        while await self.clock() < until:
+            await asyncio.sleep(poll_s)
+
     async def rotate(self, degrees: float) -> float:
         """Turn in place (counter-clockwise positive); returns the degrees turned."""
         reply = await self._main.request(f"ROTATE {degrees:.3f}")

@@ -31,6 +31,7 @@ class AgentSettings(BaseSettings):
     # Battery needed, in percent per metre driven plus a reserve, for the leg check (issue 4).
     battery_per_metre: float = Field(0.05, ge=0)
     battery_reserve_percent: float = Field(10.0, ge=0)
+    charge_check_s: float = Field(30.0, gt=0, description="robot-clock seconds between checks")
 
 
 def controller_address(
