@@ -93,7 +93,14 @@ def run_jobs(stack: Stack, jobs: list[tuple[str, str]], timeout: float) -> tuple
                 job = stack.api("GET", f"/jobs/{job_id}")
                 if job["status"] in ("completed", "failed", "cancelled"):
                     statuses[job_id] = job["status"]
+                    if job["status"] != "completed":
+                        print(
+                            f"  job {job_id} {job['status']}: {job['reason']} "
+                            f"({job['events'][-1]['detail'][:120]})"
+                        )
         time.sleep(0.5)
+    for job_id in set(ids) - set(statuses):
+        print(f"  job {job_id} did not end within {timeout:.0f} s")
     return sum(s == "completed" for s in statuses.values()), len(ids), world_clock(stack) - t0
 
 
