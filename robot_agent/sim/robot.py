@@ -15,6 +15,7 @@ from collections import deque
 from dataclasses import dataclass, field
 from typing import Protocol
 
+from robot_agent.localization import normalize_angle
 from robot_agent.sim.battery import Batteries
 from robot_agent.sim.clock import WorldClock
 from robot_agent.sim.geometry import Wall, first_contact
@@ -56,16 +57,6 @@ class Surroundings(Protocol):
     def settled(self, robot: SimRobot) -> None:
         """Called when a motion ends (docking on a charger)."""
         ...
-
-
-def wrap(degrees: float) -> float:
-    """The same angle in (-180, 180]."""
-    a = math.fmod(degrees, 360.0)
-    if a <= -180.0:
-        a += 360.0
-    elif a > 180.0:
-        a -= 360.0
-    return a
 
 
 @dataclass(slots=True)
@@ -112,7 +103,7 @@ class SimRobot:
                     t,
                     sample.x + f * (later.x - sample.x),
                     sample.y + f * (later.y - sample.y),
-                    wrap(sample.theta + f * wrap(later.theta - sample.theta)),
+                    normalize_angle(sample.theta + f * normalize_angle(later.theta - sample.theta)),
                     sample.floor,
                 )
             later = sample
@@ -165,7 +156,7 @@ class SimRobot:
                     heading = th0 + drift * abs(target)
                 self.batteries.update(t)
                 self.batteries.drive(target - done)
-                self.x, self.y, self.theta = nx, ny, wrap(math.degrees(heading))
+                self.x, self.y, self.theta = nx, ny, normalize_angle(math.degrees(heading))
                 done = target
                 self.record(t)
                 env.moved(self)
@@ -199,7 +190,7 @@ class SimRobot:
                 t = min(env.clock.now(), t0 + duration)
                 finished = t >= t0 + duration
                 frac = 1.0 if finished else (t - t0) / duration
-                self.theta = wrap(th0 + true_total * frac)
+                self.theta = normalize_angle(th0 + true_total * frac)
                 self.record(t)
                 env.moved(self)
                 if self.stop_requested or finished:

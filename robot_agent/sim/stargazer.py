@@ -16,7 +16,7 @@ import math
 import random
 
 from maps.index import BuildingIndex, PlacedLandmark
-from robot_agent.localization import reading_for_pose
+from robot_agent.localization import normalize_angle, reading_for_pose
 from robot_agent.sim.settings import SimSettings
 from robot_agent.stargazer import DEAD_ZONE, Reading, format_line
 
@@ -98,20 +98,11 @@ class StarGazerModel:
         exact = reading_for_pose(placed, x, y, theta)
         return Reading(
             landmark_id=exact.landmark_id,
-            theta=_wrap(exact.theta + rng.gauss(0.0, s.theta_sigma)),
+            theta=normalize_angle(exact.theta + rng.gauss(0.0, s.theta_sigma)),
             x=exact.x + rng.gauss(0.0, s.xy_sigma),
             y=exact.y + rng.gauss(0.0, s.xy_sigma),
             z=placed.landmark.height - s.sensor_height,
         )
-
-
-def _wrap(degrees: float) -> float:
-    a = math.fmod(degrees, 360.0)
-    if a <= -180.0:
-        a += 360.0
-    elif a > 180.0:
-        a -= 360.0
-    return a
 
 
 def _garbage(rng: random.Random) -> str:
