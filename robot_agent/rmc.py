@@ -248,8 +248,8 @@ class RmcClient:
         return await self._main.request(line)
 
 
-class ElevatorControllerClient:
-    """Client of an elevator's automated controller (AEC, paper 3.4)."""
+class ControllerClient:
+    """One line connection to a building controller (elevator or door)."""
 
     def __init__(self) -> None:
         self._conn = LineConnection()
@@ -259,6 +259,10 @@ class ElevatorControllerClient:
 
     async def close(self) -> None:
         await self._conn.close()
+
+
+class ElevatorControllerClient(ControllerClient):
+    """Client of an elevator's automated controller (AEC, paper 3.4)."""
 
     async def call(self, floor: int) -> None:
         """Call the car to `floor` (as the hall button does)."""
@@ -284,17 +288,8 @@ class ElevatorControllerClient:
         return Occupants(int(words[1]), tuple(words[2:]))
 
 
-class DoorControllerClient:
+class DoorControllerClient(ControllerClient):
     """Client of an automatic door's controller."""
-
-    def __init__(self) -> None:
-        self._conn = LineConnection()
-
-    async def connect(self, host: str, port: int, timeout: float = 5.0) -> None:
-        await self._conn.connect(host, port, timeout)
-
-    async def close(self) -> None:
-        await self._conn.close()
 
     async def open(self) -> None:
         await self._conn.request("OPEN")
