@@ -7,9 +7,12 @@ direction entry -> cabin:
     entry ---- door (cabin node - 0.8 m) ---- cabin node ---- back wall (cabin node + 0.8 m)
 
 The hall call button is on the door's wall, 0.65 m to the right of the door centre (as seen
-by a robot facing the cabin), 1.1 m above the floor. The cabin panel is on the back wall,
-0.35 m right of centre, one button per served floor, the lowest floor at 0.9 m and each
-next one 0.12 m higher (labels per `Elevator.button_labels`, else the floor number).
+by a robot facing the cabin), 1.1 m above the floor. The cabin panel is a plate on the back
+wall centred 0.45 m right of centre and 1.0 m above the floor, facing a robot on the cabin
+node that faces the back wall. Its buttons are laid out as `vision.render` draws a panel
+(ADA, 3.4.2): one column up to five served floors, else two, 9 cm apart; rows 5 cm apart,
+the lowest floor at the bottom of the first column (labels per `Elevator.button_labels`,
+else the floor number). `robot_agent.sim.camera` renders both from the camera's true pose.
 Without a cabin node the cabin lies `cabin_depth` beyond the entry, continuing the
 elevator path's last stretch. An automatic door sits halfway between its nodes `a` and
 `b`, across the path, 1.2 m wide.
@@ -29,9 +32,11 @@ CABIN_HALF_WIDTH = 0.6
 ELEVATOR_DOOR_HALF_WIDTH = 0.45
 HALL_BUTTON_LATERAL = -0.65
 HALL_BUTTON_HEIGHT = 1.1
-PANEL_LATERAL = -0.35
-PANEL_BASE_HEIGHT = 0.9
-PANEL_STEP = 0.12
+PANEL_LATERAL = -0.45
+PANEL_CENTRE_HEIGHT = 1.0
+PANEL_ROW_PITCH = 0.05
+PANEL_COLUMN_PITCH = 0.09
+PANEL_ONE_COLUMN_MAX = 5
 AUTO_DOOR_HALF_WIDTH = 0.6
 
 
@@ -65,6 +70,7 @@ class Shaft:
     door_wall: Wall = field(init=False)
     back_wall: Wall = field(init=False)
     hall_button: Button = field(init=False)
+    panel_floors: int = 1  # buttons on the cabin panel (the elevator's served floors)
 
     def __post_init__(self) -> None:
         self.door_wall = wall_across(
@@ -97,8 +103,36 @@ class Shaft:
 
     def panel_button(self, order: int) -> Button:
         """The cabin button for the `order`-th served floor (0 = lowest)."""
+        right, down = panel_button_offset(order, self.panel_floors)
+        x, y = self.at(self.back_s, PANEL_LATERAL - right)
+        return Button(x, y, PANEL_CENTRE_HEIGHT - down)
+
+    def hall_button_wall(self) -> tuple[float, float, float, float]:
+        """(x, y, z, facing) of the hall button as a wall point seen from the entry side."""
+        return (self.hall_button.x, self.hall_button.y, self.hall_button.z, self.direction)
+
+    def panel_wall(self) -> tuple[float, float, float, float]:
+        """(x, y, z, facing) of the panel plate's centre, seen from inside the cabin."""
         x, y = self.at(self.back_s, PANEL_LATERAL)
-        return Button(x, y, PANEL_BASE_HEIGHT + PANEL_STEP * order)
+        return (x, y, PANEL_CENTRE_HEIGHT, self.direction)
+
+
+def panel_button_offset(order: int, count: int) -> tuple[float, float]:
+    """(right, down) metres of the `order`-th of `count` floor buttons from the plate centre.
+
+    The layout `vision.render.render_panel_frame` draws: one column up to five floors,
+    else two; the lowest floor at the bottom of the first column.
+    """
+    if not 0 <= order < count:
+        raise ValueError(f"button {order} of a panel with {count} floors")
+    columns = 1 if count <= PANEL_ONE_COLUMN_MAX else 2
+    rows = -(-count // columns)
+    width = columns * PANEL_COLUMN_PITCH + 0.05
+    height = (rows + 1) * PANEL_ROW_PITCH + 0.04
+    column, row = order // rows, rows - 1 - order % rows
+    right = -width / 2 + 0.085 + column * PANEL_COLUMN_PITCH
+    down = -height / 2 + 0.03 + row * PANEL_ROW_PITCH + PANEL_ROW_PITCH / 2
+    return right, down
 
 
 def _direction_from_path(index: BuildingIndex, floor: int, entry: str) -> float:
@@ -142,6 +176,8 @@ def shafts_of(index: BuildingIndex, elevator: Elevator) -> dict[int, Shaft]:
             door_s=door_s,
             back_s=max(length + CABIN_HALF_DEPTH, door_s + 2 * CABIN_HALF_DEPTH),
         )
+    for shaft in shafts.values():
+        shaft.panel_floors = len(shafts)
     return shafts
 
 

@@ -20,8 +20,12 @@ import math
 import random
 from dataclasses import dataclass
 
+import numpy as np
+
 from maps.index import BuildingIndex, PlacedLandmark
 from maps.model import Building, Station
+from robot_agent.localization import normalize_angle
+from robot_agent.sim import camera as sim_camera
 from robot_agent.sim.battery import Batteries
 from robot_agent.sim.clock import WorldClock
 from robot_agent.sim.doors import SimDoor
@@ -29,7 +33,7 @@ from robot_agent.sim.elevator import SimElevator
 from robot_agent.sim.geometry import Wall, ray_distance
 from robot_agent.sim.layout import Button, cabin_landmark_on, doors_of, shafts_of
 from robot_agent.sim.lines import Connections
-from robot_agent.sim.robot import SimRobot, wrap
+from robot_agent.sim.robot import SimRobot
 from robot_agent.sim.settings import SimSettings
 from robot_agent.sim.stargazer import StarGazerModel
 
@@ -240,7 +244,7 @@ class World:
             if robot.floor == old and before.contains(robot.x, robot.y):
                 s, lateral = before.local(robot.x, robot.y)
                 robot.x, robot.y = after.at(s, lateral)
-                robot.theta = wrap(robot.theta + after.direction - before.direction)
+                robot.theta = normalize_angle(robot.theta + after.direction - before.direction)
                 robot.floor = new
                 robot.record(now)
 
@@ -366,10 +370,17 @@ class World:
     # ------------------------------------------------------------------ camera
 
     def camera(self, robot: SimRobot, name: str) -> tuple[bytes, bytes]:
-        """PNG colour and .npy depth frames of the arm camera (`entry` or `panel`)."""
+        """PNG colour and .npy depth frames of the arm camera (`entry` or `panel`).
+
+        Rendered from the camera's true pose (robot truth x the mount of `sim.camera`):
+        `entry` looks at the door wall of the nearest elevator on the robot's floor with its
+        hall button, `panel` at the back wall of the cabin the robot is in with the
+        elevator's served floors' labels (a mirrored stream, as the paper's Kinect). Each
+        request gets the next seed, so frames vary (light, noise) but a run is reproducible.
+        A camera that does not face the wall sees a blank frame without depth.
+        """
         try:
             import cv2
-            import numpy as np
 
             from robot_agent.vision import render
         except ImportError as exc:
@@ -385,23 +396,38 @@ class World:
             shaft = min(
                 shafts, key=lambda sh: math.hypot(sh.entry_x - robot.x, sh.entry_y - robot.y)
             )
-            # The camera looks from the robot's front at the door's wall.
-            front = shaft.local(robot.x, robot.y)[0] + self.settings.robot_radius
-            distance = max(0.05, shaft.door_s - front)
-            bgr, depth, _truth = render.render_entry_frame(seed, distance, with_landmark=True)
+            pose = sim_camera.camera_from_wall(
+                robot.x, robot.y, robot.theta, sim_camera.wall_to_world(*shaft.hall_button_wall())
+            )
+            if sim_camera.sees(pose):
+                bgr, depth, _truth = render.render_entry_frame(seed, camera_from_wall=pose)
+            else:
+                bgr, depth = _blank_frame(seed)
         elif name == "panel":
             elevator = self.cabin_of(robot)
             if elevator is None:
                 raise Unavailable("not in a cabin")
             labels = [elevator.label(f) for f in elevator.floors]
-            bgr, depth, _truth = render.render_panel_frame(seed, labels, mirrored=True)
+            pose = sim_camera.camera_from_wall(
+                robot.x,
+                robot.y,
+                robot.theta,
+                sim_camera.wall_to_world(*elevator.shaft.panel_wall()),
+            )
+            if sim_camera.sees(pose):
+                bgr, depth, _truth = render.render_panel_frame(
+                    seed, labels, mirrored=True, camera_from_wall=pose
+                )
+            else:
+                bgr, depth = _blank_frame(seed)
+                bgr, depth = bgr[:, ::-1], depth[:, ::-1]
         else:
             raise ValueError(f"unknown camera view {name!r} (entry|panel)")
-        ok, png = cv2.imencode(".png", bgr)
+        ok, png = cv2.imencode(".png", np.ascontiguousarray(bgr))
         if not ok:
             raise Unavailable("PNG encoding failed")
         buffer = io.BytesIO()
-        np.save(buffer, np.asarray(depth, dtype=np.float32))
+        np.save(buffer, np.ascontiguousarray(depth, dtype=np.float32))
         return png.tobytes(), buffer.getvalue()
 
     # ------------------------------------------------------------------ lifecycle
@@ -469,6 +495,14 @@ class World:
                 await asyncio.wait_for(server.wait_closed(), timeout=1.0)
         self._servers.clear()
         self._tasks.clear()
+
+
+def _blank_frame(seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """A featureless grey frame without depth: what the camera sees facing away from a wall."""
+    rng = np.random.default_rng(seed)
+    grey = rng.normal(float(rng.uniform(90, 160)), 3.0, (480, 640, 1)).clip(0, 255)
+    bgr = np.repeat(grey.astype(np.uint8), 3, axis=2)
+    return bgr, np.zeros((480, 640), np.float32)
 
 
 def _port_of(server: asyncio.Server) -> int:

@@ -33,7 +33,7 @@ def floor_button_xyz(
 
     The arm camera streams mirror images, as the Kinect of the paper does.
     """
-    match = find_floor_button(bgr, label, mirrored=mirrored, depth=depth)
+    match = find_floor_button(bgr, label, mirrored=mirrored, depth=depth, settings=settings)
     if match is None or match.xyz_arm_m is None:
         return None
     return np.asarray(match.xyz_arm_m, dtype=float)

@@ -167,6 +167,35 @@ def _make_view(
     return _View(centre, rot[:, 0], rot[:, 1], metres_per_px, (tw / 2.0, th / 2.0))
 
 
+def view_from_pose(
+    camera_from_wall: np.ndarray, metres_per_px: float, texture_shape: tuple[int, int]
+) -> _View:
+    """The view of a wall whose frame is at `camera_from_wall` (4x4) in the camera frame.
+
+    The wall frame: origin at the wall point the texture centre shows (the entry button,
+    the panel centre), x to the right and y down as seen by a viewer facing the wall, z into
+    the wall. A camera squarely in front of the origin at distance d has
+    `[[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, d], [0, 0, 0, 1]]`.
+    """
+    pose = np.asarray(camera_from_wall, dtype=float)
+    if pose.shape != (4, 4):
+        raise ValueError(f"camera_from_wall must be 4x4, got shape {pose.shape}")
+    th, tw = texture_shape
+    return _View(
+        pose[:3, 3].copy(),
+        pose[:3, 0].copy(),
+        pose[:3, 1].copy(),
+        metres_per_px,
+        (tw / 2.0, th / 2.0),
+    )
+
+
+def _valid_depth(depth: np.ndarray) -> np.ndarray:
+    """Pixels whose ray misses the wall (behind the camera, parallel) read 0 (no depth)."""
+    depth[~np.isfinite(depth) | (depth <= 0.0)] = 0.0
+    return depth
+
+
 def _project(view: _View, s: float, t: float) -> tuple[np.ndarray, np.ndarray]:
     point = view.wall_to_camera(s, t)
     return np.array(
@@ -303,6 +332,8 @@ def render_entry_frame(
     distance_m: float = 0.5,
     with_landmark: bool = True,
     lighting: Lighting | LightingName | None = None,
+    *,
+    camera_from_wall: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, FrameTruth]:
     """(BGR uint8 640x480, depth float32 metres, truth) of the hall call panel at the door.
 
@@ -310,13 +341,22 @@ def render_entry_frame(
     painted around it (3.4.1). Frames may also hold green distractors that are not the
     landmark (an exit sign, a filled sticker). `lighting=None` draws random lighting from
     the seed; the same arguments always give the same frame.
+
+    By default the camera looks at the button from `distance_m` under a random offset, yaw
+    and pitch. With `camera_from_wall` (4x4, see `view_from_pose`; the wall origin is the
+    button's centre) the frame is rendered from exactly that pose and `distance_m` is unused:
+    the simulator passes the camera's true pose, so the button is where it really is.
     """
     rng = np.random.default_rng(seed)
     light = _lighting_for(lighting, rng)
     res = 0.0015  # metres per texture pixel
     tex_shape = (640, 840)
-    offset = (float(rng.uniform(-0.1, 0.1)), float(rng.uniform(-0.07, 0.07)))
-    view = _make_view(rng, distance_m, res, tex_shape, offset)
+    if camera_from_wall is None:
+        offset = (float(rng.uniform(-0.1, 0.1)), float(rng.uniform(-0.07, 0.07)))
+        view = _make_view(rng, distance_m, res, tex_shape, offset)
+    else:
+        view = view_from_pose(camera_from_wall, res, tex_shape)
+        distance_m = float(view.origin[2])
     texture = _wall(rng, tex_shape)
     j0, i0 = view.texture_origin_px
 
@@ -369,6 +409,8 @@ def render_entry_frame(
     )
     image = _apply_lighting(image, light, rng)
     depth = _sensor_depth(view, rng)
+    if camera_from_wall is not None:
+        depth = _valid_depth(depth)
     buttons = [_truth(view, "entry", 0.0, 0.0, 0.05, 0.05)] if with_landmark else []
     return image, depth, FrameTruth(buttons=buttons, lighting=light, distance_m=distance_m)
 
@@ -414,6 +456,8 @@ def render_panel_frame(
     distance_m: float = 0.5,
     label_position: Literal["left", "on"] = "left",
     lighting: Lighting | LightingName | None = None,
+    *,
+    camera_from_wall: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, FrameTruth]:
     """(BGR uint8 640x480, depth float32 metres, truth) of the cabin's floor button panel.
 
@@ -423,6 +467,13 @@ def render_panel_frame(
     most PANEL_MAX_BLUR (the arm camera focuses on the panel). `mirrored` flips the frame
     as the Kinect's stream is mirrored; the truth is flipped with it. Same arguments, same
     frame.
+
+    With `camera_from_wall` (4x4, see `view_from_pose`; the wall origin is the panel plate's
+    centre) the frame is rendered from exactly that pose instead of a random one, and
+    `distance_m` is unused. On the plate, floor `k` (0 = first of `floors`) of `n` sits in
+    column `k // rows` and `rows - 1 - k % rows` rows from the top, with one column up to
+    five floors, else two, `rows = ceil(n / columns)`; buttons 9 cm apart across and 5 cm
+    apart down; the simulator's layout (`robot_agent.sim.layout`) places its buttons so.
     """
     if not floors:
         raise ValueError("a panel needs at least one floor")
@@ -433,8 +484,12 @@ def render_panel_frame(
     rows = -(-len(floors) // columns)
     pitch_t, pitch_s = 0.05, 0.09
     tex_shape = (700, 900)
-    offset = (float(rng.uniform(-0.04, 0.04)), float(rng.uniform(-0.03, 0.03)))
-    view = _make_view(rng, distance_m, res, tex_shape, offset)
+    if camera_from_wall is None:
+        offset = (float(rng.uniform(-0.04, 0.04)), float(rng.uniform(-0.03, 0.03)))
+        view = _make_view(rng, distance_m, res, tex_shape, offset)
+    else:
+        view = view_from_pose(camera_from_wall, res, tex_shape)
+        distance_m = float(view.origin[2])
     texture = _wall(rng, tex_shape)
     j0, i0 = view.texture_origin_px
 
@@ -507,6 +562,8 @@ def render_panel_frame(
     )
     image = _apply_lighting(image, light, rng)
     depth = _sensor_depth(view, rng)
+    if camera_from_wall is not None:
+        depth = _valid_depth(depth)
     projected_labels = {}
     for label, (x, y, w, h) in label_boxes.items():
         corners = np.array([[x, y], [x + w, y], [x, y + h], [x + w, y + h]], np.float32)[None]

@@ -15,11 +15,15 @@ KINECT_CX = 319.5
 KINECT_CY = 239.5
 
 # Camera frame: x right, y down, z forward (optical). Arm frame: x forward, y left, z up,
-# origin at the arm base, 5 cm ahead of and 30 cm below the camera. 3.4.1 (h).
+# origin at the robot centre on the floor (the frame of `ARM PRESS`). 3.4.1 (h). The arm
+# camera in its look pose: level, looking ahead, 20 cm ahead of the robot centre, 50 cm to
+# its right and 1.0 m above the floor, so that from the elevator entry point it sees the
+# hall button (0.65 m right of the door, 1.1 m high) and from the cabin node the panel,
+# both within the arm's reach. The simulator mounts its camera exactly here.
 DEFAULT_CAMERA_TO_ARM: list[list[float]] = [
-    [0.0, 0.0, 1.0, 0.05],
-    [-1.0, 0.0, 0.0, 0.0],
-    [0.0, -1.0, 0.0, 0.30],
+    [0.0, 0.0, 1.0, 0.20],
+    [-1.0, 0.0, 0.0, -0.50],
+    [0.0, -1.0, 0.0, 1.00],
     [0.0, 0.0, 0.0, 1.0],
 ]
 

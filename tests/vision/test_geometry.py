@@ -40,8 +40,10 @@ def test_median_depth_ignores_dropouts_and_reads_millimetres() -> None:
 
 def test_camera_to_arm_with_the_default_mounting() -> None:
     transform = np.array(DEFAULT_CAMERA_TO_ARM)
-    # 50 cm straight ahead of the camera is 55 cm ahead of the arm base, 30 cm above it.
-    assert camera_to_arm(np.array([0.0, 0.0, 0.5]), transform) == pytest.approx([0.55, 0.0, 0.30])
+    # 50 cm straight ahead of the camera is 70 cm ahead of the robot centre, 50 cm to its
+    # right, 1.0 m above the floor; 10 cm to the camera's right and up is 10 cm more of each.
+    assert camera_to_arm(np.array([0.0, 0.0, 0.5]), transform) == pytest.approx([0.70, -0.5, 1.0])
+    assert camera_to_arm(np.array([0.1, -0.1, 0.5]), transform) == pytest.approx([0.7, -0.6, 1.1])
 
 
 def _rotation(a: float, b: float, c: float) -> np.ndarray:
