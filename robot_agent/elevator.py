@@ -115,6 +115,7 @@ class ElevatorHandler(ElevatorRide):
         await report("elevator_entry")
         await self._acquire(leg, job_id)
         stop = nav.should_stop
+        aec: ElevatorControllerClient | None = None
         try:
             await self._align(entry, cabin)
             aec = await self._controller(elevator)
@@ -122,7 +123,11 @@ class ElevatorHandler(ElevatorRide):
             nav.should_stop = lambda: False  # 3.4: never stop inside the cabin
             await self._enter(cabin)
             await report("elevator_ride")
-            await self._select_floor(elevator, leg.to_floor, aec, report)
+            try:
+                await self._select_floor(elevator, leg.to_floor, aec, report)
+            except Problem:
+                await self._leave_cabin(elevator, leg.from_floor, aec, entry, cabin)
+                raise
             await self._wait_arrival(elevator, leg.to_floor, aec, exit_point, cabin)
             await nav.drive_to(*exit_point, self.agent.settings.waypoint_tolerance_m)
         finally:
@@ -130,6 +135,24 @@ class ElevatorHandler(ElevatorRide):
             await self._release(leg.elevator_id)
             if aec is not None:
                 await aec.close()
+
+    async def _leave_cabin(
+        self,
+        elevator: Elevator,
+        floor: int,
+        aec: ElevatorControllerClient | None,
+        entry: Point,
+        cabin: Point,
+    ) -> None:
+        """The ride cannot go on: get out where the robot came in, so it can go home."""
+        if aec is not None:
+            with contextlib.suppress(RmcError, RmcConnectionError):
+                await aec.hold(elevator.door_time * 3)
+        try:
+            await self._wait_arrival(elevator, floor, aec, entry, cabin)
+            await self.agent.nav.drive_to(*entry, self.agent.settings.waypoint_tolerance_m)
+        except (Problem, NavigationError) as exc:
+            log.error("stuck in the cabin of %s: %s", elevator.id, exc)
 
     async def _align(self, entry: Point, cabin: Point) -> None:
         """3.4 (1): check the pose at the entry point and correct it up to three times."""
