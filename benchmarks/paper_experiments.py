@@ -153,7 +153,7 @@ def scatter(reached: dict[str, list[tuple[float, float]]], targets: dict) -> Non
     import matplotlib.pyplot as plt
 
     names = list(reached)
-    fig, axes = plt.subplots(1, len(names), figsize=(4 * len(names), 4), squeeze=False)
+    fig, axes = plt.subplots(1, len(names), figsize=(4 * len(names), 4.6), squeeze=False)
     for ax, name in zip(axes[0], names, strict=True):
         _, tx, ty = targets[name]
         xs = [(p[0] - tx) * 100 for p in reached[name]]
@@ -161,8 +161,8 @@ def scatter(reached: dict[str, list[tuple[float, float]]], targets: dict) -> Non
         ax.scatter(xs, ys, s=12)
         ax.axhline(0, color="grey", lw=0.5)
         ax.axvline(0, color="grey", lw=0.5)
-        ax.set_xlim(-5, 5)
-        ax.set_ylim(-5, 5)
+        ax.set_xlim(-8, 8)
+        ax.set_ylim(-8, 8)
         ax.set_aspect("equal")
         ax.set_title(f"{name} (n={len(xs)})")
         ax.set_xlabel("x error (cm)")

@@ -121,6 +121,7 @@ class ElevatorHandler(ElevatorRide):
             aec = await self._controller(elevator)
             await self._open_door(elevator, leg.from_floor, aec, report)
             nav.should_stop = lambda: False  # 3.4: never stop inside the cabin
+            await self._hold_door(elevator, aec)
             await self._enter(cabin)
             await report("elevator_ride")
             try:
@@ -129,12 +130,19 @@ class ElevatorHandler(ElevatorRide):
                 await self._leave_cabin(elevator, leg.from_floor, aec, entry, cabin)
                 raise
             await self._wait_arrival(elevator, leg.to_floor, aec, exit_point, cabin)
+            await self._hold_door(elevator, aec)
             await nav.drive_to(*exit_point, self.agent.settings.waypoint_tolerance_m)
         finally:
             nav.should_stop = stop
             await self._release(leg.elevator_id)
             if aec is not None:
                 await aec.close()
+
+    async def _hold_door(self, elevator: Elevator, aec: ElevatorControllerClient | None) -> None:
+        """Keep the door open while the robot drives through, where a controller allows it."""
+        if aec is not None:
+            with contextlib.suppress(RmcError, RmcConnectionError):
+                await aec.hold(elevator.door_time * 3)
 
     async def _leave_cabin(
         self,
@@ -145,9 +153,7 @@ class ElevatorHandler(ElevatorRide):
         cabin: Point,
     ) -> None:
         """The ride cannot go on: get out where the robot came in, so it can go home."""
-        if aec is not None:
-            with contextlib.suppress(RmcError, RmcConnectionError):
-                await aec.hold(elevator.door_time * 3)
+        await self._hold_door(elevator, aec)
         try:
             await self._wait_arrival(elevator, floor, aec, entry, cabin)
             await self.agent.nav.drive_to(*entry, self.agent.settings.waypoint_tolerance_m)
@@ -162,7 +168,8 @@ class ElevatorHandler(ElevatorRide):
         for _ in range(self.settings.pose_corrections):
             try:
                 pose = await nav.drive_to(*entry, self.settings.entry_tolerance_m, readings=3)
-            except NavigationError:
+            except NavigationError as exc:
+                log.warning("pose correction at the entry point failed: %s", exc)
                 continue
             if abs(normalize_angle(heading - pose.theta)) > 1.0:
                 await nav.rotate(normalize_angle(heading - pose.theta))

@@ -84,6 +84,7 @@ class Transport:
         self.battery_percent = battery_percent
         self.phase: Phase | None = None
         self.cancel_requested = False
+        self.holding = False  # a plate is on the robot (grasped, not yet placed)
         self.nav.should_stop = lambda: self.cancel_requested
 
     async def _event(
@@ -108,12 +109,15 @@ class Transport:
                 await self._drive_to_station(station)
                 await self._phase(op_phase)
                 await self._arm(op)
+                self.holding = op_phase == "grasping"
         except Stopped:
+            await self._return_plate("the job was cancelled")
             await self._return_home(after="cancelled")
             await self._event("cancelled", reason="cancelled", detail="cancelled by the RRC")
             return
         except Problem as problem:
             await self._event("problem", reason=problem.reason, detail=problem.detail)
+            await self._return_plate(problem.detail)
             await self._return_home(after="failed")
             await self._event("failed", reason=problem.reason, detail=problem.detail)
             return
@@ -229,6 +233,22 @@ class Transport:
             await op()
         except RmcError as exc:
             raise Problem("arm_failure", f"{exc.code}: {exc.message}") from None
+
+    async def _return_plate(self, why: str) -> None:
+        """A plate must not ride home on the robot: put it back where it was grasped."""
+        if not self.holding:
+            return
+        self.cancel_requested = False
+        try:
+            await self._phase("to_source", detail=f"returning the plate to {self.source}: {why}")
+            await self._drive_to_station(self.source)
+            await self._phase("placing", detail=f"putting the plate back at {self.source}")
+            await self._arm(self.rmc.place)
+            self.holding = False
+        except (Problem, Stopped) as exc:
+            await self._event(
+                "problem", reason="arm_failure", detail=f"still holding the plate: {exc}"
+            )
 
     async def _return_home(self, after: str) -> None:
         """3.3.2 (e)-(f): back to the charger whatever happened before."""

@@ -172,7 +172,7 @@ elevators:
   cabin_depth: 1.5
   controller: 127.0.0.1:0
   travel_time_per_floor: 4.0
-  door_time: 3.0
+  door_time: 6.0
   button_labels:
     2: '2'
     3: '3'
