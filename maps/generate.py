@@ -166,6 +166,7 @@ def celisca_building() -> Building:
         cabin_landmark_clearance=1.3,
         controller="127.0.0.1:0",
         button_labels={2: "2", 3: "3"},
+        door_time=6.0,  # long enough for a robot to drive in; the light curtain does the rest
     )
     return Building(name="CELISCA (sample)", floors=[f2.floor, f3.floor], elevators=[elevator])
 

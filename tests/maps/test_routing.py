@@ -40,8 +40,8 @@ def test_route_across_floors_rides_the_elevator(router: Router) -> None:
     assert last.nodes[-1] == "st_plate_reader"
     assert first.points[-1] == last.points[0]  # the same shaft
     assert route.length_m == pytest.approx(2 + 17 + 1.5 + 1.5 + 17 + 2)
-    # drive 41 m / 0.5 + door 4 + ride (4 s per floor + 3 s doors + 20 s wait)
-    assert route.cost_s == pytest.approx(82 + 4 + 27)
+    # drive 41 m / 0.5 + door 4 + ride (4 s per floor + 6 s doors + 20 s wait)
+    assert route.cost_s == pytest.approx(82 + 4 + 30)
     assert route.floors == [2, 3]
 
 
