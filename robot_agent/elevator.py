@@ -44,6 +44,7 @@ Point = tuple[float, float]
 class ElevatorSettings:
     pose_corrections: int = 3  # 3.4: correct the pose up to three times
     entry_tolerance_m: float = 0.015
+    entry_check_m: float = 0.04  # the camera finds the button; this only keeps the arm in reach
     presses: int = 3  # presses (with door watching) before the AEC fallback
     door_open_m: float = 1.2  # sonar range above which the door counts as open
     door_wait_s: float = 20.0  # world seconds to watch the door after a press
@@ -174,8 +175,12 @@ class ElevatorHandler(ElevatorRide):
             if abs(normalize_angle(heading - pose.theta)) > 1.0:
                 await nav.rotate(normalize_angle(heading - pose.theta))
             pose = await nav.fix(3)
-            if math.dist((pose.x, pose.y), entry) <= 2 * self.settings.entry_tolerance_m:
+            off = math.dist((pose.x, pose.y), entry)
+            if off <= self.settings.entry_check_m:
                 return
+            log.warning(
+                "entry point check: %.3f m off (%s)", off, "inferred" if pose.inferred else pose
+            )
         raise Problem("elevator_failure", "could not reach the elevator entry point (PAE)")
 
     async def _controller(self, elevator: Elevator) -> ElevatorControllerClient | None:
