@@ -290,6 +290,9 @@ class RobotAgent:
         ):
             await self._send(ack)  # a retransmission: already ours
             return
+        if self.transport is not None and self.transport.ended and self.job_task is not None:
+            # The RRC saw the last job's final event before that job's task returned.
+            await asyncio.shield(self.job_task)
         if self.transport is not None or self.nav is None or self.charger is None:
             reason = "busy with another job" if self.transport else "not localized or no charger"
             await self._send(

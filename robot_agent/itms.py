@@ -85,6 +85,7 @@ class Transport:
         self.phase: Phase | None = None
         self.cancel_requested = False
         self.holding = False  # a plate is on the robot (grasped, not yet placed)
+        self.ended = False  # the final event is being sent: the robot is free
         self.nav.should_stop = lambda: self.cancel_requested
 
     async def _event(
@@ -113,15 +114,18 @@ class Transport:
         except Stopped:
             await self._return_plate("the job was cancelled")
             await self._return_home(after="cancelled")
+            self.ended = True
             await self._event("cancelled", reason="cancelled", detail="cancelled by the RRC")
             return
         except Problem as problem:
             await self._event("problem", reason=problem.reason, detail=problem.detail)
             await self._return_plate(problem.detail)
             await self._return_home(after="failed")
+            self.ended = True
             await self._event("failed", reason=problem.reason, detail=problem.detail)
             return
         await self._return_home(after="finished")
+        self.ended = True
         await self._event("finished")
 
     # ------------------------------------------------------------- sub-tasks
