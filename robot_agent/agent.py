@@ -127,9 +127,9 @@ class RobotAgent:
         self.ws = ws
         active = [self.transport.job_id] if self.transport else []
         version = self.current_map.version if self.current_map else None
-        await self._send(
+        await self.send(
             p.Hello(
-                seq=self._next_seq(),
+                seq=self.next_seq(),
                 robot_id=self.settings.robot_id,
                 agent_version=AGENT_VERSION,
                 map_version=version,
@@ -148,22 +148,17 @@ class RobotAgent:
                 continue
             await self._handlers[type(message)](message)
 
-    def _next_seq(self) -> int:
+    def next_seq(self) -> int:
         self.seq += 1
         return self.seq
 
-    async def _send(self, message: p.Message) -> None:
+    async def send(self, message: p.Message) -> None:
+        """Send now if connected; hard messages wait in the outbox otherwise."""
         if self.ws is None:
             return
         # Hard messages stay in the outbox when this fails; soft ones are newer next time.
         with contextlib.suppress(ConnectionClosed):
             await self.ws.send(p.dump(message))
-
-    async def send_soft(self, message: p.Message) -> None:
-        await self._send(message)
-
-    def next_seq(self) -> int:
-        return self._next_seq()
 
     async def _state_loop(self) -> None:
         while True:
@@ -188,9 +183,9 @@ class RobotAgent:
                     await self.rmc.connect(self.settings.rmc_host, self.settings.rmc_port)
             if self.nav is None:
                 status = "error" if status == "error" else "unknown"
-            await self.send_soft(
+            await self.send(
                 p.State(
-                    seq=self._next_seq(),
+                    seq=self.next_seq(),
                     status=status,
                     pose=self.nav.pose if self.nav else None,
                     batteries=self.batteries,
@@ -210,9 +205,9 @@ class RobotAgent:
         try:
             building = building_from_dict(message.building)
         except ValueError as exc:
-            await self._send(
+            await self.send(
                 p.ErrorReply(
-                    seq=self._next_seq(),
+                    seq=self.next_seq(),
                     code="bad_map",
                     message=str(exc)[:500],
                     ref_seq=message.seq,
@@ -234,7 +229,7 @@ class RobotAgent:
             self.nav.localizer = Localizer(index)
         if self.charger is None:
             self.charger = self._nearest_charger(ctx)
-        await self._send(p.MapAck(seq=self._next_seq(), map_version=message.map_version))
+        await self.send(p.MapAck(seq=self.next_seq(), map_version=message.map_version))
 
     async def _open_door(self, door_id: str) -> bool:
         """Open an automatic door on the path through its controller; True once it is open."""
@@ -284,19 +279,19 @@ class RobotAgent:
         return best[1] if best else None
 
     async def _on_assign(self, message: p.AssignJob) -> None:
-        ack = p.Ack(seq=self._next_seq(), ack_seq=message.seq)
+        ack = p.Ack(seq=self.next_seq(), ack_seq=message.seq)
         if message.job_id in self.done_jobs or (
             self.transport and self.transport.job_id == message.job_id
         ):
-            await self._send(ack)  # a retransmission: already ours
+            await self.send(ack)  # a retransmission: already ours
             return
         if self.transport is not None and self.transport.ended and self.job_task is not None:
             # The RRC saw the last job's final event before that job's task returned.
             await asyncio.shield(self.job_task)
         if self.transport is not None or self.nav is None or self.charger is None:
             reason = "busy with another job" if self.transport else "not localized or no charger"
-            await self._send(
-                p.ErrorReply(seq=self._next_seq(), code="busy", message=reason, ref_seq=message.seq)
+            await self.send(
+                p.ErrorReply(seq=self.next_seq(), code="busy", message=reason, ref_seq=message.seq)
             )
             return
         ctx = self.maps.get(message.map_version) or self.current_map
@@ -314,7 +309,7 @@ class RobotAgent:
             elevator=self.elevator,
             battery_percent=self._battery_percent,
         )
-        await self._send(ack)
+        await self.send(ack)
         await self._job_emitter(message.job_id, ctx.version)(kind="accepted")
         self.job_task = asyncio.create_task(self._run_job(self.transport))
 
@@ -334,7 +329,7 @@ class RobotAgent:
     async def _on_cancel(self, message: p.CancelJob) -> None:
         if self.transport and self.transport.job_id == message.job_id:
             self.transport.cancel_requested = True
-        await self._send(p.Ack(seq=self._next_seq(), ack_seq=message.seq))
+        await self.send(p.Ack(seq=self.next_seq(), ack_seq=message.seq))
 
     async def _on_ack(self, message: p.Ack) -> None:
         self.outbox.pop(message.ack_seq, None)
@@ -356,7 +351,7 @@ class RobotAgent:
             n = self.event_seq.get(job_id, 0) + 1
             self.event_seq[job_id] = n
             event = p.JobEvent(
-                seq=self._next_seq(),
+                seq=self.next_seq(),
                 job_id=job_id,
                 event_seq=n,
                 kind=kind,
@@ -366,7 +361,7 @@ class RobotAgent:
                 map_version=map_version,
             )
             self.outbox[event.seq] = event
-            await self._send(event)
+            await self.send(event)
 
         return emit
 

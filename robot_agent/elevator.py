@@ -84,7 +84,7 @@ class ElevatorHandler(ElevatorRide):
         # The request is soft (a lease dies with the connection), so ask again after a reconnect.
         while not event.is_set():
             await self.agent.connected.wait()
-            await self.agent.send_soft(request)
+            await self.agent.send(request)
             with contextlib.suppress(TimeoutError):
                 await asyncio.wait_for(event.wait(), timeout=5.0)
             if asyncio.get_running_loop().time() > deadline:
@@ -93,9 +93,7 @@ class ElevatorHandler(ElevatorRide):
 
     async def _release(self, elevator_id: str) -> None:
         self.held = None
-        await self.agent.send_soft(
-            p.LeaseRelease(seq=self.agent.next_seq(), elevator_id=elevator_id)
-        )
+        await self.agent.send(p.LeaseRelease(seq=self.agent.next_seq(), elevator_id=elevator_id))
 
     # ------------------------------------------------------------- the ride
 
