@@ -53,6 +53,19 @@ EVENT_STATUS: dict[str, JobStatus] = {
 }
 
 
+def job_alert_message(job_id: int, what: str, reason: str | None, detail: str | None) -> str:
+    """`job 7 failed (arm_failure): gripper fault`: the reason and the detail, each said once.
+
+    Robots' details often repeat the reason as a prefix (`arm_failure: gripper fault`).
+    """
+    reason = (reason or "").strip()
+    detail = (detail or "").strip()
+    if reason and detail.startswith(reason):
+        detail = detail[len(reason) :].lstrip(" :-").strip()
+    head = f"job {job_id} {what}" + (f" ({reason})" if reason else "")
+    return f"{head}: {detail}" if detail else head
+
+
 class JobRejected(ValueError):
     """A job request names something that cannot be transported; `field` is at fault."""
 
@@ -385,12 +398,14 @@ class FleetHub:
                         session, job, "failed", reason="lost", detail="robot no longer has the job"
                     )
                     alerts.append(
-                        self._alert(
+                        self._failure_alert(
                             session,
+                            job,
                             "job_failed",
-                            f"job {job.id}: robot {robot_id} lost it",
+                            job_alert_message(
+                                job.id, "failed", "lost", f"robot {robot_id} no longer has it"
+                            ),
                             robot_id,
-                            job.id,
                         )
                     )
                     changed.append(job)
@@ -467,12 +482,12 @@ class FleetHub:
                         reason="robot_disconnected",
                         detail=f"robot {robot.id} did not reconnect within {timeout:g} s",
                     )
-                    alert = self._alert(
+                    alert = self._failure_alert(
                         session,
+                        job,
                         "robot_disconnected",
                         f"robot {robot.id} disconnected; job {job.id} failed",
                         robot.id,
-                        job.id,
                     )
             robot.active_job = None
             robot.dirty = True
@@ -574,10 +589,12 @@ class FleetHub:
             job.phase = message.phase
         if message.kind == "problem":
             job.reason = message.reason or job.reason
+            # Raised at once; if the job then fails, `_failure_alert` turns it into the one
+            # failure alert, so it stays a problem alert only when the job carries on.
             return self._alert(
                 session,
                 "job_problem",
-                f"job {job.id}: {message.reason or 'problem'} {message.detail}".strip(),
+                job_alert_message(job.id, "problem", message.reason, message.detail),
                 robot_id,
                 job.id,
             )
@@ -592,12 +609,20 @@ class FleetHub:
             reason = reason or "failed"
         self._transition(job, target, reason=reason)
         if target == JobStatus.failed:
-            return self._alert(
+            detail = message.detail or next(
+                (
+                    e.detail
+                    for e in reversed(job.events)
+                    if e.kind == "problem" and e.reason == reason
+                ),
+                "",
+            )
+            return self._failure_alert(
                 session,
+                job,
                 "job_failed",
-                f"job {job.id} failed: {reason} {message.detail}".strip(),
+                job_alert_message(job.id, "failed", reason, detail),
                 robot_id,
-                job.id,
             )
         return None
 
@@ -652,6 +677,29 @@ class FleetHub:
             message.code,
             message.message,
         )
+        refused = conn.pending.pop(message.ref_seq, None) if message.ref_seq else None
+        if isinstance(refused, p.AssignJob):
+            self._withdraw(refused.job_id, conn.robot_id, f"{message.code}: {message.message}")
+
+    def _withdraw(self, job_id: int, robot_id: str, why: str) -> None:
+        """The robot refused an assignment: the job goes back to the queue, not lost."""
+        with self.sessions.begin() as session:
+            job = session.get(JobRow, job_id, options=[selectinload(JobRow.events)])
+            if job is None or job.robot_id != robot_id or job.status != JobStatus.assigned:
+                return
+            self._transition(job, JobStatus.queued)
+            job.robot_id = None
+            self._add_event(session, job, "withdrawn", detail=f"{robot_id} refused it ({why})")
+        robot = self.robots.get(robot_id)
+        if robot is not None:
+            if robot.active_job == job_id:
+                robot.active_job = None
+            # Not available again until its next state report says so.
+            robot.status = RobotStatus.unknown
+            robot.dirty = True
+            self._publish_robot(robot_id)
+        self._publish_job(job)
+        self.dispatch()
 
     @on_message.register
     def _on_hello(self, message: p.Hello, conn: Connection) -> None:
@@ -937,6 +985,31 @@ class FleetHub:
         job.events.append(event)
         job.updated_at = event.ts
         return event
+
+    def _failure_alert(
+        self, session: Session, job: JobRow, kind: str, message: str, robot_id: str | None
+    ) -> AlertRow:
+        """The one alert of a job's failure.
+
+        A robot reports a problem (`job_problem` alert) and, after driving home, `failed`: the
+        earliest still unacknowledged problem alert of the job becomes the failure alert (same
+        id and time, so browsers replace it) instead of a second alert about the same failure.
+        """
+        problem = session.scalars(
+            select(AlertRow)
+            .where(AlertRow.job_id == job.id)
+            .where(AlertRow.kind == "job_problem")
+            .where(AlertRow.acknowledged_at.is_(None))
+            .order_by(AlertRow.id)
+            .limit(1)
+        ).first()
+        if problem is None:
+            return self._alert(session, kind, message, robot_id, job.id)
+        problem.kind = kind
+        problem.message = message
+        problem.robot_id = robot_id or problem.robot_id
+        session.flush()
+        return problem
 
     @staticmethod
     def _alert(

@@ -199,7 +199,7 @@ async function handleApi(req, res, path) {
       if (row === 1) continue;
       const [fl, a, b, dx, dy] = line.split(",");
       if ([fl, a, b, dx, dy].some((v) => v === undefined || Number.isNaN(Number(v)))) { problems.push({ row, column: "dx", message: "not a number" }); continue; }
-      (floors[fl] ??= { measurements: [] }).measurements.push({ from_id: +a, to_id: +b, dx: +dx, dy: +dy });
+      (floors[fl] ??= { origin_id: null, positions: {}, residuals: [], disconnected: [], measurements: [] }).measurements.push({ from_id: +a, to_id: +b, dx: +dx, dy: +dy, orientation: null, row });
     }
     if (problems.length) return send(res, 422, { detail: { problems } });
     return send(res, 200, { floors });

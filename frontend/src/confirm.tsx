@@ -1,5 +1,6 @@
 // A button that asks before it acts: the first click shows the question with a confirm and a
 // keep button in place (no window.confirm, so keyboard and browser tests drive it the same way).
+// Escape (or "Keep") closes the question and gives the focus back to the button.
 
 import { useEffect, useRef, useState } from "preact/hooks";
 
@@ -13,17 +14,31 @@ export function ConfirmButton(props: {
 }) {
   const [asking, setAsking] = useState(false);
   const confirmRef = useRef<HTMLButtonElement>(null);
+  const openRef = useRef<HTMLButtonElement>(null);
+  const wasAsking = useRef(false);
   useEffect(() => {
     if (asking) confirmRef.current?.focus();
+    else if (wasAsking.current) openRef.current?.focus();
+    wasAsking.current = asking;
   }, [asking]);
   if (!asking)
     return (
-      <button type="button" class="danger small" aria-label={props.ariaLabel} onClick={() => setAsking(true)}>
+      <button type="button" class="danger small" ref={openRef} aria-label={props.ariaLabel} onClick={() => setAsking(true)}>
         {props.label}
       </button>
     );
   return (
-    <span class="confirm" role="group" aria-label={props.question} data-testid="confirm">
+    <span
+      class="confirm"
+      role="group"
+      aria-label={props.question}
+      data-testid="confirm"
+      onKeyDown={(e) => {
+        if (e.key !== "Escape") return;
+        e.preventDefault(); // handled: an open panel behind the question stays open
+        setAsking(false);
+      }}
+    >
       <span class="confirm-q">{props.question}</span>
       <button
         type="button"

@@ -98,6 +98,10 @@ export function mergeAlerts(alerts: Alert[]): void {
   set({ alerts: { ...state.alerts, ...byKey(alerts, (a) => a.id) } });
 }
 
+export function mergeElevators(elevators: ElevatorState[]): void {
+  set({ elevators: { ...state.elevators, ...byKey(elevators, (e) => e.id) } });
+}
+
 export function mergeRobots(robots: Robot[]): void {
   set({ robots: { ...state.robots, ...byKey(robots, (r) => r.id) } });
 }

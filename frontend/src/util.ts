@@ -56,6 +56,26 @@ export function useMap(mapVersion: number | null): Loaded<MapVersion> {
   return useApi<MapVersion>("/map", [mapVersion]);
 }
 
+/** Calls `onEscape` when Escape is pressed anywhere on the page (while `active`), unless
+ * something closer to the focus handled it first (a confirm question calls preventDefault). */
+export function useEscape(onEscape: () => void, active = true): void {
+  useEffect(() => {
+    if (!active) return;
+    const onKey = (e: KeyboardEvent) => {
+      if (e.key !== "Escape" || e.defaultPrevented) return;
+      e.preventDefault();
+      onEscape();
+    };
+    window.addEventListener("keydown", onKey);
+    return () => window.removeEventListener("keydown", onKey);
+  }, [onEscape, active]);
+}
+
+/** Moves the focus to the first element matching `selector` once the page re-rendered. */
+export function focusLater(selector: string): void {
+  window.setTimeout(() => document.querySelector<HTMLElement>(selector)?.focus(), 0);
+}
+
 export function clone<T>(v: T): T {
   return JSON.parse(JSON.stringify(v)) as T;
 }

@@ -197,3 +197,19 @@ def test_events_websocket_needs_token(client) -> None:
     ):
         events.receive_json()
     assert exc.value.code == 4401
+
+
+def test_refused_assignment_goes_back_to_the_queue_and_to_another_robot(client) -> None:
+    robots = connect_fleet(client, {"1A": 95, "2B": 60})
+    headers = login(client)
+    job = client.post("/api/v1/jobs", json=JOB, headers=headers).json()
+    assign = robots["1A"].recv_until(p.AssignJob)
+    robots["1A"].send(
+        p.ErrorReply(seq=0, code="busy", message="busy with another job", ref_seq=assign.seq)
+    )
+    assert robots["2B"].take_job().job_id == job["id"]
+    job = client.get(f"/api/v1/jobs/{job['id']}", headers=headers).json()
+    assert (job["status"], job["robot_id"]) == ("assigned", "2B")
+    assert "withdrawn" in [e["kind"] for e in job["events"]]
+    for robot in robots.values():
+        robot.close()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator
 
 import pytest
 from starlette.websockets import WebSocketDisconnect
@@ -136,27 +137,83 @@ def test_event_for_someone_elses_job_is_refused(client) -> None:
     b.close()
 
 
-def test_failed_event_raises_alert(client) -> None:
+@pytest.fixture
+def running_job(client) -> Iterator[tuple[dict, FakeRobot, int]]:
+    """(admin headers, robot 1A, the job it runs); the robot is closed even when a test fails."""
     headers = login(client)
     robot = FakeRobot(client, "1A", create_robot(client, "1A"))
     robot.connect()
-    job_id = client.post(
-        "/api/v1/jobs",
-        json={"source": "st_sample_prep", "destination": "st_centrifuge"},
-        headers=headers,
-    ).json()["id"]
-    robot.take_job()
-    robot.event(job_id, 1, "accepted")
-    robot.event(job_id, 2, "problem", reason="arm_failure", detail="gripper")
+    try:
+        job_id = client.post(
+            "/api/v1/jobs",
+            json={"source": "st_sample_prep", "destination": "st_centrifuge"},
+            headers=headers,
+        ).json()["id"]
+        robot.take_job()
+        robot.event(job_id, 1, "accepted")
+        yield headers, robot, job_id
+    finally:
+        robot.close()
+
+
+def _job_alerts(client, headers, job_id: int) -> list[dict]:
+    alerts = client.get("/api/v1/alerts?active=true", headers=headers).json()
+    return [a for a in alerts if a["job_id"] == job_id]
+
+
+def test_failed_event_raises_one_alert(client, running_job) -> None:
+    headers, robot, job_id = running_job
+    # What the agent sends (robot_agent/itms.py): problem, the way home, failed.
+    detail = "arm_failure: gripper fault"
+    robot.event(job_id, 2, "problem", reason="arm_failure", detail=detail)
     assert client.get(f"/api/v1/jobs/{job_id}", headers=headers).json()["status"] == "running"
-    robot.event(job_id, 3, "failed", reason="arm_failure")
+    [problem] = _job_alerts(client, headers, job_id)
+    assert problem["kind"] == "job_problem"
+    assert problem["message"] == f"job {job_id} problem (arm_failure): gripper fault"
+    robot.event(job_id, 3, "phase", phase="to_charger")
+    robot.event(job_id, 4, "failed", reason="arm_failure", detail=detail)
     job = client.get(f"/api/v1/jobs/{job_id}", headers=headers).json()
     assert (job["status"], job["reason"]) == ("failed", "arm_failure")
-    alerts = client.get("/api/v1/alerts?active=true", headers=headers).json()
-    assert {a["kind"] for a in alerts} >= {"job_failed", "job_problem"}
-    acked = client.post(f"/api/v1/alerts/{alerts[0]['id']}/ack", headers=headers).json()
+    [alert] = _job_alerts(client, headers, job_id)
+    assert alert["id"] == problem["id"]  # the problem alert became the failure alert
+    assert alert["kind"] == "job_failed"
+    assert alert["robot_id"] == "1A"
+    assert alert["message"] == f"job {job_id} failed (arm_failure): gripper fault"
+    acked = client.post(f"/api/v1/alerts/{alert['id']}/ack", headers=headers).json()
     assert acked["acknowledged_by"] == "admin"
-    robot.close()
+    assert _job_alerts(client, headers, job_id) == []
+
+
+def test_failure_without_detail_names_the_problem(client, running_job) -> None:
+    headers, robot, job_id = running_job
+    robot.event(job_id, 2, "problem", reason="arm_failure", detail="gripper")
+    robot.event(job_id, 3, "failed", reason="arm_failure")
+    [alert] = _job_alerts(client, headers, job_id)
+    assert (alert["kind"], alert["message"]) == (
+        "job_failed",
+        f"job {job_id} failed (arm_failure): gripper",
+    )
+
+
+def test_failure_after_acknowledged_problem_is_a_new_alert(client, running_job) -> None:
+    headers, robot, job_id = running_job
+    robot.event(job_id, 2, "problem", reason="elevator_failure", detail="E1 did not open")
+    [problem] = _job_alerts(client, headers, job_id)
+    client.post(f"/api/v1/alerts/{problem['id']}/ack", headers=headers)
+    robot.event(job_id, 3, "failed", reason="elevator_failure")
+    [alert] = _job_alerts(client, headers, job_id)
+    assert alert["id"] != problem["id"] and alert["kind"] == "job_failed"
+    assert alert["message"] == f"job {job_id} failed (elevator_failure): E1 did not open"
+
+
+def test_problem_alert_stays_when_the_job_carries_on(client, running_job) -> None:
+    headers, robot, job_id = running_job
+    robot.event(job_id, 2, "problem", reason="lost", detail="could not return home: blocked")
+    robot.event(job_id, 3, "finished")
+    assert client.get(f"/api/v1/jobs/{job_id}", headers=headers).json()["status"] == "completed"
+    [alert] = _job_alerts(client, headers, job_id)
+    assert alert["kind"] == "job_problem"
+    assert alert["message"] == f"job {job_id} problem (lost): could not return home: blocked"
 
 
 def test_unacked_assignment_is_resent_after_reconnect(client) -> None:

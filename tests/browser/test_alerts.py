@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from collections.abc import Iterator
 
 import pytest
@@ -39,8 +40,16 @@ def test_alert_for_failed_job_can_be_acknowledged(stack: Stack, page: Page) -> N
     )
     expect(alert).to_be_visible(timeout=30_000)
     alert_id = alert.get_attribute("data-alert-id")
+    expect(alert.get_by_test_id("alert-time")).to_have_attribute("datetime", re.compile(r"\d{4}-"))
+    expect(alert.get_by_test_id("alert-robot")).to_have_text("robot 1A")
+    expect(alert).not_to_contain_text("arm_failure arm_failure")
+    # One alert for the failure: the robot's problem report became it.
+    job_alerts = [a for a in stack.api("GET", "/alerts?active=true") if a["job_id"] == job["id"]]
+    assert [a["kind"] for a in job_alerts] == ["job_failed"], job_alerts
+    expect(page.locator(f"li[data-alert-id]:has-text('job {job['id']}')")).to_have_count(1)
     page.get_by_test_id("nav-jobs").click()
     expect(alert).to_be_visible()
+    expect(page.get_by_test_id("jobs-table")).to_contain_text("Sample prep")  # stations loaded
     screenshot(page, "alerts")
 
     page.get_by_role("button", name=f"Acknowledge alert {alert_id}").click()

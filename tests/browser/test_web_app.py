@@ -1,4 +1,4 @@
-"""The web app against the real stack: jobs, roles, live view, map editor, sheet import.
+"""The web app against the real stack: jobs, roles, live view, map editor, sheet imports.
 
 One stack (server, simulator, one agent) is shared by the tests of this module; the tests
 run in file order and each leaves the robot idle on its charger.
@@ -7,6 +7,7 @@ run in file order and each leaves the robot idle on its charger.
 from __future__ import annotations
 
 import re
+import urllib.request
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -66,6 +67,9 @@ def test_operator_submits_job_and_watches_it_complete(stack: Stack, page: Page) 
     job_id = int(re.search(r"\d+", result.inner_text()).group())  # type: ignore[union-attr]
     row = page.locator(f"tr[data-job-id='{job_id}']")
     expect(row).to_be_visible()
+    floors = row.get_by_test_id("job-floors")
+    expect(floors).to_have_attribute("data-source-floor", "2")
+    expect(floors).to_have_attribute("data-destination-floor", "2")
     # The row follows the job through the events stream, without a reload.
     expect(row).to_have_attribute("data-status", re.compile("assigned|running"), timeout=30_000)
     page.get_by_role("button", name=f"Show job {job_id}").click()
@@ -77,6 +81,10 @@ def test_operator_submits_job_and_watches_it_complete(stack: Stack, page: Page) 
     assert job["status"] == "completed", job.get("reason")
     expect(row).to_have_attribute("data-status", "completed")
     expect(page.get_by_test_id("timeline-status")).to_have_text("completed")
+    # Escape closes the timeline and gives the focus back to the job's button.
+    page.keyboard.press("Escape")
+    expect(page.get_by_test_id("job-timeline")).to_have_count(0)
+    expect(page.get_by_role("button", name=f"Show job {job_id}")).to_be_focused()
     assert page.evaluate("window.__notReloaded === true"), "the page was reloaded"
     wait_idle(stack, job_id)
 
@@ -112,11 +120,27 @@ def test_robots_and_admin_pages(stack: Stack, page: Page) -> None:
     row = page.locator("tr[data-robot-id='1A']")
     expect(row).to_have_attribute("data-connected", "true")
     expect(row).to_have_attribute("data-status", "idle")
+    expect(row.get_by_test_id("robot-lease")).to_have_attribute("data-lease", "")
+    elevator = page.locator("[data-testid=elevators-table] tr[data-elevator-id='E1']")
+    expect(elevator).to_have_attribute("data-holder", "")
+    expect(elevator).to_have_attribute("data-queue", "")
+    page.get_by_role("button", name="Show robot 1A").click()
+    expect(page.get_by_test_id("robot-detail")).to_be_visible()
     screenshot(page, "robots")
+    page.keyboard.press("Escape")
+    expect(page.get_by_test_id("robot-detail")).to_have_count(0)
     page.get_by_test_id("nav-admin").click()
     expect(page.get_by_role("heading", name="Admin", exact=True)).to_be_visible()
     expect(page.get_by_role("cell", name="olga", exact=True)).to_be_visible()
     screenshot(page, "admin")
+    # Escape answers a confirm question with "keep": nothing is deleted.
+    delete = page.get_by_role("button", name="Delete user olga")
+    delete.click()
+    expect(page.get_by_role("button", name="Confirm delete")).to_be_focused()
+    page.keyboard.press("Escape")
+    expect(page.get_by_role("button", name="Confirm delete")).to_have_count(0)
+    expect(delete).to_be_focused()
+    assert any(u["username"] == "olga" for u in stack.api("GET", "/users"))
 
 
 def test_live_view_shows_robot_nodes_moving(stack: Stack, page: Page) -> None:
@@ -234,3 +258,66 @@ def test_xlsx_import_with_bad_row_shows_row_number(
     expect(page.get_by_test_id("import-result")).to_contain_text("Nothing was changed")
     expect(page.get_by_test_id("map-base-version")).not_to_contain_text("unsaved changes")
     assert [v["version"] for v in stack.api("GET", "/map/versions")] == before
+
+
+def test_csv_import_saves_a_new_version_with_its_measurements(
+    stack: Stack, page: Page, tmp_path: Path
+) -> None:
+    # The current sheet (every floor), plus one new landmark measured off the origin 2101.
+    request = urllib.request.Request(stack.base_url + "/api/v1/map/sheet?format=csv")
+    request.add_header("Authorization", f"Bearer {stack.admin_token()}")
+    with urllib.request.urlopen(request, timeout=30) as response:
+        text = response.read().decode("utf-8-sig")
+    lines = [line for line in text.splitlines() if line.strip()]
+    header = lines[0].split(",")
+    assert {"floor", "from", "to", "dx", "dy"} <= set(header), header
+    new_row = {"floor": "2", "from": "2101", "to": "2950", "dx": "0.3", "dy": "-0.2"}
+    lines.append(",".join(new_row.get(column, "") for column in header))
+    sheet = tmp_path / "survey.csv"
+    sheet.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    col = {name: k for k, name in enumerate(header)}
+    expected: dict[int, set[tuple[int, int, float, float]]] = {}
+    for line in lines[1:]:
+        cells = line.split(",")
+        expected.setdefault(int(cells[col["floor"]]), set()).add(
+            (
+                int(cells[col["from"]]),
+                int(cells[col["to"]]),
+                float(cells[col["dx"]]),
+                float(cells[col["dy"]]),
+            )
+        )
+    before = {v["version"] for v in stack.api("GET", "/map/versions")}
+    origin = _landmark(stack, 2, 2101)
+
+    log_in_as(page, stack, "mara", "map")
+    page.get_by_label("Sheet file (CSV or XLSX)").set_input_files(str(sheet))
+    page.get_by_role("button", name="Import", exact=True).click()
+    expect(page.get_by_test_id("import-result")).to_contain_text("Review, then Save map")
+    expect(page.locator("[data-testid=import-problems] li")).to_have_count(0)
+    expect(page.get_by_test_id("map-base-version")).to_contain_text("unsaved changes")
+    page.get_by_label("Floor", exact=True).select_option("2")
+    added = page.locator("[data-testid=computed-positions] tr[data-landmark-id='2950']")
+    expect(added.get_by_test_id("pos-x")).to_have_text(f"{origin['x'] + 0.3:.3f}")
+
+    page.get_by_label("Version note").fill("survey sheet imported in the browser")
+    page.get_by_role("button", name="Save map").click()
+    saved = page.get_by_test_id("save-result")
+    expect(saved).to_have_text(re.compile(r"Saved map version \d+\."))
+    version = int(re.search(r"\d+", saved.inner_text()).group())  # type: ignore[union-attr]
+
+    versions = {v["version"]: v for v in stack.api("GET", "/map/versions")}
+    assert version not in before and version in versions
+    assert versions[version]["created_by"] == "mara"
+    building = stack.api("GET", f"/map/versions/{version}")["building"]
+    stored = {
+        f["number"]: {(m["from_id"], m["to_id"], m["dx"], m["dy"]) for m in f["measurements"]}
+        for f in building["floors"]
+        if f["measurements"]
+    }
+    assert stored == expected
+    lm = _landmark(stack, 2, 2950)
+    assert (lm["x"], lm["y"]) == pytest.approx((origin["x"] + 0.3, origin["y"] - 0.2), abs=1e-3)
+    stack.wait_for(
+        lambda: all(r["map_version"] == version for r in stack.api("GET", "/robots")), timeout=30
+    )

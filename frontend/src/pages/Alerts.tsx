@@ -1,5 +1,5 @@
 // Alerts on every page: active alerts from GET /alerts?active=true and the events stream,
-// each with an Acknowledge button for operators and above.
+// each with its time and robot (the message names the job), and an Acknowledge button for operators and above.
 
 import { useEffect, useState } from "preact/hooks";
 import { api, can, errorMessage, type Session } from "../api.ts";
@@ -37,13 +37,16 @@ export function AlertsBanner({ session }: { session: Session }) {
       <ul>
         {active.map((a) => (
           <li key={a.id} class={`alert alert-${a.kind}`} data-alert-id={a.id} data-kind={a.kind}>
-            <span class="alert-kind">{a.kind.replace(/_/g, " ")}</span>
-            <span class="alert-message" role="alert">{a.message}</span>
-            <span class="muted">
-              {a.robot_id ? `robot ${a.robot_id} · ` : ""}
-              {a.job_id ? `job ${a.job_id} · ` : ""}
+            <time class="alert-time" dateTime={a.created_at} data-testid="alert-time">
               {formatTime(a.created_at)}
-            </span>
+            </time>
+            <span class="alert-kind">{a.kind.replace(/_/g, " ")}</span>
+            {a.robot_id ? (
+              <a class="alert-robot" href="#/robots" data-testid="alert-robot" data-robot-id={a.robot_id}>
+                robot {a.robot_id}
+              </a>
+            ) : null}
+            <span class="alert-message" role="alert">{a.message}</span>
             {can(session.role, "operator") && (
               <button type="button" onClick={() => ack(a)} aria-label={`Acknowledge alert ${a.id}`}>
                 Acknowledge

@@ -1,11 +1,12 @@
-// Jobs: submit a transport job (operator+), the live jobs list, a job's timeline, cancel.
+// Jobs: submit a transport job (operator+), the live jobs list with the floors on each route,
+// a job's timeline (Escape closes it), cancel with confirmation.
 
-import { useEffect, useMemo, useState } from "preact/hooks";
+import { useCallback, useEffect, useMemo, useState } from "preact/hooks";
 import { api, can, errorMessage, type Session } from "../api.ts";
 import { mergeJobs, useLive } from "../live.ts";
 import { ACTIVE_JOB_STATUSES, JOB_STATUSES, type Job, type Station } from "../types.ts";
 import { ConfirmButton } from "../confirm.tsx";
-import { floorLabel, formatTime, useApi, useMap } from "../util.ts";
+import { floorLabel, focusLater, formatTime, useApi, useEscape, useMap } from "../util.ts";
 
 type StationIndex = Map<string, Station>;
 
@@ -114,8 +115,27 @@ function stationName(index: StationIndex, id: string): string {
   return index.get(id)?.name ?? id;
 }
 
-function JobTimeline({ jobId, stations, onClose }: { jobId: number; stations: StationIndex; onClose: () => void }) {
+/** The floors a job's route crosses, in order: source floor → destination floor. */
+export function jobFloors(j: Job): number[] {
+  if (j.floors?.length) return j.floors;
+  return [...new Set([j.source_floor, j.destination_floor].filter((f): f is number => typeof f === "number"))];
+}
+
+function routeFloors(j: Job, floorName: (n: number) => string): string {
+  const floors = jobFloors(j);
+  if (!floors.length) return "—";
+  return floors.map(floorName).join(" → ") + (floors.length > 1 ? " (elevator)" : "");
+}
+
+function JobTimeline(props: {
+  jobId: number;
+  stations: StationIndex;
+  floorName: (n: number) => string;
+  onClose: () => void;
+}) {
+  const { jobId, stations, onClose } = props;
   const live = useLive();
+  useEscape(onClose);
   const liveJob = live.jobs[jobId];
   const { data: job, error } = useApi<Job>(`/jobs/${jobId}`, [liveJob?.updated_at, liveJob?.status, liveJob?.phase]);
   const shown = job ?? liveJob;
@@ -134,6 +154,8 @@ function JobTimeline({ jobId, stations, onClose }: { jobId: number; stations: St
           <dd>
             {stationName(stations, shown.source)} → {stationName(stations, shown.destination)}
           </dd>
+          <dt>Floors</dt>
+          <dd data-testid="timeline-floors">{routeFloors(shown, props.floorName)}</dd>
           <dt>Status</dt>
           <dd data-testid="timeline-status">{liveJob?.status ?? shown.status}</dd>
           <dt>Robot</dt>
@@ -206,10 +228,11 @@ export function JobsPage({ session }: { session: Session }) {
     }
   }
 
-  const floorsOf = (j: Job) =>
-    (j.floors?.length ? j.floors : [j.source_floor, j.destination_floor].filter((f) => f !== null && f !== undefined))
-      .map((f) => String(f))
-      .join(" → ");
+  // Closing (button or Escape) gives the focus back to the job's "Show job N" button.
+  const closeTimeline = useCallback(() => {
+    if (selected !== null) focusLater(`button[aria-label="Show job ${selected}"]`);
+    setSelected(null);
+  }, [selected]);
 
   return (
     <div class="page jobs-page">
@@ -240,7 +263,7 @@ export function JobsPage({ session }: { session: Session }) {
                 <tr>
                   <th scope="col">ID</th>
                   <th scope="col">Source → Destination</th>
-                  <th scope="col">Floors</th>
+                  <th scope="col">Floors on the route</th>
                   <th scope="col">Status</th>
                   <th scope="col">Phase</th>
                   <th scope="col">Robot</th>
@@ -259,7 +282,13 @@ export function JobsPage({ session }: { session: Session }) {
                     <td>
                       {stationName(index, j.source)} → {stationName(index, j.destination)}
                     </td>
-                    <td>{floorsOf(j)}</td>
+                    <td
+                      data-testid="job-floors"
+                      data-source-floor={j.source_floor ?? ""}
+                      data-destination-floor={j.destination_floor ?? ""}
+                    >
+                      {routeFloors(j, floorName)}
+                    </td>
                     <td>
                       <span class={`status status-${j.status}`} data-testid="job-status">
                         {j.status}
@@ -295,7 +324,9 @@ export function JobsPage({ session }: { session: Session }) {
             </table>
           </div>
         </section>
-        {selected !== null && <JobTimeline jobId={selected} stations={index} onClose={() => setSelected(null)} />}
+        {selected !== null && (
+          <JobTimeline jobId={selected} stations={index} floorName={floorName} onClose={closeTimeline} />
+        )}
       </div>
     </div>
   );

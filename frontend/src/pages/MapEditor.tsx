@@ -11,7 +11,7 @@ import { HiddenLabel, NumberInput } from "../fields.tsx";
 import { useLive } from "../live.ts";
 import { Plan, PlanLegend, type PlanKind } from "../plan.tsx";
 import { RESIDUAL_LIMIT, solveSurvey, type Solution } from "../survey.ts";
-import type { Building, Floor, MapVersion, Problem } from "../types.ts";
+import type { Building, Floor, MapVersion, Measurement, Problem } from "../types.ts";
 import { clone, formatTime, useApi } from "../util.ts";
 
 type Tab = "measurements" | "landmarks" | "nodes" | "paths" | "stations" | "doors" | "floor";
@@ -405,7 +405,16 @@ function MeasurementsTable(props: {
 
 // ---------- import / export ----------
 
-function SheetTools({ onImported }: { onImported: (floors: Record<string, Partial<Floor>>) => void }) {
+/** One floor of POST /map/sheet (backend/schemas/survey.py SheetFloor): the survey of its rows. */
+export interface SheetFloor {
+  origin_id: number | null;
+  positions: Record<string, [number, number]>;
+  residuals: { from_id: number; to_id: number; residual_m: number; outlier: boolean; row?: number | null }[];
+  disconnected?: number[];
+  measurements: (Measurement & { orientation?: number | null; row: number })[];
+}
+
+function SheetTools({ onImported }: { onImported: (floors: Record<string, SheetFloor>) => void }) {
   const [file, setFile] = useState<File | null>(null);
   const [problems, setProblems] = useState<Problem[]>([]);
   const [message, setMessage] = useState<{ ok: boolean; text: string } | null>(null);
@@ -417,10 +426,23 @@ function SheetTools({ onImported }: { onImported: (floors: Record<string, Partia
     form.append("file", file);
     setProblems([]);
     try {
-      const r = await api<{ floors: Record<string, Partial<Floor>> }>("/map/sheet", { method: "POST", body: form });
-      onImported(r.floors ?? {});
-      const n = Object.keys(r.floors ?? {}).length;
-      setMessage({ ok: true, text: `Imported ${file.name}: ${n} floor(s). Review, then Save map to keep it.` });
+      const r = await api<{ floors: Record<string, SheetFloor> }>("/map/sheet", { method: "POST", body: form });
+      const floors = r.floors ?? {};
+      onImported(floors);
+      const parts = Object.values(floors);
+      const unfit = parts.reduce((n, f) => n + (f.residuals ?? []).filter((x) => x.outlier).length, 0);
+      const cut = parts.reduce((n, f) => n + (f.disconnected?.length ?? 0), 0);
+      const warn = [
+        unfit ? `${unfit} measurement(s) do not fit the others` : "",
+        cut ? `${cut} landmark(s) not linked to the origin` : "",
+      ].filter(Boolean);
+      setMessage({
+        ok: !warn.length,
+        text:
+          `Imported ${file.name}: ${parts.length} floor(s). ` +
+          (warn.length ? `Check the flagged rows: ${warn.join("; ")}. ` : "") +
+          "Review, then Save map to keep it.",
+      });
     } catch (err) {
       setProblems(err instanceof ApiError ? err.problems : []);
       setMessage({ ok: false, text: `Import failed: ${errorMessage(err)}. Nothing was changed.` });
@@ -605,25 +627,33 @@ export function MapEditorPage(_props: { session: Session }) {
     setDirty(true);
   }
 
-  function importFloors(floors: Record<string, Partial<Floor>>) {
+  /** Puts an imported sheet into the draft: each floor's measurements (replacing the floor's
+   * list, as POST /map/sheet?apply=true does), the installed orientations the sheet gives
+   * for `to` landmarks, and the positions the server solved. Only map fields are copied:
+   * the survey's `positions`, `residuals`, `origin_id`, `disconnected` are not part of a
+   * Floor and PUT /map refuses extra fields. */
+  function importFloors(floors: Record<string, SheetFloor>) {
     if (!draft) return;
     const next = clone(draft);
-    for (const [key, value] of Object.entries(floors)) {
-      // a floor's part of the map, or just its sheet rows (measurements, maybe with the
-      // installed orientation of the `to` landmark)
-      const part: Partial<Floor> = Array.isArray(value) ? { measurements: value } : value;
-      const number = part.number ?? Number(key);
+    for (const [key, sheet] of Object.entries(floors)) {
+      const number = Number(key);
       let f = next.floors.find((x) => x.number === number);
       if (!f) {
         f = { number, name: `Floor ${number}`, elevation: 0, reference: { x: 0, y: 0 }, origin_landmark: null,
           landmarks: [], measurements: [], nodes: [], paths: [], stations: [], doors: [] };
         next.floors.push(f);
       }
-      const rows = (part.measurements ?? []) as (Floor["measurements"][number] & { orientation?: number | null })[];
-      Object.assign(f, part, { number });
-      if (part.measurements) f.measurements = rows.map(({ from_id, to_id, dx, dy }) => ({ from_id, to_id, dx, dy }));
-      if (follow) applySurvey(f);
-      for (const r of rows) {
+      f.measurements = sheet.measurements.map(({ from_id, to_id, dx, dy }) => ({ from_id, to_id, dx, dy }));
+      const height = f.landmarks[0]?.height ?? 2.4;
+      for (const [id, [x, y]] of Object.entries(sheet.positions ?? {})) {
+        const lm = f.landmarks.find((l) => l.id === Number(id));
+        if (!lm) f.landmarks.push({ id: Number(id), x: round(x), y: round(y), orientation: 0, height });
+        else if (follow) {
+          lm.x = round(x);
+          lm.y = round(y);
+        }
+      }
+      for (const r of sheet.measurements) {
         const lm = f.landmarks.find((l) => l.id === r.to_id);
         if (lm && typeof r.orientation === "number") lm.orientation = r.orientation;
       }

@@ -1,12 +1,77 @@
 // Robots: the fleet table (paper Table 3: Robot ID, Robot IP, Connection status,
 // Transportation status; plus batteries, floor, current job, elevator lease, last seen), live,
-// and a robot's detail with its recent events.
+// the elevators with who holds each and who waits for it (GET /elevators, then live), and a
+// robot's detail with its recent events (Escape closes it).
 
-import { useEffect, useState } from "preact/hooks";
+import { useCallback, useEffect, useState } from "preact/hooks";
 import { api, type Session } from "../api.ts";
-import { mergeRobots, useLive } from "../live.ts";
-import type { Battery, Robot, RobotEvent } from "../types.ts";
-import { formatTime, useApi } from "../util.ts";
+import { mergeElevators, mergeRobots, useLive, type LiveState } from "../live.ts";
+import type { Battery, ElevatorState, Robot, RobotEvent } from "../types.ts";
+import { focusLater, formatTime, useApi, useEscape, useMap } from "../util.ts";
+
+/** The robot's elevator lease, else its place in an elevator's queue. */
+function leaseText(r: Robot, elevators: ElevatorState[]): { held: string | null; text: string } {
+  const held = r.elevator_lease ?? elevators.find((e) => e.holder === r.id)?.id ?? null;
+  if (held) return { held, text: held };
+  for (const e of elevators) {
+    const k = (e.queue ?? []).indexOf(r.id);
+    if (k >= 0) return { held: null, text: `waiting for ${e.id} (#${k + 1} in queue)` };
+  }
+  return { held: null, text: "—" };
+}
+
+function ElevatorsCard({ live }: { live: LiveState }) {
+  const map = useMap(live.mapVersion);
+  const names = new Map((map.data?.building?.elevators ?? []).map((e) => [e.id, e.name]));
+  const elevators = Object.values(live.elevators).sort((a, b) => a.id.localeCompare(b.id));
+  return (
+    <section class="card" aria-labelledby="elevators-title">
+      <h2 id="elevators-title">Elevators</h2>
+      <div class="table-wrap">
+        <table data-testid="elevators-table">
+          <thead>
+            <tr>
+              <th scope="col">Elevator</th>
+              <th scope="col">Lease held by</th>
+              <th scope="col">Since</th>
+              <th scope="col">Queue</th>
+            </tr>
+          </thead>
+          <tbody>
+            {elevators.map((e) => (
+              <tr key={e.id} data-elevator-id={e.id} data-holder={e.holder ?? ""} data-queue={(e.queue ?? []).join(",")}>
+                <td>
+                  {e.id}
+                  {names.get(e.id) && names.get(e.id) !== e.id ? <span class="muted"> · {names.get(e.id)}</span> : null}
+                </td>
+                <td>{e.holder ? `robot ${e.holder}${e.job_id != null ? ` · job ${e.job_id}` : ""}` : "free"}</td>
+                <td>{e.holder ? <time dateTime={e.since ?? undefined}>{formatTime(e.since)}</time> : "—"}</td>
+                <td>
+                  {e.queue?.length ? (
+                    <ol class="queue" aria-label={`Queue of ${e.id}`}>
+                      {e.queue.map((id) => (
+                        <li key={id}>robot {id}</li>
+                      ))}
+                    </ol>
+                  ) : (
+                    <span class="muted">empty</span>
+                  )}
+                </td>
+              </tr>
+            ))}
+            {!elevators.length && (
+              <tr>
+                <td colSpan={4} class="muted">
+                  No elevators in the map.
+                </td>
+              </tr>
+            )}
+          </tbody>
+        </table>
+      </div>
+    </section>
+  );
+}
 
 function battery(b: Battery | undefined) {
   if (!b) return "—";
@@ -17,7 +82,8 @@ function battery(b: Battery | undefined) {
   );
 }
 
-function RobotDetail({ robot, onClose }: { robot: Robot; onClose: () => void }) {
+function RobotDetail({ robot, lease, onClose }: { robot: Robot; lease: string; onClose: () => void }) {
+  useEscape(onClose);
   const { data: events, error } = useApi<RobotEvent[]>(`/robots/${encodeURIComponent(robot.id)}/events?limit=50`, [
     robot.current_job,
     robot.phase,
@@ -48,6 +114,8 @@ function RobotDetail({ robot, onClose }: { robot: Robot; onClose: () => void }) 
         </dd>
         <dt>Batteries</dt>
         <dd>{robot.batteries.map((b) => `${b.name} ${Math.round(b.percent)}%${b.charging ? " charging" : ""}`).join(", ") || "—"}</dd>
+        <dt>Elevator lease</dt>
+        <dd data-testid="robot-lease">{lease}</dd>
         <dt>Map version</dt>
         <dd>{robot.map_version ?? "—"}</dd>
         <dt>Charger</dt>
@@ -79,12 +147,19 @@ export function RobotsPage(_props: { session: Session }) {
     api<Robot[]>("/robots")
       .then(mergeRobots)
       .catch(() => undefined);
+    api<ElevatorState[]>("/elevators")
+      .then(mergeElevators)
+      .catch(() => undefined);
   }, []);
 
   const robots = Object.values(live.robots).sort((a, b) => a.id.localeCompare(b.id));
-  const leaseOf = (r: Robot) =>
-    r.elevator_lease ?? Object.values(live.elevators).find((e) => e.holder === r.id)?.id ?? null;
+  const elevators = Object.values(live.elevators);
   const chosen = selected ? live.robots[selected] : undefined;
+  // Closing (button or Escape) gives the focus back to the robot's "Show robot X" button.
+  const closeDetail = useCallback(() => {
+    if (selected !== null) focusLater(`button[aria-label="Show robot ${selected}"]`);
+    setSelected(null);
+  }, [selected]);
 
   return (
     <div class="page robots-page">
@@ -136,7 +211,9 @@ export function RobotsPage(_props: { session: Session }) {
                     <td>{battery(r.batteries[1])}</td>
                     <td>{r.floor ?? r.pose?.floor ?? "—"}</td>
                     <td>{r.current_job ?? "—"}</td>
-                    <td>{leaseOf(r) ?? "—"}</td>
+                    <td data-testid="robot-lease" data-lease={leaseText(r, elevators).held ?? ""}>
+                      {leaseText(r, elevators).text}
+                    </td>
                     <td>{formatTime(r.last_seen)}</td>
                   </tr>
                 ))}
@@ -151,7 +228,8 @@ export function RobotsPage(_props: { session: Session }) {
             </table>
           </div>
         </section>
-        {chosen && <RobotDetail robot={chosen} onClose={() => setSelected(null)} />}
+        <ElevatorsCard live={live} />
+        {chosen && <RobotDetail robot={chosen} lease={leaseText(chosen, elevators).text} onClose={closeDetail} />}
       </div>
     </div>
   );
