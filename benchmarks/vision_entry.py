@@ -14,6 +14,8 @@ def main(frames: int = 1000) -> None:
     hits = {"hsl": 0, "rgb": 0}
     false = {"hsl": 0, "rgb": 0}
     elapsed = {"hsl": 0.0, "rgb": 0.0}
+    # CPU time too: wall time per frame grows with other jobs on the shared cores.
+    cpu = {"hsl": 0.0, "rgb": 0.0}
     for seed in range(frames):
         with_lm, _, truth = render_entry_frame(seed, distances[seed % 4])
         without, _, _ = render_entry_frame(
@@ -21,9 +23,10 @@ def main(frames: int = 1000) -> None:
         )
         x, y, w, h = truth.buttons[0].bbox
         for method in ("hsl", "rgb"):
-            start = time.perf_counter()
+            start, start_cpu = time.perf_counter(), time.process_time()
             found = detect_entry_button(with_lm, method=method)
             elapsed[method] += time.perf_counter() - start
+            cpu[method] += time.process_time() - start_cpu
             if (
                 found is not None
                 and x <= found.center_px[0] <= x + w
@@ -36,12 +39,12 @@ def main(frames: int = 1000) -> None:
         f"entry button, {frames} rendered 640x480 frames, random lighting"
         f" (+{frames} without landmark)"
     )
-    print(f"{'method':8}{'success':>10}{'false det':>11}{'ms/frame':>10}   paper")
+    print(f"{'method':8}{'success':>10}{'false det':>11}{'ms/frame':>10}{'cpu ms':>8}   paper")
     for method, paper in (("hsl", "99%"), ("rgb", "88.5%")):
         print(
             f"{method:8}{100 * hits[method] / frames:9.2f}%"
             f"{100 * false[method] / frames:10.2f}%"
-            f"{1000 * elapsed[method] / frames:10.2f}   {paper}"
+            f"{1000 * elapsed[method] / frames:10.2f}{1000 * cpu[method] / frames:8.2f}   {paper}"
         )
 
 

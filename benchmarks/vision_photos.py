@@ -16,15 +16,11 @@ import cv2
 import yaml
 
 from robot_agent.vision.labels import normalise_label
-from robot_agent.vision.panel import PHOTO_RADIUS_RANGE, PanelReader
+from robot_agent.vision.panel import PanelReader
 from robot_agent.vision.settings import VisionSettings
 
 FLOOR = re.compile(r"^(-?\d{1,3}[A-Z]?|[A-Z]{1,2}\d{0,2}[A-Z]?)$")
 REPO = Path(__file__).resolve().parents[1]
-# Minimum OCR scores, tuned on train/ (first 120 images) for wrong buttons under 2 %:
-# labels read on round buttons, then the whole-frame text-component fallback.
-MIN_SCORE_ON_BUTTON = 0.8
-MIN_SCORE_FALLBACK = 0.95
 
 
 def dataset_dir() -> Path:
@@ -69,7 +65,7 @@ def _score(center, wanted, boxes, width, height) -> str:
 
 def main(split: str = "valid", limit: int | None = None) -> None:
     # Unknown buildings: no floor aliases (an alias would turn "0" into "G" on these).
-    reader = PanelReader(VisionSettings(floor_aliases={}), radius_range=PHOTO_RADIUS_RANGE)
+    reader = PanelReader(VisionSettings(floor_aliases={}))
     reader.engine.warm_up()
     counts = {k: {"hit": 0, "wrong": 0, "miss": 0} for k in ("ours", "whole-image OCR")}
     elapsed = {"ours": 0.0, "whole-image OCR": 0.0}
@@ -85,32 +81,16 @@ def main(split: str = "valid", limit: int | None = None) -> None:
         whole = reader.engine.read_whole_image(image)
         elapsed["whole-image OCR"] += time.perf_counter() - start
         start = time.perf_counter()
-        # Labels on round buttons first; text components anywhere as the fallback.
-        on_buttons = [
-            (r, c.button.x, c.button.y) for c, r in reader.read_labels(image, layout="on")
-        ]
-        components = [
-            (r, c.bbox[0] + c.bbox[2] / 2, c.bbox[1] + c.bbox[3] / 2)
-            for c, r in reader.read_text_candidates(image)
-        ]
+        # The reader's "faces" layout, once per image for all its floors: labels read on
+        # button faces; text components anywhere only when a floor is not found on a face.
+        answers = reader.face_answers(image, floors)
         elapsed["ours"] += time.perf_counter() - start
         for wanted in floors:
             queries += 1
-            found = []
-            for reads, min_score in (
-                (on_buttons, MIN_SCORE_ON_BUTTON),
-                (components, MIN_SCORE_FALLBACK),
-            ):
-                found = [
-                    (r.score, u, v)
-                    for r, u, v in reads
-                    if normalise_label(r.text) == wanted and r.score >= min_score
-                ]
-                if found:
-                    break
-            if found:
-                _, u, v = max(found)
-                counts["ours"][_score((u, v), wanted, boxes, w, h)] += 1
+            answer = answers[wanted]
+            if answer is not None:
+                bx, by, bw, bh = answer[1]
+                counts["ours"][_score((bx + bw / 2, by + bh / 2), wanted, boxes, w, h)] += 1
             else:
                 counts["ours"]["miss"] += 1
             base = [(r.score, box) for box, r in whole if normalise_label(r.text) == wanted]

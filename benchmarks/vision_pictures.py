@@ -9,7 +9,13 @@ import cv2
 import numpy as np
 
 from robot_agent.vision.entry import detect_entry_button, landmark_mask
-from robot_agent.vision.panel import PHOTO_RADIUS_RANGE, Layout, PanelReader, PanelStages
+from robot_agent.vision.panel import (
+    FACE_MIN_SCORE,
+    Layout,
+    PanelReader,
+    PanelStages,
+    stretch_contrast,
+)
 from robot_agent.vision.render import render_entry_frame, render_panel_frame
 from robot_agent.vision.settings import VisionSettings
 
@@ -68,6 +74,50 @@ def _panel_pictures(
     cv2.imwrite(str(OUT / f"{prefix}_6_match.png"), result)
 
 
+def _photo_pictures(reader: PanelReader, image: np.ndarray, floor: str) -> None:
+    """The "faces" layout on a real photograph: input, face proposals with reads, match."""
+    cv2.imwrite(str(OUT / "photo_1_input.png"), image)
+    stretched = stretch_contrast(cv2.cvtColor(image, cv2.COLOR_BGR2GRAY))
+    cv2.imwrite(
+        str(OUT / "photo_2_outlines.png"),
+        cv2.Canny(cv2.GaussianBlur(stretched, (3, 3), 0), 40, 120),
+    )
+    faces = cv2.cvtColor(stretched, cv2.COLOR_GRAY2BGR)
+    for (x, y, w, h), read in reader.read_button_faces(image):
+        cv2.rectangle(faces, (x, y), (x + w, y + h), (0, 200, 0), 1)
+        if read.score >= FACE_MIN_SCORE:
+            cv2.putText(
+                faces, read.text, (x, max(8, y - 2)), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 0, 0), 1
+            )
+    cv2.imwrite(str(OUT / "photo_3_faces_ocr.png"), faces)
+    match = reader.find_floor_button(image, floor, layout="faces")
+    result = image.copy()
+    if match is not None:
+        x, y, w, h = match.bbox
+        cv2.rectangle(result, (x, y), (x + w, y + h), (0, 0, 255), 2)
+        cv2.putText(
+            result,
+            f"{floor}: {match.score:.2f}",
+            (x, max(12, y - 4)),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            0.5,
+            (0, 0, 255),
+            1,
+        )
+    cv2.imwrite(str(OUT / "photo_4_match.png"), result)
+
+
+def _entry_specular_pictures(settings: VisionSettings) -> None:
+    """A highlight's halo ring passes the colour band but not the frame test."""
+    image, _, _ = render_entry_frame(2, 0.5, lighting="specular")
+    cv2.imwrite(str(OUT / "entry_4_specular_mask.png"), landmark_mask(image, "hsl", settings))
+    found = detect_entry_button(image, settings=settings)
+    if found is not None:
+        x, y, w, h = found.bbox
+        cv2.rectangle(image, (x, y), (x + w, y + h), (0, 0, 255), 2)
+    cv2.imwrite(str(OUT / "entry_4b_specular_detection.png"), image)
+
+
 def main() -> None:
     OUT.mkdir(parents=True, exist_ok=True)
     settings = VisionSettings()
@@ -84,6 +134,7 @@ def main() -> None:
             result, tuple(round(c) for c in found.center_px), (0, 0, 255), cv2.MARKER_CROSS, 20, 2
         )
     cv2.imwrite(str(OUT / "entry_3_detection.png"), result)
+    _entry_specular_pictures(settings)
     reader = PanelReader(settings)
     panel, _, _ = render_panel_frame(
         11, ["B1", "G", "1", "2", "3", "4", "5", "6"], mirrored=True, lighting="normal"
@@ -96,17 +147,8 @@ def main() -> None:
     )
     photos = sorted((dataset / "valid" / "images").glob("*.jpg"))
     if photos:
-        _panel_pictures(
-            PanelReader(
-                VisionSettings(floor_aliases={}),
-                engine=reader.engine,
-                radius_range=PHOTO_RADIUS_RANGE,
-            ),
-            cv2.imread(str(photos[1])),
-            "7",
-            "photo",
-            layout="on",
-        )
+        photo_reader = PanelReader(VisionSettings(floor_aliases={}), engine=reader.engine)
+        _photo_pictures(photo_reader, cv2.imread(str(photos[1])), "7")
     print(f"pictures written to {OUT}")
 
 

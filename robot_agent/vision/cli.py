@@ -113,9 +113,9 @@ def add_vision_commands(subparsers: argparse._SubParsersAction) -> None:
     )
     panel.add_argument(
         "--layout",
-        choices=("auto", "left", "on"),
+        choices=("auto", "left", "on", "faces"),
         default="auto",
-        help="label left of or on the button",
+        help="label left of or on the button; faces: a photograph of a real panel",
     )
     panel.set_defaults(func=run_panel)
 

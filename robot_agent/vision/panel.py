@@ -12,14 +12,15 @@ normalisation and aliases, and the button that owns the best read is the answer.
 from __future__ import annotations
 
 import threading
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import cv2
 import numpy as np
 
+from robot_agent.vision.button_faces import WIDE_MARGIN, face_crop, find_button_faces
 from robot_agent.vision.geometry import locate
-from robot_agent.vision.labels import LabelMatcher
+from robot_agent.vision.labels import LabelMatcher, normalise_label
 from robot_agent.vision.ocr import OcrEngine, TextRead, shared_engine
 from robot_agent.vision.settings import VisionSettings, default_settings
 from robot_agent.vision.text_components import (
@@ -30,7 +31,7 @@ from robot_agent.vision.text_components import (
 )
 
 Box = tuple[int, int, int, int]  # x, y, w, h
-Layout = Literal["auto", "left", "on"]
+Layout = Literal["auto", "left", "on", "faces"]
 Place = Literal["left", "on"]
 
 # Proposals run on a copy about this many pixels high (0.75x of a 640x480 frame).
@@ -43,6 +44,21 @@ PHOTO_RADIUS_RANGE = (0.025, 0.15)
 # its centre about 2.6 r left of the button centre, at most 1 r high, clear of the ring.
 LEFT_WINDOW = (-4.3, -1.2, 1.0)  # x from, x to, half height (in r)
 ON_WINDOW = 0.74  # half side of the face's inner square, in r
+# The second read's crop: a wider margin and local histogram equalisation.
+SECOND_READ_PAD = 0.5
+_CLAHE = cv2.createCLAHE(clipLimit=2.0, tileGridSize=(2, 2))
+# Photographs (layout "faces"): minimum recogniser scores for a label read on a button
+# face, then for the whole-frame text-component fallback; chosen on elevator-panels
+# train/ (images 100-250) for wrong buttons under 2 %.
+FACE_MIN_SCORE = 0.85
+TEXT_MIN_SCORE = 0.98
+# The wider crop's read must reach this score to overrule a face's read.
+WIDE_MIN_SCORE = 0.5
+# Points sampled along a circle to score its rim.
+RIM_SAMPLES = 48
+RIM_PERCENTILE = 25
+# A circle's rim must reach this share of the strong rims (90th percentile) to be a button.
+RIM_KEEP_RATIO = 0.3
 # Ink and ground must differ by this much (stretched levels) for a place to hold a label.
 MIN_INK_CONTRAST = 40
 
@@ -144,9 +160,56 @@ def find_button_circles(
     )
     if found is None:
         return []
-    return [
-        ButtonCircle(float(x) / scale, float(y) / scale, float(r) / scale) for x, y, r in found[0]
-    ]
+    kept = suppress_overlapping(small, [(float(x), float(y), float(r)) for x, y, r in found[0]])
+    return [ButtonCircle(x / scale, y / scale, r / scale) for x, y, r in kept]
+
+
+def rim_contrast(gray: np.ndarray, circles: list[tuple[float, float, float]]) -> np.ndarray:
+    """How strong and complete each circle's (x, y, r) rim is, the best of 0.9-1.1 r.
+
+    The lower quartile of the radial gradient magnitude along the circle: a button's ring
+    or face edge is strong all around; a circle the Hough search fits through a label, a
+    label plaque's square or a neighbouring ring has weak stretches.
+    """
+    if not circles:
+        return np.zeros(0, np.float32)
+    gx = cv2.Sobel(gray, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(gray, cv2.CV_32F, 0, 1, ksize=3)
+    angles = np.linspace(0.0, 2 * np.pi, RIM_SAMPLES, endpoint=False, dtype=np.float32)
+    cos, sin = np.cos(angles), np.sin(angles)
+    height, width = gray.shape
+    scores = np.zeros(len(circles), np.float32)
+    for i, (x, y, r) in enumerate(circles):
+        for factor in (0.9, 1.0, 1.1):
+            u = np.clip(np.rint(x + factor * r * cos), 0, width - 1).astype(np.intp)
+            v = np.clip(np.rint(y + factor * r * sin), 0, height - 1).astype(np.intp)
+            radial = np.percentile(np.abs(gx[v, u] * cos + gy[v, u] * sin), RIM_PERCENTILE)
+            scores[i] = max(scores[i], float(radial))
+    return scores
+
+
+def suppress_overlapping(
+    gray: np.ndarray, circles: list[tuple[float, float, float]]
+) -> list[tuple[float, float, float]]:
+    """Non-maximum suppression: of circles that overlap, keep the one with the strongest rim.
+
+    Circles whose rim is far weaker than the panel's buttons' (below RIM_KEEP_RATIO of the
+    90th percentile) are dropped too: they are fits through labels and streaks. Buttons on
+    a panel never overlap, so a circle that overlaps a stronger one is a second
+    fit around the same button (or a button and its label) and would put the answer off it.
+    """
+    scores = rim_contrast(gray, circles)
+    if not circles:
+        return []
+    floor = RIM_KEEP_RATIO * float(np.percentile(scores, 90))
+    kept: list[tuple[float, float, float]] = []
+    for index in np.argsort(-scores, kind="stable"):
+        if scores[index] < floor:
+            break
+        x, y, r = circles[index]
+        if all(np.hypot(x - kx, y - ky) >= r + kr for kx, ky, kr in kept):
+            kept.append(circles[index])
+    return kept
 
 
 def _window(button: ButtonCircle, place: Place, mirrored: bool) -> tuple[int, int, int, int]:
@@ -271,20 +334,37 @@ def _disc(shape: tuple[int, int], cx: float, cy: float, r: float) -> np.ndarray:
     return mask
 
 
-def _crop(stretched: np.ndarray, candidate: LabelCandidate, mirrored: bool) -> np.ndarray:
-    """The candidate's crop as dark text on light ground, reading left to right."""
+def _crop(
+    stretched: np.ndarray,
+    candidate: LabelCandidate,
+    mirrored: bool,
+    pad_ratio: float = 0.25,
+    equalise: bool = False,
+) -> np.ndarray:
+    """The candidate's crop as dark text on light ground, reading left to right.
+
+    `pad_ratio` is the margin around the ink box in label heights; `equalise` applies a
+    local histogram equalisation (CLAHE) instead of the min-max stretch, for a second read.
+    """
     x, y, w, h = candidate.bbox
-    pad = max(2, round(0.25 * h))
+    pad = max(2, round(pad_ratio * h))
     height, width = stretched.shape
     crop = stretched[
         max(0, y - pad) : min(height, y + h + pad), max(0, x - pad) : min(width, x + w + pad)
     ]
     # Local stretch: a blurred label is low in contrast even after the global stretch.
     crop = cv2.normalize(crop, None, 0, 255, cv2.NORM_MINMAX)
+    if equalise:
+        crop = _CLAHE.apply(crop)
     # 3.4.2: invert bright text, and flip the candidate when the stream is mirrored.
     if candidate.bright_text:
         crop = 255 - crop
     return np.ascontiguousarray(crop[:, ::-1]) if mirrored else crop
+
+
+def second_read_candidates(candidates: list[LabelCandidate]) -> list[LabelCandidate]:
+    """Each candidate in the other polarity: the ink test can pick the wrong one in noise."""
+    return [replace(c, bright_text=not c.bright_text) for c in candidates]
 
 
 class PanelReader:
@@ -320,6 +400,16 @@ class PanelReader:
         stages: list[PanelStages] | None = None,
     ) -> list[tuple[LabelCandidate, TextRead]]:
         """Every button proposal's label candidates with what the recogniser read in them."""
+        return self._read_labels(bgr, mirrored, layout, stages)[1]
+
+    def _read_labels(
+        self,
+        bgr: np.ndarray,
+        mirrored: bool,
+        layout: Layout,
+        stages: list[PanelStages] | None,
+    ) -> tuple[np.ndarray, list[tuple[LabelCandidate, TextRead]]]:
+        """(stretched frame, [(candidate, read)]): `read_labels` keeping the stretched frame."""
         if bgr.ndim != 3 or bgr.shape[2] != 3:
             raise ValueError(f"expected a BGR image (H, W, 3), got shape {bgr.shape}")
         stretched = stretch_contrast(cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY))
@@ -329,7 +419,111 @@ class PanelReader:
         reads = self.engine.read([_crop(stretched, c, mirrored) for c in candidates])
         if stages is not None and ink is not None:
             stages.append(PanelStages(stretched, ink, buttons, candidates, reads))
-        return list(zip(candidates, reads, strict=True))
+        return stretched, list(zip(candidates, reads, strict=True))
+
+    def _second_reads(
+        self, stretched: np.ndarray, candidates: list[LabelCandidate], mirrored: bool
+    ) -> list[tuple[LabelCandidate, TextRead]]:
+        """Re-read every candidate in both polarities with a wider, equalised crop."""
+        variants = candidates + second_read_candidates(candidates)
+        crops = [_crop(stretched, c, mirrored, SECOND_READ_PAD, equalise=True) for c in variants]
+        return list(zip(variants, self.engine.read(crops), strict=True))
+
+    def _matches(
+        self, label: str, reads: list[tuple[LabelCandidate, TextRead]]
+    ) -> list[tuple[float, LabelCandidate, TextRead]]:
+        """(score, candidate, read) of every read that names `label` well enough."""
+        matches = []
+        for candidate, read in reads:
+            quality = self.matcher.match_quality(label, read.text)
+            if quality > 0 and read.score >= self.settings.ocr_min_score:
+                matches.append((quality * read.score, candidate, read))
+        return matches
+
+    def read_button_faces(
+        self, bgr: np.ndarray, mirrored: bool = False
+    ) -> list[tuple[Box, TextRead]]:
+        """Button faces of a photograph (`button_faces.py`) with the label read on each."""
+        if bgr.ndim != 3 or bgr.shape[2] != 3:
+            raise ValueError(f"expected a BGR image (H, W, 3), got shape {bgr.shape}")
+        stretched = stretch_contrast(cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY))
+        faces = find_button_faces(stretched)
+        crops = [face_crop(stretched, box) for box in faces]
+        if mirrored:
+            crops = [np.ascontiguousarray(c[:, ::-1]) for c in crops]
+        return list(zip(faces, self.engine.read(crops), strict=True))
+
+    def best_read(
+        self, label: str, reads: list[tuple[Box, TextRead]], min_score: float
+    ) -> tuple[float, Box, TextRead] | None:
+        """(score, box, read) of the read that best names `label` at `min_score`, or None."""
+        best: tuple[float, Box, TextRead] | None = None
+        for box, read in reads:
+            quality = self.matcher.match_quality(label, read.text)
+            if quality > 0 and read.score >= min_score:
+                score = quality * read.score
+                if best is None or score > best[0]:
+                    best = (score, box, read)
+        return best
+
+    def face_answers(
+        self, bgr: np.ndarray, labels: list[str], mirrored: bool = False
+    ) -> dict[str, tuple[float, Box, TextRead] | None]:
+        """Layout "faces": each floor's (score, button box, read) in a photograph, or None.
+
+        One look serves several floors. Labels read on button faces count at
+        FACE_MIN_SCORE; the best such face is read again with a wider crop, and rejected
+        when that read is a longer label holding the wanted one ("2" read in "12"). For
+        floors still not found, the whole-frame text components count at TEXT_MIN_SCORE
+        (not on a mirrored stream: those crops are read unflipped).
+        """
+        faces = self.read_button_faces(bgr, mirrored)
+        found = {label: self._face_matches(label, faces) for label in labels}
+        stretched = stretch_contrast(cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY))
+        checked = sorted({m[1] for matches in found.values() for m in matches})
+        crops = [face_crop(stretched, box, WIDE_MARGIN) for box in checked]
+        if mirrored:
+            crops = [np.ascontiguousarray(c[:, ::-1]) for c in crops]
+        wide = dict(zip(checked, self.engine.read(crops), strict=True))
+        answers: dict[str, tuple[float, Box, TextRead] | None] = {}
+        for label, matches in found.items():
+            kept = [m for m in matches if not self._holds_longer_label(label, wide[m[1]])]
+            answers[label] = kept[0] if kept else None
+        if mirrored or all(answers.values()):
+            return answers
+        texts = [(c.bbox, r) for c, r in self.read_text_candidates(bgr)]
+        for label in labels:
+            answers[label] = answers[label] or self.best_read(label, texts, TEXT_MIN_SCORE)
+        return answers
+
+    def _face_matches(
+        self, label: str, faces: list[tuple[Box, TextRead]]
+    ) -> list[tuple[float, Box, TextRead]]:
+        """The faces whose read names `label` at FACE_MIN_SCORE, best first (at most 2)."""
+        matches = []
+        for box, read in faces:
+            quality = self.matcher.match_quality(label, read.text)
+            if quality > 0 and read.score >= FACE_MIN_SCORE:
+                matches.append((quality * read.score, box, read))
+        return sorted(matches, key=lambda m: -m[0])[:2]
+
+    def _holds_longer_label(self, label: str, wide: TextRead) -> bool:
+        """Whether a wider crop reads a longer label containing `label` ("12" for "2")."""
+        wanted, text = normalise_label(label), normalise_label(wide.text)
+        return wide.score >= WIDE_MIN_SCORE and len(text) > len(wanted) and wanted in text
+
+    def _find_on_faces(
+        self, bgr: np.ndarray, label: str, mirrored: bool, depth: np.ndarray | None
+    ) -> PanelMatch | None:
+        """Layout "faces" for one floor (see `face_answers`)."""
+        found = self.face_answers(bgr, [label], mirrored)[label]
+        if found is None:
+            return None
+        score, (x, y, w, h), read = found
+        button = ButtonCircle(x + w / 2.0, y + h / 2.0, max(w, h) / 2.0)
+        candidate = LabelCandidate((x, y, w, h), False, button, "on")
+        match = self._result(candidate, read.text, score, depth, mirrored)
+        return replace(match, bbox=(x, y, w, h))
 
     def read_text_candidates(self, bgr: np.ndarray) -> list[tuple[TextCandidate, TextRead]]:
         """Whole-frame label candidates by character size, read by OCR (for photographs)."""
@@ -353,14 +547,20 @@ class PanelReader:
         `mirrored` says the camera stream is mirrored (the Kinect's is): label candidates are
         looked for on the mirrored side and flipped before OCR; results are in the input's
         pixels. `layout` says where labels sit: "left" of the button (ADA), "on" it, or
-        "auto" (both). With `depth` (metres, or uint16 mm) the match carries its camera and
-        arm xyz. Pass a list as `stages` to receive the intermediate images.
+        "auto" (both); "faces" is for photographs of real panels (any button shape, labels
+        on the faces, `button_faces.py`, then text components anywhere). With `depth`
+        (metres, or uint16 mm) the match carries its camera and arm xyz. Pass a list as
+        `stages` to receive the intermediate images. When no read matches, every candidate
+        is read once more (wider, equalised crop, both polarities).
         """
-        matches: list[tuple[float, LabelCandidate, TextRead]] = []
-        for candidate, read in self.read_labels(bgr, mirrored, layout, stages):
-            quality = self.matcher.match_quality(label, read.text)
-            if quality > 0 and read.score >= self.settings.ocr_min_score:
-                matches.append((quality * read.score, candidate, read))
+        if layout == "faces":
+            return self._find_on_faces(bgr, label, mirrored, depth)
+        stretched, reads = self._read_labels(bgr, mirrored, layout, stages)
+        matches = self._matches(label, reads)
+        if not matches:
+            # A second look only when the first found nothing: other crop, both polarities.
+            candidates = [c for c, _ in reads]
+            matches = self._matches(label, self._second_reads(stretched, candidates, mirrored))
         if not matches:
             return None
         score, candidate, read = max(matches, key=lambda m: m[0])

@@ -2,11 +2,19 @@
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 
 from robot_agent.vision.labels import normalise_label
-from robot_agent.vision.panel import PanelReader, stretch_contrast
+from robot_agent.vision.panel import (
+    ButtonCircle,
+    LabelCandidate,
+    PanelReader,
+    second_read_candidates,
+    stretch_contrast,
+    suppress_overlapping,
+)
 from robot_agent.vision.render import render_panel_frame
 
 FLOORS = ["B1", "G", "1", "2", "3", "4", "5", "6"]
@@ -71,3 +79,19 @@ def test_mirrored_stream_labels_are_flipped_before_ocr(panel_reader: PanelReader
     image, _, _ = render_panel_frame(16, ["1", "2", "3"], mirrored=True, lighting="normal")
     reads = panel_reader.read_labels(image, mirrored=True, layout="left")
     assert {normalise_label(r.text) for _, r in reads} >= {"1", "2", "3"}
+
+
+def test_of_overlapping_circles_the_one_on_the_button_ring_is_kept() -> None:
+    gray = np.full((200, 300), 170, np.uint8)
+    for x in (60, 150, 240):
+        cv2.circle(gray, (x, 100), 20, 60, 4)  # three button rings
+    ring, beside, through_plate = (150.0, 100.0, 20.0), (175.0, 104.0, 27.0), (60.0, 160.0, 15.0)
+    kept = suppress_overlapping(gray, [beside, ring, (60.0, 100.0, 20.0), through_plate])
+    assert ring in kept and beside not in kept and through_plate not in kept
+
+
+def test_second_read_tries_the_other_polarity() -> None:
+    button = ButtonCircle(50.0, 50.0, 10.0)
+    first = LabelCandidate((10, 40, 12, 16), True, button, "left")
+    (second,) = second_read_candidates([first])
+    assert second.bright_text is False and second.bbox == first.bbox
