@@ -70,7 +70,8 @@ def test_failed_presses_fall_back_to_the_elevator_controller(
     done = stack.wait_for(lambda: job_done(stack, job["id"]), timeout=300)
     assert done["status"] == "completed", done["reason"]
     assert "elevator controller (AEC)" in details(done)
-    assert on_charger(stack, building_index, "1A")
+    # The pose arrives as soft state, shortly after the `finished` event.
+    stack.wait_for(lambda: on_charger(stack, building_index, "1A"), timeout=30)
 
 
 def test_no_presses_and_no_controller_is_elevator_failure_and_robot_goes_home(

@@ -37,9 +37,18 @@ def test_job_goes_to_highest_battery_and_ends_on_charger(
     seqs = [e["seq"] for e in done["events"]]
     assert seqs == sorted(set(seqs))
 
-    robot = stack.api("GET", "/robots/2B")
     charger = building_index.station_node(stack.sim_robots["2B"].charger)
     assert charger is not None
-    assert robot["pose"]["floor"] == charger.floor
-    assert math.dist((robot["pose"]["x"], robot["pose"]["y"]), (charger.x, charger.y)) < 0.08
+
+    def home() -> dict | None:
+        # The pose arrives as soft state, shortly after the `finished` event.
+        robot = stack.api("GET", "/robots/2B")
+        pose = robot["pose"]
+        at_charger = (
+            pose["floor"] == charger.floor
+            and math.dist((pose["x"], pose["y"]), (charger.x, charger.y)) < 0.08
+        )
+        return robot if at_charger else None
+
+    robot = stack.wait_for(home, timeout=30)
     assert robot["current_job"] is None
