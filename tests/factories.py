@@ -159,3 +159,17 @@ def eventually(check: Any, timeout: float = 5.0, interval: float = 0.02) -> Any:
         if time.monotonic() > deadline:
             raise AssertionError(f"condition not met within {timeout} s: {check}")
         time.sleep(interval)
+
+
+def post_job(
+    client: Any,
+    headers: dict[str, str],
+    source: str = "st_sample_prep",
+    destination: str = "st_centrifuge",
+) -> int:
+    """Submit a transport job; its id."""
+    answer = client.post(
+        "/api/v1/jobs", json={"source": source, "destination": destination}, headers=headers
+    )
+    assert answer.status_code == 201, answer.text
+    return int(answer.json()["id"])

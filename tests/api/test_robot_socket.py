@@ -9,7 +9,7 @@ import pytest
 from starlette.websockets import WebSocketDisconnect
 
 from robot_agent import protocol as p
-from tests.factories import FakeRobot, create_robot, eventually, login
+from tests.factories import FakeRobot, create_robot, eventually, login, post_job
 
 
 def test_no_token_closes_4401(client) -> None:
@@ -96,11 +96,7 @@ def test_job_events_drive_status_and_are_idempotent(client) -> None:
     headers = login(client)
     robot = FakeRobot(client, "1A", create_robot(client, "1A"))
     robot.connect()
-    job_id = client.post(
-        "/api/v1/jobs",
-        json={"source": "st_sample_prep", "destination": "st_centrifuge"},
-        headers=headers,
-    ).json()["id"]
+    job_id = post_job(client, headers)
     assign = robot.take_job()
     assert assign.job_id == job_id and assign.map_version == 1
     robot.event(job_id, 1, "accepted")
@@ -122,11 +118,7 @@ def test_event_for_someone_elses_job_is_refused(client) -> None:
     headers = login(client)
     a = FakeRobot(client, "1A", create_robot(client, "1A"))
     a.connect()
-    job_id = client.post(
-        "/api/v1/jobs",
-        json={"source": "st_sample_prep", "destination": "st_centrifuge"},
-        headers=headers,
-    ).json()["id"]
+    job_id = post_job(client, headers)
     a.take_job()
     b = FakeRobot(client, "2B", create_robot(client, "2B"))
     b.connect()
@@ -221,11 +213,7 @@ def test_unacked_assignment_is_resent_after_reconnect(client) -> None:
     token = create_robot(client, "1A")
     robot = FakeRobot(client, "1A", token)
     robot.connect()
-    job_id = client.post(
-        "/api/v1/jobs",
-        json={"source": "st_sample_prep", "destination": "st_centrifuge"},
-        headers=headers,
-    ).json()["id"]
+    job_id = post_job(client, headers)
     assert robot.recv_until(p.AssignJob).job_id == job_id  # not acked
     robot.close()
     robot = FakeRobot(client, "1A", token)
@@ -239,11 +227,7 @@ def test_reconnect_without_the_job_fails_it_as_lost(client) -> None:
     token = create_robot(client, "1A")
     robot = FakeRobot(client, "1A", token)
     robot.connect()
-    job_id = client.post(
-        "/api/v1/jobs",
-        json={"source": "st_sample_prep", "destination": "st_centrifuge"},
-        headers=headers,
-    ).json()["id"]
+    job_id = post_job(client, headers)
     robot.take_job()
     robot.event(job_id, 1, "accepted")
     robot.close()
@@ -266,11 +250,7 @@ def test_reconnect_with_the_job_continues_it(client) -> None:
     token = create_robot(client, "1A")
     robot = FakeRobot(client, "1A", token)
     robot.connect()
-    job_id = client.post(
-        "/api/v1/jobs",
-        json={"source": "st_sample_prep", "destination": "st_centrifuge"},
-        headers=headers,
-    ).json()["id"]
+    job_id = post_job(client, headers)
     robot.take_job()
     robot.event(job_id, 1, "accepted")
     robot.close()
@@ -287,11 +267,7 @@ def test_cancel_running_job_sends_cancel_and_waits_for_robot(client) -> None:
     headers = login(client)
     robot = FakeRobot(client, "1A", create_robot(client, "1A"))
     robot.connect()
-    job_id = client.post(
-        "/api/v1/jobs",
-        json={"source": "st_sample_prep", "destination": "st_centrifuge"},
-        headers=headers,
-    ).json()["id"]
+    job_id = post_job(client, headers)
     robot.take_job()
     robot.event(job_id, 1, "accepted")
     job = client.post(f"/api/v1/jobs/{job_id}/cancel", headers=headers).json()
