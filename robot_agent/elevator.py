@@ -285,7 +285,11 @@ class ElevatorHandler(ElevatorRide):
             car_floor = None
             if aec is not None:
                 with contextlib.suppress(RmcError, RmcConnectionError):
-                    car_floor = (await aec.status()).floor
+                    car = await aec.status()
+                    car_floor = car.floor
+                    if car.floor == floor and not car.moving and car.door == "closed":
+                        # Arrived, but the door shut before the robot saw it open.
+                        await aec.hold(elevator.door_time * 3)
             if (car_floor is None or car_floor == floor) and await self._door_open():
                 nav.floor_hint = floor
                 await nav.fix()
