@@ -44,7 +44,7 @@ Point = tuple[float, float]
 class ElevatorSettings:
     pose_corrections: int = 3  # 3.4: correct the pose up to three times
     entry_tolerance_m: float = 0.015
-    entry_check_m: float = 0.04  # the camera finds the button; this only keeps the arm in reach
+    entry_check_m: float = 0.08  # the camera finds the button; this only keeps it in reach
     presses: int = 3  # presses (with door watching) before the AEC fallback
     door_open_m: float = 1.2  # sonar range above which the door counts as open
     door_wait_s: float = 20.0  # world seconds to watch the door after a press

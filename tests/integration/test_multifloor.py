@@ -44,7 +44,7 @@ def details(job: dict) -> str:
 
 def test_three_robots_cross_floors_both_ways_one_car_at_a_time(stack: Stack) -> None:
     robots = ["1A", "2B", "3C"]
-    stack.start_fleet(robots, speed=40, batteries=[95, 90, 85])
+    stack.start_fleet(robots, speed=25, batteries=[95, 90, 85])
     stack.wait_for(lambda: robots_ready(stack, robots), timeout=60)
     jobs = [
         stack.api("POST", "/jobs", body)
@@ -64,7 +64,7 @@ def test_three_robots_cross_floors_both_ways_one_car_at_a_time(stack: Stack) -> 
 def test_failed_presses_fall_back_to_the_elevator_controller(
     stack: Stack, building_index: BuildingIndex
 ) -> None:
-    stack.start_fleet(["1A"], speed=40, sim_extra=["--fail-press", "1.0"])
+    stack.start_fleet(["1A"], speed=25, sim_extra=["--fail-press", "1.0"])
     stack.wait_for(lambda: robots_ready(stack, ["1A"]), timeout=60)
     job = stack.api("POST", "/jobs", UP)
     done = stack.wait_for(lambda: job_done(stack, job["id"]), timeout=300)
@@ -77,7 +77,7 @@ def test_failed_presses_fall_back_to_the_elevator_controller(
 def test_no_presses_and_no_controller_is_elevator_failure_and_robot_goes_home(
     stack: Stack, building_index: BuildingIndex
 ) -> None:
-    stack.start_fleet(["1A"], speed=40, sim_extra=["--fail-press", "1.0", "--controller-offline"])
+    stack.start_fleet(["1A"], speed=25, sim_extra=["--fail-press", "1.0", "--controller-offline"])
     stack.wait_for(lambda: robots_ready(stack, ["1A"]), timeout=60)
     job = stack.api("POST", "/jobs", UP)
     done = stack.wait_for(lambda: job_done(stack, job["id"]), timeout=300)
@@ -107,7 +107,7 @@ def test_cancel_during_the_ride_releases_the_lease(
 
 def test_a_job_the_battery_cannot_finish_waits_for_a_charge_and_is_not_lost(stack: Stack) -> None:
     stack.env["LABFLEET_MIN_BATTERY_PERCENT"] = "5"
-    stack.start_fleet(["1A"], speed=40, batteries=[11])
+    stack.start_fleet(["1A"], speed=25, batteries=[11])
     stack.wait_for(lambda: robots_ready(stack, ["1A"]), timeout=60)
     job = stack.api("POST", "/jobs", UP)
     done = stack.wait_for(lambda: job_done(stack, job["id"]), timeout=400)
