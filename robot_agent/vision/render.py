@@ -327,6 +327,25 @@ def _lighting_for(
     return lighting
 
 
+def _wall_view(
+    rng: np.random.Generator,
+    distance_m: float,
+    res: float,
+    tex_shape: tuple[int, int],
+    jitter_m: tuple[float, float],
+    camera_from_wall: np.ndarray | None,
+) -> tuple[_View, float]:
+    """The camera's view of the wall: a random one at `distance_m`, or the given pose."""
+    if camera_from_wall is None:
+        offset = (
+            float(rng.uniform(-jitter_m[0], jitter_m[0])),
+            float(rng.uniform(-jitter_m[1], jitter_m[1])),
+        )
+        return _make_view(rng, distance_m, res, tex_shape, offset), distance_m
+    view = view_from_pose(camera_from_wall, res, tex_shape)
+    return view, float(view.origin[2])
+
+
 def render_entry_frame(
     seed: int,
     distance_m: float = 0.5,
@@ -351,12 +370,7 @@ def render_entry_frame(
     light = _lighting_for(lighting, rng)
     res = 0.0015  # metres per texture pixel
     tex_shape = (640, 840)
-    if camera_from_wall is None:
-        offset = (float(rng.uniform(-0.1, 0.1)), float(rng.uniform(-0.07, 0.07)))
-        view = _make_view(rng, distance_m, res, tex_shape, offset)
-    else:
-        view = view_from_pose(camera_from_wall, res, tex_shape)
-        distance_m = float(view.origin[2])
+    view, distance_m = _wall_view(rng, distance_m, res, tex_shape, (0.1, 0.07), camera_from_wall)
     texture = _wall(rng, tex_shape)
     j0, i0 = view.texture_origin_px
 
@@ -484,12 +498,7 @@ def render_panel_frame(
     rows = -(-len(floors) // columns)
     pitch_t, pitch_s = 0.05, 0.09
     tex_shape = (700, 900)
-    if camera_from_wall is None:
-        offset = (float(rng.uniform(-0.04, 0.04)), float(rng.uniform(-0.03, 0.03)))
-        view = _make_view(rng, distance_m, res, tex_shape, offset)
-    else:
-        view = view_from_pose(camera_from_wall, res, tex_shape)
-        distance_m = float(view.origin[2])
+    view, distance_m = _wall_view(rng, distance_m, res, tex_shape, (0.04, 0.03), camera_from_wall)
     texture = _wall(rng, tex_shape)
     j0, i0 = view.texture_origin_px
 
