@@ -7,7 +7,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 FRONTEND_SRC := $(shell find frontend/src frontend/index.html frontend/package.json frontend/package-lock.json frontend/vite.config.ts frontend/tsconfig.json 2>/dev/null)
 
-.PHONY: install demo test bench lint format system-deps clean
+.PHONY: install demo test bench lint format system-deps clean train-vision
 
 install: $(STAMP) frontend/dist/index.html
 
@@ -35,6 +35,18 @@ test: install system-deps
 bench: install
 	@for b in benchmarks/*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
 
+# Retrain the photograph button detector and label reader (robot_agent/vision/models/).
+# Needs PyTorch (CPU), kept out of the product's venv; see training/README.md.
+TRAIN_VENV := .venv-train
+$(TRAIN_VENV)/.installed-stamp:
+	$(PYTHON) -m venv $(TRAIN_VENV)
+	$(TRAIN_VENV)/bin/pip install --quiet torch==2.13.0 onnx onnx2torch onnxruntime 'rapidocr==3.10.*' numpy opencv-python-headless pyyaml
+	touch $@
+
+train-vision: $(TRAIN_VENV)/.installed-stamp
+	$(TRAIN_VENV)/bin/python training/panel_buttons.py detector
+	$(TRAIN_VENV)/bin/python training/panel_buttons.py recogniser
+
 lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
@@ -44,4 +56,4 @@ format: $(STAMP)
 	$(BIN)/ruff check --fix .
 
 clean:
-	rm -rf $(VENV) frontend/node_modules frontend/dist var
+	rm -rf $(VENV) $(TRAIN_VENV) frontend/node_modules frontend/dist var

@@ -32,12 +32,13 @@ def dataset_dir() -> Path:
 
 
 def load_split(
-    split: str, limit: int | None
+    split: str, limit: int | None, start: int = 0
 ) -> list[tuple[Path, list[tuple[str, float, float, float, float]]]]:
     root = dataset_dir()
     names = yaml.safe_load((root / "data.yaml").read_text())["names"]
     items = []
-    for image in sorted((root / split / "images").glob("*.jpg"))[:limit]:
+    images = sorted((root / split / "images").glob("*.jpg"))[start:]
+    for image in images[:limit]:
         label_file = root / split / "labels" / (image.stem + ".txt")
         boxes = []
         for line in label_file.read_text().splitlines() if label_file.exists() else []:
@@ -63,13 +64,26 @@ def _score(center, wanted, boxes, width, height) -> str:
     return "wrong" if inside else "miss"
 
 
-def main(split: str = "valid", limit: int | None = None) -> None:
+def main(
+    split: str = "valid",
+    limit: int | None = None,
+    start: int = 0,
+    baseline: bool = True,
+    sweep: bool = False,
+) -> None:
     # Unknown buildings: no floor aliases (an alias would turn "0" into "G" on these).
-    reader = PanelReader(VisionSettings(floor_aliases={}))
+    settings = VisionSettings(floor_aliases={})
+    reader = PanelReader(settings)
     reader.engine.warm_up()
-    counts = {k: {"hit": 0, "wrong": 0, "miss": 0} for k in ("ours", "whole-image OCR")}
+    # Buttons are read once per image; the answers at each cut (the setting's, or each of
+    # the sweep's) come from the same reads, so the rows differ only by the cut.
+    cuts = [settings.photo_min_score]
+    if sweep:
+        cuts = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]
+    ours = {cut: {"hit": 0, "wrong": 0, "miss": 0} for cut in cuts}
+    counts = {"hit": 0, "wrong": 0, "miss": 0}
     elapsed = {"ours": 0.0, "whole-image OCR": 0.0}
-    items = load_split(split, limit)
+    items = load_split(split, limit, start)
     queries = 0
     for path, boxes in items:
         image = cv2.imread(str(path))
@@ -77,41 +91,51 @@ def main(split: str = "valid", limit: int | None = None) -> None:
         floors = sorted({b[0] for b in boxes if FLOOR.match(b[0])})
         if not floors:
             continue
-        start = time.perf_counter()
-        whole = reader.engine.read_whole_image(image)
-        elapsed["whole-image OCR"] += time.perf_counter() - start
-        start = time.perf_counter()
-        # The reader's "faces" layout, once per image for all its floors: labels read on
-        # button faces; text components anywhere only when a floor is not found on a face.
-        answers = reader.face_answers(image, floors)
-        elapsed["ours"] += time.perf_counter() - start
+        whole = []
+        if baseline:
+            begin = time.perf_counter()
+            whole = reader.engine.read_whole_image(image)
+            elapsed["whole-image OCR"] += time.perf_counter() - begin
+        begin = time.perf_counter()
+        # The reader's "faces" layout, once per image for all its floors.
+        buttons = reader.read_buttons(image)
+        answers = {cut: reader.face_answers(image, floors, False, cut, buttons) for cut in cuts}
+        elapsed["ours"] += time.perf_counter() - begin
         for wanted in floors:
             queries += 1
-            answer = answers[wanted]
-            if answer is not None:
-                bx, by, bw, bh = answer[1]
-                counts["ours"][_score((bx + bw / 2, by + bh / 2), wanted, boxes, w, h)] += 1
-            else:
-                counts["ours"]["miss"] += 1
+            for cut in cuts:
+                answer = answers[cut][wanted]
+                outcome = "miss"
+                if answer is not None:
+                    bx, by, bw, bh = answer[1]
+                    outcome = _score((bx + bw / 2, by + bh / 2), wanted, boxes, w, h)
+                ours[cut][outcome] += 1
             base = [(r.score, box) for box, r in whole if normalise_label(r.text) == wanted]
             if base:
                 _, box = max(base, key=lambda t: t[0])
-                counts["whole-image OCR"][_score(box.mean(axis=0), wanted, boxes, w, h)] += 1
-            else:
-                counts["whole-image OCR"]["miss"] += 1
+                counts[_score(box.mean(axis=0), wanted, boxes, w, h)] += 1
     print(f"real photographs: {split}/, {len(items)} images, {queries} floor-button queries")
     print("(Elevator Button Recognition v1, sun-moon-university, Roboflow Universe, CC BY 4.0)")
-    print(f"{'method':18}{'hit':>8}{'wrong btn':>11}{'ms/image':>10}")
-    for method, c in counts.items():
+    print(f"{'method':24}{'hit':>8}{'wrong btn':>11}{'ms/image':>10}")
+
+    def row(name: str, hit: int, wrong: int, seconds: float) -> None:
         print(
-            f"{method:18}{100 * c['hit'] / queries:7.1f}%{100 * c['wrong'] / queries:10.1f}%"
-            f"{1000 * elapsed[method] / len(items):10.0f}"
+            f"{name:24}{100 * hit / queries:7.1f}%{100 * wrong / queries:10.1f}%"
+            f"{1000 * seconds / len(items):10.0f}"
         )
+
+    for cut, c in ours.items():
+        row(f"ours (score >= {cut:.2f})", c["hit"], c["wrong"], elapsed["ours"])
+    if baseline:
+        row("whole-image OCR", counts["hit"], counts["wrong"], elapsed["whole-image OCR"])
 
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--split", default="valid", help="valid (report) or train (tuning)")
+    parser.add_argument("--start", type=int, default=0, help="skip the first N images")
     parser.add_argument("--limit", type=int, default=None, help="first N images only")
+    parser.add_argument("--no-baseline", action="store_true", help="skip whole-image OCR")
+    parser.add_argument("--sweep", action="store_true", help="hit/wrong at several cuts")
     args = parser.parse_args()
-    main(args.split, args.limit)
+    main(args.split, args.limit, args.start, not args.no_baseline, args.sweep)

@@ -1,8 +1,9 @@
-"""What the recogniser reads on the dataset's own button boxes: a ceiling for any proposer.
+"""The recognisers on the dataset's own button boxes: a ceiling for any button proposer.
 
-Each labelled floor button's box (elevator-panels), its middle (a quarter cut from each
-side, as `button_faces.face_crop` cuts it) and the whole box, in both polarities. A button
-counts as readable when one of the crops reads as its label. No proposal can beat this.
+Each labelled floor button of elevator-panels, handed its exact box (cut as the panel
+reader cuts a detected button, `button_crop`): does rapidocr's bundled recogniser read its
+label, and does the recogniser fine-tuned on train/ (`training/`)? No proposer can beat
+the recogniser it feeds.
 """
 
 from __future__ import annotations
@@ -12,47 +13,36 @@ import argparse
 import cv2
 from vision_photos import FLOOR, load_split
 
+from robot_agent.vision.button_detector import PANEL_RECOGNISER, button_crop
 from robot_agent.vision.labels import normalise_label
 from robot_agent.vision.ocr import OcrEngine
 
-MARGINS = (0.0, 0.25)
-
 
 def main(split: str = "valid", limit: int | None = None) -> None:
-    engine = OcrEngine()
-    engine.warm_up()
+    engines = {
+        "bundled recogniser": OcrEngine(),
+        "fine-tuned recogniser": OcrEngine(model=PANEL_RECOGNISER),
+    }
+    read = dict.fromkeys(engines, 0)
     buttons = 0
-    readable = {"any": 0, **{f"margin {m}": 0 for m in MARGINS}}
     for path, boxes in load_split(split, limit):
-        gray = cv2.cvtColor(cv2.imread(str(path)), cv2.COLOR_BGR2GRAY)
-        height, width = gray.shape
-        for name, x0, y0, x1, y1 in boxes:
-            if not FLOOR.match(name):
-                continue
-            buttons += 1
-            crops, keys = [], []
-            for margin in MARGINS:
-                dx, dy = margin * (x1 - x0), margin * (y1 - y0)
-                crop = gray[
-                    max(0, int((y0 + dy) * height)) : int((y1 - dy) * height) + 1,
-                    max(0, int((x0 + dx) * width)) : int((x1 - dx) * width) + 1,
-                ]
-                if crop.size == 0:
-                    continue
-                crop = cv2.normalize(crop, None, 0, 255, cv2.NORM_MINMAX)
-                crops += [crop, 255 - crop]
-                keys += [f"margin {margin}"] * 2
-            hits = {
-                k
-                for k, r in zip(keys, engine.read(crops), strict=True)
-                if normalise_label(r.text) == name
-            }
-            for key in hits:
-                readable[key] += 1
-            readable["any"] += bool(hits)
-    print(f"recogniser on the labelled boxes: {split}/, {buttons} floor buttons")
-    for key, count in readable.items():
-        print(f"{key:12}{100 * count / buttons:7.1f}% readable")
+        image = cv2.imread(str(path))
+        height, width = image.shape[:2]
+        floors = [
+            (name, (x0 * width, y0 * height, (x1 - x0) * width, (y1 - y0) * height))
+            for name, x0, y0, x1, y1 in boxes
+            if FLOOR.match(name)
+        ]
+        crops = [button_crop(image, box) for _, box in floors]
+        buttons += len(floors)
+        for key, engine in engines.items():
+            reads = engine.read(crops)
+            read[key] += sum(
+                normalise_label(r.text) == name for (name, _), r in zip(floors, reads, strict=True)
+            )
+    print(f"recognisers on the labelled boxes: {split}/, {buttons} floor buttons")
+    for key, count in read.items():
+        print(f"{key:24}{100 * count / buttons:7.1f}% read")
 
 
 if __name__ == "__main__":

@@ -9,13 +9,7 @@ import cv2
 import numpy as np
 
 from robot_agent.vision.entry import detect_entry_button, landmark_mask
-from robot_agent.vision.panel import (
-    FACE_MIN_SCORE,
-    Layout,
-    PanelReader,
-    PanelStages,
-    stretch_contrast,
-)
+from robot_agent.vision.panel import Layout, PanelReader, PanelStages
 from robot_agent.vision.render import render_entry_frame, render_panel_frame
 from robot_agent.vision.settings import VisionSettings
 
@@ -75,21 +69,22 @@ def _panel_pictures(
 
 
 def _photo_pictures(reader: PanelReader, image: np.ndarray, floor: str) -> None:
-    """The "faces" layout on a real photograph: input, face proposals with reads, match."""
+    """The "faces" layout on a real photograph: input, centre map, read buttons, match."""
     cv2.imwrite(str(OUT / "photo_1_input.png"), image)
-    stretched = stretch_contrast(cv2.cvtColor(image, cv2.COLOR_BGR2GRAY))
+    maps = reader.detector.maps(image)
+    heat = (255 / (1 + np.exp(-maps[0]))).astype(np.uint8)
+    heat = cv2.resize(heat, (image.shape[1], image.shape[0]), interpolation=cv2.INTER_NEAREST)
     cv2.imwrite(
-        str(OUT / "photo_2_outlines.png"),
-        cv2.Canny(cv2.GaussianBlur(stretched, (3, 3), 0), 40, 120),
+        str(OUT / "photo_2_centre_map.png"),
+        cv2.addWeighted(image, 0.4, cv2.applyColorMap(heat, cv2.COLORMAP_JET), 0.6, 0),
     )
-    faces = cv2.cvtColor(stretched, cv2.COLOR_GRAY2BGR)
-    for (x, y, w, h), read in reader.read_button_faces(image):
-        cv2.rectangle(faces, (x, y), (x + w, y + h), (0, 200, 0), 1)
-        if read.score >= FACE_MIN_SCORE:
-            cv2.putText(
-                faces, read.text, (x, max(8, y - 2)), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 0, 0), 1
-            )
-    cv2.imwrite(str(OUT / "photo_3_faces_ocr.png"), faces)
+    reads = image.copy()
+    for (x, y, w, h), read in reader.read_buttons(image):
+        cv2.rectangle(reads, (x, y), (x + w, y + h), (0, 200, 0), 1)
+        cv2.putText(
+            reads, read.text, (x, max(8, y - 2)), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 0, 0), 1
+        )
+    cv2.imwrite(str(OUT / "photo_3_buttons_read.png"), reads)
     match = reader.find_floor_button(image, floor, layout="faces")
     result = image.copy()
     if match is not None:

@@ -9,7 +9,9 @@ never wins over a digit. The text detector is loaded only if a caller asks for i
 from __future__ import annotations
 
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -27,14 +29,38 @@ class TextRead:
     score: float
 
 
+def recogniser_input(crop: np.ndarray, width: int) -> np.ndarray:
+    """One crop (BGR or grey) as the recogniser's (3, 48, width) input, padded on the right."""
+    h, w = crop.shape[:2]
+    resized_w = int(min(width, max(8, round(REC_HEIGHT * w / max(h, 1)))))
+    if crop.ndim == 2:
+        crop = cv2.cvtColor(crop, cv2.COLOR_GRAY2BGR)
+    resized = cv2.resize(crop, (resized_w, REC_HEIGHT), interpolation=cv2.INTER_LINEAR)
+    # rapidocr's normalisation: (x / 255 - 0.5) / 0.5, zero padding on the right.
+    out = np.zeros((3, REC_HEIGHT, width), np.float32)
+    out[:, :, :resized_w] = resized.transpose(2, 0, 1).astype(np.float32) / 127.5 - 1.0
+    return out
+
+
+def recogniser_width(crop: np.ndarray, max_width: int) -> int:
+    """The input width a crop keeps its aspect ratio in (at least square, at most max_width)."""
+    h, w = crop.shape[:2]
+    return int(min(max_width, max(REC_HEIGHT, round(REC_HEIGHT * w / max(h, 1)))))
+
+
 class OcrEngine:
     """rapidocr's recogniser (and, on demand, its detector), loaded lazily and thread-safely.
 
     One engine per process is enough: share it (see `shared_engine`). The models ship in
-    the rapidocr wheel, so nothing is downloaded.
+    the rapidocr wheel, so nothing is downloaded. With `model`, the recogniser is that
+    ONNX file instead (same input and output form; its characters in the file's
+    `character` metadata, one per line), e.g. the one fine-tuned on panel photographs.
     """
 
-    def __init__(self, max_width: int = 128, batch_size: int = 32) -> None:
+    def __init__(
+        self, max_width: int = 128, batch_size: int = 32, model: Path | None = None
+    ) -> None:
+        self.model = model
         self._lock = threading.Lock()
         self._run_lock = threading.Lock()
         self._ocr = None
@@ -53,29 +79,22 @@ class OcrEngine:
             from rapidocr import RapidOCR  # heavy import, only when OCR is needed
 
             ocr = RapidOCR(params={"Global.log_level": "error"})
-            recogniser = ocr._load_rec_model()  # rapidocr's own lazy loader (thread-safe)
-            characters = list(recogniser.postprocess_op.character)
+            if self.model is None:
+                recogniser = ocr._load_rec_model()  # rapidocr's own lazy loader (thread-safe)
+                characters = list(recogniser.postprocess_op.character)
+                session = recogniser.session
+            else:
+                characters, session = _load_recogniser(self.model)
             allowed = [0] + [i for i, ch in enumerate(characters) if ch in LABEL_CHARACTERS]
             self._characters = characters
             self._allowed = np.array(allowed, dtype=np.int64)
             self._ocr = ocr
-            self._rec_session = recogniser.session
+            self._rec_session = session
 
     def warm_up(self) -> None:
         """Load the models now (else the first call pays ~1 s)."""
         self._load()
         self.read([np.full((REC_HEIGHT, REC_HEIGHT, 3), 255, np.uint8)])
-
-    def _prepare(self, crop: np.ndarray, width: int) -> np.ndarray:
-        h, w = crop.shape[:2]
-        resized_w = int(min(width, max(8, round(REC_HEIGHT * w / max(h, 1)))))
-        if crop.ndim == 2:
-            crop = cv2.cvtColor(crop, cv2.COLOR_GRAY2BGR)
-        resized = cv2.resize(crop, (resized_w, REC_HEIGHT), interpolation=cv2.INTER_LINEAR)
-        # rapidocr's normalisation: (x / 255 - 0.5) / 0.5, zero padding on the right.
-        out = np.zeros((3, REC_HEIGHT, width), np.float32)
-        out[:, :, :resized_w] = resized.transpose(2, 0, 1).astype(np.float32) / 127.5 - 1.0
-        return out
 
     def read(self, crops: list[np.ndarray]) -> list[TextRead]:
         """The label text read in each crop (BGR or grayscale), in order."""
@@ -83,22 +102,14 @@ class OcrEngine:
             return []
         self._load()
         assert self._rec_session is not None and self._allowed is not None
-        widths = [
-            int(
-                min(
-                    self.max_width,
-                    max(REC_HEIGHT, round(REC_HEIGHT * c.shape[1] / max(c.shape[0], 1))),
-                )
-            )
-            for c in crops
-        ]
+        widths = [recogniser_width(c, self.max_width) for c in crops]
         order = np.argsort(widths, kind="stable")
         results: list[TextRead | None] = [None] * len(crops)
         for start in range(0, len(crops), self.batch_size):
             chunk = order[start : start + self.batch_size]
             # Round the batch width up to a multiple of 16 to reuse ONNX shapes.
             width = -(-max(widths[i] for i in chunk) // 16) * 16
-            batch = np.stack([self._prepare(crops[i], width) for i in chunk])
+            batch = np.stack([recogniser_input(crops[i], width) for i in chunk])
             with self._run_lock:
                 probs = self._rec_session(batch)
             for i, read in zip(chunk, self._decode(probs), strict=True):
@@ -147,14 +158,25 @@ class OcrEngine:
         ]
 
 
-_shared: OcrEngine | None = None
+def _load_recogniser(path: Path) -> tuple[list[str], Callable[[np.ndarray], np.ndarray]]:
+    """(characters with the CTC blank first, batch -> probabilities) of a recogniser file."""
+    import onnxruntime as ort
+
+    options = ort.SessionOptions()
+    options.log_severity_level = 3
+    session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+    characters = session.get_modelmeta().custom_metadata_map["character"].splitlines()
+    name = session.get_inputs()[0].name
+    return ["blank", *characters], lambda batch: session.run(None, {name: batch})[0]
+
+
+_shared: dict[Path | None, OcrEngine] = {}
 _shared_lock = threading.Lock()
 
 
-def shared_engine() -> OcrEngine:
-    """The process-wide engine (created on first use)."""
-    global _shared
+def shared_engine(model: Path | None = None) -> OcrEngine:
+    """The process-wide engine for a recogniser file (None: rapidocr's), created on first use."""
     with _shared_lock:
-        if _shared is None:
-            _shared = OcrEngine()
-        return _shared
+        if model not in _shared:
+            _shared[model] = OcrEngine(model=model)
+        return _shared[model]

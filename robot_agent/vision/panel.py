@@ -18,17 +18,16 @@ from typing import Literal
 import cv2
 import numpy as np
 
-from robot_agent.vision.button_faces import WIDE_MARGIN, face_crop, find_button_faces
+from robot_agent.vision.button_detector import (
+    PANEL_RECOGNISER,
+    ButtonDetector,
+    button_crop,
+    shared_detector,
+)
 from robot_agent.vision.geometry import locate
 from robot_agent.vision.labels import LabelMatcher, normalise_label
 from robot_agent.vision.ocr import OcrEngine, TextRead, shared_engine
 from robot_agent.vision.settings import VisionSettings, default_settings
-from robot_agent.vision.text_components import (
-    TextCandidate,
-    component_candidates,
-    text_crop,
-    text_masks,
-)
 
 Box = tuple[int, int, int, int]  # x, y, w, h
 Layout = Literal["auto", "left", "on", "faces"]
@@ -36,10 +35,8 @@ Place = Literal["left", "on"]
 
 # Proposals run on a copy about this many pixels high (0.75x of a 640x480 frame).
 PROPOSAL_HEIGHT = 360
-# Button radius as a fraction of the image height: a cabin frame at 45-60 cm, and close-up
-# photographs (elevator-panels dataset) where buttons fill more of the frame.
+# Button radius as a fraction of the image height in a cabin frame at 45-60 cm.
 CABIN_RADIUS_RANGE = (0.017, 0.09)
-PHOTO_RADIUS_RANGE = (0.025, 0.15)
 # Where an ADA label sits, in detected button radii (the Hough radius is the ring's edge):
 # its centre about 2.6 r left of the button centre, at most 1 r high, clear of the ring.
 LEFT_WINDOW = (-4.3, -1.2, 1.0)  # x from, x to, half height (in r)
@@ -47,12 +44,9 @@ ON_WINDOW = 0.74  # half side of the face's inner square, in r
 # The second read's crop: a wider margin and local histogram equalisation.
 SECOND_READ_PAD = 0.5
 _CLAHE = cv2.createCLAHE(clipLimit=2.0, tileGridSize=(2, 2))
-# Photographs (layout "faces"): minimum recogniser scores for a label read on a button
-# face, then for the whole-frame text-component fallback; chosen on elevator-panels
-# train/ (images 100-250) for wrong buttons under 2 %.
-FACE_MIN_SCORE = 0.85
-TEXT_MIN_SCORE = 0.98
-# The wider crop's read must reach this score to overrule a face's read.
+# Photographs: a button's wider crop (margin of its side) and the score at which its read
+# overrules the button's own ("17" overrules "7").
+WIDE_CROP_MARGIN = 0.35
 WIDE_MIN_SCORE = 0.5
 # Points sampled along a circle to score its rim.
 RIM_SAMPLES = 48
@@ -386,6 +380,16 @@ class PanelReader:
         self.matcher = LabelMatcher(self.settings.floor_aliases)
 
     @property
+    def detector(self) -> ButtonDetector:
+        """The button detector for photographs (layout "faces")."""
+        return shared_detector()
+
+    @property
+    def photo_engine(self) -> OcrEngine:
+        """The OCR engine with the recogniser fine-tuned on panel photographs."""
+        return shared_engine(PANEL_RECOGNISER)
+
+    @property
     def engine(self) -> OcrEngine:
         with self._engine_lock:
             if self._engine is None:
@@ -440,77 +444,69 @@ class PanelReader:
                 matches.append((quality * read.score, candidate, read))
         return matches
 
-    def read_button_faces(
-        self, bgr: np.ndarray, mirrored: bool = False
-    ) -> list[tuple[Box, TextRead]]:
-        """Button faces of a photograph (`button_faces.py`) with the label read on each."""
+    def read_buttons(self, bgr: np.ndarray, mirrored: bool = False) -> list[tuple[Box, TextRead]]:
+        """Every button the detector finds in a photograph, with the label read on it.
+
+        On a mirrored stream the frame is flipped first (text reads unmirrored); boxes
+        are returned in the input's pixels.
+        """
         if bgr.ndim != 3 or bgr.shape[2] != 3:
             raise ValueError(f"expected a BGR image (H, W, 3), got shape {bgr.shape}")
-        stretched = stretch_contrast(cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY))
-        faces = find_button_faces(stretched)
-        crops = [face_crop(stretched, box) for box in faces]
-        if mirrored:
-            crops = [np.ascontiguousarray(c[:, ::-1]) for c in crops]
-        return list(zip(faces, self.engine.read(crops), strict=True))
-
-    def best_read(
-        self, label: str, reads: list[tuple[Box, TextRead]], min_score: float
-    ) -> tuple[float, Box, TextRead] | None:
-        """(score, box, read) of the read that best names `label` at `min_score`, or None."""
-        best: tuple[float, Box, TextRead] | None = None
-        for box, read in reads:
-            quality = self.matcher.match_quality(label, read.text)
-            if quality > 0 and read.score >= min_score:
-                score = quality * read.score
-                if best is None or score > best[0]:
-                    best = (score, box, read)
-        return best
+        image = np.ascontiguousarray(bgr[:, ::-1]) if mirrored else bgr
+        boxes = [box for box, _ in self.detector.detect(image)]
+        reads = self.photo_engine.read([button_crop(image, box) for box in boxes])
+        width = bgr.shape[1]
+        found = []
+        for (x, y, w, h), read in zip(boxes, reads, strict=True):
+            if mirrored:
+                x = width - x - w
+            found.append(((round(x), round(y), round(w), round(h)), read))
+        return found
 
     def face_answers(
-        self, bgr: np.ndarray, labels: list[str], mirrored: bool = False
+        self,
+        bgr: np.ndarray,
+        labels: list[str],
+        mirrored: bool = False,
+        min_score: float | None = None,
+        buttons: list[tuple[Box, TextRead]] | None = None,
     ) -> dict[str, tuple[float, Box, TextRead] | None]:
         """Layout "faces": each floor's (score, button box, read) in a photograph, or None.
 
-        One look serves several floors. Labels read on button faces count at
-        FACE_MIN_SCORE; the best such face is read again with a wider crop, and rejected
-        when that read is a longer label holding the wanted one ("2" read in "12"). For
-        floors still not found, the whole-frame text components count at TEXT_MIN_SCORE
-        (not on a mirrored stream: those crops are read unflipped).
+        One look serves several floors: the detected buttons are read once (or passed in
+        as `read_buttons` gave them), and each floor's answer is the button whose read
+        names it best (an alias at 0.9 of the score) at `min_score` (default
+        `photo_min_score`), unless a wider crop of that button reads a longer label that
+        holds the floor ("7" read inside "17").
         """
-        faces = self.read_button_faces(bgr, mirrored)
-        found = {label: self._face_matches(label, faces) for label in labels}
-        stretched = stretch_contrast(cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY))
-        checked = sorted({m[1] for matches in found.values() for m in matches})
-        crops = [face_crop(stretched, box, WIDE_MARGIN) for box in checked]
-        if mirrored:
-            crops = [np.ascontiguousarray(c[:, ::-1]) for c in crops]
-        wide = dict(zip(checked, self.engine.read(crops), strict=True))
+        min_score = self.settings.photo_min_score if min_score is None else min_score
+        buttons = self.read_buttons(bgr, mirrored) if buttons is None else buttons
         answers: dict[str, tuple[float, Box, TextRead] | None] = {}
-        for label, matches in found.items():
-            kept = [m for m in matches if not self._holds_longer_label(label, wide[m[1]])]
-            answers[label] = kept[0] if kept else None
-        if mirrored or all(answers.values()):
-            return answers
-        texts = [(c.bbox, r) for c, r in self.read_text_candidates(bgr)]
         for label in labels:
-            answers[label] = answers[label] or self.best_read(label, texts, TEXT_MIN_SCORE)
+            best: tuple[float, Box, TextRead] | None = None
+            for box, read in buttons:
+                score = self.matcher.match_quality(label, read.text) * read.score
+                if score >= min_score and (best is None or score > best[0]):
+                    best = (score, box, read)
+            answers[label] = best
+        self._drop_parts_of_longer_labels(bgr, mirrored, answers)
         return answers
 
-    def _face_matches(
-        self, label: str, faces: list[tuple[Box, TextRead]]
-    ) -> list[tuple[float, Box, TextRead]]:
-        """The faces whose read names `label` at FACE_MIN_SCORE, best first (at most 2)."""
-        matches = []
-        for box, read in faces:
-            quality = self.matcher.match_quality(label, read.text)
-            if quality > 0 and read.score >= FACE_MIN_SCORE:
-                matches.append((quality * read.score, box, read))
-        return sorted(matches, key=lambda m: -m[0])[:2]
-
-    def _holds_longer_label(self, label: str, wide: TextRead) -> bool:
-        """Whether a wider crop reads a longer label containing `label` ("12" for "2")."""
-        wanted, text = normalise_label(label), normalise_label(wide.text)
-        return wide.score >= WIDE_MIN_SCORE and len(text) > len(wanted) and wanted in text
+    def _drop_parts_of_longer_labels(
+        self,
+        bgr: np.ndarray,
+        mirrored: bool,
+        answers: dict[str, tuple[float, Box, TextRead] | None],
+    ) -> None:
+        """Clear answers whose button, read with a wider margin, holds a longer label."""
+        found = [(label, a) for label, a in answers.items() if a is not None]
+        crops = [button_crop(bgr, a[1], WIDE_CROP_MARGIN) for _, a in found]
+        if mirrored:
+            crops = [np.ascontiguousarray(c[:, ::-1]) for c in crops]
+        for (label, _), wide in zip(found, self.photo_engine.read(crops), strict=True):
+            wanted, text = normalise_label(label), normalise_label(wide.text)
+            if wide.score >= WIDE_MIN_SCORE and len(text) > len(wanted) and wanted in text:
+                answers[label] = None
 
     def _find_on_faces(
         self, bgr: np.ndarray, label: str, mirrored: bool, depth: np.ndarray | None
@@ -524,14 +520,6 @@ class PanelReader:
         candidate = LabelCandidate((x, y, w, h), False, button, "on")
         match = self._result(candidate, read.text, score, depth, mirrored)
         return replace(match, bbox=(x, y, w, h))
-
-    def read_text_candidates(self, bgr: np.ndarray) -> list[tuple[TextCandidate, TextRead]]:
-        """Whole-frame label candidates by character size, read by OCR (for photographs)."""
-        stretched = stretch_contrast(cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY))
-        dark, bright = text_masks(stretched)
-        candidates = component_candidates(dark, bright)
-        reads = self.engine.read([text_crop(stretched, c) for c in candidates])
-        return list(zip(candidates, reads, strict=True))
 
     def find_floor_button(
         self,
@@ -548,7 +536,8 @@ class PanelReader:
         looked for on the mirrored side and flipped before OCR; results are in the input's
         pixels. `layout` says where labels sit: "left" of the button (ADA), "on" it, or
         "auto" (both); "faces" is for photographs of real panels (any button shape, labels
-        on the faces, `button_faces.py`, then text components anywhere). With `depth`
+        on the faces: `button_detector.py` finds them, a recogniser fine-tuned on panel
+        photographs reads them). With `depth`
         (metres, or uint16 mm) the match carries its camera and arm xyz. Pass a list as
         `stages` to receive the intermediate images. When no read matches, every candidate
         is read once more (wider, equalised crop, both polarities).

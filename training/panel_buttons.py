@@ -1,0 +1,466 @@
+"""Train the panel-button detector and label reader (robot_agent/vision/button_model.py).
+
+Data: the elevator-panels photographs' `train/` split only ("Elevator Button Recognition"
+v1, sun-moon-university, Roboflow Universe, CC BY 4.0); its last tenth is held out to pick
+the epoch. `valid/` is never read here: it is what benchmarks/vision_photos.py measures.
+Needs PyTorch (CPU) and onnx, which the product does not: see training/README.md.
+
+    python training/panel_buttons.py detector --epochs 20
+    python training/panel_buttons.py recogniser --epochs 4
+
+Each writes its ONNX file into robot_agent/vision/models/.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import random
+import re
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+import yaml
+from torch import nn
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from robot_agent.vision.button_detector import (  # noqa: E402
+    DETECTOR_FILE,
+    DETECTOR_STRIDE,
+    MODEL_DIR,
+    PANEL_RECOGNISER,
+    button_crop,
+    detector_input,
+)
+from robot_agent.vision.ocr import recogniser_input, recogniser_width  # noqa: E402
+
+FLOOR = re.compile(r"^(-?\d{1,3}[A-Z]?|[A-Z]{1,2}\d{0,2}[A-Z]?)$")
+# Labelled boxes that are not buttons: printed text, displays, keyholes, speakers, switches.
+NOT_BUTTON = re.compile(r"^(text.*|led|indicator|speaker|keyhole|bt_keyhole|key|switch|bt_switch)$")
+DATASET = Path(
+    os.environ.get(
+        "LABFLEET_PANEL_DATASET", REPO / ".." / "shared" / "datasets" / "elevator-panels"
+    )
+)
+
+
+def load_train() -> list[tuple[np.ndarray, list[tuple[str, float, float, float, float]]]]:
+    """Every train/ image (BGR) with its boxes as (name, x, y, w, h) in pixels."""
+    names = yaml.safe_load((DATASET / "data.yaml").read_text())["names"]
+    items = []
+    for path in sorted((DATASET / "train" / "images").glob("*.jpg")):
+        image = cv2.imread(str(path))
+        h, w = image.shape[:2]
+        label_file = DATASET / "train" / "labels" / (path.stem + ".txt")
+        boxes = []
+        for line in label_file.read_text().splitlines() if label_file.exists() else []:
+            c, cx, cy, bw, bh = (float(v) for v in line.split())
+            boxes.append((names[int(c)], (cx - bw / 2) * w, (cy - bh / 2) * h, bw * w, bh * h))
+        items.append((image, boxes))
+    return items
+
+
+def split(items: list) -> tuple[list, list]:
+    cut = len(items) * 9 // 10
+    return items[:cut], items[cut:]
+
+
+def photometric(image: np.ndarray, rng: random.Random) -> np.ndarray:
+    """Brightness, contrast, colour cast, blur and noise, as a robot's camera varies."""
+    out = image.astype(np.float32)
+    out = out * rng.uniform(0.6, 1.4) + rng.uniform(-40, 40)
+    if out.ndim == 3:
+        out *= np.array([rng.uniform(0.85, 1.15) for _ in range(3)], np.float32)
+    if rng.random() < 0.3:
+        k = rng.choice((3, 5))
+        out = cv2.GaussianBlur(out, (k, k), 0)
+    if rng.random() < 0.3:
+        out += np.random.normal(0, rng.uniform(2, 10), out.shape).astype(np.float32)
+    return np.clip(out, 0, 255).astype(np.uint8)
+
+
+# --- detector ---------------------------------------------------------------------------
+
+
+def conv(cin: int, cout: int, stride: int = 1, dilation: int = 1) -> nn.Sequential:
+    return nn.Sequential(
+        nn.Conv2d(cin, cout, 3, stride, padding=dilation, dilation=dilation, bias=False),
+        nn.BatchNorm2d(cout),
+        nn.ReLU(inplace=True),
+    )
+
+
+class Detector(nn.Module):
+    """Stride-16 encoder, upsampled back to stride 4 with skips; 5 maps out (see decode)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.s4 = nn.Sequential(conv(3, 16, 2), conv(16, 24, 2), conv(24, 24))
+        self.s8 = nn.Sequential(conv(24, 48, 2), conv(48, 48))
+        self.s16 = nn.Sequential(conv(48, 80, 2), conv(80, 80), conv(80, 80, dilation=2))
+        self.lat8 = nn.Conv2d(48, 80, 1)
+        self.mix8 = conv(80, 48)
+        self.lat4 = nn.Conv2d(24, 48, 1)
+        self.mix4 = conv(48, 32)
+        self.head = nn.Sequential(conv(32, 32), nn.Conv2d(32, 5, 1))
+        self.head[-1].bias.data[0] = -2.2  # start with few centres (focal-loss practice)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        f4 = self.s4(x)
+        f8 = self.s8(f4)
+        f16 = self.s16(f8)
+        up = nn.functional.interpolate(f16, scale_factor=2.0, mode="nearest")
+        m8 = self.mix8(up + self.lat8(f8))
+        up = nn.functional.interpolate(m8, scale_factor=2.0, mode="nearest")
+        return self.head(self.mix4(up + self.lat4(f4)))
+
+
+CROP = 320
+
+
+def detector_sample(item, rng: random.Random) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A random scaled crop, its input tensor, and the target maps (heat, regress, mask)."""
+    image, boxes = item
+    scale = rng.uniform(0.6, 1.5)
+    image = cv2.resize(image, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+    boxes = [(n, x * scale, y * scale, w * scale, h * scale) for n, x, y, w, h in boxes]
+    h, w = image.shape[:2]
+    canvas = np.full((max(h, CROP), max(w, CROP), 3), rng.randint(0, 255), np.uint8)
+    canvas[:h, :w] = image
+    ox = rng.randint(0, canvas.shape[1] - CROP)
+    oy = rng.randint(0, canvas.shape[0] - CROP)
+    crop = photometric(canvas[oy : oy + CROP, ox : ox + CROP], rng)
+    flip = rng.random() < 0.5
+    if flip:
+        crop = crop[:, ::-1].copy()
+    g = CROP // DETECTOR_STRIDE
+    heat = np.zeros((g, g), np.float32)
+    regress = np.zeros((4, g, g), np.float32)
+    mask = np.zeros((g, g), np.float32)
+    yy, xx = np.mgrid[0:g, 0:g]
+    for name, x, y, bw, bh in boxes:
+        if NOT_BUTTON.match(name):
+            continue
+        cx, cy = x + bw / 2 - ox, y + bh / 2 - oy
+        if flip:
+            cx = CROP - cx
+        if not (0 <= cx < CROP and 0 <= cy < CROP) or min(bw, bh) < 4:
+            continue
+        gx, gy = cx / DETECTOR_STRIDE, cy / DETECTOR_STRIDE
+        sigma = max(0.6, min(bw, bh) / DETECTOR_STRIDE / 5)
+        heat = np.maximum(heat, np.exp(-((xx - gx) ** 2 + (yy - gy) ** 2) / (2 * sigma**2)))
+        ix, iy = int(gx), int(gy)
+        heat[iy, ix] = 1.0
+        regress[:, iy, ix] = (gx - ix, gy - iy, np.log(bw), np.log(bh))
+        mask[iy, ix] = 1.0
+    return detector_input(crop)[0], heat, np.concatenate([regress, mask[None]])
+
+
+def detector_loss(out: torch.Tensor, heat: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """CenterNet's focal loss on the centre map plus L1 on offset and log size at centres."""
+    p = torch.sigmoid(out[:, 0]).clamp(1e-4, 1 - 1e-4)
+    pos = (heat >= 1.0).float()
+    positive = -((1 - p) ** 2) * torch.log(p) * pos
+    negative = -((1 - heat) ** 4) * p**2 * torch.log(1 - p) * (1 - pos)
+    count = pos.sum().clamp(min=1)
+    mask = target[:, 4:5]
+    regress = (torch.abs(out[:, 1:5] - target[:, :4]) * mask).sum() / count
+    return (positive.sum() + negative.sum()) / count + regress
+
+
+def train_detector(epochs: int, batch: int) -> None:
+    items = load_train()
+    train, held = split(items)
+    model = Detector()
+    optimiser = torch.optim.AdamW(model.parameters(), 2e-3, weight_decay=1e-4)
+    steps = epochs * (len(train) // batch)
+    schedule = torch.optim.lr_scheduler.OneCycleLR(optimiser, 2e-3, total_steps=steps)
+    rng = random.Random(0)
+    best = float("inf")
+    for epoch in range(epochs):
+        model.train()
+        rng.shuffle(train)
+        start, total = time.time(), 0.0
+        for i in range(0, len(train) - batch + 1, batch):
+            samples = [detector_sample(it, rng) for it in train[i : i + batch]]
+            x, heat, target = (torch.from_numpy(np.stack(s)) for s in zip(*samples, strict=True))
+            loss = detector_loss(model(x), heat, target)
+            optimiser.zero_grad()
+            loss.backward()
+            optimiser.step()
+            schedule.step()
+            total += loss.item()
+        held_loss = evaluate_detector(model, held)
+        print(
+            f"detector epoch {epoch + 1}/{epochs}: train {total / (len(train) // batch):.3f} "
+            f"held-out {held_loss:.3f} ({time.time() - start:.0f} s)",
+            flush=True,
+        )
+        if held_loss < best:
+            best = held_loss
+            export(model, DETECTOR_FILE, "image", torch.zeros(1, 3, 416, 416), "maps", True)
+
+
+def evaluate_detector(model: nn.Module, held: list) -> float:
+    model.eval()
+    rng = random.Random(1)
+    losses = []
+    with torch.no_grad():
+        for i in range(0, len(held), 16):
+            samples = [detector_sample(it, rng) for it in held[i : i + 16]]
+            x, heat, target = (torch.from_numpy(np.stack(s)) for s in zip(*samples, strict=True))
+            losses.append(detector_loss(model(x), heat, target).item())
+    return float(np.mean(losses))
+
+
+# --- recogniser ---------------------------------------------------------------------------
+# rapidocr's bundled PP-OCR recogniser (trained on a great deal of printed text) is converted
+# to PyTorch, its output layer cut down to the label alphabet, and fine-tuned with CTC on
+# the photographs' button crops: the labels it knows, the engravings, rings and LED
+# displays it does not.
+
+LABEL_ALPHABET = "0123456789ABCDEFGHIJKLMNOPQRSTUVWXYZ-"
+REC_WIDTH = 96  # the exported model's example input width (its width is dynamic)
+REC_MAX_WIDTH = 128  # as the OCR engine's max_width
+
+
+def bundled_recogniser() -> Path:
+    import rapidocr
+
+    found = sorted((Path(rapidocr.__file__).parent / "models").glob("*rec*.onnx"))
+    if not found:
+        raise SystemExit("rapidocr's recogniser model not found: pip install rapidocr")
+    return found[0]
+
+
+def label_recogniser_onnx() -> onnx.ModelProto:  # noqa: F821
+    """The bundled recogniser with explicit pads and an output layer over LABEL_ALPHABET."""
+    import onnx
+    from onnx import helper, numpy_helper
+
+    model = onnx.load(str(bundled_recogniser()))
+    meta = {p.key: p.value for p in model.metadata_props}
+    characters = meta["character"].splitlines()  # column i + 1 is characters[i]; 0 is blank
+    columns = [0] + [characters.index(ch) + 1 for ch in LABEL_ALPHABET]
+    inits = {i.name: i for i in model.graph.initializer}
+    for node in model.graph.node:
+        attrs = {a.name: a for a in node.attribute}
+        if attrs.get("auto_pad") is not None and attrs["auto_pad"].s.startswith(b"SAME"):
+            # onnx2torch cannot convert SAME padding; inputs are even-sized, so the pads are fixed.
+            if "kernel_shape" in attrs:
+                kernel = list(attrs["kernel_shape"].ints)
+            else:
+                kernel = list(numpy_helper.to_array(inits[node.input[1]]).shape[2:])
+            strides = list(attrs["strides"].ints) if "strides" in attrs else [1] * len(kernel)
+            dil = list(attrs["dilations"].ints) if "dilations" in attrs else [1] * len(kernel)
+            total = [
+                max((k - 1) * d + 1 - st, 0) for k, st, d in zip(kernel, strides, dil, strict=True)
+            ]
+            begin = [t // 2 for t in total]
+            end = [t - b for t, b in zip(total, begin, strict=True)]
+            if attrs["auto_pad"].s == b"SAME_LOWER":
+                begin, end = end, begin
+            node.attribute.remove(attrs["auto_pad"])
+            if "pads" in attrs:
+                node.attribute.remove(attrs["pads"])
+            node.attribute.append(helper.make_attribute("pads", begin + end))
+    # The last MatMul + Add before the softmax is the character layer: keep our columns.
+    last_matmul = [n for n in model.graph.node if n.op_type == "MatMul"][-1]
+    last_add = [n for n in model.graph.node if n.op_type == "Add"][-1]
+    for name in (last_matmul.input[1], last_add.input[1]):
+        array = numpy_helper.to_array(inits[name])
+        inits[name].CopyFrom(numpy_helper.from_array(array[..., columns], name))
+    del model.metadata_props[:]
+    del model.graph.value_info[:]  # shapes inferred for the old layer
+    model.graph.output[0].type.tensor_type.shape.dim[2].dim_value = len(columns)
+    return model
+
+
+def _patch_onnx2torch_slice() -> None:
+    """onnx2torch indexes with a list, which newer PyTorch reads as a tensor index."""
+    from onnx2torch.node_converters import slice as onnx_slice
+
+    def do_slice(x, flip_dims, pos_axes_slices, neg_axes_slices):
+        if flip_dims:
+            x = torch.flip(x, dims=flip_dims)
+        if pos_axes_slices:
+            x = x[tuple(pos_axes_slices)]
+        if neg_axes_slices:
+            x = x[tuple(neg_axes_slices)]
+        return x
+
+    onnx_slice._do_slice = do_slice
+
+
+def recogniser_samples(item, rng: random.Random) -> list[tuple[np.ndarray, list[int]]]:
+    """Inputs of one image as the panel reader cuts them from detector boxes (jittered):
+    floor buttons with their label, other buttons and displays with no text. Each input
+    is as wide as inference makes it (a multiple of 16), so batches group by width."""
+    image, boxes = item
+    image = photometric(image, rng)
+    out = []
+    for name, x, y, bw, bh in boxes:
+        if min(bw, bh) < 4 or (NOT_BUTTON.match(name) and name not in ("led", "indicator")):
+            continue
+        target = [LABEL_ALPHABET.index(c) + 1 for c in name] if FLOOR.match(name) else []
+        box = (
+            x + rng.uniform(-0.08, 0.08) * bw,
+            y + rng.uniform(-0.08, 0.08) * bh,
+            bw * rng.uniform(0.9, 1.15),
+            bh * rng.uniform(0.9, 1.15),
+        )
+        crop = button_crop(image, box)
+        width = -(-recogniser_width(crop, REC_MAX_WIDTH) // 16) * 16
+        out.append((recogniser_input(crop, width), target))
+    return out
+
+
+def recogniser_batches(samples: list, batch: int, rng: random.Random):
+    """Batches of equal input width, in random order."""
+    by_width: dict[int, list] = {}
+    for sample in samples:
+        by_width.setdefault(sample[0].shape[2], []).append(sample)
+    batches = []
+    for group in by_width.values():
+        rng.shuffle(group)
+        batches += [group[i : i + batch] for i in range(0, len(group), batch)]
+    rng.shuffle(batches)
+    return batches
+
+
+def train_recogniser(epochs: int, batch: int) -> None:
+    from onnx2torch import convert
+
+    _patch_onnx2torch_slice()
+    items = load_train()
+    train, held = split(items)
+    model = convert(label_recogniser_onnx())
+    optimiser = torch.optim.AdamW(model.parameters(), 5e-4, weight_decay=1e-4)
+    ctc = nn.CTCLoss(blank=0, zero_infinity=True)
+    rng = random.Random(0)
+    best = evaluate_recogniser(model, held)
+    print(f"recogniser before fine-tuning: held-out floor labels read {100 * best:.1f}%")
+    epoch_batches = [
+        recogniser_batches([s for it in train for s in recogniser_samples(it, rng)], batch, rng)
+    ]
+    schedule = torch.optim.lr_scheduler.OneCycleLR(
+        optimiser, 5e-4, total_steps=epochs * len(epoch_batches[0]) + 50, pct_start=0.1
+    )
+    for epoch in range(epochs):
+        model.train()
+        for module in model.modules():  # keep the pretrained normalisation statistics
+            if isinstance(module, nn.BatchNorm2d | nn.BatchNorm1d):
+                module.eval()
+        batches = (
+            epoch_batches.pop()
+            if epoch_batches
+            else recogniser_batches(
+                [s for it in train for s in recogniser_samples(it, rng)], batch, rng
+            )
+        )
+        start, total = time.time(), 0.0
+        for chunk in batches:
+            x = torch.from_numpy(np.stack([c for c, _ in chunk]))
+            probs = model(x)  # (N, T, classes), softmax already applied
+            log_probs = torch.log(probs.clamp_min(1e-8)).permute(1, 0, 2)
+            targets = torch.tensor([t for _, code in chunk for t in code], dtype=torch.long)
+            lengths = torch.tensor([len(code) for _, code in chunk], dtype=torch.long)
+            steps_in = torch.full((len(chunk),), log_probs.shape[0], dtype=torch.long)
+            loss = ctc(log_probs, targets, steps_in, lengths)
+            optimiser.zero_grad()
+            loss.backward()
+            optimiser.step()
+            if schedule.last_epoch + 1 < schedule.total_steps:
+                schedule.step()
+            total += loss.item()
+        accuracy = evaluate_recogniser(model, held)
+        print(
+            f"recogniser epoch {epoch + 1}/{epochs}: train {total / len(batches):.3f} "
+            f"held-out floor labels read {100 * accuracy:.1f}% ({time.time() - start:.0f} s)",
+            flush=True,
+        )
+        if accuracy > best:
+            best = accuracy
+            export_recogniser(model)
+
+
+def evaluate_recogniser(model: nn.Module, held: list) -> float:
+    """Share of held-out floor buttons (their labelled boxes) read exactly, greedy CTC."""
+    model.eval()
+    right = total = 0
+    with torch.no_grad():
+        for image, boxes in held:
+            for name, x, y, bw, bh in boxes:
+                if not FLOOR.match(name) or min(bw, bh) < 4:
+                    continue
+                crop = button_crop(image, (x, y, bw, bh))
+                width = -(-recogniser_width(crop, REC_MAX_WIDTH) // 16) * 16
+                best = model(torch.from_numpy(recogniser_input(crop, width)[None]))[0]
+                best = best.argmax(dim=1).tolist()
+                text = "".join(
+                    LABEL_ALPHABET[k - 1]
+                    for j, k in enumerate(best)
+                    if k and (j == 0 or k != best[j - 1])
+                )
+                right += text == name
+                total += 1
+    return right / total
+
+
+def export_recogniser(model: nn.Module) -> None:
+    import onnx
+
+    path = PANEL_RECOGNISER
+    export(model, path.name, "x", torch.zeros(1, 3, 48, REC_WIDTH), "probs", True)
+    exported = onnx.load(str(path))
+    entry = exported.metadata_props.add()
+    entry.key, entry.value = "character", "\n".join(LABEL_ALPHABET)
+    onnx.save(exported, str(path))
+
+
+def export(
+    model: nn.Module,
+    name: str,
+    input_name: str,
+    example: torch.Tensor,
+    output: str,
+    dynamic_size: bool = False,
+) -> None:
+    model.eval()
+    MODEL_DIR.mkdir(exist_ok=True)
+    axes = {input_name: {0: "n", 2: "h", 3: "w"} if dynamic_size else {0: "n"}}
+    torch.onnx.export(
+        model,
+        example,
+        str(MODEL_DIR / name),
+        input_names=[input_name],
+        output_names=[output],
+        dynamic_axes=axes,
+        opset_version=17,
+        dynamo=False,
+    )
+    model.train()
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawTextHelpFormatter
+    )
+    parser.add_argument("model", choices=("detector", "recogniser"))
+    parser.add_argument("--epochs", type=int, default=30)
+    parser.add_argument("--batch", type=int, default=16)
+    parser.add_argument("--threads", type=int, default=2)
+    args = parser.parse_args()
+    torch.manual_seed(0)
+    np.random.seed(0)
+    torch.set_num_threads(args.threads)
+    if args.model == "detector":
+        train_detector(args.epochs, args.batch)
+    else:
+        train_recogniser(args.epochs, args.batch * 2)
