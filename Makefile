@@ -44,8 +44,8 @@ $(TRAIN_VENV)/.installed-stamp:
 	touch $@
 
 train-vision: $(TRAIN_VENV)/.installed-stamp
-	$(TRAIN_VENV)/bin/python training/panel_buttons.py detector
-	$(TRAIN_VENV)/bin/python training/panel_buttons.py recogniser
+	$(TRAIN_VENV)/bin/python training/panel_buttons.py detector --epochs 20
+	$(TRAIN_VENV)/bin/python training/panel_buttons.py recogniser --epochs 6
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

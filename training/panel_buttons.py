@@ -6,7 +6,7 @@ the epoch. `valid/` is never read here: it is what benchmarks/vision_photos.py m
 Needs PyTorch (CPU) and onnx, which the product does not: see training/README.md.
 
     python training/panel_buttons.py detector --epochs 20
-    python training/panel_buttons.py recogniser --epochs 4
+    python training/panel_buttons.py recogniser --epochs 6
 
 Each writes its ONNX file into robot_agent/vision/models/.
 """
@@ -334,23 +334,26 @@ def recogniser_batches(samples: list, batch: int, rng: random.Random):
     return batches
 
 
-def train_recogniser(epochs: int, batch: int) -> None:
+def train_recogniser(epochs: int, batch: int, lr: float) -> None:
+    """Fine-tune the bundled recogniser (its character layer stays as converted)."""
     from onnx2torch import convert
 
     _patch_onnx2torch_slice()
     items = load_train()
     train, held = split(items)
+    # Not resumable from our own export: a second onnx2torch round trip bakes the example
+    # width into the attention reshapes.
     model = convert(label_recogniser_onnx())
-    optimiser = torch.optim.AdamW(model.parameters(), 5e-4, weight_decay=1e-4)
+    optimiser = torch.optim.AdamW(model.parameters(), lr, weight_decay=1e-4)
     ctc = nn.CTCLoss(blank=0, zero_infinity=True)
     rng = random.Random(0)
     best = evaluate_recogniser(model, held)
-    print(f"recogniser before fine-tuning: held-out floor labels read {100 * best:.1f}%")
+    print(f"recogniser at the start: held-out floor labels read {100 * best:.1f}%")
     epoch_batches = [
         recogniser_batches([s for it in train for s in recogniser_samples(it, rng)], batch, rng)
     ]
     schedule = torch.optim.lr_scheduler.OneCycleLR(
-        optimiser, 5e-4, total_steps=epochs * len(epoch_batches[0]) + 50, pct_start=0.1
+        optimiser, lr, total_steps=epochs * len(epoch_batches[0]) + 50, pct_start=0.1
     )
     for epoch in range(epochs):
         model.train()
@@ -456,6 +459,7 @@ if __name__ == "__main__":
     parser.add_argument("--epochs", type=int, default=30)
     parser.add_argument("--batch", type=int, default=16)
     parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--lr", type=float, default=5e-4, help="recogniser: peak learning rate")
     args = parser.parse_args()
     torch.manual_seed(0)
     np.random.seed(0)
@@ -463,4 +467,4 @@ if __name__ == "__main__":
     if args.model == "detector":
         train_detector(args.epochs, args.batch)
     else:
-        train_recogniser(args.epochs, args.batch * 2)
+        train_recogniser(args.epochs, args.batch * 2, args.lr)

@@ -15,7 +15,12 @@ import numpy as np
 import pytest
 import yaml
 
-from robot_agent.vision.button_detector import ButtonDetector, button_crop, decode_detections
+from robot_agent.vision.button_detector import (
+    PANEL_RECOGNISER,
+    ButtonDetector,
+    button_crop,
+    decode_detections,
+)
 from robot_agent.vision.panel import PanelReader
 from robot_agent.vision.settings import VisionSettings
 
@@ -99,7 +104,7 @@ def test_find_floor_button_answers_with_the_button_and_its_read(reader: PanelRea
 
 def test_floor_buttons_are_found_and_seldom_wrong(reader: PanelReader) -> None:
     # These 16 photos are harder than valid/ on average (tiny, worn labels on some): the
-    # reader finds 42 % of their floors with 5 % wrong, against 65 % / 2 % over valid/
+    # reader finds 42 % of their floors with 5 % wrong, against 72 % / 2.3 % over valid/
     # (benchmarks/vision_photos.py). The bounds leave room, and fail if reading breaks.
     counts = _ask_every_floor(reader, mirrored=False)
     queries = sum(counts.values())
@@ -156,3 +161,18 @@ def test_a_button_crop_keeps_a_margin_and_stays_inside_the_frame() -> None:
     frame = np.zeros((100, 100, 3), np.uint8)
     assert button_crop(frame, (40, 40, 20, 10)).shape[:2] == (12, 24)
     assert button_crop(frame, (-5, 90, 20, 20)).shape[:2] == (12, 17)
+
+
+def test_the_panel_recogniser_reads_crops_of_any_width() -> None:
+    """The exported recogniser keeps a dynamic width (an export can bake one in)."""
+    from robot_agent.vision.ocr import OcrEngine
+
+    engine = OcrEngine(model=PANEL_RECOGNISER)
+    crops = []
+    for width in (30, 48, 80, 130):
+        crop = np.full((48, width, 3), 235, np.uint8)
+        cv2.putText(crop, "12", (4, 36), cv2.FONT_HERSHEY_SIMPLEX, 1.0, (20, 20, 20), 3)
+        crops.append(crop)
+    reads = engine.read(crops)
+    assert len(reads) == 4
+    assert any(r.text == "12" for r in reads), reads
