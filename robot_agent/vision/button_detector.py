@@ -105,7 +105,7 @@ class ButtonDetector:
         return self._load().run(None, {"image": detector_input(bgr)})[0][0]
 
     def detect(
-        self, bgr: np.ndarray, min_score: float = 0.2, max_buttons: int = 120
+        self, bgr: np.ndarray, min_score: float = 0.25, max_buttons: int = 120
     ) -> list[tuple[Box, float]]:
         """Button boxes (x, y, w, h) in a BGR frame with the detector's score, best first."""
         return decode_detections(self.maps(bgr), min_score, max_buttons, bgr.shape[:2])

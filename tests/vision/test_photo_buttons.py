@@ -104,7 +104,7 @@ def test_find_floor_button_answers_with_the_button_and_its_read(reader: PanelRea
 
 def test_floor_buttons_are_found_and_seldom_wrong(reader: PanelReader) -> None:
     # These 16 photos are harder than valid/ on average (tiny, worn labels on some): the
-    # reader finds 42 % of their floors with 5 % wrong, against 72 % / 2.3 % over valid/
+    # reader finds 42 % of their floors with 5 % wrong, against 71 % / 2.2 % over valid/
     # (benchmarks/vision_photos.py). The bounds leave room, and fail if reading breaks.
     counts = _ask_every_floor(reader, mirrored=False)
     queries = sum(counts.values())
