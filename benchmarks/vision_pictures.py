@@ -9,12 +9,30 @@ import cv2
 import numpy as np
 
 from robot_agent.vision.entry import detect_entry_button, landmark_mask
-from robot_agent.vision.panel import Layout, PanelReader, PanelStages
+from robot_agent.vision.panel import Layout, PanelMatch, PanelReader, PanelStages
 from robot_agent.vision.render import render_entry_frame, render_panel_frame
 from robot_agent.vision.settings import VisionSettings
 
 REPO = Path(__file__).resolve().parents[1]
 OUT = REPO / "docs" / "vision"
+
+
+def _write_match(image: np.ndarray, floor: str, match: PanelMatch | None, name: str) -> None:
+    """The frame with the answer's box and score drawn on it (unchanged when none)."""
+    result = image.copy()
+    if match is not None:
+        x, y, w, h = match.bbox
+        cv2.rectangle(result, (x, y), (x + w, y + h), (0, 0, 255), 2)
+        cv2.putText(
+            result,
+            f"{floor}: {match.score:.2f}",
+            (x, max(12, y - 4)),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            0.5,
+            (0, 0, 255),
+            1,
+        )
+    cv2.imwrite(str(OUT / name), result)
 
 
 def _panel_pictures(
@@ -52,20 +70,7 @@ def _panel_pictures(
                 1,
             )
     cv2.imwrite(str(OUT / f"{prefix}_5_candidates_ocr.png"), candidates)
-    result = image.copy()
-    if match is not None:
-        x, y, w, h = match.bbox
-        cv2.rectangle(result, (x, y), (x + w, y + h), (0, 0, 255), 2)
-        cv2.putText(
-            result,
-            f"{floor}: {match.score:.2f}",
-            (x, max(12, y - 4)),
-            cv2.FONT_HERSHEY_SIMPLEX,
-            0.5,
-            (0, 0, 255),
-            1,
-        )
-    cv2.imwrite(str(OUT / f"{prefix}_6_match.png"), result)
+    _write_match(image, floor, match, f"{prefix}_6_match.png")
 
 
 def _photo_pictures(reader: PanelReader, image: np.ndarray, floor: str) -> None:
@@ -86,20 +91,7 @@ def _photo_pictures(reader: PanelReader, image: np.ndarray, floor: str) -> None:
         )
     cv2.imwrite(str(OUT / "photo_3_buttons_read.png"), reads)
     match = reader.find_floor_button(image, floor, layout="faces")
-    result = image.copy()
-    if match is not None:
-        x, y, w, h = match.bbox
-        cv2.rectangle(result, (x, y), (x + w, y + h), (0, 0, 255), 2)
-        cv2.putText(
-            result,
-            f"{floor}: {match.score:.2f}",
-            (x, max(12, y - 4)),
-            cv2.FONT_HERSHEY_SIMPLEX,
-            0.5,
-            (0, 0, 255),
-            1,
-        )
-    cv2.imwrite(str(OUT / "photo_4_match.png"), result)
+    _write_match(image, floor, match, "photo_4_match.png")
 
 
 def _entry_specular_pictures(settings: VisionSettings) -> None:

@@ -38,7 +38,11 @@ from robot_agent.vision.button_detector import (  # noqa: E402
     button_crop,
     detector_input,
 )
-from robot_agent.vision.ocr import recogniser_input, recogniser_width  # noqa: E402
+from robot_agent.vision.ocr import (  # noqa: E402
+    ctc_greedy_decode,
+    recogniser_input,
+    recogniser_width,
+)
 
 FLOOR = re.compile(r"^(-?\d{1,3}[A-Z]?|[A-Z]{1,2}\d{0,2}[A-Z]?)$")
 # Labelled boxes that are not buttons: printed text, displays, keyholes, speakers, switches.
@@ -404,14 +408,8 @@ def evaluate_recogniser(model: nn.Module, held: list) -> float:
                     continue
                 crop = button_crop(image, (x, y, bw, bh))
                 width = -(-recogniser_width(crop, REC_MAX_WIDTH) // 16) * 16
-                best = model(torch.from_numpy(recogniser_input(crop, width)[None]))[0]
-                best = best.argmax(dim=1).tolist()
-                text = "".join(
-                    LABEL_ALPHABET[k - 1]
-                    for j, k in enumerate(best)
-                    if k and (j == 0 or k != best[j - 1])
-                )
-                right += text == name
+                probs = model(torch.from_numpy(recogniser_input(crop, width)[None])).numpy()
+                right += ctc_greedy_decode(probs, ["blank", *LABEL_ALPHABET])[0].text == name
                 total += 1
     return right / total
 

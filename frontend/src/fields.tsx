@@ -1,5 +1,6 @@
 // Form fields for the editor tables: a number input that keeps what is typed ("0.", "-")
-// while the model holds numbers (NaN while the text is not a number), and a labelled cell.
+// while the model holds numbers (NaN while the text is not a number), and a labelled cell;
+// and the row a table shows while it has no rows.
 
 import { useEffect, useState } from "preact/hooks";
 
@@ -49,5 +50,16 @@ export function HiddenLabel({ for: id, children }: { for: string; children: prea
     <label for={id} class="sr-only">
       {children}
     </label>
+  );
+}
+
+/** The one row of a table that has nothing to list. */
+export function EmptyRow({ columns, children }: { columns: number; children: preact.ComponentChildren }) {
+  return (
+    <tr>
+      <td colSpan={columns} class="muted">
+        {children}
+      </td>
+    </tr>
   );
 }

@@ -48,6 +48,25 @@ def recogniser_width(crop: np.ndarray, max_width: int) -> int:
     return int(min(max_width, max(REC_HEIGHT, round(REC_HEIGHT * w / max(h, 1)))))
 
 
+def ctc_greedy_decode(probs: np.ndarray, characters: list[str]) -> list[TextRead]:
+    """Greedy CTC decoding of (N, T, C) probabilities; column 0 is the blank.
+
+    The score is the mean probability of the characters kept.
+    """
+    reads = []
+    for sequence, confidence in zip(probs.argmax(axis=2), probs.max(axis=2), strict=True):
+        chars: list[str] = []
+        scores: list[float] = []
+        previous = -1
+        for k, p in zip(sequence, confidence, strict=True):
+            if k != previous and k != 0:
+                chars.append(characters[int(k)])
+                scores.append(float(p))
+            previous = k
+        reads.append(TextRead("".join(chars), float(np.mean(scores)) if scores else 0.0))
+    return reads
+
+
 class OcrEngine:
     """rapidocr's recogniser (and, on demand, its detector), loaded lazily and thread-safely.
 
@@ -66,7 +85,7 @@ class OcrEngine:
         self._ocr = None
         self._rec_session = None
         self._allowed: np.ndarray | None = None
-        self._characters: list[str] = []
+        self._label_characters: list[str] = []  # column i of the restricted output
         self.max_width = max_width
         self.batch_size = batch_size
 
@@ -86,8 +105,8 @@ class OcrEngine:
             else:
                 characters, session = _load_recogniser(self.model)
             allowed = [0] + [i for i, ch in enumerate(characters) if ch in LABEL_CHARACTERS]
-            self._characters = characters
             self._allowed = np.array(allowed, dtype=np.int64)
+            self._label_characters = [characters[i] for i in allowed]
             self._ocr = ocr
             self._rec_session = session
 
@@ -119,21 +138,7 @@ class OcrEngine:
     def _decode(self, probs: np.ndarray) -> list[TextRead]:
         """Greedy CTC decoding restricted to label characters."""
         assert self._allowed is not None
-        restricted = probs[:, :, self._allowed]
-        best = restricted.argmax(axis=2)
-        best_prob = restricted.max(axis=2)
-        reads = []
-        for sequence, confidence in zip(best, best_prob, strict=True):
-            chars: list[str] = []
-            scores: list[float] = []
-            previous = -1
-            for k, p in zip(sequence, confidence, strict=True):
-                if k != previous and k != 0:
-                    chars.append(self._characters[int(self._allowed[k])])
-                    scores.append(float(p))
-                previous = k
-            reads.append(TextRead("".join(chars), float(np.mean(scores)) if scores else 0.0))
-        return reads
+        return ctc_greedy_decode(probs[:, :, self._allowed], self._label_characters)
 
     def detect(self, bgr: np.ndarray) -> list[np.ndarray]:
         """Text boxes (4x2 corner arrays) from rapidocr's detector, for whole-image search."""

@@ -175,6 +175,20 @@ def _landmark(stack: Stack, floor: int, landmark_id: int) -> dict:
     return next(lm for lm in f["landmarks"] if lm["id"] == landmark_id)
 
 
+def _save_map(page: Page, stack: Stack, note: str, before: set[int]) -> int:
+    """Save the editor's map with `note`; the new version, checked to be stored as mara's."""
+    page.get_by_label("Version note").fill(note)
+    page.get_by_role("button", name="Save map").click()
+    saved = page.get_by_test_id("save-result")
+    expect(saved).to_have_text(re.compile(r"Saved map version \d+\."))
+    version = int(re.search(r"\d+", saved.inner_text()).group())  # type: ignore[union-attr]
+
+    versions = {v["version"]: v for v in stack.api("GET", "/map/versions")}
+    assert version not in before and version in versions
+    assert versions[version]["created_by"] == "mara"
+    return version
+
+
 def test_map_editor_enters_five_measurements_and_saves(stack: Stack, page: Page) -> None:
     before = {v["version"] for v in stack.api("GET", "/map/versions")}
     origin = _landmark(stack, 2, 2101)
@@ -210,15 +224,7 @@ def test_map_editor_enters_five_measurements_and_saves(stack: Stack, page: Page)
         measured = page.locator(f"[data-testid=measurements-table] tr[data-row='{r}']")
         expect(measured).to_have_attribute("data-bad", "false")
 
-    page.get_by_label("Version note").fill("five landmarks surveyed in the browser")
-    page.get_by_role("button", name="Save map").click()
-    saved = page.get_by_test_id("save-result")
-    expect(saved).to_have_text(re.compile(r"Saved map version \d+\."))
-    version = int(re.search(r"\d+", saved.inner_text()).group())  # type: ignore[union-attr]
-
-    versions = {v["version"]: v for v in stack.api("GET", "/map/versions")}
-    assert version not in before and version in versions
-    assert versions[version]["created_by"] == "mara"
+    version = _save_map(page, stack, "five landmarks surveyed in the browser", before)
     assert _landmark(stack, 2, 2905)["x"] == pytest.approx(expected[2905][0], abs=1e-3)
     stack.wait_for(
         lambda: all(r["map_version"] == version for r in stack.api("GET", "/robots")), timeout=30
@@ -300,15 +306,7 @@ def test_csv_import_saves_a_new_version_with_its_measurements(
     added = page.locator("[data-testid=computed-positions] tr[data-landmark-id='2950']")
     expect(added.get_by_test_id("pos-x")).to_have_text(f"{origin['x'] + 0.3:.3f}")
 
-    page.get_by_label("Version note").fill("survey sheet imported in the browser")
-    page.get_by_role("button", name="Save map").click()
-    saved = page.get_by_test_id("save-result")
-    expect(saved).to_have_text(re.compile(r"Saved map version \d+\."))
-    version = int(re.search(r"\d+", saved.inner_text()).group())  # type: ignore[union-attr]
-
-    versions = {v["version"]: v for v in stack.api("GET", "/map/versions")}
-    assert version not in before and version in versions
-    assert versions[version]["created_by"] == "mara"
+    version = _save_map(page, stack, "survey sheet imported in the browser", before)
     building = stack.api("GET", f"/map/versions/{version}")["building"]
     stored = {
         f["number"]: {(m["from_id"], m["to_id"], m["dx"], m["dy"]) for m in f["measurements"]}

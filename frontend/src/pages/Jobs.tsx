@@ -6,6 +6,7 @@ import { api, can, errorMessage, type Session } from "../api.ts";
 import { mergeJobs, useLive } from "../live.ts";
 import { ACTIVE_JOB_STATUSES, JOB_STATUSES, type Job, type Station } from "../types.ts";
 import { ConfirmButton } from "../confirm.tsx";
+import { EmptyRow } from "../fields.tsx";
 import { floorLabel, focusLater, formatTime, useApi, useEscape, useMap } from "../util.ts";
 
 type StationIndex = Map<string, Station>;
@@ -314,11 +315,7 @@ export function JobsPage({ session }: { session: Session }) {
                   </tr>
                 ))}
                 {!jobs.length && (
-                  <tr>
-                    <td colSpan={8} class="muted">
-                      No jobs.
-                    </td>
-                  </tr>
+                  <EmptyRow columns={8}>No jobs.</EmptyRow>
                 )}
               </tbody>
             </table>

@@ -7,6 +7,7 @@ import { useCallback, useEffect, useState } from "preact/hooks";
 import { api, type Session } from "../api.ts";
 import { mergeElevators, mergeRobots, useLive, type LiveState } from "../live.ts";
 import type { Battery, ElevatorState, Robot, RobotEvent } from "../types.ts";
+import { EmptyRow } from "../fields.tsx";
 import { focusLater, formatTime, useApi, useEscape, useMap } from "../util.ts";
 
 /** The robot's elevator lease, else its place in an elevator's queue. */
@@ -60,11 +61,7 @@ function ElevatorsCard({ live }: { live: LiveState }) {
               </tr>
             ))}
             {!elevators.length && (
-              <tr>
-                <td colSpan={4} class="muted">
-                  No elevators in the map.
-                </td>
-              </tr>
+              <EmptyRow columns={4}>No elevators in the map.</EmptyRow>
             )}
           </tbody>
         </table>
@@ -218,11 +215,7 @@ export function RobotsPage(_props: { session: Session }) {
                   </tr>
                 ))}
                 {!robots.length && (
-                  <tr>
-                    <td colSpan={10} class="muted">
-                      No robots known yet.
-                    </td>
-                  </tr>
+                  <EmptyRow columns={10}>No robots known yet.</EmptyRow>
                 )}
               </tbody>
             </table>
