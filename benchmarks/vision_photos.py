@@ -79,7 +79,7 @@ def main(
     # the sweep's) come from the same reads, so the rows differ only by the cut.
     cuts = [settings.photo_min_score]
     if sweep:
-        cuts = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]
+        cuts = sorted({0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, *cuts})
     ours = {cut: {"hit": 0, "wrong": 0, "miss": 0} for cut in cuts}
     counts = {"hit": 0, "wrong": 0, "miss": 0}
     elapsed = {"ours": 0.0, "whole-image OCR": 0.0}
@@ -116,12 +116,12 @@ def main(
                 counts[_score(box.mean(axis=0), wanted, boxes, w, h)] += 1
     print(f"real photographs: {split}/, {len(items)} images, {queries} floor-button queries")
     print("(Elevator Button Recognition v1, sun-moon-university, Roboflow Universe, CC BY 4.0)")
-    print(f"{'method':24}{'hit':>8}{'wrong btn':>11}{'ms/image':>10}")
+    print(f"{'method':24}{'hit':>8}{'wrong btn':>11}{'ms/image':>10}  (hit, wrong buttons)")
 
     def row(name: str, hit: int, wrong: int, seconds: float) -> None:
         print(
-            f"{name:24}{100 * hit / queries:7.1f}%{100 * wrong / queries:10.1f}%"
-            f"{1000 * seconds / len(items):10.0f}"
+            f"{name:24}{100 * hit / queries:7.1f}%{100 * wrong / queries:10.2f}%"
+            f"{1000 * seconds / len(items):10.0f}  ({hit}, {wrong})"
         )
 
     for cut, c in ours.items():

@@ -232,6 +232,8 @@ def evaluate_detector(model: nn.Module, held: list) -> float:
 LABEL_ALPHABET = "0123456789ABCDEFGHIJKLMNOPQRSTUVWXYZ-"
 REC_WIDTH = 96  # the exported model's example input width (its width is dynamic)
 REC_MAX_WIDTH = 128  # as the OCR engine's max_width
+CHECKPOINT_DIR = REPO / "training" / "checkpoints"  # not committed
+RECOGNISER_CHECKPOINT = CHECKPOINT_DIR / "panel_label_recogniser.pt"
 
 
 def bundled_recogniser() -> Path:
@@ -286,8 +288,21 @@ def label_recogniser_onnx() -> onnx.ModelProto:  # noqa: F821
     return model
 
 
-def _patch_onnx2torch_slice() -> None:
-    """onnx2torch indexes with a list, which newer PyTorch reads as a tensor index."""
+def _prepare_onnx2torch() -> None:
+    """Make onnx2torch importable and correct for the recogniser.
+
+    onnx2torch imports torchvision for NMS and RoiAlign, which the recogniser does not use;
+    the torchvision wheel on PyPI may not load beside the CPU build of torch, so an empty
+    module stands in when it fails. And onnx2torch's Slice indexes with a list, which newer
+    PyTorch reads as a tensor index."""
+    import types
+
+    try:
+        import torchvision  # noqa: F401
+    except (ImportError, RuntimeError):
+        for name in ("torchvision", "torchvision.ops"):
+            sys.modules[name] = types.ModuleType(name)
+        sys.modules["torchvision.ops"].roi_align = None
     from onnx2torch.node_converters import slice as onnx_slice
 
     def do_slice(x, flip_dims, pos_axes_slices, neg_axes_slices):
@@ -305,7 +320,7 @@ def _patch_onnx2torch_slice() -> None:
 def recogniser_samples(item, rng: random.Random) -> list[tuple[np.ndarray, list[int]]]:
     """Inputs of one image as the panel reader cuts them from detector boxes (jittered):
     floor buttons with their label, other buttons and displays with no text. Each input
-    is as wide as inference makes it (a multiple of 16), so batches group by width."""
+    is as wide as inference makes it (`recogniser_width`), so batches group by width."""
     image, boxes = item
     image = photometric(image, rng)
     out = []
@@ -320,7 +335,7 @@ def recogniser_samples(item, rng: random.Random) -> list[tuple[np.ndarray, list[
             bh * rng.uniform(0.9, 1.15),
         )
         crop = button_crop(image, box)
-        width = -(-recogniser_width(crop, REC_MAX_WIDTH) // 16) * 16
+        width = recogniser_width(crop, REC_MAX_WIDTH)
         out.append((recogniser_input(crop, width), target))
     return out
 
@@ -338,16 +353,19 @@ def recogniser_batches(samples: list, batch: int, rng: random.Random):
     return batches
 
 
-def train_recogniser(epochs: int, batch: int, lr: float) -> None:
+def train_recogniser(epochs: int, batch: int, lr: float, resume: bool = False) -> None:
     """Fine-tune the bundled recogniser (its character layer stays as converted)."""
+    _prepare_onnx2torch()
     from onnx2torch import convert
 
-    _patch_onnx2torch_slice()
     items = load_train()
     train, held = split(items)
-    # Not resumable from our own export: a second onnx2torch round trip bakes the example
-    # width into the attention reshapes.
+    # The graph is always converted from the bundled file: a second onnx2torch round trip
+    # of our own export bakes the example width into the attention reshapes. `resume`
+    # loads the weights the last export saved beside it.
     model = convert(label_recogniser_onnx())
+    if resume:
+        model.load_state_dict(torch.load(RECOGNISER_CHECKPOINT))
     optimiser = torch.optim.AdamW(model.parameters(), lr, weight_decay=1e-4)
     ctc = nn.CTCLoss(blank=0, zero_infinity=True)
     rng = random.Random(0)
@@ -407,7 +425,7 @@ def evaluate_recogniser(model: nn.Module, held: list) -> float:
                 if not FLOOR.match(name) or min(bw, bh) < 4:
                     continue
                 crop = button_crop(image, (x, y, bw, bh))
-                width = -(-recogniser_width(crop, REC_MAX_WIDTH) // 16) * 16
+                width = recogniser_width(crop, REC_MAX_WIDTH)
                 probs = model(torch.from_numpy(recogniser_input(crop, width)[None])).numpy()
                 right += ctc_greedy_decode(probs, ["blank", *LABEL_ALPHABET])[0].text == name
                 total += 1
@@ -415,8 +433,11 @@ def evaluate_recogniser(model: nn.Module, held: list) -> float:
 
 
 def export_recogniser(model: nn.Module) -> None:
+    """The ONNX file the product reads, and the PyTorch weights a later run resumes from."""
     import onnx
 
+    CHECKPOINT_DIR.mkdir(exist_ok=True)
+    torch.save(model.state_dict(), RECOGNISER_CHECKPOINT)
     path = PANEL_RECOGNISER
     export(model, path.name, "x", torch.zeros(1, 3, 48, REC_WIDTH), "probs", True)
     exported = onnx.load(str(path))
@@ -458,6 +479,9 @@ if __name__ == "__main__":
     parser.add_argument("--batch", type=int, default=16)
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--lr", type=float, default=5e-4, help="recogniser: peak learning rate")
+    parser.add_argument(
+        "--resume", action="store_true", help=f"recogniser: start from {RECOGNISER_CHECKPOINT}"
+    )
     args = parser.parse_args()
     torch.manual_seed(0)
     np.random.seed(0)
@@ -465,4 +489,4 @@ if __name__ == "__main__":
     if args.model == "detector":
         train_detector(args.epochs, args.batch)
     else:
-        train_recogniser(args.epochs, args.batch * 2, args.lr)
+        train_recogniser(args.epochs, args.batch * 2, args.lr, args.resume)

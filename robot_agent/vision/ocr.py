@@ -43,9 +43,11 @@ def recogniser_input(crop: np.ndarray, width: int) -> np.ndarray:
 
 
 def recogniser_width(crop: np.ndarray, max_width: int) -> int:
-    """The input width a crop keeps its aspect ratio in (at least square, at most max_width)."""
+    """The input width a crop is read at: its aspect ratio kept (at least square, at most
+    max_width), rounded up to a multiple of 16 so that batches share a few ONNX shapes."""
     h, w = crop.shape[:2]
-    return int(min(max_width, max(REC_HEIGHT, round(REC_HEIGHT * w / max(h, 1)))))
+    width = int(min(max_width, max(REC_HEIGHT, round(REC_HEIGHT * w / max(h, 1)))))
+    return -(-width // 16) * 16
 
 
 def ctc_greedy_decode(probs: np.ndarray, characters: list[str]) -> list[TextRead]:
@@ -121,18 +123,20 @@ class OcrEngine:
             return []
         self._load()
         assert self._rec_session is not None and self._allowed is not None
-        widths = [recogniser_width(c, self.max_width) for c in crops]
-        order = np.argsort(widths, kind="stable")
+        # Crops batch only with crops of their own input width, as in training: a crop
+        # padded far beyond its width reads worse (about 1 % fewer floor buttons).
+        groups: dict[int, list[int]] = {}
+        for i, crop in enumerate(crops):
+            groups.setdefault(recogniser_width(crop, self.max_width), []).append(i)
         results: list[TextRead | None] = [None] * len(crops)
-        for start in range(0, len(crops), self.batch_size):
-            chunk = order[start : start + self.batch_size]
-            # Round the batch width up to a multiple of 16 to reuse ONNX shapes.
-            width = -(-max(widths[i] for i in chunk) // 16) * 16
-            batch = np.stack([recogniser_input(crops[i], width) for i in chunk])
-            with self._run_lock:
-                probs = self._rec_session(batch)
-            for i, read in zip(chunk, self._decode(probs), strict=True):
-                results[i] = read
+        for width, members in sorted(groups.items()):
+            for start in range(0, len(members), self.batch_size):
+                chunk = members[start : start + self.batch_size]
+                batch = np.stack([recogniser_input(crops[i], width) for i in chunk])
+                with self._run_lock:
+                    probs = self._rec_session(batch)
+                for i, read in zip(chunk, self._decode(probs), strict=True):
+                    results[i] = read
         return [r for r in results if r is not None]
 
     def _decode(self, probs: np.ndarray) -> list[TextRead]:

@@ -176,3 +176,20 @@ def test_the_panel_recogniser_reads_crops_of_any_width() -> None:
     reads = engine.read(crops)
     assert len(reads) == 4
     assert any(r.text == "12" for r in reads), reads
+
+
+def test_a_crop_reads_the_same_alone_and_beside_wider_crops() -> None:
+    """Crops batch only with crops of their own input width (as in training), so a
+    narrow crop is not padded out to its neighbour's width."""
+    from robot_agent.vision.ocr import OcrEngine, recogniser_width
+
+    engine = OcrEngine(model=PANEL_RECOGNISER)
+    _, image, boxes = PHOTOS[0]
+    _, x0, y0, x1, y1 = next(b for b in boxes if FLOOR.match(b[0]))
+    narrow = button_crop(image, (x0, y0, x1 - x0, y1 - y0))
+    wide = cv2.resize(narrow, None, fx=3.0, fy=1.0)
+    assert recogniser_width(wide, 128) > recogniser_width(narrow, 128)
+    alone = engine.read([narrow])[0]
+    beside = engine.read([wide, narrow, wide])[1]
+    assert beside.text == alone.text
+    assert beside.score == pytest.approx(alone.score, abs=1e-5)
