@@ -371,24 +371,23 @@ def train_recogniser(epochs: int, batch: int, lr: float, resume: bool = False) -
     rng = random.Random(0)
     best = evaluate_recogniser(model, held)
     print(f"recogniser at the start: held-out floor labels read {100 * best:.1f}%")
-    epoch_batches = [
-        recogniser_batches([s for it in train for s in recogniser_samples(it, rng)], batch, rng)
-    ]
+
+    def epoch_batches() -> list:  # freshly jittered crops each epoch
+        return recogniser_batches(
+            [s for it in train for s in recogniser_samples(it, rng)], batch, rng
+        )
+
+    batches = epoch_batches()  # the first epoch's, whose count sets the schedule's length
     schedule = torch.optim.lr_scheduler.OneCycleLR(
-        optimiser, lr, total_steps=epochs * len(epoch_batches[0]) + 50, pct_start=0.1
+        optimiser, lr, total_steps=epochs * len(batches) + 50, pct_start=0.1
     )
     for epoch in range(epochs):
         model.train()
         for module in model.modules():  # keep the pretrained normalisation statistics
             if isinstance(module, nn.BatchNorm2d | nn.BatchNorm1d):
                 module.eval()
-        batches = (
-            epoch_batches.pop()
-            if epoch_batches
-            else recogniser_batches(
-                [s for it in train for s in recogniser_samples(it, rng)], batch, rng
-            )
-        )
+        if epoch > 0:
+            batches = epoch_batches()
         start, total = time.time(), 0.0
         for chunk in batches:
             x = torch.from_numpy(np.stack([c for c, _ in chunk]))

@@ -97,11 +97,11 @@ class OcrEngine:
         with self._lock:
             if self._rec_session is not None:
                 return
-            from rapidocr import RapidOCR  # heavy import, only when OCR is needed
-
-            ocr = RapidOCR(params={"Global.log_level": "error"})
             if self.model is None:
-                recogniser = ocr._load_rec_model()  # rapidocr's own lazy loader (thread-safe)
+                from rapidocr import RapidOCR  # heavy import (~0.8 s), only when it is needed
+
+                self._ocr = RapidOCR(params={"Global.log_level": "error"})
+                recogniser = self._ocr._load_rec_model()  # rapidocr's lazy loader (thread-safe)
                 characters = list(recogniser.postprocess_op.character)
                 session = recogniser.session
             else:
@@ -109,7 +109,6 @@ class OcrEngine:
             allowed = [0] + [i for i, ch in enumerate(characters) if ch in LABEL_CHARACTERS]
             self._allowed = np.array(allowed, dtype=np.int64)
             self._label_characters = [characters[i] for i in allowed]
-            self._ocr = ocr
             self._rec_session = session
 
     def warm_up(self) -> None:
@@ -144,21 +143,25 @@ class OcrEngine:
         assert self._allowed is not None
         return ctc_greedy_decode(probs[:, :, self._allowed], self._label_characters)
 
+    def _pipeline(self):
+        """rapidocr's whole pipeline; only an engine on its bundled recogniser has it."""
+        self._load()
+        if self._ocr is None:
+            raise RuntimeError(f"rapidocr's pipeline does not run with recogniser {self.model}")
+        return self._ocr
+
     def detect(self, bgr: np.ndarray) -> list[np.ndarray]:
         """Text boxes (4x2 corner arrays) from rapidocr's detector, for whole-image search."""
-        self._load()
-        assert self._ocr is not None
-        detector = self._ocr._load_det_model()
+        detector = self._pipeline()._load_det_model()
         with self._run_lock:
             result = detector(bgr)
         return [] if result.boxes is None else list(result.boxes)
 
     def read_whole_image(self, bgr: np.ndarray) -> list[tuple[np.ndarray, TextRead]]:
         """The baseline: rapidocr's full pipeline (detect, classify, recognise) on the image."""
-        self._load()
-        assert self._ocr is not None
+        pipeline = self._pipeline()
         with self._run_lock:
-            result = self._ocr(bgr)
+            result = pipeline(bgr)
         if not getattr(result, "txts", None):
             return []
         return [
