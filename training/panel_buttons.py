@@ -231,7 +231,11 @@ def evaluate_detector(model: nn.Module, held: list) -> float:
 
 LABEL_ALPHABET = "0123456789ABCDEFGHIJKLMNOPQRSTUVWXYZ-"
 REC_WIDTH = 96  # the exported model's example input width (its width is dynamic)
-REC_MAX_WIDTH = 128  # as the OCR engine's max_width
+# How crops are shaped for the recogniser: widened by REC_STRETCH (the committed model:
+# 1, aspect kept), at most REC_MAX_WIDTH wide. Both go into the exported file's metadata,
+# which the OCR engine follows, so a model trained otherwise is read as it was trained.
+REC_STRETCH = 1.0
+REC_MAX_WIDTH = 128
 CHECKPOINT_DIR = REPO / "training" / "checkpoints"  # not committed
 RECOGNISER_CHECKPOINT = CHECKPOINT_DIR / "panel_label_recogniser.pt"
 
@@ -335,8 +339,8 @@ def recogniser_samples(item, rng: random.Random) -> list[tuple[np.ndarray, list[
             bh * rng.uniform(0.9, 1.15),
         )
         crop = button_crop(image, box)
-        width = recogniser_width(crop, REC_MAX_WIDTH)
-        out.append((recogniser_input(crop, width), target))
+        width = recogniser_width(crop, REC_MAX_WIDTH, REC_STRETCH)
+        out.append((recogniser_input(crop, width, REC_STRETCH), target))
     return out
 
 
@@ -353,8 +357,11 @@ def recogniser_batches(samples: list, batch: int, rng: random.Random):
     return batches
 
 
-def train_recogniser(epochs: int, batch: int, lr: float, resume: bool = False) -> None:
-    """Fine-tune the bundled recogniser (its character layer stays as converted)."""
+def train_recogniser(
+    epochs: int, batch: int, lr: float, resume: bool = False, clip_norm: float = 0.0
+) -> None:
+    """Fine-tune the bundled recogniser (its character layer stays as converted); with
+    `clip_norm`, gradients are clipped to that norm (wide inputs need it, see README)."""
     _prepare_onnx2torch()
     from onnx2torch import convert
 
@@ -399,6 +406,8 @@ def train_recogniser(epochs: int, batch: int, lr: float, resume: bool = False) -
             loss = ctc(log_probs, targets, steps_in, lengths)
             optimiser.zero_grad()
             loss.backward()
+            if clip_norm > 0:
+                nn.utils.clip_grad_norm_(model.parameters(), clip_norm)
             optimiser.step()
             if schedule.last_epoch + 1 < schedule.total_steps:
                 schedule.step()
@@ -424,8 +433,9 @@ def evaluate_recogniser(model: nn.Module, held: list) -> float:
                 if not FLOOR.match(name) or min(bw, bh) < 4:
                     continue
                 crop = button_crop(image, (x, y, bw, bh))
-                width = recogniser_width(crop, REC_MAX_WIDTH)
-                probs = model(torch.from_numpy(recogniser_input(crop, width)[None])).numpy()
+                width = recogniser_width(crop, REC_MAX_WIDTH, REC_STRETCH)
+                x = recogniser_input(crop, width, REC_STRETCH)
+                probs = model(torch.from_numpy(x[None])).numpy()
                 right += ctc_greedy_decode(probs, ["blank", *LABEL_ALPHABET])[0].text == name
                 total += 1
     return right / total
@@ -440,8 +450,13 @@ def export_recogniser(model: nn.Module) -> None:
     path = PANEL_RECOGNISER
     export(model, path.name, "x", torch.zeros(1, 3, 48, REC_WIDTH), "probs", True)
     exported = onnx.load(str(path))
-    entry = exported.metadata_props.add()
-    entry.key, entry.value = "character", "\n".join(LABEL_ALPHABET)
+    for key, value in (
+        ("character", "\n".join(LABEL_ALPHABET)),
+        ("stretch", str(REC_STRETCH)),
+        ("max_width", str(REC_MAX_WIDTH)),
+    ):
+        entry = exported.metadata_props.add()
+        entry.key, entry.value = key, value
     onnx.save(exported, str(path))
 
 
@@ -479,13 +494,23 @@ if __name__ == "__main__":
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--lr", type=float, default=5e-4, help="recogniser: peak learning rate")
     parser.add_argument(
+        "--stretch", type=float, default=REC_STRETCH, help="recogniser: crop widening"
+    )
+    parser.add_argument(
+        "--max-width", type=int, default=REC_MAX_WIDTH, help="recogniser: widest input"
+    )
+    parser.add_argument(
+        "--clip-norm", type=float, default=0.0, help="recogniser: gradient clipping (0: none)"
+    )
+    parser.add_argument(
         "--resume", action="store_true", help=f"recogniser: start from {RECOGNISER_CHECKPOINT}"
     )
     args = parser.parse_args()
     torch.manual_seed(0)
     np.random.seed(0)
     torch.set_num_threads(args.threads)
+    REC_STRETCH, REC_MAX_WIDTH = args.stretch, args.max_width
     if args.model == "detector":
         train_detector(args.epochs, args.batch)
     else:
-        train_recogniser(args.epochs, args.batch * 2, args.lr, args.resume)
+        train_recogniser(args.epochs, args.batch * 2, args.lr, args.resume, args.clip_norm)

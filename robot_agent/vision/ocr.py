@@ -9,7 +9,7 @@ never wins over a digit. The text detector is loaded only if a caller asks for i
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,10 +29,13 @@ class TextRead:
     score: float
 
 
-def recogniser_input(crop: np.ndarray, width: int) -> np.ndarray:
-    """One crop (BGR or grey) as the recogniser's (3, 48, width) input, padded on the right."""
+def recogniser_input(crop: np.ndarray, width: int, stretch: float = 1.0) -> np.ndarray:
+    """One crop (BGR or grey) as the recogniser's (3, 48, width) input, padded on the right.
+
+    `stretch` widens the crop by that factor (the recogniser's convention, see `OcrEngine`).
+    """
     h, w = crop.shape[:2]
-    resized_w = int(min(width, max(8, round(REC_HEIGHT * w / max(h, 1)))))
+    resized_w = int(min(width, max(8, round(stretch * REC_HEIGHT * w / max(h, 1)))))
     if crop.ndim == 2:
         crop = cv2.cvtColor(crop, cv2.COLOR_GRAY2BGR)
     resized = cv2.resize(crop, (resized_w, REC_HEIGHT), interpolation=cv2.INTER_LINEAR)
@@ -42,11 +45,12 @@ def recogniser_input(crop: np.ndarray, width: int) -> np.ndarray:
     return out
 
 
-def recogniser_width(crop: np.ndarray, max_width: int) -> int:
-    """The input width a crop is read at: its aspect ratio kept (at least square, at most
-    max_width), rounded up to a multiple of 16 so that batches share a few ONNX shapes."""
+def recogniser_width(crop: np.ndarray, max_width: int, stretch: float = 1.0) -> int:
+    """The input width a crop is read at: its aspect ratio times `stretch` (at least square,
+    at most max_width), rounded up to a multiple of 16 so that batches share a few ONNX
+    shapes."""
     h, w = crop.shape[:2]
-    width = int(min(max_width, max(REC_HEIGHT, round(REC_HEIGHT * w / max(h, 1)))))
+    width = int(min(max_width, max(REC_HEIGHT, round(stretch * REC_HEIGHT * w / max(h, 1)))))
     return -(-width // 16) * 16
 
 
@@ -76,6 +80,8 @@ class OcrEngine:
     the rapidocr wheel, so nothing is downloaded. With `model`, the recogniser is that
     ONNX file instead (same input and output form; its characters in the file's
     `character` metadata, one per line), e.g. the one fine-tuned on panel photographs.
+    Such a file may also say how it reads crops: metadata `stretch` (crops widened by
+    that factor, as it was trained) and `max_width` (its widest input).
     """
 
     def __init__(
@@ -89,6 +95,7 @@ class OcrEngine:
         self._allowed: np.ndarray | None = None
         self._label_characters: list[str] = []  # column i of the restricted output
         self.max_width = max_width
+        self.stretch = 1.0
         self.batch_size = batch_size
 
     def _load(self) -> None:
@@ -105,7 +112,9 @@ class OcrEngine:
                 characters = list(recogniser.postprocess_op.character)
                 session = recogniser.session
             else:
-                characters, session = _load_recogniser(self.model)
+                characters, session, form = _load_recogniser(self.model)
+                self.stretch = form.get("stretch", self.stretch)
+                self.max_width = int(form.get("max_width", self.max_width))
             allowed = [0] + [i for i, ch in enumerate(characters) if ch in LABEL_CHARACTERS]
             self._allowed = np.array(allowed, dtype=np.int64)
             self._label_characters = [characters[i] for i in allowed]
@@ -126,12 +135,13 @@ class OcrEngine:
         # padded far beyond its width reads worse (about 1 % fewer floor buttons).
         groups: dict[int, list[int]] = {}
         for i, crop in enumerate(crops):
-            groups.setdefault(recogniser_width(crop, self.max_width), []).append(i)
+            width = recogniser_width(crop, self.max_width, self.stretch)
+            groups.setdefault(width, []).append(i)
         results: list[TextRead | None] = [None] * len(crops)
         for width, members in sorted(groups.items()):
             for start in range(0, len(members), self.batch_size):
                 chunk = members[start : start + self.batch_size]
-                batch = np.stack([recogniser_input(crops[i], width) for i in chunk])
+                batch = np.stack([recogniser_input(crops[i], width, self.stretch) for i in chunk])
                 with self._run_lock:
                     probs = self._rec_session(batch)
                 for i, read in zip(chunk, self._decode(probs), strict=True):
@@ -170,16 +180,38 @@ class OcrEngine:
         ]
 
 
-def _load_recogniser(path: Path) -> tuple[list[str], Callable[[np.ndarray], np.ndarray]]:
-    """(characters with the CTC blank first, batch -> probabilities) of a recogniser file."""
+def _load_recogniser(
+    path: Path,
+) -> tuple[list[str], Callable[[np.ndarray], np.ndarray], dict[str, float]]:
+    """(characters with the CTC blank first, batch -> probabilities, input form) of a
+    recogniser file; the input form holds its `stretch` and `max_width`, where it says."""
     import onnxruntime as ort
 
     options = ort.SessionOptions()
     options.log_severity_level = 3
     session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
-    characters = session.get_modelmeta().custom_metadata_map["character"].splitlines()
+    meta = session.get_modelmeta().custom_metadata_map
+    if "character" not in meta:
+        raise ValueError(f"{path}: no 'character' metadata (the recogniser's characters)")
     name = session.get_inputs()[0].name
-    return ["blank", *characters], lambda batch: session.run(None, {name: batch})[0]
+    run = lambda batch: session.run(None, {name: batch})[0]  # noqa: E731
+    return ["blank", *meta["character"].splitlines()], run, recogniser_form(meta, path)
+
+
+def recogniser_form(meta: Mapping[str, str], source: Path | str) -> dict[str, float]:
+    """How a recogniser file reads crops: its `stretch` and `max_width` metadata, where
+    present, as numbers; a ValueError naming `source` and the key if one is malformed."""
+    form: dict[str, float] = {}
+    for key, high in (("stretch", 8.0), ("max_width", 1024.0)):
+        if key not in meta:
+            continue
+        try:
+            form[key] = float(meta[key])
+        except ValueError:
+            raise ValueError(f"{source}: metadata {key}={meta[key]!r} is not a number") from None
+        if not 0 < form[key] <= high:
+            raise ValueError(f"{source}: metadata {key}={meta[key]} is not in (0, {high:g}]")
+    return form
 
 
 _shared: dict[Path | None, OcrEngine] = {}

@@ -193,3 +193,37 @@ def test_a_crop_reads_the_same_alone_and_beside_wider_crops() -> None:
     beside = engine.read([wide, narrow, wide])[1]
     assert beside.text == alone.text
     assert beside.score == pytest.approx(alone.score, abs=1e-5)
+
+
+def test_a_stretched_recogniser_input_is_wider_by_the_stretch() -> None:
+    from robot_agent.vision.ocr import recogniser_input, recogniser_width
+
+    crop = np.full((24, 24, 3), 200, np.uint8)  # square: 48 x 48 unstretched
+    assert recogniser_width(crop, 160) == 48
+    assert recogniser_width(crop, 160, stretch=2.0) == 96
+    assert recogniser_width(crop, 80, stretch=2.0) == 80  # never past max_width
+    filled = recogniser_input(crop, 96, stretch=2.0)
+    assert filled.shape == (3, 48, 96)
+    assert np.all(filled[:, :, :96] != 0.0)  # the crop fills all 96 columns, no padding
+    assert np.all(recogniser_input(crop, 96)[:, :, 48:] == 0.0)  # unstretched: 48 padded
+
+
+def test_a_recogniser_file_says_how_it_reads_and_bad_metadata_is_named() -> None:
+    from robot_agent.vision.ocr import OcrEngine, recogniser_form
+
+    assert recogniser_form({"character": "1"}, "m.onnx") == {}
+    assert recogniser_form({"stretch": "2", "max_width": "160"}, "m.onnx") == {
+        "stretch": 2.0,
+        "max_width": 160.0,
+    }
+    with pytest.raises(ValueError, match=r"m\.onnx: metadata stretch='wide' is not a number"):
+        recogniser_form({"stretch": "wide"}, "m.onnx")
+    with pytest.raises(ValueError, match="max_width=0"):
+        recogniser_form({"max_width": "0"}, "m.onnx")
+    engine = OcrEngine(model=PANEL_RECOGNISER)
+    engine.warm_up()
+    import onnxruntime as ort
+
+    meta = ort.InferenceSession(str(PANEL_RECOGNISER)).get_modelmeta().custom_metadata_map
+    assert engine.stretch == float(meta.get("stretch", 1.0))
+    assert engine.max_width == int(float(meta.get("max_width", 128)))
