@@ -125,7 +125,6 @@ class RobotAgent:
 
     async def _session(self, ws: ClientConnection) -> None:
         self.ws = ws
-        active = [self.transport.job_id] if self.transport else []
         version = self.current_map.version if self.current_map else None
         await self.send(
             p.Hello(
@@ -133,7 +132,7 @@ class RobotAgent:
                 robot_id=self.settings.robot_id,
                 agent_version=AGENT_VERSION,
                 map_version=version,
-                active_jobs=active,
+                active_jobs=self.open_jobs(),
             )
         )
         # Hard state survives the reconnect: resend what was never acknowledged, in order.
@@ -147,6 +146,15 @@ class RobotAgent:
                 log.warning("bad message from the RRC: %s", exc.message)
                 continue
             await self._handlers[type(message)](message)
+
+    def open_jobs(self) -> list[int]:
+        """The jobs the RRC must keep open: the running one, and any whose events it has not
+        acknowledged yet (a job that ended while the RRC was down is still being reported;
+        unlisted, the RRC would fail it as lost before the replayed events arrive)."""
+        jobs = {event.job_id for event in self.outbox.values()}
+        if self.transport is not None:
+            jobs.add(self.transport.job_id)
+        return sorted(jobs)
 
     def next_seq(self) -> int:
         self.seq += 1
@@ -338,6 +346,8 @@ class RobotAgent:
         log.warning(
             "the RRC refused message %s: %s %s", message.ref_seq, message.code, message.message
         )
+        if message.code == "unknown_job" and message.ref_seq is not None:
+            self.outbox.pop(message.ref_seq, None)  # never accepted: stop resending and listing it
 
     # ------------------------------------------------------------- job events
 
