@@ -324,7 +324,7 @@ def _prepare_onnx2torch() -> None:
 def recogniser_samples(item, rng: random.Random) -> list[tuple[np.ndarray, list[int]]]:
     """Inputs of one image as the panel reader cuts them from detector boxes (jittered):
     floor buttons with their label, other buttons and displays with no text. Each input
-    is as wide as inference makes it (`recogniser_width`), so batches group by width."""
+    is as wide as inference makes it (`crop_input`), so batches group by width."""
     image, boxes = item
     image = photometric(image, rng)
     out = []
@@ -338,10 +338,15 @@ def recogniser_samples(item, rng: random.Random) -> list[tuple[np.ndarray, list[
             bw * rng.uniform(0.9, 1.15),
             bh * rng.uniform(0.9, 1.15),
         )
-        crop = button_crop(image, box)
-        width = recogniser_width(crop, REC_MAX_WIDTH, REC_STRETCH)
-        out.append((recogniser_input(crop, width, REC_STRETCH), target))
+        out.append((crop_input(button_crop(image, box)), target))
     return out
+
+
+def crop_input(crop: np.ndarray) -> np.ndarray:
+    """A crop as the recogniser's input, shaped as the OCR engine will shape it for the
+    exported file (REC_STRETCH, REC_MAX_WIDTH)."""
+    width = recogniser_width(crop, REC_MAX_WIDTH, REC_STRETCH)
+    return recogniser_input(crop, width, REC_STRETCH)
 
 
 def recogniser_batches(samples: list, batch: int, rng: random.Random):
@@ -432,10 +437,8 @@ def evaluate_recogniser(model: nn.Module, held: list) -> float:
             for name, x, y, bw, bh in boxes:
                 if not FLOOR.match(name) or min(bw, bh) < 4:
                     continue
-                crop = button_crop(image, (x, y, bw, bh))
-                width = recogniser_width(crop, REC_MAX_WIDTH, REC_STRETCH)
-                x = recogniser_input(crop, width, REC_STRETCH)
-                probs = model(torch.from_numpy(x[None])).numpy()
+                inputs = crop_input(button_crop(image, (x, y, bw, bh)))[None]
+                probs = model(torch.from_numpy(inputs)).numpy()
                 right += ctc_greedy_decode(probs, ["blank", *LABEL_ALPHABET])[0].text == name
                 total += 1
     return right / total

@@ -34,8 +34,7 @@ def recogniser_input(crop: np.ndarray, width: int, stretch: float = 1.0) -> np.n
 
     `stretch` widens the crop by that factor (the recogniser's convention, see `OcrEngine`).
     """
-    h, w = crop.shape[:2]
-    resized_w = int(min(width, max(8, round(stretch * REC_HEIGHT * w / max(h, 1)))))
+    resized_w = min(width, max(8, _stretched_width(crop, stretch)))
     if crop.ndim == 2:
         crop = cv2.cvtColor(crop, cv2.COLOR_GRAY2BGR)
     resized = cv2.resize(crop, (resized_w, REC_HEIGHT), interpolation=cv2.INTER_LINEAR)
@@ -49,9 +48,14 @@ def recogniser_width(crop: np.ndarray, max_width: int, stretch: float = 1.0) -> 
     """The input width a crop is read at: its aspect ratio times `stretch` (at least square,
     at most max_width), rounded up to a multiple of 16 so that batches share a few ONNX
     shapes."""
-    h, w = crop.shape[:2]
-    width = int(min(max_width, max(REC_HEIGHT, round(stretch * REC_HEIGHT * w / max(h, 1)))))
+    width = min(max_width, max(REC_HEIGHT, _stretched_width(crop, stretch)))
     return -(-width // 16) * 16
+
+
+def _stretched_width(crop: np.ndarray, stretch: float) -> int:
+    """The crop's width at the recogniser's 48 px height, its aspect ratio times `stretch`."""
+    h, w = crop.shape[:2]
+    return round(stretch * REC_HEIGHT * w / max(h, 1))
 
 
 def ctc_greedy_decode(probs: np.ndarray, characters: list[str]) -> list[TextRead]:
