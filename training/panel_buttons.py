@@ -1,4 +1,4 @@
-"""Train the panel-button detector and label reader (robot_agent/vision/button_model.py).
+"""Train the panel-button detector and label reader (robot_agent/vision/button_detector.py).
 
 Data: the elevator-panels photographs' `train/` split only ("Elevator Button Recognition"
 v1, sun-moon-university, Roboflow Universe, CC BY 4.0); its last tenth is held out to pick
@@ -6,7 +6,8 @@ the epoch. `valid/` is never read here: it is what benchmarks/vision_photos.py m
 Needs PyTorch (CPU) and onnx, which the product does not: see training/README.md.
 
     python training/panel_buttons.py detector --epochs 20
-    python training/panel_buttons.py recogniser --epochs 6
+    python training/panel_buttons.py recogniser --epochs 5
+    python training/panel_buttons.py recogniser --resume --epochs 3 --lr 1e-4
 
 Each writes its ONNX file into robot_agent/vision/models/.
 """
@@ -232,10 +233,10 @@ def evaluate_detector(model: nn.Module, held: list) -> float:
 LABEL_ALPHABET = "0123456789ABCDEFGHIJKLMNOPQRSTUVWXYZ-"
 REC_WIDTH = 96  # the exported model's example input width (its width is dynamic)
 # How crops are shaped for the recogniser: widened by REC_STRETCH (the committed model:
-# 1, aspect kept), at most REC_MAX_WIDTH wide. Both go into the exported file's metadata,
+# 2; 1 keeps the aspect), at most REC_MAX_WIDTH wide. Both go into the exported file's metadata,
 # which the OCR engine follows, so a model trained otherwise is read as it was trained.
-REC_STRETCH = 1.0
-REC_MAX_WIDTH = 128
+REC_STRETCH = 2.0
+REC_MAX_WIDTH = 160
 CHECKPOINT_DIR = REPO / "training" / "checkpoints"  # not committed
 RECOGNISER_CHECKPOINT = CHECKPOINT_DIR / "panel_label_recogniser.pt"
 
@@ -495,7 +496,7 @@ if __name__ == "__main__":
     parser.add_argument("--epochs", type=int, default=30)
     parser.add_argument("--batch", type=int, default=16)
     parser.add_argument("--threads", type=int, default=2)
-    parser.add_argument("--lr", type=float, default=5e-4, help="recogniser: peak learning rate")
+    parser.add_argument("--lr", type=float, default=2.5e-4, help="recogniser: peak learning rate")
     parser.add_argument(
         "--stretch", type=float, default=REC_STRETCH, help="recogniser: crop widening"
     )
@@ -503,7 +504,7 @@ if __name__ == "__main__":
         "--max-width", type=int, default=REC_MAX_WIDTH, help="recogniser: widest input"
     )
     parser.add_argument(
-        "--clip-norm", type=float, default=0.0, help="recogniser: gradient clipping (0: none)"
+        "--clip-norm", type=float, default=1.0, help="recogniser: gradient clipping (0: none)"
     )
     parser.add_argument(
         "--resume", action="store_true", help=f"recogniser: start from {RECOGNISER_CHECKPOINT}"

@@ -67,10 +67,11 @@ class VisionSettings(BaseSettings):
     )
     ocr_min_score: float = Field(0.6, ge=0.0, le=1.0, description="reject weaker label reads")
     # Photographs (layout "faces"): the minimum score of a label read on a detected button.
-    # Chosen on the held-out tenth of elevator-panels train/ (see training/README.md) at
-    # the knee of the wrong-button curve (0.6: 1.9 % wrong; 0.65: 1.4 %, 1.2 % fewer hits):
-    # a missed button falls back to calling the car by AEC, a wrong one rides to a wrong floor.
-    photo_min_score: float = Field(0.65, ge=0.0, le=1.0)
+    # Chosen on the held-out tenth of elevator-panels train/ (see training/README.md) as the
+    # lowest cut (in steps of 0.05) with at most 1.4 % wrong buttons there (0.7: 1.5 %;
+    # 0.75: 1.3 %, 1.0 % fewer hits): a missed button falls back to calling the car by AEC,
+    # a wrong one rides to a wrong floor.
+    photo_min_score: float = Field(0.75, ge=0.0, le=1.0)
     max_image_pixels: int = Field(40_000_000, ge=1, description="refuse larger images")
     max_file_bytes: int = Field(50_000_000, ge=1)
 
