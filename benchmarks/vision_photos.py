@@ -84,18 +84,22 @@ def main(
     counts = {"hit": 0, "wrong": 0, "miss": 0}
     elapsed = {"ours": 0.0, "whole-image OCR": 0.0}
     items = load_split(split, limit, start)
-    queries = 0
+    photos = []
     for path, boxes in items:
-        image = cv2.imread(str(path))
-        h, w = image.shape[:2]
         floors = sorted({b[0] for b in boxes if FLOOR.match(b[0])})
-        if not floors:
-            continue
-        whole = []
-        if baseline:
-            begin = time.perf_counter()
-            whole = reader.engine.read_whole_image(image)
-            elapsed["whole-image OCR"] += time.perf_counter() - begin
+        if floors:
+            photos.append((cv2.imread(str(path)), boxes, floors))
+    # Each method times its own pass: between the other's images it would also pay for the
+    # other's onnxruntime threads still spinning (rapidocr's do), about twice its time.
+    whole_reads = []
+    for image, _, _ in photos if baseline else []:
+        begin = time.perf_counter()
+        whole_reads.append(reader.engine.read_whole_image(image))
+        elapsed["whole-image OCR"] += time.perf_counter() - begin
+    queries = 0
+    for i, (image, boxes, floors) in enumerate(photos):
+        h, w = image.shape[:2]
+        whole = whole_reads[i] if baseline else []
         begin = time.perf_counter()
         # The reader's "faces" layout, once per image for all its floors.
         buttons = reader.read_buttons(image)
@@ -114,14 +118,17 @@ def main(
             if base:
                 _, box = max(base, key=lambda t: t[0])
                 counts[_score(box.mean(axis=0), wanted, boxes, w, h)] += 1
-    print(f"real photographs: {split}/, {len(items)} images, {queries} floor-button queries")
+    print(
+        f"real photographs: {split}/, {len(items)} images ({len(photos)} with floor buttons), "
+        f"{queries} floor-button queries"
+    )
     print("(Elevator Button Recognition v1, sun-moon-university, Roboflow Universe, CC BY 4.0)")
     print(f"{'method':24}{'hit':>8}{'wrong btn':>11}{'ms/image':>10}  (hit, wrong buttons)")
 
     def row(name: str, hit: int, wrong: int, seconds: float) -> None:
         print(
             f"{name:24}{100 * hit / queries:7.1f}%{100 * wrong / queries:10.2f}%"
-            f"{1000 * seconds / len(items):10.0f}  ({hit}, {wrong})"
+            f"{1000 * seconds / len(photos):10.0f}  ({hit}, {wrong})"
         )
 
     for cut, c in ours.items():

@@ -93,6 +93,7 @@ class ButtonDetector:
                     options = ort.SessionOptions()
                     options.intra_op_num_threads = self.threads
                     options.log_severity_level = 3
+                    options.add_session_config_entry("session.intra_op.allow_spinning", "0")
                     self._session = ort.InferenceSession(
                         str(self.model_dir / DETECTOR_FILE),
                         options,
