@@ -21,6 +21,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from robot_agent.vision.onnx_session import open_session
+
 MODEL_DIR = Path(__file__).with_name("models")
 DETECTOR_FILE = "panel_button_detector.onnx"
 PANEL_RECOGNISER = MODEL_DIR / "panel_label_recogniser.onnx"
@@ -88,17 +90,7 @@ class ButtonDetector:
         if self._session is None:
             with self._lock:
                 if self._session is None:
-                    import onnxruntime as ort
-
-                    options = ort.SessionOptions()
-                    options.intra_op_num_threads = self.threads
-                    options.log_severity_level = 3
-                    options.add_session_config_entry("session.intra_op.allow_spinning", "0")
-                    self._session = ort.InferenceSession(
-                        str(self.model_dir / DETECTOR_FILE),
-                        options,
-                        providers=["CPUExecutionProvider"],
-                    )
+                    self._session = open_session(self.model_dir / DETECTOR_FILE, self.threads)
         return self._session
 
     def maps(self, bgr: np.ndarray) -> np.ndarray:

@@ -16,6 +16,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from robot_agent.vision.onnx_session import open_session
+
 REC_HEIGHT = 48
 # Characters a floor label may contain (upper case after normalisation).
 LABEL_CHARACTERS = "0123456789ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz-"
@@ -189,12 +191,7 @@ def _load_recogniser(
 ) -> tuple[list[str], Callable[[np.ndarray], np.ndarray], dict[str, float]]:
     """(characters with the CTC blank first, batch -> probabilities, input form) of a
     recogniser file; the input form holds its `stretch` and `max_width`, where it says."""
-    import onnxruntime as ort
-
-    options = ort.SessionOptions()
-    options.log_severity_level = 3
-    options.add_session_config_entry("session.intra_op.allow_spinning", "0")
-    session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+    session = open_session(path)
     meta = session.get_modelmeta().custom_metadata_map
     if "character" not in meta:
         raise ValueError(f"{path}: no 'character' metadata (the recogniser's characters)")
