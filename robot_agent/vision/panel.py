@@ -27,6 +27,7 @@ from robot_agent.vision.button_detector import (
 from robot_agent.vision.geometry import locate
 from robot_agent.vision.labels import LabelMatcher, normalise_label
 from robot_agent.vision.ocr import OcrEngine, TextRead, shared_engine
+from robot_agent.vision.panel_layout import implied_floors
 from robot_agent.vision.settings import VisionSettings, default_settings
 
 Box = tuple[int, int, int, int]  # x, y, w, h
@@ -477,7 +478,8 @@ class PanelReader:
         as `read_buttons` gave them), and each floor's answer is the button whose read
         names it best (an alias at 0.9 of the score) at `min_score` (default
         `photo_min_score`), unless a wider crop of that button reads a longer label that
-        holds the floor ("7" read inside "17").
+        holds the floor ("7" read inside "17"). A floor number no button reads may be
+        placed by the panel's layout (`implied_floors`), at score `min_score`.
         """
         min_score = self.settings.photo_min_score if min_score is None else min_score
         buttons = self.read_buttons(bgr, mirrored) if buttons is None else buttons
@@ -489,6 +491,14 @@ class PanelReader:
                 if score >= min_score and (best is None or score > best[0]):
                     best = (score, box, read)
             answers[label] = best
+        unanswered = [label for label, answer in answers.items() if answer is None]
+        if unanswered:
+            # Floors the recogniser did not read, placed by the panel's layout; such an
+            # answer carries the cut as its score (it is no read of its own).
+            for k, floor in implied_floors(buttons, min_score).items():
+                for label in unanswered:
+                    if self.matcher.match_quality(label, floor) == 1.0:
+                        answers[label] = (min_score, buttons[k][0], TextRead(floor, min_score))
         self._drop_parts_of_longer_labels(bgr, mirrored, answers)
         return answers
 

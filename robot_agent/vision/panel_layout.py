@@ -1,0 +1,83 @@
+"""Floor numbers a panel's layout implies for buttons whose own label was not read.
+
+Floor numbers on a panel run in straight lines at even steps: along a row, down a column,
+or in two interleaved columns (odd and even). So a button halfway between buttons read
+`n - d` and `n + d` is floor `n`, and a button one step beyond a read pair (`m`, `n`)
+continues it (`2n - m`). Small or worn labels the recogniser cannot read (annotators of
+the photographs labelled them by the panel's order too) are placed this way, from the
+confident reads around them. The rules that keep a wrong floor out, measured on the
+held-out photographs (docs/vision.md): two such placements must agree on a button (one
+is enough where its own unsure read says the same), a button whose own read is
+confident is never relabelled, and a floor implied for two buttons is implied for none.
+"""
+
+from __future__ import annotations
+
+import re
+from collections import Counter
+from collections.abc import Sequence
+
+import numpy as np
+
+from robot_agent.vision.button_detector import Box
+from robot_agent.vision.labels import normalise_label
+from robot_agent.vision.ocr import TextRead
+
+FLOOR_NUMBER = re.compile(r"^\d{1,3}$")
+PLACE_TOLERANCE = 0.3  # of the button's size: how near an implied place must be
+MIN_VOTES = 2  # placements that must agree on a button with no read of its own
+AGREE_SCORE = 0.3  # an unsure own read at least this confident counts as one placement
+ROUNDS = 3  # implied floors serve as references for the next round
+
+
+def implied_floors(buttons: Sequence[tuple[Box, TextRead]], min_score: float) -> dict[int, str]:
+    """Index of a button in `buttons` -> the floor number its neighbours' reads imply.
+
+    References are the reads of a floor number at `min_score` or more; only buttons
+    without a confident read of their own get a floor, and never one already read.
+    """
+    centres = np.array([(x + w / 2, y + h / 2) for (x, y, w, h), _ in buttons], np.float64)
+    sizes = np.array([np.sqrt(max(w * h, 1.0)) for (_, _, w, h), _ in buttons])
+    texts = [normalise_label(read.text) for _, read in buttons]
+    confident = {i for i, (_, read) in enumerate(buttons) if texts[i] and read.score >= min_score}
+    known = {i: int(texts[i]) for i in confident if FLOOR_NUMBER.match(texts[i])}
+    implied: dict[int, int] = {}
+    for _ in range(ROUNDS):
+        places, floors = _placements(centres, known)
+        if not len(places):
+            break
+        found: dict[int, int] = {}
+        for k in range(len(buttons)):
+            if k in confident or k in implied:
+                continue
+            near = np.linalg.norm(places - centres[k], axis=1) < PLACE_TOLERANCE * sizes[k]
+            votes = Counter(floors[near].tolist())
+            if len(votes) != 1:  # none, or neighbours disagree
+                continue
+            floor, count = votes.popitem()
+            own = texts[k] == str(floor) and buttons[k][1].score >= AGREE_SCORE
+            if floor >= 0 and floor not in known.values() and count >= (1 if own else MIN_VOTES):
+                found[k] = floor
+        per_floor = Counter(found.values())
+        found = {k: floor for k, floor in found.items() if per_floor[floor] == 1}
+        if not found:
+            break
+        known.update(found)
+        implied.update(found)
+    return {k: str(floor) for k, floor in implied.items()}
+
+
+def _placements(centres: np.ndarray, known: dict[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """Every place a pair of known floors implies, and the floor there: the pair's
+    midpoint (where the floors' mean is whole) and one step beyond either end."""
+    index = np.array(list(known), np.int64)
+    number = np.array(list(known.values()), np.int64)
+    first, second = np.triu_indices(len(index), 1)
+    differ = number[first] != number[second]
+    first, second = first[differ], second[differ]
+    a, b = centres[index[first]], centres[index[second]]
+    m, n = number[first], number[second]
+    whole = (m + n) % 2 == 0
+    places = np.concatenate([((a + b) / 2)[whole], 2 * a - b, 2 * b - a])
+    floors = np.concatenate([((m + n) // 2)[whole], 2 * m - n, 2 * n - m])
+    return places.reshape(-1, 2), floors
