@@ -45,7 +45,8 @@ $(TRAIN_VENV)/.installed-stamp:
 
 train-vision: $(TRAIN_VENV)/.installed-stamp
 	$(TRAIN_VENV)/bin/python training/panel_buttons.py detector --epochs 20
-	$(TRAIN_VENV)/bin/python training/panel_buttons.py recogniser --epochs 6
+	$(TRAIN_VENV)/bin/python training/panel_buttons.py recogniser --epochs 5
+	$(TRAIN_VENV)/bin/python training/panel_buttons.py recogniser --resume --epochs 3 --lr 1e-4
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

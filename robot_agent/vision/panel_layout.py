@@ -2,13 +2,14 @@
 
 Floor numbers on a panel run in straight lines at even steps: along a row, down a column,
 or in two interleaved columns (odd and even). So a button halfway between buttons read
-`n - d` and `n + d` is floor `n`, and a button one step beyond a read pair (`m`, `n`)
-continues it (`2n - m`). Small or worn labels the recogniser cannot read (annotators of
-the photographs labelled them by the panel's order too) are placed this way, from the
-confident reads around them. The rules that keep a wrong floor out, measured on the
-held-out photographs (docs/vision.md): two such placements must agree on a button (one
-is enough where its own unsure read says the same), a button whose own read is
-confident is never relabelled, and a floor implied for two buttons is implied for none.
+`n - d` and `n + d` is floor `n` (likewise at a third of the way), and a button one step
+beyond a read pair (`m`, `n`) continues it (`2n - m`). Small or worn labels
+the recogniser cannot read (annotators of the photographs labelled them by the panel's
+order too) are placed this way, from the confident reads around them. The rules that
+keep a wrong floor out, measured on the held-out photographs (docs/vision.md): two
+placements must agree on a button (one is enough where its own unsure read says the
+same), a button whose own read is confident is never relabelled, and a floor implied
+for two buttons is implied for none.
 """
 
 from __future__ import annotations
@@ -28,6 +29,9 @@ PLACE_TOLERANCE = 0.3  # of the button's size: how near an implied place must be
 MIN_VOTES = 2  # placements that must agree on a button with no read of its own
 AGREE_SCORE = 0.3  # an unsure own read at least this confident counts as one placement
 ROUNDS = 3  # implied floors serve as references for the next round
+# Where along the line from a read floor m to a read floor n a floor is implied (0 is m,
+# 1 is n): at a third, half and two thirds between them, and one step beyond either.
+STEPS = (1 / 3, 1 / 2, 2 / 3, -1.0, 2.0)
 
 
 def implied_floors(buttons: Sequence[tuple[Box, TextRead]], min_score: float) -> dict[int, str]:
@@ -68,8 +72,8 @@ def implied_floors(buttons: Sequence[tuple[Box, TextRead]], min_score: float) ->
 
 
 def _placements(centres: np.ndarray, known: dict[int, int]) -> tuple[np.ndarray, np.ndarray]:
-    """Every place a pair of known floors implies, and the floor there: the pair's
-    midpoint (where the floors' mean is whole) and one step beyond either end."""
+    """Every place a pair of known floors implies, and the floor there: at each of
+    `STEPS` along the line between them, where the floor there is a whole number."""
     index = np.array(list(known), np.int64)
     number = np.array(list(known.values()), np.int64)
     first, second = np.triu_indices(len(index), 1)
@@ -77,7 +81,10 @@ def _placements(centres: np.ndarray, known: dict[int, int]) -> tuple[np.ndarray,
     first, second = first[differ], second[differ]
     a, b = centres[index[first]], centres[index[second]]
     m, n = number[first], number[second]
-    whole = (m + n) % 2 == 0
-    places = np.concatenate([((a + b) / 2)[whole], 2 * a - b, 2 * b - a])
-    floors = np.concatenate([((m + n) // 2)[whole], 2 * m - n, 2 * n - m])
-    return places.reshape(-1, 2), floors
+    places, floors = [], []
+    for t in STEPS:
+        floor = m + t * (n - m)
+        whole = np.abs(floor - np.round(floor)) < 1e-9
+        places.append((a + t * (b - a))[whole])
+        floors.append(np.round(floor[whole]).astype(np.int64))
+    return np.concatenate(places).reshape(-1, 2), np.concatenate(floors)

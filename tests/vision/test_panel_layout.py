@@ -30,6 +30,15 @@ def test_a_button_between_read_floors_is_the_floor_between() -> None:
     assert implied_floors(buttons, CUT) == {2: "3"}
 
 
+def test_thirds_of_the_way_and_a_placed_floor_placing_the_next(monkeypatch) -> None:
+    # 1 _ _ 4 5: 3 is two thirds from 1 to 4 and a step beyond (5, 4); 2 is a third from
+    # 1 to 4, its second placement (the midpoint of 1 and 3) comes once 3 is placed.
+    buttons = _column([("1", 0.9), ("", 0.0), ("", 0.0), ("4", 0.9), ("5", 0.9)])
+    assert implied_floors(buttons, CUT) == {1: "2", 2: "3"}
+    monkeypatch.setattr("robot_agent.vision.panel_layout.ROUNDS", 1)
+    assert implied_floors(buttons, CUT) == {2: "3"}
+
+
 def test_one_placement_alone_is_not_enough_unless_the_own_read_agrees() -> None:
     # 1 2 _: only the step beyond (1, 2) says 3.
     assert implied_floors(_column([("1", 0.9), ("2", 0.9), ("", 0.0)]), CUT) == {}
@@ -70,18 +79,6 @@ def test_two_interleaved_columns() -> None:
     left = _column([("1", 0.9), ("3", 0.9), ("", 0.0), ("7", 0.9)], x=100.0)
     right = _column([("2", 0.9), ("4", 0.9), ("", 0.0), ("8", 0.9)], x=160.0)
     assert implied_floors(left + right, CUT) == {2: "5", 6: "6"}
-
-
-def test_a_placed_floor_helps_place_the_next(monkeypatch) -> None:
-    # 1 2 _ 4 _ _ 7: 3 has two placements at once; 5 gets its second (the midpoint of
-    # 3 and 7) only once 3 is placed.
-    buttons = _column(
-        [("1", 0.9), ("2", 0.9), ("", 0.0), ("4", 0.9), ("", 0.0), ("", 0.0), ("7", 0.9)]
-    )
-    implied = implied_floors(buttons, CUT)
-    assert implied[2] == "3" and implied[4] == "5"
-    monkeypatch.setattr("robot_agent.vision.panel_layout.ROUNDS", 1)
-    assert 4 not in implied_floors(buttons, CUT)
 
 
 def test_face_answers_use_a_placed_floor_and_prefer_a_read() -> None:
