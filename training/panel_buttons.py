@@ -237,8 +237,7 @@ REC_WIDTH = 96  # the exported model's example input width (its width is dynamic
 # which the OCR engine follows, so a model trained otherwise is read as it was trained.
 REC_STRETCH = 2.0
 REC_MAX_WIDTH = 160
-CHECKPOINT_DIR = REPO / "training" / "checkpoints"  # not committed
-RECOGNISER_CHECKPOINT = CHECKPOINT_DIR / "panel_label_recogniser.pt"
+DETECTED_SHARE = 0.5  # of floor buttons cut from the detector's box instead of the label's
 
 
 def bundled_recogniser() -> Path:
@@ -322,10 +321,31 @@ def _prepare_onnx2torch() -> None:
     onnx_slice._do_slice = do_slice
 
 
-def recogniser_samples(item, rng: random.Random) -> list[tuple[np.ndarray, list[int]]]:
-    """Inputs of one image as the panel reader cuts them from detector boxes (jittered):
-    floor buttons with their label, other buttons and displays with no text. Each input
-    is as wide as inference makes it (`crop_input`), so batches group by width."""
+def detected_boxes(image: np.ndarray) -> list[tuple[float, float, float, float]]:
+    """The product's detector boxes in one photograph (as the panel reader cuts them)."""
+    global _detector
+    if _detector is None:
+        from robot_agent.vision.button_detector import ButtonDetector
+
+        _detector = ButtonDetector()
+    return [box for box, _ in _detector.detect(image)]
+
+
+_detector = None
+
+
+def _centre_inside(box, x: float, y: float, w: float, h: float) -> bool:
+    bx, by, bw, bh = box
+    return x <= bx + bw / 2 <= x + w and y <= by + bh / 2 <= y + h
+
+
+def recogniser_samples(item, found: list, rng: random.Random) -> list[tuple[np.ndarray, list[int]]]:
+    """Inputs of one image as the panel reader cuts them: floor buttons with their label,
+    other buttons and displays with no text; each cut from its labelled box, jittered, or
+    (DETECTED_SHARE of them, where the detector found the button) from the detector's box
+    in `found`, whose errors the reader must live with. Detections that overlap no
+    labelled box read as no text. Each input is as wide as inference makes it
+    (`crop_input`), so batches group by width."""
     image, boxes = item
     image = photometric(image, rng)
     out = []
@@ -333,14 +353,25 @@ def recogniser_samples(item, rng: random.Random) -> list[tuple[np.ndarray, list[
         if min(bw, bh) < 4 or (NOT_BUTTON.match(name) and name not in ("led", "indicator")):
             continue
         target = [LABEL_ALPHABET.index(c) + 1 for c in name] if FLOOR.match(name) else []
-        box = (
-            x + rng.uniform(-0.08, 0.08) * bw,
-            y + rng.uniform(-0.08, 0.08) * bh,
-            bw * rng.uniform(0.9, 1.15),
-            bh * rng.uniform(0.9, 1.15),
-        )
+        detected = [b for b in found if _centre_inside(b, x, y, bw, bh)]
+        if detected and rng.random() < DETECTED_SHARE:
+            box = rng.choice(detected)
+        else:
+            box = (
+                x + rng.uniform(-0.08, 0.08) * bw,
+                y + rng.uniform(-0.08, 0.08) * bh,
+                bw * rng.uniform(0.9, 1.15),
+                bh * rng.uniform(0.9, 1.15),
+            )
         out.append((crop_input(button_crop(image, box)), target))
+    for box in found:
+        if not any(_overlap(box, b[1:]) for b in boxes):
+            out.append((crop_input(button_crop(image, box)), []))
     return out
+
+
+def _overlap(a, b) -> bool:
+    return a[0] < b[0] + b[2] and b[0] < a[0] + a[2] and a[1] < b[1] + b[3] and b[1] < a[1] + a[3]
 
 
 def crop_input(crop: np.ndarray) -> np.ndarray:
@@ -375,20 +406,25 @@ def train_recogniser(
     train, held = split(items)
     # The graph is always converted from the bundled file: a second onnx2torch round trip
     # of our own export bakes the example width into the attention reshapes. `resume`
-    # loads the weights the last export saved beside it.
+    # loads the weights of the committed export into it.
     model = convert(label_recogniser_onnx())
     if resume:
-        model.load_state_dict(torch.load(RECOGNISER_CHECKPOINT))
+        load_exported_weights(model, PANEL_RECOGNISER)
+    train_found = [detected_boxes(image) for image, _ in train]
+    held_found = [detected_boxes(image) for image, _ in held]
     optimiser = torch.optim.AdamW(model.parameters(), lr, weight_decay=1e-4)
     ctc = nn.CTCLoss(blank=0, zero_infinity=True)
     rng = random.Random(0)
-    best = evaluate_recogniser(model, held)
-    print(f"recogniser at the start: held-out floor labels read {100 * best:.1f}%")
+    best = evaluate_recogniser(model, held, held_found)
+    print(f"recogniser at the start: held-out floor buttons read {100 * best:.1f}%")
 
     def epoch_batches() -> list:  # freshly jittered crops each epoch
-        return recogniser_batches(
-            [s for it in train for s in recogniser_samples(it, rng)], batch, rng
-        )
+        samples = [
+            s
+            for it, found in zip(train, train_found, strict=True)
+            for s in recogniser_samples(it, found, rng)
+        ]
+        return recogniser_batches(samples, batch, rng)
 
     batches = epoch_batches()  # the first epoch's, whose count sets the schedule's length
     schedule = torch.optim.lr_scheduler.OneCycleLR(
@@ -418,10 +454,10 @@ def train_recogniser(
             if schedule.last_epoch + 1 < schedule.total_steps:
                 schedule.step()
             total += loss.item()
-        accuracy = evaluate_recogniser(model, held)
+        accuracy = evaluate_recogniser(model, held, held_found)
         print(
             f"recogniser epoch {epoch + 1}/{epochs}: train {total / len(batches):.3f} "
-            f"held-out floor labels read {100 * accuracy:.1f}% ({time.time() - start:.0f} s)",
+            f"held-out floor buttons read {100 * accuracy:.1f}% ({time.time() - start:.0f} s)",
             flush=True,
         )
         if accuracy > best:
@@ -429,28 +465,75 @@ def train_recogniser(
             export_recogniser(model)
 
 
-def evaluate_recogniser(model: nn.Module, held: list) -> float:
-    """Share of held-out floor buttons (their labelled boxes) read exactly, greedy CTC."""
+def evaluate_recogniser(model: nn.Module, held: list, held_found: list) -> float:
+    """Share of held-out floor buttons whose label is read exactly (greedy CTC) on one of
+    the detector's boxes centred inside it: what the panel reader can answer."""
     model.eval()
     right = total = 0
     with torch.no_grad():
-        for image, boxes in held:
+        for (image, boxes), found in zip(held, held_found, strict=True):
             for name, x, y, bw, bh in boxes:
                 if not FLOOR.match(name) or min(bw, bh) < 4:
                     continue
-                inputs = crop_input(button_crop(image, (x, y, bw, bh)))[None]
-                probs = model(torch.from_numpy(inputs)).numpy()
-                right += ctc_greedy_decode(probs, ["blank", *LABEL_ALPHABET])[0].text == name
                 total += 1
+                for box in (b for b in found if _centre_inside(b, x, y, bw, bh)):
+                    inputs = crop_input(button_crop(image, box))[None]
+                    probs = model(torch.from_numpy(inputs)).numpy()
+                    if ctc_greedy_decode(probs, ["blank", *LABEL_ALPHABET])[0].text == name:
+                        right += 1
+                        break
     return right / total
 
 
+def load_exported_weights(model: nn.Module, path: Path) -> None:
+    """Load an exported recogniser file's weights into the graph converted from the
+    bundled one. The export fused three convolutions with the batch normalisation after
+    each; those convolutions take the fused weights and their norms become the identity
+    plus the fused bias. Checked against onnxruntime on the file."""
+    import onnx
+    import onnxruntime as ort
+    from onnx import numpy_helper
+
+    exported = onnx.load(str(path))
+    arrays = {i.name: numpy_helper.to_array(i) for i in exported.graph.initializer}
+    state = model.state_dict()
+    for key in state:
+        if key in arrays:
+            state[key] = torch.from_numpy(arrays[key].copy())
+    bundled = label_recogniser_onnx().graph.node
+    conv_of = {n.output[0]: n.name for n in bundled if n.op_type == "Conv"}
+    norm_after = {
+        conv_of[n.input[0]].replace(".", "/"): n.name.replace(".", "/")
+        for n in bundled
+        if n.op_type == "BatchNormalization" and n.input[0] in conv_of
+    }
+    for node in exported.graph.node:
+        if node.op_type != "Conv" or node.input[1] in state:
+            continue
+        conv = node.name.strip("/").rsplit("/", 1)[0]  # "/Conv/54/Conv" -> "Conv/54"
+        norm = norm_after[conv]
+        state[f"{conv}.weight"] = torch.from_numpy(arrays[node.input[1]].copy())
+        bias = torch.from_numpy(arrays[node.input[2]].copy())
+        eps = getattr(model, norm).eps
+        state[f"{norm}.weight"] = torch.ones_like(bias)
+        state[f"{norm}.bias"] = bias
+        state[f"{norm}.running_mean"] = torch.zeros_like(bias)
+        state[f"{norm}.running_var"] = torch.full_like(bias, 1.0 - eps)
+    model.load_state_dict(state)
+    model.eval()
+    x = np.random.default_rng(0).uniform(-1, 1, (2, 3, 48, 96)).astype(np.float32)
+    session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    expected = session.run(None, {session.get_inputs()[0].name: x})[0]
+    with torch.no_grad():
+        got = model(torch.from_numpy(x)).numpy()
+    if not np.allclose(got, expected, atol=1e-3):
+        raise SystemExit(f"{path}: weights did not load (max diff {np.abs(got - expected).max()})")
+
+
 def export_recogniser(model: nn.Module) -> None:
-    """The ONNX file the product reads, and the PyTorch weights a later run resumes from."""
+    """The ONNX file the product reads (and `--resume` starts from)."""
     import onnx
 
-    CHECKPOINT_DIR.mkdir(exist_ok=True)
-    torch.save(model.state_dict(), RECOGNISER_CHECKPOINT)
     path = PANEL_RECOGNISER
     export(model, path.name, "x", torch.zeros(1, 3, 48, REC_WIDTH), "probs", True)
     exported = onnx.load(str(path))
@@ -507,7 +590,7 @@ if __name__ == "__main__":
         "--clip-norm", type=float, default=1.0, help="recogniser: gradient clipping (0: none)"
     )
     parser.add_argument(
-        "--resume", action="store_true", help=f"recogniser: start from {RECOGNISER_CHECKPOINT}"
+        "--resume", action="store_true", help=f"recogniser: start from {PANEL_RECOGNISER.name}"
     )
     args = parser.parse_args()
     torch.manual_seed(0)

@@ -1,15 +1,16 @@
 """Floor numbers a panel's layout implies for buttons whose own label was not read.
 
-Floor numbers on a panel run in straight lines at even steps: along a row, down a column,
+Floor numbers on a panel run in straight lines at even steps: along a row, up a column,
 or in two interleaved columns (odd and even). So a button halfway between buttons read
-`n - d` and `n + d` is floor `n` (likewise at a third of the way), and a button one step
-beyond a read pair (`m`, `n`) continues it (`2n - m`). Small or worn labels
-the recogniser cannot read (annotators of the photographs labelled them by the panel's
-order too) are placed this way, from the confident reads around them. The rules that
-keep a wrong floor out, measured on the held-out photographs (docs/vision.md): two
-placements must agree on a button (one is enough where its own unsure read says the
-same), a button whose own read is confident is never relabelled, and a floor implied
-for two buttons is implied for none.
+`m` and `n` is floor `(m + n) / 2`, and likewise a third, a quarter or a fifth of the
+way. Small or worn labels the recogniser cannot read (the annotators of the photographs
+labelled them by the panel's order too) are placed this way, between confident reads.
+The rules that keep a wrong floor out, measured on the held-out photographs
+(docs/vision.md): two placements must agree on a button (one is enough where its own
+unsure read says the same) and none disagree, a button whose own read is confident is
+never relabelled, a floor already read is not placed, and a floor implied for two
+buttons is implied for none. Nothing is placed beyond the outermost reads: there a
+line of floors often ends in a door, alarm or call button.
 """
 
 from __future__ import annotations
@@ -28,10 +29,9 @@ FLOOR_NUMBER = re.compile(r"^\d{1,3}$")
 PLACE_TOLERANCE = 0.3  # of the button's size: how near an implied place must be
 MIN_VOTES = 2  # placements that must agree on a button with no read of its own
 AGREE_SCORE = 0.3  # an unsure own read at least this confident counts as one placement
-ROUNDS = 3  # implied floors serve as references for the next round
-# Where along the line from a read floor m to a read floor n a floor is implied (0 is m,
-# 1 is n): at a third, half and two thirds between them, and one step beyond either.
-STEPS = (1 / 3, 1 / 2, 2 / 3, -1.0, 2.0)
+# Where between a read floor m (0) and a read floor n (1) floors are implied: every
+# fraction i/j with j up to 5, i.e. up to four buttons between the two reads.
+STEPS = tuple(sorted({i / j for j in range(2, 6) for i in range(1, j)}))
 
 
 def implied_floors(buttons: Sequence[tuple[Box, TextRead]], min_score: float) -> dict[int, str]:
@@ -45,35 +45,26 @@ def implied_floors(buttons: Sequence[tuple[Box, TextRead]], min_score: float) ->
     texts = [normalise_label(read.text) for _, read in buttons]
     confident = {i for i, (_, read) in enumerate(buttons) if texts[i] and read.score >= min_score}
     known = {i: int(texts[i]) for i in confident if FLOOR_NUMBER.match(texts[i])}
-    implied: dict[int, int] = {}
-    for _ in range(ROUNDS):
-        places, floors = _placements(centres, known)
-        if not len(places):
-            break
-        found: dict[int, int] = {}
-        for k in range(len(buttons)):
-            if k in confident or k in implied:
-                continue
-            near = np.linalg.norm(places - centres[k], axis=1) < PLACE_TOLERANCE * sizes[k]
-            votes = Counter(floors[near].tolist())
-            if len(votes) != 1:  # none, or neighbours disagree
-                continue
-            floor, count = votes.popitem()
-            own = texts[k] == str(floor) and buttons[k][1].score >= AGREE_SCORE
-            if floor >= 0 and floor not in known.values() and count >= (1 if own else MIN_VOTES):
-                found[k] = floor
-        per_floor = Counter(found.values())
-        found = {k: floor for k, floor in found.items() if per_floor[floor] == 1}
-        if not found:
-            break
-        known.update(found)
-        implied.update(found)
-    return {k: str(floor) for k, floor in implied.items()}
+    places, floors = _placements(centres, known)
+    found: dict[int, int] = {}
+    for k in range(len(buttons)):
+        if k in confident or not len(places):
+            continue
+        near = np.linalg.norm(places - centres[k], axis=1) < PLACE_TOLERANCE * sizes[k]
+        votes = Counter(floors[near].tolist())
+        if len(votes) != 1:  # none, or neighbours disagree
+            continue
+        floor, count = votes.popitem()
+        own = texts[k] == str(floor) and buttons[k][1].score >= AGREE_SCORE
+        if floor not in known.values() and count >= (1 if own else MIN_VOTES):
+            found[k] = floor
+    per_floor = Counter(found.values())
+    return {k: str(floor) for k, floor in found.items() if per_floor[floor] == 1}
 
 
 def _placements(centres: np.ndarray, known: dict[int, int]) -> tuple[np.ndarray, np.ndarray]:
     """Every place a pair of known floors implies, and the floor there: at each of
-    `STEPS` along the line between them, where the floor there is a whole number."""
+    `STEPS` of the way between them, where the floor there is a whole number."""
     index = np.array(list(known), np.int64)
     number = np.array(list(known.values()), np.int64)
     first, second = np.triu_indices(len(index), 1)

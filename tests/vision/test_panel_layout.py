@@ -25,27 +25,33 @@ def _column(reads: list[tuple[str, float]], x: float = 100.0) -> list:
 
 
 def test_a_button_between_read_floors_is_the_floor_between() -> None:
-    # 1 2 _ 4 5: midpoints of (2, 4) and (1, 5), and steps beyond (1, 2) and (5, 4) all say 3.
+    # 1 2 _ 4 5: halfway between 2 and 4, and between 1 and 5; a third of the way from 2
+    # to 5, two thirds from 1 to 4.
     buttons = _column([("1", 0.9), ("2", 0.9), ("", 0.0), ("4", 0.9), ("5", 0.9)])
     assert implied_floors(buttons, CUT) == {2: "3"}
 
 
-def test_thirds_of_the_way_and_a_placed_floor_placing_the_next(monkeypatch) -> None:
-    # 1 _ _ 4 5: 3 is two thirds from 1 to 4 and a step beyond (5, 4); 2 is a third from
-    # 1 to 4, its second placement (the midpoint of 1 and 3) comes once 3 is placed.
-    buttons = _column([("1", 0.9), ("", 0.0), ("", 0.0), ("4", 0.9), ("5", 0.9)])
-    assert implied_floors(buttons, CUT) == {1: "2", 2: "3"}
-    monkeypatch.setattr("robot_agent.vision.panel_layout.ROUNDS", 1)
-    assert implied_floors(buttons, CUT) == {2: "3"}
+def test_reads_up_to_four_buttons_apart_place_the_floors_between() -> None:
+    # 1 _ _ 4 _ 6: 2 is a third from 1 to 4 and a fifth from 1 to 6; 3 two thirds and
+    # two fifths; 5 halfway from 4 to 6 and four fifths from 1 to 6.
+    reads = [("1", 0.9), ("", 0.0), ("", 0.0), ("4", 0.9), ("", 0.0), ("6", 0.9)]
+    assert implied_floors(_column(reads), CUT) == {1: "2", 2: "3", 4: "5"}
+
+
+def test_nothing_is_placed_beyond_the_outermost_reads() -> None:
+    # Below floor 1 or above the last read floor a line often ends in a door button.
+    assert implied_floors(_column([("", 0.0), ("1", 0.9), ("2", 0.9), ("3", 0.9)]), CUT) == {}
+    assert implied_floors(_column([("1", 0.9), ("2", 0.9), ("3", 0.9), ("", 0.0)]), CUT) == {}
+    assert implied_floors([], CUT) == {}
 
 
 def test_one_placement_alone_is_not_enough_unless_the_own_read_agrees() -> None:
-    # 1 2 _: only the step beyond (1, 2) says 3.
-    assert implied_floors(_column([("1", 0.9), ("2", 0.9), ("", 0.0)]), CUT) == {}
-    # An unsure read of "3" on that button is the second vote.
-    assert implied_floors(_column([("1", 0.9), ("2", 0.9), ("3", 0.4)]), CUT) == {2: "3"}
+    # 1 _ 3: only the midpoint of (1, 3) says 2.
+    assert implied_floors(_column([("1", 0.9), ("", 0.0), ("3", 0.9)]), CUT) == {}
+    # An unsure read of "2" on that button is the second vote.
+    assert implied_floors(_column([("1", 0.9), ("2", 0.4), ("3", 0.9)]), CUT) == {1: "2"}
     # Below AGREE_SCORE it does not count.
-    assert implied_floors(_column([("1", 0.9), ("2", 0.9), ("3", 0.2)]), CUT) == {}
+    assert implied_floors(_column([("1", 0.9), ("2", 0.2), ("3", 0.9)]), CUT) == {}
 
 
 def test_a_confident_read_is_never_relabelled() -> None:
@@ -55,11 +61,11 @@ def test_a_confident_read_is_never_relabelled() -> None:
 
 
 def test_neighbours_that_disagree_place_nothing() -> None:
-    # 1 2 _ 5 6: (1, 2) says 3 there, (6, 5) says 4, the midpoint of (2, 5) is no floor.
+    # A skipped number (1 2 _ 5 6): no pair puts a whole floor on the gap.
     buttons = _column([("1", 0.9), ("2", 0.9), ("", 0.0), ("5", 0.9), ("6", 0.9)])
     assert implied_floors(buttons, CUT) == {}
-    # 1 2 _ 4 5 up the column says 3, the row 20 21 _ 23 through it says 22: both agree
-    # with themselves, they disagree with each other.
+    # 1 2 _ 4 5 up the column says 3, the row 20 21 _ 23 through it says 22: each line
+    # agrees with itself, the two disagree.
     buttons = _column([("1", 0.9), ("2", 0.9), ("", 0.0), ("4", 0.9), ("5", 0.9)])
     y = buttons[2][0][1] + 10.0
     buttons += [_button(-20.0, y, "20", 0.9), _button(40.0, y, "21", 0.9)]
@@ -73,9 +79,14 @@ def test_a_floor_already_read_elsewhere_is_not_placed_again() -> None:
     assert implied_floors(buttons, CUT) == {}
 
 
+def test_a_floor_implied_for_two_buttons_is_placed_on_neither() -> None:
+    # Two panels in one photograph, 3 unread on both: which one is meant is unknown.
+    reads = [("1", 0.9), ("2", 0.9), ("", 0.0), ("4", 0.9), ("5", 0.9)]
+    assert implied_floors(_column(reads, x=100.0) + _column(reads, x=400.0), CUT) == {}
+
+
 def test_two_interleaved_columns() -> None:
     # Odd floors on the left, even on the right, 1 and 2 at the bottom; 5 and 6 unread.
-    # 5: midpoint of (3, 7) and a step beyond (1, 3); 6: midpoint of (4, 8), beyond (2, 4).
     left = _column([("1", 0.9), ("3", 0.9), ("", 0.0), ("7", 0.9)], x=100.0)
     right = _column([("2", 0.9), ("4", 0.9), ("", 0.0), ("8", 0.9)], x=160.0)
     assert implied_floors(left + right, CUT) == {2: "5", 6: "6"}
