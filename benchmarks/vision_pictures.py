@@ -10,6 +10,7 @@ import numpy as np
 
 from robot_agent.vision.entry import detect_entry_button, landmark_mask
 from robot_agent.vision.panel import Layout, PanelMatch, PanelReader, PanelStages
+from robot_agent.vision.panel_layout import implied_floors
 from robot_agent.vision.render import render_entry_frame, render_panel_frame
 from robot_agent.vision.settings import VisionSettings
 
@@ -94,6 +95,32 @@ def _photo_pictures(reader: PanelReader, image: np.ndarray, floor: str) -> None:
     _write_match(image, floor, match, "photo_4_match.png")
 
 
+def _layout_picture(reader: PanelReader, photos: list[Path]) -> None:
+    """The first photograph where the layout places floors: confident reads in blue,
+    placed floors in red (2x, the labels are small)."""
+    cut = reader.settings.photo_min_score
+    for path in photos:
+        image = cv2.imread(str(path))
+        buttons = reader.read_buttons(image)
+        placed = implied_floors(buttons, cut)
+        if len(placed) < 3:
+            continue
+        big = cv2.resize(image, None, fx=2, fy=2, interpolation=cv2.INTER_CUBIC)
+        for k, ((x, y, w, h), read) in enumerate(buttons):
+            if k in placed:
+                colour, text = (0, 0, 255), placed[k]
+            elif read.score >= cut and read.text:
+                colour, text = (255, 0, 0), read.text
+            else:
+                continue
+            cv2.rectangle(big, (2 * x, 2 * y), (2 * (x + w), 2 * (y + h)), colour, 2)
+            cv2.putText(
+                big, text, (2 * x, max(12, 2 * y - 4)), cv2.FONT_HERSHEY_SIMPLEX, 0.6, colour, 2
+            )
+        cv2.imwrite(str(OUT / "photo_5_layout.png"), big)
+        return
+
+
 def _entry_specular_pictures(settings: VisionSettings) -> None:
     """A highlight's halo ring passes the colour band but not the frame test."""
     image, _, _ = render_entry_frame(2, 0.5, lighting="specular")
@@ -136,6 +163,7 @@ def main() -> None:
     if photos:
         photo_reader = PanelReader(VisionSettings(floor_aliases={}), engine=reader.engine)
         _photo_pictures(photo_reader, cv2.imread(str(photos[1])), "7")
+        _layout_picture(photo_reader, photos)
     print(f"pictures written to {OUT}")
 
 
