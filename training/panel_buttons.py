@@ -237,7 +237,7 @@ REC_WIDTH = 96  # the exported model's example input width (its width is dynamic
 # which the OCR engine follows, so a model trained otherwise is read as it was trained.
 REC_STRETCH = 2.0
 REC_MAX_WIDTH = 160
-DETECTED_SHARE = 0.5  # of floor buttons cut from the detector's box instead of the label's
+DETECTED_SHARE = 0.0  # of floor buttons cut from the detector's box instead of the label's
 
 
 def bundled_recogniser() -> Path:
@@ -343,8 +343,8 @@ def recogniser_samples(item, found: list, rng: random.Random) -> list[tuple[np.n
     """Inputs of one image as the panel reader cuts them: floor buttons with their label,
     other buttons and displays with no text; each cut from its labelled box, jittered, or
     (DETECTED_SHARE of them, where the detector found the button) from the detector's box
-    in `found`, whose errors the reader must live with. Detections that overlap no
-    labelled box read as no text. Each input is as wide as inference makes it
+    in `found`, whose errors the reader must live with; then detections that overlap no
+    labelled box read as no text too. Each input is as wide as inference makes it
     (`crop_input`), so batches group by width."""
     image, boxes = item
     image = photometric(image, rng)
@@ -364,7 +364,7 @@ def recogniser_samples(item, found: list, rng: random.Random) -> list[tuple[np.n
                 bh * rng.uniform(0.9, 1.15),
             )
         out.append((crop_input(button_crop(image, box)), target))
-    for box in found:
+    for box in found if DETECTED_SHARE > 0 else []:
         if not any(_overlap(box, b[1:]) for b in boxes):
             out.append((crop_input(button_crop(image, box)), []))
     return out
@@ -410,7 +410,7 @@ def train_recogniser(
     model = convert(label_recogniser_onnx())
     if resume:
         load_exported_weights(model, PANEL_RECOGNISER)
-    train_found = [detected_boxes(image) for image, _ in train]
+    train_found = [detected_boxes(image) if DETECTED_SHARE > 0 else [] for image, _ in train]
     held_found = [detected_boxes(image) for image, _ in held]
     optimiser = torch.optim.AdamW(model.parameters(), lr, weight_decay=1e-4)
     ctc = nn.CTCLoss(blank=0, zero_infinity=True)
@@ -590,6 +590,12 @@ if __name__ == "__main__":
         "--clip-norm", type=float, default=1.0, help="recogniser: gradient clipping (0: none)"
     )
     parser.add_argument(
+        "--detected-share",
+        type=float,
+        default=DETECTED_SHARE,
+        help="recogniser: share of floor crops cut from the detector's boxes",
+    )
+    parser.add_argument(
         "--resume", action="store_true", help=f"recogniser: start from {PANEL_RECOGNISER.name}"
     )
     args = parser.parse_args()
@@ -597,6 +603,7 @@ if __name__ == "__main__":
     np.random.seed(0)
     torch.set_num_threads(args.threads)
     REC_STRETCH, REC_MAX_WIDTH = args.stretch, args.max_width
+    DETECTED_SHARE = args.detected_share
     if args.model == "detector":
         train_detector(args.epochs, args.batch)
     else:
