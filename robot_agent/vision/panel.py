@@ -479,7 +479,8 @@ class PanelReader:
         names it best (an alias at 0.9 of the score) at `min_score` (default
         `photo_min_score`), unless a wider crop of that button reads a longer label that
         holds the floor ("7" read inside "17"). A floor number no button reads may be
-        placed by the panel's layout (`implied_floors`), at score `min_score`.
+        placed by the panel's layout (`implied_floors`, setting `photo_layout`), at score
+        `min_score`.
         """
         min_score = self.settings.photo_min_score if min_score is None else min_score
         buttons = self.read_buttons(bgr, mirrored) if buttons is None else buttons
@@ -492,7 +493,7 @@ class PanelReader:
                     best = (score, box, read)
             answers[label] = best
         unanswered = [label for label, answer in answers.items() if answer is None]
-        if unanswered:
+        if unanswered and self.settings.photo_layout:
             # Floors the recogniser did not read, placed by the panel's layout; such an
             # answer carries the cut as its score (it is no read of its own).
             for k, floor in implied_floors(buttons, min_score).items():

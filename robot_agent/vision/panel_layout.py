@@ -46,9 +46,11 @@ def implied_floors(buttons: Sequence[tuple[Box, TextRead]], min_score: float) ->
     confident = {i for i, (_, read) in enumerate(buttons) if texts[i] and read.score >= min_score}
     known = {i: int(texts[i]) for i in confident if FLOOR_NUMBER.match(texts[i])}
     places, floors = _placements(centres, known)
+    if not len(places):
+        return {}
     found: dict[int, int] = {}
     for k in range(len(buttons)):
-        if k in confident or not len(places):
+        if k in confident:
             continue
         near = np.linalg.norm(places - centres[k], axis=1) < PLACE_TOLERANCE * sizes[k]
         votes = Counter(floors[near].tolist())

@@ -72,6 +72,10 @@ class VisionSettings(BaseSettings):
     # 0.75: 1.3 %, 1.0 % fewer hits): a missed button falls back to calling the car by AEC,
     # a wrong one rides to a wrong floor.
     photo_min_score: float = Field(0.75, ge=0.0, le=1.0)
+    # Photographs: place floor numbers nobody read between confident reads by the panel's
+    # layout (panel_layout.py; 1.5 % more hits on valid/, no more wrong buttons). Off for
+    # a building whose panels skip or reorder numbers oddly.
+    photo_layout: bool = True
     max_image_pixels: int = Field(40_000_000, ge=1, description="refuse larger images")
     max_file_bytes: int = Field(50_000_000, ge=1)
 

@@ -101,3 +101,10 @@ def test_face_answers_use_a_placed_floor_and_prefer_a_read() -> None:
     assert box == buttons[2][0] and read.text == "3" and score == CUT
     assert answers["4"][1] == buttons[3][0] and answers["4"][0] == 0.9
     assert answers["9"] is None
+
+
+def test_the_layout_step_can_be_turned_off() -> None:
+    reader = PanelReader(VisionSettings(floor_aliases={}, photo_layout=False))
+    image = np.full((480, 640, 3), 128, np.uint8)
+    buttons = _column([("1", 0.9), ("2", 0.9), ("", 0.0), ("4", 0.9), ("5", 0.9)])
+    assert reader.face_answers(image, ["3"], min_score=CUT, buttons=buttons)["3"] is None
