@@ -7,6 +7,8 @@ import json
 import sys
 from typing import Any
 
+from pydantic import ValidationError
+
 from robot_agent.vision.entry import detect_entry_button
 from robot_agent.vision.geometry import locate
 from robot_agent.vision.image_io import VisionInputError, load_depth, load_image
@@ -31,9 +33,24 @@ def _xyz_list(xyz: Any) -> list[float] | None:
     return None if xyz is None else [round(float(c), 4) for c in xyz]
 
 
+def _settings() -> VisionSettings | None:
+    """The vision settings from LABFLEET_VISION_* variables, or None after printing which
+    variable is malformed and why."""
+    try:
+        return VisionSettings()
+    except ValidationError as error:
+        for problem in error.errors():
+            field = "_".join(str(part) for part in problem["loc"]).upper()
+            name = f"{VisionSettings.model_config['env_prefix']}{field}"
+            print(f"error: {name}: {problem['msg']}", file=sys.stderr)
+        return None
+
+
 def run_entry_button(args: argparse.Namespace) -> int:
     """Detect the entry button (3.4.1) and print the JSON result; 2 on bad input."""
-    settings = VisionSettings()
+    settings = _settings()
+    if settings is None:
+        return EXIT_BAD_INPUT
     try:
         image = load_image(args.image, settings)
         depth = load_depth(args.depth, image.shape[:2], settings) if args.depth else None
@@ -60,7 +77,9 @@ def run_panel(args: argparse.Namespace) -> int:
     """Find the button of `--floor` on a cabin panel (3.4.2) and print JSON; 2 on bad input."""
     from robot_agent.vision.panel import PanelReader  # loads OCR only for this command
 
-    settings = VisionSettings()
+    settings = _settings()
+    if settings is None:
+        return EXIT_BAD_INPUT
     try:
         image = load_image(args.image, settings)
         depth = load_depth(args.depth, image.shape[:2], settings) if args.depth else None

@@ -115,3 +115,18 @@ def test_module_runs_as_a_script(tmp_path: Path) -> None:
         text=True,
     )
     assert done.returncode == 2 and "empty" in done.stderr
+
+
+def test_a_malformed_setting_is_named(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    image, _, _ = render_entry_frame(4, 0.5, lighting="normal")
+    cv2.imwrite(str(tmp_path / "f.png"), image)
+    monkeypatch.setenv("LABFLEET_VISION_PHOTO_LAYOUT", "maybe")
+    for argv in (
+        ["entry-button", str(tmp_path / "f.png")],
+        ["panel", str(tmp_path / "f.png"), "--floor", "3"],
+    ):
+        code, result, err = _run(argv, capsys)
+        assert code == 2 and result is None
+        assert "LABFLEET_VISION_PHOTO_LAYOUT" in err and "boolean" in err, err
