@@ -38,6 +38,7 @@ from robot_agent.vision.button_detector import (  # noqa: E402
     PANEL_RECOGNISER,
     button_crop,
     detector_input,
+    shared_detector,
 )
 from robot_agent.vision.ocr import (  # noqa: E402
     ctc_greedy_decode,
@@ -323,15 +324,7 @@ def _prepare_onnx2torch() -> None:
 
 def detected_boxes(image: np.ndarray) -> list[tuple[float, float, float, float]]:
     """The product's detector boxes in one photograph (as the panel reader cuts them)."""
-    global _detector
-    if _detector is None:
-        from robot_agent.vision.button_detector import ButtonDetector
-
-        _detector = ButtonDetector()
-    return [box for box, _ in _detector.detect(image)]
-
-
-_detector = None
+    return [box for box, _ in shared_detector().detect(image)]
 
 
 def _centre_inside(box, x: float, y: float, w: float, h: float) -> bool:
@@ -364,7 +357,7 @@ def recogniser_samples(item, found: list, rng: random.Random) -> list[tuple[np.n
                 bh * rng.uniform(0.9, 1.15),
             )
         out.append((crop_input(button_crop(image, box)), target))
-    for box in found if DETECTED_SHARE > 0 else []:
+    for box in found:  # empty unless DETECTED_SHARE > 0
         if not any(_overlap(box, b[1:]) for b in boxes):
             out.append((crop_input(button_crop(image, box)), []))
     return out

@@ -496,10 +496,15 @@ class PanelReader:
         if unanswered and self.settings.photo_layout:
             # Floors the recogniser did not read, placed by the panel's layout; such an
             # answer carries the cut as its score (it is no read of its own).
-            for k, floor in implied_floors(buttons, min_score).items():
-                for label in unanswered:
-                    if self.matcher.match_quality(label, floor) == 1.0:
-                        answers[label] = (min_score, buttons[k][0], TextRead(floor, min_score))
+            placed = {floor: k for k, floor in implied_floors(buttons, min_score).items()}
+            for label in unanswered:
+                floor = normalise_label(label)
+                if floor in placed:
+                    answers[label] = (
+                        min_score,
+                        buttons[placed[floor]][0],
+                        TextRead(floor, min_score),
+                    )
         self._drop_parts_of_longer_labels(bgr, mirrored, answers)
         return answers
 
