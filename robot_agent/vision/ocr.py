@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import cv2
@@ -25,10 +25,49 @@ LABEL_CHARACTERS = "0123456789ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwx
 
 @dataclass(frozen=True)
 class TextRead:
-    """What the recogniser read in one crop and its confidence (mean character probability)."""
+    """What the recogniser read in one crop and its confidence (mean character probability).
+
+    A read decoded from the recogniser's output keeps that output (`frames`: per time step
+    the probabilities of `alphabet`, the CTC blank first), so that `probability_of` can
+    ask how likely the crop shows any other label.
+    """
 
     text: str
     score: float
+    frames: np.ndarray | None = field(default=None, compare=False, repr=False)
+    alphabet: tuple[str, ...] = field(default=(), compare=False, repr=False)
+
+    def probability_of(self, label: str) -> float:
+        """P(label | crop) under CTC: the sum over every alignment of `label`'s characters
+        with the time steps (repeats and blanks between them). 0.0 without frames, for an
+        empty label, or for a character outside the alphabet."""
+        if self.frames is None or not label:
+            return 0.0
+        index = {ch: i for i, ch in enumerate(self.alphabet) if i}
+        if any(ch not in index for ch in label):
+            return 0.0
+        return ctc_label_probability(self.frames, [index[ch] for ch in label])
+
+
+def ctc_label_probability(frames: np.ndarray, label: list[int]) -> float:
+    """The CTC forward sum: P(label | frames) for (T, C) probabilities, column 0 the blank.
+
+    States are the label with a blank before, between and after its characters; a path
+    stays, moves on by one, or skips a blank between two different characters.
+    """
+    states = np.zeros(2 * len(label) + 1, np.int64)
+    states[1::2] = label
+    # Skipping the blank before state s is allowed when s is a character unlike s - 2's.
+    skip = np.zeros(len(states), bool)
+    skip[3::2] = states[3::2] != states[1:-2:2]
+    alpha = np.zeros(len(states))
+    alpha[:2] = frames[0, states[:2]]
+    for step in frames[1:]:
+        moved = alpha.copy()
+        moved[1:] += alpha[:-1]
+        moved[2:] += np.where(skip[2:], alpha[:-2], 0.0)
+        alpha = moved * step[states]
+    return float(alpha[-1] + alpha[-2])
 
 
 def recogniser_input(crop: np.ndarray, width: int, stretch: float = 1.0) -> np.ndarray:
@@ -63,10 +102,13 @@ def _stretched_width(crop: np.ndarray, stretch: float) -> int:
 def ctc_greedy_decode(probs: np.ndarray, characters: list[str]) -> list[TextRead]:
     """Greedy CTC decoding of (N, T, C) probabilities; column 0 is the blank.
 
-    The score is the mean probability of the characters kept.
+    The score is the mean probability of the characters kept; each read keeps its frames.
     """
+    alphabet = tuple(characters)
     reads = []
-    for sequence, confidence in zip(probs.argmax(axis=2), probs.max(axis=2), strict=True):
+    for frames, sequence, confidence in zip(
+        probs, probs.argmax(axis=2), probs.max(axis=2), strict=True
+    ):
         chars: list[str] = []
         scores: list[float] = []
         previous = -1
@@ -75,7 +117,8 @@ def ctc_greedy_decode(probs: np.ndarray, characters: list[str]) -> list[TextRead
                 chars.append(characters[int(k)])
                 scores.append(float(p))
             previous = k
-        reads.append(TextRead("".join(chars), float(np.mean(scores)) if scores else 0.0))
+        score = float(np.mean(scores)) if scores else 0.0
+        reads.append(TextRead("".join(chars), score, frames, alphabet))
     return reads
 
 

@@ -26,6 +26,7 @@ from robot_agent.vision.button_detector import (
 )
 from robot_agent.vision.geometry import locate
 from robot_agent.vision.labels import LabelMatcher, normalise_label
+from robot_agent.vision.likeliest_button import likeliest_button
 from robot_agent.vision.ocr import OcrEngine, TextRead, shared_engine
 from robot_agent.vision.panel_layout import implied_floors
 from robot_agent.vision.settings import VisionSettings, default_settings
@@ -480,7 +481,9 @@ class PanelReader:
         `photo_min_score`), unless a wider crop of that button reads a longer label that
         holds the floor ("7" read inside "17"). A floor number no button reads may be
         placed by the panel's layout (`implied_floors`, setting `photo_layout`), at score
-        `min_score`.
+        `min_score`; one still unanswered goes to the button most likely to show its
+        label (`likeliest_button`, setting `photo_label_probability`), at that
+        probability as its score.
         """
         min_score = self.settings.photo_min_score if min_score is None else min_score
         buttons = self.read_buttons(bgr, mirrored) if buttons is None else buttons
@@ -505,8 +508,30 @@ class PanelReader:
                         buttons[placed[floor]][0],
                         TextRead(floor, min_score),
                     )
+        if self.settings.photo_label_probability:
+            self._answer_by_label_probability(buttons, answers, min_score)
         self._drop_parts_of_longer_labels(bgr, mirrored, answers)
         return answers
+
+    def _answer_by_label_probability(
+        self,
+        buttons: list[tuple[Box, TextRead]],
+        answers: dict[str, tuple[float, Box, TextRead] | None],
+        min_score: float,
+    ) -> None:
+        """Give each unanswered floor the button most likely to show its label, if one
+        stands out (`likeliest_button`); each button answers one floor at most."""
+        boxes = [box for box, _ in buttons]
+        taken = {boxes.index(a[1]) for a in answers.values() if a is not None}
+        for label, answer in answers.items():
+            if answer is not None:
+                continue
+            k = likeliest_button(buttons, label, min_score, taken)
+            if k is not None:
+                floor = normalise_label(label)
+                probability = buttons[k][1].probability_of(floor)
+                answers[label] = (probability, boxes[k], TextRead(floor, probability))
+                taken.add(k)
 
     def _drop_parts_of_longer_labels(
         self,

@@ -40,28 +40,46 @@ def implied_floors(buttons: Sequence[tuple[Box, TextRead]], min_score: float) ->
     References are the reads of a floor number at `min_score` or more; only buttons
     without a confident read of their own get a floor, and never one already read.
     """
-    centres = np.array([(x + w / 2, y + h / 2) for (x, y, w, h), _ in buttons], np.float64)
-    sizes = np.array([np.sqrt(max(w * h, 1.0)) for (_, _, w, h), _ in buttons])
-    texts = [normalise_label(read.text) for _, read in buttons]
-    confident = {i for i, (_, read) in enumerate(buttons) if texts[i] and read.score >= min_score}
-    known = {i: int(texts[i]) for i in confident if FLOOR_NUMBER.match(texts[i])}
-    places, floors = _placements(centres, known)
-    if not len(places):
-        return {}
+    votes = placement_votes(buttons, min_score)
+    read = {int(t) for t in confident_reads(buttons, min_score).values() if FLOOR_NUMBER.match(t)}
     found: dict[int, int] = {}
-    for k in range(len(buttons)):
-        if k in confident:
+    for k, counted in enumerate(votes):
+        if len(counted) != 1:  # none, neighbours disagree, or a confident read of its own
             continue
-        near = np.linalg.norm(places - centres[k], axis=1) < PLACE_TOLERANCE * sizes[k]
-        votes = Counter(floors[near].tolist())
-        if len(votes) != 1:  # none, or neighbours disagree
-            continue
-        floor, count = votes.popitem()
-        own = texts[k] == str(floor) and buttons[k][1].score >= AGREE_SCORE
-        if floor not in known.values() and count >= (1 if own else MIN_VOTES):
+        ((floor, count),) = counted.items()
+        text, score = normalise_label(buttons[k][1].text), buttons[k][1].score
+        own = text == str(floor) and score >= AGREE_SCORE
+        if floor not in read and count >= (1 if own else MIN_VOTES):
             found[k] = floor
     per_floor = Counter(found.values())
     return {k: str(floor) for k, floor in found.items() if per_floor[floor] == 1}
+
+
+def confident_reads(buttons: Sequence[tuple[Box, TextRead]], min_score: float) -> dict[int, str]:
+    """Index -> normalised label of every button read at `min_score` or more."""
+    texts = {i: normalise_label(read.text) for i, (_, read) in enumerate(buttons)}
+    return {i: t for i, t in texts.items() if t and buttons[i][1].score >= min_score}
+
+
+def placement_votes(
+    buttons: Sequence[tuple[Box, TextRead]], min_score: float
+) -> list[Counter[int]]:
+    """For each button, floor -> how many pairs of confident floor-number reads imply
+    that floor at its place (within `PLACE_TOLERANCE` of its size); empty for a button
+    with a confident read of its own."""
+    centres = np.array([(x + w / 2, y + h / 2) for (x, y, w, h), _ in buttons], np.float64)
+    sizes = np.array([np.sqrt(max(w * h, 1.0)) for (_, _, w, h), _ in buttons])
+    confident = confident_reads(buttons, min_score)
+    known = {i: int(t) for i, t in confident.items() if FLOOR_NUMBER.match(t)}
+    votes: list[Counter[int]] = [Counter() for _ in buttons]
+    places, floors = _placements(centres, known)
+    if not len(places):
+        return votes
+    for k in range(len(buttons)):
+        if k not in confident:
+            near = np.linalg.norm(places - centres[k], axis=1) < PLACE_TOLERANCE * sizes[k]
+            votes[k] = Counter(floors[near].tolist())
+    return votes
 
 
 def _placements(centres: np.ndarray, known: dict[int, int]) -> tuple[np.ndarray, np.ndarray]:

@@ -76,6 +76,9 @@ class VisionSettings(BaseSettings):
     # layout (panel_layout.py; 1.5 % more hits on valid/, no more wrong buttons). Off for
     # a building whose panels skip or reorder numbers oddly.
     photo_layout: bool = True
+    # Photographs: a floor still unanswered goes to the one button whose crop most likely
+    # shows its label (likeliest_button.py), where that button stands out.
+    photo_label_probability: bool = True
     max_image_pixels: int = Field(40_000_000, ge=1, description="refuse larger images")
     max_file_bytes: int = Field(50_000_000, ge=1)
 
