@@ -9,6 +9,7 @@ import cv2
 import numpy as np
 
 from robot_agent.vision.entry import detect_entry_button, landmark_mask
+from robot_agent.vision.likeliest_button import likeliest_button
 from robot_agent.vision.panel import Layout, PanelMatch, PanelReader, PanelStages
 from robot_agent.vision.panel_layout import implied_floors
 from robot_agent.vision.render import render_entry_frame, render_panel_frame
@@ -121,6 +122,39 @@ def _layout_picture(reader: PanelReader, photos: list[Path]) -> None:
         return
 
 
+def _likeliest_picture(reader: PanelReader, split: str) -> None:
+    """The first photograph where two of its floors go to the button most likely to show
+    them: confident reads in blue, those answers in red with their probability and (in
+    quotes) what the button read outright (2x)."""
+    from vision_photos import FLOOR, load_split  # the benchmark's reading of the dataset
+
+    cut = reader.settings.photo_min_score
+    for path, boxes in load_split(split, None):
+        image = cv2.imread(str(path))
+        buttons = reader.read_buttons(image)
+        floors = sorted({b[0] for b in boxes if FLOOR.match(b[0])})
+        found = {floor: likeliest_button(buttons, floor, cut) for floor in floors}
+        found = {floor: k for floor, k in found.items() if k is not None}
+        if len(found) < 2:
+            continue
+        big = cv2.resize(image, None, fx=2, fy=2, interpolation=cv2.INTER_CUBIC)
+        given = {k: floor for floor, k in found.items()}
+        for k, ((x, y, w, h), read) in enumerate(buttons):
+            if k in given:
+                p = read.probability_of(given[k])
+                colour, text = (0, 0, 255), f"{given[k]} {p:.2f} '{read.text}'"
+            elif read.score >= cut and read.text:
+                colour, text = (255, 0, 0), read.text
+            else:
+                continue
+            cv2.rectangle(big, (2 * x, 2 * y), (2 * (x + w), 2 * (y + h)), colour, 2)
+            cv2.putText(
+                big, text, (2 * x, max(12, 2 * y - 4)), cv2.FONT_HERSHEY_SIMPLEX, 0.5, colour, 2
+            )
+        cv2.imwrite(str(OUT / "photo_6_likeliest.png"), big)
+        return
+
+
 def _entry_specular_pictures(settings: VisionSettings) -> None:
     """A highlight's halo ring passes the colour band but not the frame test."""
     image, _, _ = render_entry_frame(2, 0.5, lighting="specular")
@@ -164,6 +198,7 @@ def main() -> None:
         photo_reader = PanelReader(VisionSettings(floor_aliases={}), engine=reader.engine)
         _photo_pictures(photo_reader, cv2.imread(str(photos[1])), "7")
         _layout_picture(photo_reader, photos)
+        _likeliest_picture(photo_reader, "valid")
     print(f"pictures written to {OUT}")
 
 
