@@ -239,6 +239,7 @@ REC_WIDTH = 96  # the exported model's example input width (its width is dynamic
 REC_STRETCH = 2.0
 REC_MAX_WIDTH = 160
 DETECTED_SHARE = 0.0  # of floor buttons cut from the detector's box instead of the label's
+DOWNSCALE_SHARE = 0.0  # of crops shrunk before reading (`shrunk`)
 
 
 def bundled_recogniser() -> Path:
@@ -356,11 +357,23 @@ def recogniser_samples(item, found: list, rng: random.Random) -> list[tuple[np.n
                 bw * rng.uniform(0.9, 1.15),
                 bh * rng.uniform(0.9, 1.15),
             )
-        out.append((crop_input(button_crop(image, box)), target))
+        out.append((crop_input(shrunk(button_crop(image, box), rng)), target))
     for box in found:  # empty unless DETECTED_SHARE > 0
         if not any(_overlap(box, b[1:]) for b in boxes):
             out.append((crop_input(button_crop(image, box)), []))
     return out
+
+
+def shrunk(crop: np.ndarray, rng: random.Random) -> np.ndarray:
+    """The crop as a smaller, farther button would give it (DOWNSCALE_SHARE of crops):
+    scaled down to 40-90 % of its side; the recogniser's input scales it back up."""
+    if rng.random() >= DOWNSCALE_SHARE:
+        return crop
+    h, w = crop.shape[:2]
+    f = rng.uniform(0.4, 0.9)
+    return cv2.resize(
+        crop, (max(4, round(w * f)), max(4, round(h * f))), interpolation=cv2.INTER_AREA
+    )
 
 
 def _overlap(a, b) -> bool:
@@ -589,6 +602,12 @@ if __name__ == "__main__":
         help="recogniser: share of floor crops cut from the detector's boxes",
     )
     parser.add_argument(
+        "--downscale-share",
+        type=float,
+        default=DOWNSCALE_SHARE,
+        help="recogniser: share of crops shrunk to 40-90 %% of their side",
+    )
+    parser.add_argument(
         "--resume", action="store_true", help=f"recogniser: start from {PANEL_RECOGNISER.name}"
     )
     args = parser.parse_args()
@@ -597,6 +616,7 @@ if __name__ == "__main__":
     torch.set_num_threads(args.threads)
     REC_STRETCH, REC_MAX_WIDTH = args.stretch, args.max_width
     DETECTED_SHARE = args.detected_share
+    DOWNSCALE_SHARE = args.downscale_share
     if args.model == "detector":
         train_detector(args.epochs, args.batch)
     else:
