@@ -104,13 +104,24 @@ def test_find_floor_button_answers_with_the_button_and_its_read(reader: PanelRea
 
 def test_floor_buttons_are_found_and_seldom_wrong(reader: PanelReader) -> None:
     # These 16 photos are harder than valid/ on average (tiny, worn labels on some): the
-    # reader finds 42 % of their floors with 5 % wrong, against 71 % / 2.2 % over valid/
+    # reader finds 54 % of their floors with 4 % wrong, against 75 % / 1.6 % over valid/
     # (benchmarks/vision_photos.py). The bounds leave room, and fail if reading breaks.
     counts = _ask_every_floor(reader, mirrored=False)
     queries = sum(counts.values())
     assert queries > 60
     assert counts["hit"] >= 0.35 * queries, counts
     assert counts["wrong"] <= 0.07 * queries, counts
+
+
+def test_label_probability_finds_floors_no_read_names_and_adds_no_wrong_button() -> None:
+    # On these photos: 52 hits / 4 wrong without the step, 57 / 4 with it.
+    def counts(on: bool) -> dict[str, int]:
+        settings = VisionSettings(floor_aliases={}, photo_label_probability=on)
+        return _ask_every_floor(PanelReader(settings), mirrored=False)
+
+    without, with_step = counts(False), counts(True)
+    assert with_step["hit"] >= without["hit"] + 3, (without, with_step)
+    assert with_step["wrong"] <= without["wrong"], (without, with_step)
 
 
 def test_a_mirrored_stream_gives_the_same_buttons(reader: PanelReader) -> None:
