@@ -240,6 +240,7 @@ REC_STRETCH = 2.0
 REC_MAX_WIDTH = 160
 DETECTED_SHARE = 0.0  # of floor buttons cut from the detector's box instead of the label's
 DOWNSCALE_SHARE = 0.0  # of crops shrunk before reading (`shrunk`)
+TRAIN_SHARE = 1.0  # of the training images the recogniser learns from
 
 
 def bundled_recogniser() -> Path:
@@ -410,6 +411,7 @@ def train_recogniser(
 
     items = load_train()
     train, held = split(items)
+    train = train[: round(TRAIN_SHARE * len(train))]  # a data-scaling study uses less
     # The graph is always converted from the bundled file: a second onnx2torch round trip
     # of our own export bakes the example width into the attention reshapes. `resume`
     # loads the weights of the committed export into it.
@@ -608,6 +610,12 @@ if __name__ == "__main__":
         help="recogniser: share of crops shrunk to 40-90 %% of their side",
     )
     parser.add_argument(
+        "--train-share",
+        type=float,
+        default=TRAIN_SHARE,
+        help="recogniser: learn from the first share of the training images",
+    )
+    parser.add_argument(
         "--resume", action="store_true", help=f"recogniser: start from {PANEL_RECOGNISER.name}"
     )
     args = parser.parse_args()
@@ -617,6 +625,7 @@ if __name__ == "__main__":
     REC_STRETCH, REC_MAX_WIDTH = args.stretch, args.max_width
     DETECTED_SHARE = args.detected_share
     DOWNSCALE_SHARE = args.downscale_share
+    TRAIN_SHARE = args.train_share
     if args.model == "detector":
         train_detector(args.epochs, args.batch)
     else:
