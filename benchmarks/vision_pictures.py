@@ -10,6 +10,7 @@ import numpy as np
 
 from robot_agent.vision.entry import detect_entry_button, landmark_mask
 from robot_agent.vision.likeliest_button import likeliest_button
+from robot_agent.vision.ocr import TextRead
 from robot_agent.vision.panel import Layout, PanelMatch, PanelReader, PanelStages
 from robot_agent.vision.panel_layout import implied_floors
 from robot_agent.vision.render import render_entry_frame, render_panel_frame
@@ -96,6 +97,30 @@ def _photo_pictures(reader: PanelReader, image: np.ndarray, floor: str) -> None:
     _write_match(image, floor, match, "photo_4_match.png")
 
 
+def _marked_reads(
+    image: np.ndarray,
+    buttons: list[tuple[tuple[int, int, int, int], TextRead]],
+    cut: float,
+    marked: dict[int, str],
+    font_scale: float,
+) -> np.ndarray:
+    """The photograph at 2x (its labels are small): the buttons in `marked` in red with
+    their text, the other confident reads (score >= cut) in blue."""
+    big = cv2.resize(image, None, fx=2, fy=2, interpolation=cv2.INTER_CUBIC)
+    for k, ((x, y, w, h), read) in enumerate(buttons):
+        if k in marked:
+            colour, text = (0, 0, 255), marked[k]
+        elif read.score >= cut and read.text:
+            colour, text = (255, 0, 0), read.text
+        else:
+            continue
+        cv2.rectangle(big, (2 * x, 2 * y), (2 * (x + w), 2 * (y + h)), colour, 2)
+        cv2.putText(
+            big, text, (2 * x, max(12, 2 * y - 4)), cv2.FONT_HERSHEY_SIMPLEX, font_scale, colour, 2
+        )
+    return big
+
+
 def _layout_picture(reader: PanelReader, photos: list[Path]) -> None:
     """The first photograph where the layout places floors: confident reads in blue,
     placed floors in red (2x, the labels are small)."""
@@ -106,18 +131,7 @@ def _layout_picture(reader: PanelReader, photos: list[Path]) -> None:
         placed = implied_floors(buttons, cut)
         if len(placed) < 3:
             continue
-        big = cv2.resize(image, None, fx=2, fy=2, interpolation=cv2.INTER_CUBIC)
-        for k, ((x, y, w, h), read) in enumerate(buttons):
-            if k in placed:
-                colour, text = (0, 0, 255), placed[k]
-            elif read.score >= cut and read.text:
-                colour, text = (255, 0, 0), read.text
-            else:
-                continue
-            cv2.rectangle(big, (2 * x, 2 * y), (2 * (x + w), 2 * (y + h)), colour, 2)
-            cv2.putText(
-                big, text, (2 * x, max(12, 2 * y - 4)), cv2.FONT_HERSHEY_SIMPLEX, 0.6, colour, 2
-            )
+        big = _marked_reads(image, buttons, cut, placed, font_scale=0.6)
         cv2.imwrite(str(OUT / "photo_5_layout.png"), big)
         return
 
@@ -137,20 +151,11 @@ def _likeliest_picture(reader: PanelReader, split: str) -> None:
         found = {floor: k for floor, k in found.items() if k is not None}
         if len(found) < 2:
             continue
-        big = cv2.resize(image, None, fx=2, fy=2, interpolation=cv2.INTER_CUBIC)
-        given = {k: floor for floor, k in found.items()}
-        for k, ((x, y, w, h), read) in enumerate(buttons):
-            if k in given:
-                p = read.probability_of(given[k])
-                colour, text = (0, 0, 255), f"{given[k]} {p:.2f} '{read.text}'"
-            elif read.score >= cut and read.text:
-                colour, text = (255, 0, 0), read.text
-            else:
-                continue
-            cv2.rectangle(big, (2 * x, 2 * y), (2 * (x + w), 2 * (y + h)), colour, 2)
-            cv2.putText(
-                big, text, (2 * x, max(12, 2 * y - 4)), cv2.FONT_HERSHEY_SIMPLEX, 0.5, colour, 2
-            )
+        marked = {
+            k: f"{floor} {buttons[k][1].probability_of(floor):.2f} '{buttons[k][1].text}'"
+            for floor, k in found.items()
+        }
+        big = _marked_reads(image, buttons, cut, marked, font_scale=0.5)
         cv2.imwrite(str(OUT / "photo_6_likeliest.png"), big)
         return
 
