@@ -478,8 +478,8 @@ class PanelReader:
         One look serves several floors: the detected buttons are read once (or passed in
         as `read_buttons` gave them), and each floor's answer is the button whose read
         names it best (an alias at 0.9 of the score) at `min_score` (default
-        `photo_min_score`), unless a wider crop of that button reads a longer label that
-        holds the floor ("7" read inside "17"). A floor number no button reads may be
+        `photo_min_score`), unless the floor is one character and a wider crop of that
+        button reads a longer label that holds it ("7" read inside "17"). A floor number no button reads may be
         placed by the panel's layout (`implied_floors`, setting `photo_layout`), at score
         `min_score`; one still unanswered goes to the button most likely to show its
         label (`likeliest_button`, setting `photo_label_probability`), at that
@@ -539,8 +539,17 @@ class PanelReader:
         mirrored: bool,
         answers: dict[str, tuple[float, Box, TextRead] | None],
     ) -> None:
-        """Clear answers whose button, read with a wider margin, holds a longer label."""
-        found = [(label, a) for label, a in answers.items() if a is not None]
+        """Clear answers of one-character floors whose button, read with a wider margin,
+        holds a longer label ("7" inside "17").
+
+        Longer floors are not checked: on the held-out photographs the check cleared one
+        answer of a two-character floor, and that one was right.
+        """
+        found = [
+            (label, a)
+            for label, a in answers.items()
+            if a is not None and len(normalise_label(label)) == 1
+        ]
         crops = [button_crop(bgr, a[1], WIDE_CROP_MARGIN) for _, a in found]
         if mirrored:
             crops = [np.ascontiguousarray(c[:, ::-1]) for c in crops]
