@@ -479,11 +479,11 @@ class PanelReader:
         as `read_buttons` gave them), and each floor's answer is the button whose read
         names it best (an alias at 0.9 of the score) at `min_score` (default
         `photo_min_score`), unless the floor is one character and a wider crop of that
-        button reads a longer label that holds it ("7" read inside "17"). A floor number no button reads may be
-        placed by the panel's layout (`implied_floors`, setting `photo_layout`), at score
-        `min_score`; one still unanswered goes to the button most likely to show its
-        label (`likeliest_button`, setting `photo_label_probability`), at that
-        probability as its score.
+        button reads a longer label that holds it ("7" read inside "17"). A floor number no
+        button reads may be placed by the panel's layout (`implied_floors`, setting
+        `photo_layout`), at score `min_score`; one still unanswered goes to the button
+        most likely to show its label (`likeliest_button`, setting
+        `photo_label_probability`), at that probability as its score.
         """
         min_score = self.settings.photo_min_score if min_score is None else min_score
         buttons = self.read_buttons(bgr, mirrored) if buttons is None else buttons
