@@ -23,10 +23,17 @@ from typing import Any, Self
 LABFLEET = [sys.executable, "-m", "labfleet_cli.main"]
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
+def free_ports(count: int) -> list[int]:
+    """`count` different TCP ports free on 127.0.0.1 just now.
+
+    All are held open until every one is drawn: a port drawn and closed may be handed out
+    again at once, and the server and its live view on one port fail to start.
+    """
+    with contextlib.ExitStack() as held:
+        sockets = [held.enter_context(socket.socket()) for _ in range(count)]
+        for s in sockets:
+            s.bind(("127.0.0.1", 0))
+        return [int(s.getsockname()[1]) for s in sockets]
 
 
 class ApiError(RuntimeError):
@@ -61,8 +68,9 @@ class Stack:
 
     def __post_init__(self) -> None:
         self.run_dir.mkdir(parents=True, exist_ok=True)
-        self.port = self.port or free_port()
-        self.live_view_port = self.live_view_port or free_port()
+        spare = iter(free_ports(2))
+        self.port = self.port or next(spare)
+        self.live_view_port = self.live_view_port or next(spare)
 
     @property
     def base_url(self) -> str:
