@@ -242,6 +242,8 @@ DETECTED_SHARE = 0.0  # of floor buttons cut from the detector's box instead of 
 DOWNSCALE_SHARE = 0.0  # of crops shrunk before reading (`shrunk`)
 TRAIN_SHARE = 1.0  # of the training images the recogniser learns from
 REC_BASE = "small"  # the pretrained recogniser fine-tuned (`base_recogniser`)
+SMALL_REPEAT = 0  # extra jittered crops of each floor button under SMALL_SIDE px
+SMALL_SIDE = 16
 
 
 def base_recogniser() -> tuple[Path, list[str] | None]:
@@ -365,16 +367,18 @@ def recogniser_samples(item, found: list, rng: random.Random) -> list[tuple[np.n
             continue
         target = [LABEL_ALPHABET.index(c) + 1 for c in name] if FLOOR.match(name) else []
         detected = [b for b in found if _centre_inside(b, x, y, bw, bh)]
-        if detected and rng.random() < DETECTED_SHARE:
-            box = rng.choice(detected)
-        else:
-            box = (
-                x + rng.uniform(-0.08, 0.08) * bw,
-                y + rng.uniform(-0.08, 0.08) * bh,
-                bw * rng.uniform(0.9, 1.15),
-                bh * rng.uniform(0.9, 1.15),
-            )
-        out.append((crop_input(shrunk(button_crop(image, box), rng)), target))
+        small = bool(target) and min(bw, bh) < SMALL_SIDE
+        for _ in range(1 + (SMALL_REPEAT if small else 0)):
+            if detected and rng.random() < DETECTED_SHARE:
+                box = rng.choice(detected)
+            else:
+                box = (
+                    x + rng.uniform(-0.08, 0.08) * bw,
+                    y + rng.uniform(-0.08, 0.08) * bh,
+                    bw * rng.uniform(0.9, 1.15),
+                    bh * rng.uniform(0.9, 1.15),
+                )
+            out.append((crop_input(shrunk(button_crop(image, box), rng)), target))
     for box in found:  # empty unless DETECTED_SHARE > 0
         if not any(_overlap(box, b[1:]) for b in boxes):
             out.append((crop_input(button_crop(image, box)), []))
@@ -633,6 +637,12 @@ if __name__ == "__main__":
         help="recogniser: learn from the first share of the training images",
     )
     parser.add_argument(
+        "--small-repeat",
+        type=int,
+        default=SMALL_REPEAT,
+        help=f"recogniser: extra crops of each floor button under {SMALL_SIDE} px",
+    )
+    parser.add_argument(
         "--base",
         choices=("small", "tiny"),
         default=REC_BASE,
@@ -650,6 +660,7 @@ if __name__ == "__main__":
     DOWNSCALE_SHARE = args.downscale_share
     TRAIN_SHARE = args.train_share
     REC_BASE = args.base
+    SMALL_REPEAT = args.small_repeat
     if args.model == "detector":
         train_detector(args.epochs, args.batch)
     else:
