@@ -1,13 +1,16 @@
 """`labfleet demo`: the whole system on the embedded defaults, in one command.
 
 SQLite in ./var, the sample building, three simulated robots with their agents, the server
-on port 8000 and the live 3D view. Stops everything on Ctrl-C.
+on port 8000 and the live 3D view. Stops everything on Ctrl-C, and on SIGTERM or SIGHUP
+(`kill`, a closed terminal, a service manager): the processes it started run in sessions
+of their own, so without that they would outlive it and hold its ports.
 """
 
 from __future__ import annotations
 
 import argparse
 import secrets
+import signal
 import time
 from pathlib import Path
 
@@ -15,6 +18,7 @@ from labfleet_cli.stack import Stack
 
 DEMO_ROBOTS = ["1A", "2B", "3C"]
 DEMO_BATTERIES = [95.0, 80.0, 65.0]
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)  # beside Ctrl-C
 
 
 def add_demo_command(subparsers: argparse._SubParsersAction) -> None:
@@ -40,10 +44,30 @@ def _admin_password(folder: Path) -> str:
     return password
 
 
+def _stop(signum: int, frame: object) -> None:
+    """A stop signal: once, as Ctrl-C; the Stack's context then stops every process it
+    started (a second signal must not cut that short)."""
+    for stop_signal in STOP_SIGNALS:
+        signal.signal(stop_signal, signal.SIG_IGN)
+    raise KeyboardInterrupt
+
+
 def _run(args: argparse.Namespace) -> int:
+    for stop_signal in STOP_SIGNALS:
+        signal.signal(stop_signal, _stop)
     folder = args.dir.resolve()
     password = _admin_password(folder)
     robots = DEMO_ROBOTS[: args.robots]
+    try:
+        return _serve(args, folder, password, robots)
+    except KeyboardInterrupt:
+        print("stopped", flush=True)
+        return 0
+
+
+def _serve(args: argparse.Namespace, folder: Path, password: str, robots: list[str]) -> int:
+    """Start everything, print where it is, and watch it until a process exits (1), the
+    duration ends (0) or KeyboardInterrupt; every process is stopped on the way out."""
     with Stack(
         folder, port=args.port, live_view_port=args.live_view_port, admin_password=password
     ) as stack:
@@ -68,13 +92,10 @@ def _run(args: argparse.Namespace) -> int:
             flush=True,
         )
         deadline = time.monotonic() + args.duration if args.duration else None
-        try:
-            while deadline is None or time.monotonic() < deadline:
-                for name, proc in list(stack.processes.items()):
-                    if proc.poll() is not None:
-                        print(f"{name} exited with {proc.returncode}; see {folder}/{name}.log")
-                        return 1
-                time.sleep(1)
-        except KeyboardInterrupt:
-            print("stopping ...")
+        while deadline is None or time.monotonic() < deadline:
+            for name, proc in list(stack.processes.items()):
+                if proc.poll() is not None:
+                    print(f"{name} exited with {proc.returncode}; see {folder}/{name}.log")
+                    return 1
+            time.sleep(1)
     return 0
