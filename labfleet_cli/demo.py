@@ -11,6 +11,8 @@ from __future__ import annotations
 import argparse
 import secrets
 import signal
+import socket
+import sys
 import time
 from pathlib import Path
 
@@ -55,6 +57,14 @@ def _stop(signum: int, frame: object) -> None:
 def _run(args: argparse.Namespace) -> int:
     for stop_signal in STOP_SIGNALS:
         signal.signal(stop_signal, _stop)
+    busy = [p for p in (args.port, args.live_view_port) if not _can_listen(p)]
+    if busy:
+        print(
+            f"labfleet demo: port {busy[0]} is in use (another demo running?); "
+            "stop it or pass --port / --live-view-port",
+            file=sys.stderr,
+        )
+        return 2
     folder = args.dir.resolve()
     password = _admin_password(folder)
     robots = DEMO_ROBOTS[: args.robots]
@@ -63,6 +73,24 @@ def _run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print("stopped", flush=True)
         return 0
+    except RuntimeError as exc:  # a process that did not start: its log says why
+        print(f"labfleet demo: {exc}", file=sys.stderr)
+        return 1
+    except TimeoutError:
+        print(f"labfleet demo: the robots did not connect; see {folder}/*.log", file=sys.stderr)
+        return 1
+
+
+def _can_listen(port: int) -> bool:
+    """Whether a server could listen on 127.0.0.1:`port` now (as servers do, past
+    closed connections' TIME_WAIT)."""
+    with socket.socket() as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+    return True
 
 
 def _serve(args: argparse.Namespace, folder: Path, password: str, robots: list[str]) -> int:

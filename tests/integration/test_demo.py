@@ -72,3 +72,22 @@ def test_sigterm_stops_the_demo_and_everything_it_started(tmp_path: Path) -> Non
             s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
             s.bind(("127.0.0.1", freed))
             s.listen()
+
+
+def test_a_demo_on_a_port_in_use_says_so_and_starts_nothing(tmp_path: Path) -> None:
+    folder = (tmp_path / "demo").resolve()
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        (live_port,) = free_ports(1)
+        args = ["--dir", str(folder), "--port", str(port), "--live-view-port", str(live_port)]
+        done = subprocess.run(
+            [sys.executable, "-m", "labfleet_cli.main", "demo", "--robots", "1", *args],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+    assert done.returncode == 2
+    assert f"port {port} is in use" in done.stderr and "--port" in done.stderr
+    assert not folder.exists() and _processes_in(folder) == []
