@@ -25,9 +25,11 @@ STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)  # beside Ctrl-C
 
 def add_demo_command(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("demo", help="run server, simulated robots and agents")
-    parser.add_argument("--port", type=int, default=8000)
-    parser.add_argument("--live-view-port", type=int, default=8080)
-    parser.add_argument("--robots", type=int, default=3, choices=range(1, 4))
+    parser.add_argument("--port", type=int, default=8000, help="web app and API port")
+    parser.add_argument("--live-view-port", type=int, default=8080, help="live 3D view port")
+    parser.add_argument(
+        "--robots", type=int, default=3, choices=range(1, 4), help="simulated robots"
+    )
     parser.add_argument("--speed", type=float, default=2.0, help="simulation time factor")
     parser.add_argument("--dir", type=Path, default=Path("var/demo"), help="data folder")
     parser.add_argument("--duration", type=float, default=0, help="stop after N s (0: never)")
