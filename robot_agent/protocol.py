@@ -24,6 +24,9 @@ from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 PROTOCOL_VERSION = 1
 MAX_MESSAGE_BYTES = 1_000_000  # a whole map fits; anything larger is refused
 
+# Ids and counters fit a database's signed 64-bit integer; larger ones are refused.
+Id = Annotated[int, Field(ge=0, lt=2**63)]
+
 RobotStatus = Literal["unknown", "idle", "executing", "charging", "error"]
 # ITMS phases (paper 3.3.2 a-f); elevator phases happen inside the legs that need them.
 Phase = Literal[
@@ -45,6 +48,7 @@ JobEventKind = Literal[
     "finished",  # placed; transportation finished (robot may still be driving home)
     "failed",  # the job ended without success (reason in `reason`)
     "cancelled",  # the job was cancelled at a safe point
+    "returned",  # after the job ended: its plate was put down again (`return_payload`)
 ]
 ProblemReason = Literal[
     "wrong_points", "arm_failure", "elevator_failure", "battery_low", "cancelled", "lost"
@@ -52,9 +56,10 @@ ProblemReason = Literal[
 
 
 class Message(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    # NaN and infinity are not numbers a robot can be at (and JSON cannot carry them).
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
-    seq: int = Field(ge=0)
+    seq: Id
     ts: float = Field(default_factory=time.time)
 
 
@@ -64,7 +69,7 @@ class Message(BaseModel):
 class Pose(BaseModel):
     """A pose in the building frame (eqs. 6-7); `inferred` when no landmark was read."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
     x: float
     y: float
@@ -72,6 +77,19 @@ class Pose(BaseModel):
     floor: int
     landmark: int | None = None
     inferred: bool = False
+
+
+class Payload(BaseModel):
+    """A plate on the robot (cargo is state): grasped for `job_id` at `station`.
+
+    An agent that restarted knows only that its gripper holds something (both None); the
+    RRC remembers which job and station it came from.
+    """
+
+    model_config = ConfigDict(extra="forbid")
+
+    job_id: Id | None = None
+    station: str | None = None
 
 
 class Battery(BaseModel):
@@ -93,7 +111,10 @@ class Hello(Message):
     protocol: int = PROTOCOL_VERSION
     agent_version: str = ""
     map_version: int | None = None
-    active_jobs: list[int] = Field(default_factory=list)
+    active_jobs: list[Id] = Field(default_factory=list, max_length=100)
+    payload: Payload | None = None  # what the robot carries now
+    elevator: str | None = None  # the car the robot is inside now (it must leave it first)
+    leases: list[str] = Field(default_factory=list)  # cars whose lease this agent holds
 
 
 class State(Message):
@@ -103,18 +124,20 @@ class State(Message):
     status: RobotStatus
     pose: Pose | None = None
     batteries: list[Battery] = Field(default_factory=list)
-    job_id: int | None = None
+    job_id: Id | None = None
     phase: Phase | None = None
     map_version: int | None = None
     charger: str | None = None  # station id of the robot's home charger
+    payload: Payload | None = None  # the plate on board, if any
+    elevator: str | None = None  # the car the robot is inside, if any
 
 
 class JobEvent(Message):
     """Hard state: one event of a job. `event_seq` increases per job from 1."""
 
     type: Literal["job_event"] = "job_event"
-    job_id: int
-    event_seq: int = Field(ge=1)
+    job_id: Id
+    event_seq: Annotated[int, Field(ge=1, lt=2**63)]
     kind: JobEventKind
     phase: Phase | None = None
     reason: ProblemReason | None = None
@@ -134,12 +157,14 @@ class LeaseRequest(Message):
 
     type: Literal["lease_request"] = "lease_request"
     elevator_id: str
-    job_id: int | None = None
+    job_id: Id | None = None
     from_floor: int
     to_floor: int
 
 
 class LeaseRelease(Message):
+    """The robot is out of the car: its lease (or its place in the queue) ends."""
+
     type: Literal["lease_release"] = "lease_release"
     elevator_id: str
 
@@ -148,7 +173,7 @@ class Ack(Message):
     """Acknowledges the peer's hard message with sequence number `ack_seq`."""
 
     type: Literal["ack"] = "ack"
-    ack_seq: int
+    ack_seq: Id
 
 
 class ErrorReply(Message):
@@ -157,7 +182,7 @@ class ErrorReply(Message):
     type: Literal["error"] = "error"
     code: str
     message: str
-    ref_seq: int | None = None
+    ref_seq: Id | None = None
 
 
 ToServer = Annotated[
@@ -186,7 +211,7 @@ class AssignJob(Message):
     """Hard state: run this transport job (charger -> source -> destination -> charger)."""
 
     type: Literal["assign_job"] = "assign_job"
-    job_id: int
+    job_id: Id
     order_id: str  # VDA 5050 orderId
     source: str  # station id (grasp)
     destination: str  # station id (place)
@@ -196,14 +221,29 @@ class AssignJob(Message):
 
 class CancelJob(Message):
     type: Literal["cancel_job"] = "cancel_job"
-    job_id: int
+    job_id: Id
+    reason: str = ""
+
+
+class ReturnPayload(Message):
+    """Hard state: put the plate of ended job `job_id` down at `station`, then go home.
+
+    Sent to a robot that still carries a plate after its job failed or was lost; the robot
+    takes no new work until its state reports no payload. Its events for this job (phases,
+    then `returned` or `problem`) are numbered from `event_seq_from`.
+    """
+
+    type: Literal["return_payload"] = "return_payload"
+    job_id: Id
+    station: str
+    event_seq_from: Annotated[int, Field(ge=1, lt=2**63)]
     reason: str = ""
 
 
 class LeaseGranted(Message):
     type: Literal["lease_granted"] = "lease_granted"
     elevator_id: str
-    job_id: int | None = None
+    job_id: Id | None = None
 
 
 class LeaseQueued(Message):
@@ -213,12 +253,20 @@ class LeaseQueued(Message):
 
 
 ToAgent = Annotated[
-    Welcome | MapUpdate | AssignJob | CancelJob | LeaseGranted | LeaseQueued | Ack | ErrorReply,
+    Welcome
+    | MapUpdate
+    | AssignJob
+    | CancelJob
+    | ReturnPayload
+    | LeaseGranted
+    | LeaseQueued
+    | Ack
+    | ErrorReply,
     Field(discriminator="type"),
 ]
 
 HARD_TO_SERVER = (JobEvent,)
-HARD_TO_AGENT = (AssignJob, CancelJob)
+HARD_TO_AGENT = (AssignJob, CancelJob, ReturnPayload)
 
 
 class ProtocolError(ValueError):
@@ -242,6 +290,8 @@ def _parse(adapter: TypeAdapter[Any], raw: str | bytes) -> Any:
         data = json.loads(raw)
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise ProtocolError("bad_json", f"not JSON: {exc}") from None
+    except RecursionError:
+        raise ProtocolError("bad_json", "not JSON: nested too deeply") from None
     if not isinstance(data, dict):
         raise ProtocolError("bad_message", "a message must be a JSON object")
     seq = data.get("seq") if isinstance(data.get("seq"), int) else None
