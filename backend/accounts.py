@@ -1,10 +1,10 @@
-"""Creating users and API keys (shared by the REST routes and the CLI)."""
+"""Creating users, API keys and robot tokens (shared by the REST routes and the CLI)."""
 
 from __future__ import annotations
 
 from sqlalchemy.orm import Session
 
-from backend.db.models import ApiKeyRow, UserRow
+from backend.db.models import ApiKeyRow, RobotRow, UserRow
 from backend.security import hash_password, new_api_key, sha256_hex
 from backend.states import Role
 
@@ -25,3 +25,24 @@ def create_api_key(
     session.add(row)
     session.flush()
     return row, key
+
+
+def upsert_robot_token(
+    session: Session, robot_id: str, token: str, *, name: str = "", charger: str | None = None
+) -> RobotRow:
+    """Create robot `robot_id` with `token`, or give an existing robot the new token."""
+    row = session.get(RobotRow, robot_id)
+    if row is None:
+        row = RobotRow(
+            id=robot_id,
+            name=name or robot_id,
+            token_hash=sha256_hex(token),
+            charger=charger,
+            batteries=[],
+        )
+        session.add(row)
+    else:
+        row.token_hash = sha256_hex(token)
+        row.name = name or row.name
+        row.charger = charger or row.charger
+    return row

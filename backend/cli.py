@@ -108,7 +108,7 @@ def cmd_api_key_create(args: argparse.Namespace) -> int:
 
 
 def cmd_robot_token(args: argparse.Namespace) -> int:
-    from backend.fleet.hub import upsert_robot_token
+    from backend.accounts import upsert_robot_token
     from backend.security import new_robot_token
 
     token = new_robot_token(args.robot_id)

@@ -10,10 +10,11 @@ Each browser gets a floor selector that hides the other floors for that browser 
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import itertools
 import logging
 import math
+import threading
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -41,15 +42,58 @@ def yaw(theta_deg: float) -> tuple[float, float, float, float]:
     return (math.cos(half), 0.0, 0.0, math.sin(half))
 
 
-class LiveView:
-    """Owns the viser server; redraws the map on a new version, moves robots on state."""
+@dataclass(frozen=True)
+class RobotMark:
+    """What the view shows of one robot."""
 
-    def __init__(self, hub: FleetHub, host: str, port: int) -> None:
+    pose: Pose
+    battery: float | None
+    job: int | None
+
+
+@dataclass(frozen=True)
+class LiveFrame:
+    """The fleet as the view draws it, copied on the event loop."""
+
+    map_version: int | None
+    building: Building | None
+    robots: dict[str, RobotMark]
+
+
+def live_frame(hub: FleetHub) -> LiveFrame:
+    """Copy what the view needs from the hub (call on the event loop)."""
+    robots = {}
+    for robot_id, robot in hub.robots.live.items():
+        if robot.pose is not None:
+            job = hub.jobs.active_of(robot_id)
+            robots[robot_id] = RobotMark(robot.pose, robot.battery_percent, job.id if job else None)
+    current = hub.map
+    return LiveFrame(
+        current.version if current else None, current.building if current else None, robots
+    )
+
+
+class LiveView:
+    """Owns the viser server and a thread of its own that draws the fleet.
+
+    The thread copies the fleet from the event loop at most `rate_hz` times a second and
+    changes only what moved: robot frames are moved, labels rewritten only when their text
+    changes, the building redrawn on a new map version. Nothing is drawn on the event loop,
+    and the view never misses a change: each pass draws the current state.
+    """
+
+    def __init__(self, hub: FleetHub, host: str, port: int, rate_hz: float = 5.0) -> None:
         self.hub = hub
         self.host = host
         self.requested_port = port
+        self.rate_hz = rate_hz
         self.server: viser.ViserServer | None = None
-        self._task: asyncio.Task[None] | None = None
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._map_version: int | None = None
+        self._drawn: dict[str, RobotMark] = {}
+        self._handles: dict[str, tuple[Any, Any, Any]] = {}  # robot -> frame, body, label
         self._elevation: dict[int, float] = {}
         self._floor_frames: dict[int, tuple[float, float, float]] = {}
         self._shadows: dict[int, dict[int, Any]] = {}  # client id -> floor -> handle
@@ -60,47 +104,52 @@ class LiveView:
         return self.server.get_port()
 
     async def start(self) -> None:
+        self._loop = asyncio.get_running_loop()
         self.server = await asyncio.to_thread(
             viser.ViserServer, host=self.host, port=self.requested_port, verbose=False
         )
         self.server.gui.configure_theme(dark_mode=False)
         self.server.on_client_connect(self._client_connected)
         self.server.on_client_disconnect(lambda client: self._shadows.pop(client.client_id, None))
-        if self.hub.map is not None:
-            self.draw_building(self.hub.map.building)
-        for robot in self.hub.robot_views():
-            self.draw_robot(robot.id, robot.pose, robot.batteries, robot.current_job)
-        self._task = asyncio.create_task(self._follow(), name="live-view")
+        await asyncio.to_thread(self.draw, live_frame(self.hub))
+        self._thread = threading.Thread(target=self._follow, name="live-view", daemon=True)
+        self._thread.start()
         log.info("live view (viser) on port %d", self.port)
 
     async def stop(self) -> None:
-        if self._task is not None:
-            self._task.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await self._task
+        self._stop.set()
+        if self._thread is not None:
+            await asyncio.to_thread(self._thread.join, 5.0)
+            self._thread = None
         if self.server is not None:
             await asyncio.to_thread(self.server.stop)
             self.server = None
 
-    async def _follow(self) -> None:
-        """Apply fleet events from the bus to the scene."""
-        subscription = self.hub.bus.subscribe()
-        try:
-            while (event := await subscription.get()) is not None:
-                try:
-                    self._apply(event)
-                except Exception:  # the view must never take the server down
-                    log.exception("live view could not apply %s", event.get("type"))
-        finally:
-            self.hub.bus.unsubscribe(subscription)
+    def _follow(self) -> None:
+        """The view's thread: copy the fleet from the loop, draw what changed, repeat."""
+        assert self._loop is not None
+        while not self._stop.wait(1.0 / self.rate_hz):
+            try:
+                frame = asyncio.run_coroutine_threadsafe(self._copy(), self._loop).result(5.0)
+                self.draw(frame)
+            except Exception:  # the view must never take the server down
+                if self._stop.is_set() or self._loop.is_closed():
+                    return
+                log.exception("live view could not draw the fleet")
 
-    def _apply(self, event: dict[str, Any]) -> None:
-        if event["type"] == "robot":
-            robot = event["robot"]
-            pose = Pose.model_validate(robot["pose"]) if robot.get("pose") else None
-            self.draw_robot(robot["id"], pose, robot.get("batteries", []), robot.get("current_job"))
-        elif event["type"] == "map" and self.hub.map is not None:
-            self.draw_building(self.hub.map.building)
+    async def _copy(self) -> LiveFrame:
+        return live_frame(self.hub)
+
+    def draw(self, frame: LiveFrame) -> None:
+        """Bring the scene to `frame`: building on a new version, robots that changed."""
+        if frame.building is not None and frame.map_version != self._map_version:
+            self.draw_building(frame.building)
+            self._map_version = frame.map_version
+            self._drawn = {}  # floors may have moved: place every robot again
+        for robot_id, mark in frame.robots.items():
+            if self._drawn.get(robot_id) != mark:
+                self.draw_robot(robot_id, mark)
+                self._drawn[robot_id] = mark
 
     # ------------------------------------------------------------ drawing
 
@@ -166,30 +215,42 @@ class LiveView:
                     position=(entry.x, entry.y, 0.03),
                 )
 
-    def draw_robot(
-        self, robot_id: str, pose: Pose | None, batteries: list[Any], job: int | None
-    ) -> None:
-        if self.server is None or pose is None:
-            return
-        percents = [b.percent if hasattr(b, "percent") else b["percent"] for b in batteries]
-        battery = f"{min(percents):.0f} %" if percents else "? %"
-        text = f"{robot_id} · {battery} · " + (f"job {job}" if job else "no job")
-        z = self._elevation.get(pose.floor, 0.0)
+    def draw_robot(self, robot_id: str, mark: RobotMark) -> None:
+        """Place robot `robot_id`; its handles are made once and then moved."""
+        assert self.server is not None
+        pose = mark.pose
+        battery = f"{mark.battery:.0f} %" if mark.battery is not None else "? %"
+        text = f"{robot_id} · {battery} · " + (f"job {mark.job}" if mark.job else "no job")
+        position = (pose.x, pose.y, self._elevation.get(pose.floor, 0.0))
+        handles = self._handles.get(robot_id)
+        before = self._drawn.get(robot_id)
         scene = self.server.scene
         with self.server.atomic():
-            scene.add_frame(
-                f"/robots/{robot_id}",
-                show_axes=False,
-                position=(pose.x, pose.y, z),
-                wxyz=yaw(pose.theta),
-            )
-            scene.add_box(
-                f"/robots/{robot_id}/body",
-                color=(220, 50, 50) if job else (60, 60, 60),
-                dimensions=(0.6, 0.45, 0.5),
-                position=(0.0, 0.0, 0.25),
-            )
-            scene.add_label(f"/robots/{robot_id}/label", text, position=(0.0, 0.0, 0.8))
+            if handles is None:
+                frame = scene.add_frame(
+                    f"/robots/{robot_id}", show_axes=False, position=position, wxyz=yaw(pose.theta)
+                )
+                body = self._add_body(robot_id, mark.job)
+                label = scene.add_label(f"/robots/{robot_id}/label", text, position=(0, 0, 0.8))
+                self._handles[robot_id] = (frame, body, label)
+                return
+            frame, body, label = handles
+            frame.position = position
+            frame.wxyz = yaw(pose.theta)
+            if before is None or (before.job is None) != (mark.job is None):
+                body = self._add_body(robot_id, mark.job)  # colour: busy or not
+                self._handles[robot_id] = (frame, body, label)
+            if label.text != text:
+                label.text = text
+
+    def _add_body(self, robot_id: str, job: int | None) -> Any:
+        assert self.server is not None
+        return self.server.scene.add_box(
+            f"/robots/{robot_id}/body",
+            color=(220, 50, 50) if job else (60, 60, 60),
+            dimensions=(0.6, 0.45, 0.5),
+            position=(0.0, 0.0, 0.25),
+        )
 
     # ------------------------------------------------------------ per-browser floor selector
 

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import asyncio
 import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
-from fastapi import FastAPI
+from anyio import to_thread
+from fastapi import FastAPI, Request
+from fastapi.responses import JSONResponse
 
 from backend.api.routes import api_router
 from backend.bootstrap import ensure_admin, ensure_map
@@ -14,8 +17,9 @@ from backend.db.migrate import upgrade_head
 from backend.db.session import make_engine, make_session_factory
 from backend.fleet.bus import EventBus
 from backend.fleet.dispatcher import HighestBatteryDispatcher
-from backend.fleet.hub import FleetHub
+from backend.fleet.hub import FleetHub, Overloaded
 from backend.fleet.leases import FifoLeaseScheduler
+from backend.fleet.store import StoreFailed
 from backend.frontend import mount_frontend
 from backend.settings import Settings
 
@@ -29,18 +33,21 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        upgrade_head(settings.database_url)
-        engine = make_engine(settings.database_url)
+        # Blocking request work (sync routes, password hashing) runs on this many threads;
+        # the pool has a connection for each, and one more for the fleet's writer.
+        to_thread.current_default_thread_limiter().total_tokens = settings.worker_threads
+        await asyncio.to_thread(upgrade_head, settings.database_url)
+        engine = make_engine(settings.database_url, pool_size=settings.worker_threads + 2)
         sessions = make_session_factory(engine)
-        ensure_admin(sessions, settings)
-        ensure_map(sessions, settings)
-        bus = EventBus()
+        await asyncio.to_thread(ensure_admin, sessions, settings)
+        await asyncio.to_thread(ensure_map, sessions, settings)
+        bus = EventBus(settings.events_interval_s)
         hub = FleetHub(
             settings,
             sessions,
             bus,
             HighestBatteryDispatcher(settings.min_battery_percent),
-            FifoLeaseScheduler(settings.lease_timeout_s),
+            FifoLeaseScheduler(),
         )
         app.state.sessions = sessions
         app.state.bus = bus
@@ -50,7 +57,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         if settings.live_view_enabled:
             from backend.live_view import LiveView
 
-            live_view = LiveView(hub, settings.live_view_host, settings.live_view_port)
+            live_view = LiveView(
+                hub, settings.live_view_host, settings.live_view_port, settings.live_view_rate_hz
+            )
             await live_view.start()
         app.state.live_view = live_view
         try:
@@ -59,7 +68,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             if live_view is not None:
                 await live_view.stop()
             await hub.stop()
-            bus.close()
+            await bus.close()
             engine.dispose()
 
     app = FastAPI(
@@ -70,6 +79,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.settings = settings
     app.state.secret_key = secret_key
+    app.add_exception_handler(Overloaded, _unavailable)
+    app.add_exception_handler(StoreFailed, _unavailable)
     app.include_router(api_router)
     if settings.live_view_enabled:
         from backend.live_proxy import router as live_router
@@ -78,6 +89,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     if not mount_frontend(app, settings.frontend_dir):
         log.info("no built frontend at %s; serving the API only", settings.frontend_dir)
     return app
+
+
+async def _unavailable(request: Request, exc: Exception) -> JSONResponse:
+    """The fleet is overloaded or its database unavailable: try again shortly (nothing
+    was acknowledged, so nothing is lost)."""
+    return JSONResponse({"detail": str(exc)}, status_code=503, headers={"Retry-After": "1"})
 
 
 def app() -> FastAPI:  # pragma: no cover - `uvicorn --factory backend.main:app`

@@ -36,12 +36,22 @@ class Settings(BaseSettings):
     token_ttl_s: int = 12 * 3600
     min_battery_percent: float = 20.0
     robot_disconnect_timeout_s: float = 30.0
+    # A lease is never taken from a robot that may be in the car; held this long, it raises
+    # an alert (an operator releases it once the car is empty).
     lease_timeout_s: float = 300.0
     state_flush_interval_s: float = 1.0
     dispatch_interval_s: float = 2.0
+    events_interval_s: float = Field(0.04, gt=0, description="events stream frame interval")
+    hub_inbox_size: int = Field(10_000, ge=100, description="commands waiting for the hub")
+    hub_call_timeout_s: float = Field(10.0, gt=0, description="REST waits this long (503)")
+    drop_station: str | None = Field(
+        None, description="where robots put plates of failed jobs (default: the job's source)"
+    )
+    worker_threads: int = Field(16, ge=2, description="threads for blocking request work")
     live_view_enabled: bool = True
     live_view_host: str = "127.0.0.1"
     live_view_port: int = 8080  # 0 = pick a free port
+    live_view_rate_hz: float = Field(5.0, gt=0, le=30, description="live view redraws per second")
 
     def resolved_secret_key(self) -> str:
         """The HMAC key for tokens.

@@ -58,12 +58,15 @@ class FakeRobot:
         self._cm: Any = None
         self.map_version: int | None = None
 
-    def connect(self, active_jobs: list[int] | None = None, *, battery: float = 90.0) -> p.Welcome:
+    def connect(
+        self, active_jobs: list[int] | None = None, *, battery: float = 90.0, **hello: Any
+    ) -> p.Welcome:
+        """Connect and say hello (`hello`: more Hello fields: payload, elevator, leases)."""
         self._cm = self.client.websocket_connect(
             "/api/v1/robots/ws", headers={"Authorization": f"Bearer {self.token}"}
         )
         self.ws = self._cm.__enter__()
-        self.send(p.Hello(seq=0, robot_id=self.robot_id, active_jobs=active_jobs or []))
+        self.send(p.Hello(seq=0, robot_id=self.robot_id, active_jobs=active_jobs or [], **hello))
         welcome = self.recv()
         assert isinstance(welcome, p.Welcome), welcome
         update = self.recv()
@@ -110,7 +113,9 @@ class FakeRobot:
         x: float = 0.0,
         y: float = 0.0,
         floor: int = 2,
+        **more: Any,
     ) -> None:
+        """Send a state report (`more`: other State fields, e.g. payload, elevator)."""
         self.send(
             p.State(
                 seq=0,
@@ -123,6 +128,7 @@ class FakeRobot:
                 job_id=job_id,
                 phase=phase,
                 map_version=self.map_version,
+                **more,
             )
         )
 
@@ -173,3 +179,8 @@ def post_job(
     )
     assert answer.status_code == 201, answer.text
     return int(answer.json()["id"])
+
+
+def events_of(frame: dict[str, Any]) -> list[dict[str, Any]]:
+    """The events of one events-stream frame (a batch; a snapshot holds none)."""
+    return frame["events"] if frame["type"] == "events" else []

@@ -31,13 +31,19 @@ class RobotRow(Base):
     charger: Mapped[str | None] = mapped_column(String(64))
     last_seen: Mapped[datetime | None] = mapped_column(UTCDateTime)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+    # Cargo is state: the plate on board ({"job_id", "station"}), kept across restarts.
+    payload: Mapped[dict[str, Any] | None] = mapped_column(JSON)
+    elevator: Mapped[str | None] = mapped_column(String(64))  # the car it stands in
 
 
 class JobRow(Base):
     """A transport job: grasp at `source`, place at `destination` (paper 3.3.2)."""
 
     __tablename__ = "jobs"
-    __table_args__ = (Index("ix_jobs_status_priority", "status", "priority", "created_at"),)
+    __table_args__ = (
+        Index("ix_jobs_status_priority", "status", "priority", "created_at"),
+        Index("ix_jobs_status_id", "status", "id"),
+    )
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
     source: Mapped[str] = mapped_column(String(64))
@@ -74,6 +80,7 @@ class JobEventRow(Base):
     __table_args__ = (
         UniqueConstraint("job_id", "seq"),
         UniqueConstraint("job_id", "robot_event_seq"),
+        Index("ix_job_events_robot_id_ts", "robot_id", "ts"),
     )
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
@@ -139,3 +146,16 @@ class AlertRow(Base):
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
     acknowledged_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
     acknowledged_by: Mapped[str | None] = mapped_column(String(128))
+
+
+class LeaseRow(Base):
+    """Who holds an elevator car (paper 3.4): hard state, kept until the holder is out."""
+
+    __tablename__ = "elevator_leases"
+
+    elevator_id: Mapped[str] = mapped_column(String(64), primary_key=True)
+    holder: Mapped[str] = mapped_column(String(32))
+    job_id: Mapped[int | None]
+    since: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+    # Robots inside the car as they report it (their agents ask the car's controller).
+    occupants: Mapped[list[str]] = mapped_column(JSON, default=list)

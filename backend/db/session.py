@@ -19,12 +19,19 @@ def _sqlite_pragmas(dbapi_connection: Any, _record: Any) -> None:
     cursor.close()
 
 
-def make_engine(database_url: str) -> Engine:
-    """An engine for `database_url`; creates the folder of a SQLite file if needed."""
+def make_engine(database_url: str, pool_size: int = 5) -> Engine:
+    """An engine for `database_url`; creates the folder of a SQLite file if needed.
+
+    `pool_size` connections are kept (a few more may open under load); a checkout waits
+    at most 10 s, so a starved pool is an error, never a hang.
+    """
     url = make_url(database_url)
     kwargs: dict[str, Any] = {}
+    in_memory = url.get_backend_name() == "sqlite" and url.database in (None, "", ":memory:")
+    if not in_memory:
+        kwargs.update(pool_size=pool_size, max_overflow=4, pool_timeout=10)
     if url.get_backend_name() == "sqlite":
-        if url.database and url.database != ":memory:":
+        if not in_memory:
             Path(url.database).parent.mkdir(parents=True, exist_ok=True)
         kwargs["connect_args"] = {"check_same_thread": False, "timeout": 5}
     engine = create_engine(url, **kwargs)

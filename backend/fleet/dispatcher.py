@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from datetime import datetime
-from typing import Protocol
+from typing import Any, Protocol
 
 from backend.states import RobotStatus
 
@@ -44,6 +44,9 @@ class Assignment:
 
 
 class Dispatcher(Protocol):
+    # The order jobs wait in; the hub keeps its queue sorted by it and passes the front.
+    job_order: Callable[[WaitingJob], Any]
+
     def dispatch(
         self, queue: Sequence[WaitingJob], robots: Sequence[Candidate]
     ) -> list[Assignment]: ...
@@ -80,7 +83,7 @@ class HighestBatteryDispatcher:
 
     def __init__(self, min_battery_percent: float) -> None:
         self.filters: list[RobotFilter] = [is_connected, is_free, has_charge(min_battery_percent)]
-        self.job_order: Callable[[WaitingJob], tuple[int, datetime, int]] = by_priority_then_age
+        self.job_order: Callable[[WaitingJob], Any] = by_priority_then_age
         self.robot_order: Callable[[Candidate], tuple[float, str]] = by_charge_then_id
         self.phases: list[tuple[str, Callable[..., object]]] = [
             ("order_queue", self.order_queue),

@@ -1,16 +1,30 @@
 """Elevator leases (paper 3.4): one robot per car at a time, the others wait in FIFO order.
 
-`LeaseScheduler` is the strategy interface; `FifoLeaseScheduler` is the default. The
-scheduler is pure bookkeeping: the fleet hub calls it from its single owner task and
-sends the resulting grants to the robots.
+`LeaseScheduler` is the strategy interface and `FifoLeaseScheduler` the default: pure
+bookkeeping on plain data. `ElevatorLeases` makes leases hard state: every grant and release
+is recorded in the store (and sent only once it is durable, by the hub), leases are restored
+after a restart, and a lease ends only when its holder is known to be out of the car — its
+agent releases it, or reconnects and says it is not inside — never on a timeout while the
+robot may still be in the car. The next robot is granted a car only when no other robot
+reports being inside it.
 """
 
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Protocol
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from backend.db.models import LeaseRow
+from backend.fleet.store import Store
+from backend.schemas.admin import Elevator
+
+LEASES = LeaseRow.__table__
 
 
 @dataclass(frozen=True)
@@ -50,13 +64,15 @@ class LeaseScheduler(Protocol):
         self, elevator_id: str, robot_id: str, job_id: int | None, now: float
     ) -> Grant | Queued: ...
 
-    def free(self, elevator_id: str, robot_id: str, now: float) -> list[Grant]: ...
+    def release(self, elevator_id: str, robot_id: str) -> bool: ...
 
-    def free_robot(self, robot_id: str, now: float) -> list[Grant]: ...
+    def grant_next(self, elevator_id: str, now: float) -> Grant | None: ...
 
-    def free_job(self, job_id: int, now: float) -> list[Grant]: ...
+    def leave_queues(self, robot_id: str) -> None: ...
 
-    def expire(self, now: float) -> tuple[list[Grant], list[Grant]]: ...
+    def drop_job(self, job_id: int) -> None: ...
+
+    def restore(self, elevator_id: str, lease: Lease) -> None: ...
 
     def holder_of(self, robot_id: str) -> str | None: ...
 
@@ -64,10 +80,9 @@ class LeaseScheduler(Protocol):
 
 
 class FifoLeaseScheduler:
-    """One holder per car; first come, first served; leases expire after `timeout_s`."""
+    """One holder per car; first come, first served."""
 
-    def __init__(self, timeout_s: float) -> None:
-        self.timeout_s = timeout_s
+    def __init__(self) -> None:
         self._cars: dict[str, Car] = {}
 
     def _car(self, elevator_id: str) -> Car:
@@ -76,57 +91,52 @@ class FifoLeaseScheduler:
     def claim(
         self, elevator_id: str, robot_id: str, job_id: int | None, now: float
     ) -> Grant | Queued:
-        """Grant the car if free (or already held by this robot), else queue the robot."""
+        """Grant the car if free with nobody waiting (or held by this robot), else queue."""
         car = self._car(elevator_id)
-        if car.lease is None or car.lease.holder == robot_id:
-            car.lease = Lease(robot_id, job_id, datetime.now(UTC), now)
+        if car.lease is not None and car.lease.holder == robot_id:
+            return Grant(elevator_id, robot_id, car.lease.job_id)
+        waiting = [queued for queued, _ in car.queue]
+        if car.lease is None and (not waiting or waiting[0] == robot_id):
             self._drop_from_queue(car, robot_id)
+            car.lease = Lease(robot_id, job_id, datetime.now(UTC), now)
             return Grant(elevator_id, robot_id, job_id)
-        for position, (queued, _) in enumerate(car.queue, start=1):
-            if queued == robot_id:
-                return Queued(elevator_id, robot_id, position)
+        if robot_id in waiting:
+            return Queued(elevator_id, robot_id, waiting.index(robot_id) + 1)
         car.queue.append((robot_id, job_id))
         return Queued(elevator_id, robot_id, len(car.queue))
 
-    def free(self, elevator_id: str, robot_id: str, now: float) -> list[Grant]:
-        """Release `robot_id`'s lease on (or place in the queue of) one car."""
+    def release(self, elevator_id: str, robot_id: str) -> bool:
+        """End `robot_id`'s lease on (or place in the queue of) one car; True if it held it."""
         car = self._cars.get(elevator_id)
         if car is None:
-            return []
+            return False
         self._drop_from_queue(car, robot_id)
         if car.lease is not None and car.lease.holder == robot_id:
             car.lease = None
-            return self._grant_next(elevator_id, car, now)
-        return []
+            return True
+        return False
 
-    def free_robot(self, robot_id: str, now: float) -> list[Grant]:
-        """Release everything `robot_id` holds or waits for (disconnect)."""
-        grants: list[Grant] = []
-        for elevator_id in list(self._cars):
-            grants += self.free(elevator_id, robot_id, now)
-        return grants
+    def grant_next(self, elevator_id: str, now: float) -> Grant | None:
+        """Give a free car to the first robot waiting for it, if any."""
+        car = self._cars.get(elevator_id)
+        if car is None or car.lease is not None or not car.queue:
+            return None
+        robot_id, job_id = car.queue.popleft()
+        car.lease = Lease(robot_id, job_id, datetime.now(UTC), now)
+        return Grant(elevator_id, robot_id, job_id)
 
-    def free_job(self, job_id: int, now: float) -> list[Grant]:
-        """Release the leases and queue places taken for `job_id` (job ended)."""
-        grants: list[Grant] = []
-        for elevator_id, car in self._cars.items():
+    def leave_queues(self, robot_id: str) -> None:
+        """`robot_id` waits for no car any more (it disconnected); leases it holds stay."""
+        for car in self._cars.values():
+            self._drop_from_queue(car, robot_id)
+
+    def drop_job(self, job_id: int) -> None:
+        """Places in queues taken for `job_id` end (the job ended)."""
+        for car in self._cars.values():
             car.queue = deque(entry for entry in car.queue if entry[1] != job_id)
-            if car.lease is not None and car.lease.job_id == job_id:
-                car.lease = None
-                grants += self._grant_next(elevator_id, car, now)
-        return grants
 
-    def expire(self, now: float) -> tuple[list[Grant], list[Grant]]:
-        """Drop leases held longer than the timeout: (expired leases, new grants)."""
-        expired: list[Grant] = []
-        grants: list[Grant] = []
-        for elevator_id, car in self._cars.items():
-            lease = car.lease
-            if lease is not None and now - lease.since_monotonic > self.timeout_s:
-                expired.append(Grant(elevator_id, lease.holder, lease.job_id))
-                car.lease = None
-                grants += self._grant_next(elevator_id, car, now)
-        return expired, grants
+    def restore(self, elevator_id: str, lease: Lease) -> None:
+        self._car(elevator_id).lease = lease
 
     def holder_of(self, robot_id: str) -> str | None:
         for elevator_id, car in self._cars.items():
@@ -137,13 +147,135 @@ class FifoLeaseScheduler:
     def cars(self) -> dict[str, Car]:
         return self._cars
 
-    def _grant_next(self, elevator_id: str, car: Car, now: float) -> list[Grant]:
-        if not car.queue:
-            return []
-        robot_id, job_id = car.queue.popleft()
-        car.lease = Lease(robot_id, job_id, datetime.now(UTC), now)
-        return [Grant(elevator_id, robot_id, job_id)]
-
     @staticmethod
     def _drop_from_queue(car: Car, robot_id: str) -> None:
         car.queue = deque(entry for entry in car.queue if entry[0] != robot_id)
+
+
+class ElevatorLeases:
+    """Durable, exclusive leases over a `LeaseScheduler`, with the cars' occupants."""
+
+    def __init__(self, store: Store, scheduler: LeaseScheduler, overdue_s: float) -> None:
+        self.store = store
+        self.scheduler = scheduler
+        self.overdue_s = overdue_s
+        self.occupants: dict[str, set[str]] = {}  # elevator id -> robots reporting inside
+        self._overdue_alerted: set[tuple[str, str]] = set()
+        self.on_change: Callable[[str], None] = lambda elevator_id: None
+
+    def load(self, session: Session, now: float) -> None:
+        for row in session.scalars(select(LeaseRow)):
+            if row.holder:
+                lease = Lease(row.holder, row.job_id, row.since, now)
+                self.scheduler.restore(row.elevator_id, lease)
+            self.occupants[row.elevator_id] = set(row.occupants or [])
+
+    def claim(
+        self, elevator_id: str, robot_id: str, job_id: int | None, now: float
+    ) -> Grant | Queued:
+        result = self.scheduler.claim(elevator_id, robot_id, job_id, now)
+        if isinstance(result, Grant):
+            self._record(elevator_id)
+        self.on_change(elevator_id)
+        return result
+
+    def release(self, elevator_id: str, robot_id: str, now: float) -> list[Grant]:
+        """The robot is out of the car (or stops waiting); the next one may get it."""
+        held = self.scheduler.release(elevator_id, robot_id)
+        self.occupants.get(elevator_id, set()).discard(robot_id)
+        if held:
+            self._record(elevator_id)
+        self.on_change(elevator_id)
+        return self.grant_waiting(elevator_id, now)
+
+    def grant_waiting(self, elevator_id: str, now: float) -> list[Grant]:
+        """Grant a free car to the next robot, unless another robot reports being inside."""
+        car = self.scheduler.cars().get(elevator_id)
+        if car is None or car.lease is not None or not car.queue:
+            return []
+        inside = self.occupants.get(elevator_id, set()) - {car.queue[0][0]}
+        if inside:
+            return []
+        grant = self.scheduler.grant_next(elevator_id, now)
+        if grant is None:
+            return []
+        self._record(elevator_id)
+        self.on_change(elevator_id)
+        return [grant]
+
+    def set_inside(self, robot_id: str, elevator_id: str | None, now: float) -> list[Grant]:
+        """A robot reports which car it stands in (None: none); grants that this allows."""
+        grants: list[Grant] = []
+        for car_id, inside in self.occupants.items():
+            if car_id != elevator_id and robot_id in inside:
+                inside.discard(robot_id)
+                self._record(car_id)
+                self.on_change(car_id)
+                grants += self.grant_waiting(car_id, now)
+        if elevator_id is not None and robot_id not in self.occupants.get(elevator_id, set()):
+            self.occupants.setdefault(elevator_id, set()).add(robot_id)
+            self._record(elevator_id)
+            self.on_change(elevator_id)
+        return grants
+
+    def holder_of(self, robot_id: str) -> str | None:
+        return self.scheduler.holder_of(robot_id)
+
+    def held_by(self, robot_id: str) -> list[str]:
+        return [
+            elevator_id
+            for elevator_id, car in self.scheduler.cars().items()
+            if car.lease is not None and car.lease.holder == robot_id
+        ]
+
+    def overdue(self, now: float) -> list[Grant]:
+        """Leases held longer than `overdue_s`, each reported once (for an alert)."""
+        found = []
+        for elevator_id, car in self.scheduler.cars().items():
+            lease = car.lease
+            if lease is None or now - lease.since_monotonic <= self.overdue_s:
+                continue
+            key = (elevator_id, lease.holder)
+            if key not in self._overdue_alerted:
+                self._overdue_alerted.add(key)
+                found.append(Grant(elevator_id, lease.holder, lease.job_id))
+        return found
+
+    def views(self, elevator_ids: Iterable[str]) -> list[Elevator]:
+        """Every elevator of the map, and any car someone holds or waits for."""
+        cars = self.scheduler.cars()
+        ids = list(
+            dict.fromkeys([*elevator_ids, *(e for e, c in cars.items() if c.lease or c.queue)])
+        )
+        return [self.view(elevator_id) for elevator_id in ids]
+
+    def view(self, elevator_id: str) -> Elevator:
+        car = self.scheduler.cars().get(elevator_id)
+        lease = car.lease if car else None
+        return Elevator(
+            id=elevator_id,
+            holder=lease.holder if lease else None,
+            job_id=lease.job_id if lease else None,
+            since=lease.since if lease else None,
+            queue=[robot_id for robot_id, _ in car.queue] if car else [],
+            occupants=sorted(self.occupants.get(elevator_id, set())),
+        )
+
+    def _record(self, elevator_id: str) -> None:
+        car = self.scheduler.cars().get(elevator_id)
+        lease = car.lease if car else None
+        inside = sorted(self.occupants.get(elevator_id, set()))
+        if lease is None and not inside:
+            self.store.put(LEASES, elevator_id, None)
+            return
+        self.store.put(
+            LEASES,
+            elevator_id,
+            {
+                "elevator_id": elevator_id,
+                "holder": lease.holder if lease else "",
+                "job_id": lease.job_id if lease else None,
+                "since": lease.since if lease else datetime.now(UTC),
+                "occupants": inside,
+            },
+        )

@@ -82,3 +82,6 @@ class Elevator(BaseModel):
     job_id: int | None = None
     since: datetime | None = None
     queue: list[str] = Field(default_factory=list)
+    occupants: list[str] = Field(
+        default_factory=list, description="robots that report standing in the car"
+    )

@@ -6,7 +6,7 @@ from datetime import datetime
 
 from pydantic import BaseModel, Field
 
-from robot_agent.protocol import Battery, Pose
+from robot_agent.protocol import Battery, Payload, Pose
 
 
 class Robot(BaseModel):
@@ -24,6 +24,8 @@ class Robot(BaseModel):
     elevator_lease: str | None = None
     last_seen: datetime | None = None
     charger: str | None = None
+    payload: Payload | None = Field(None, description="the plate on board, if any")
+    elevator: str | None = Field(None, description="the car the robot stands in, if any")
 
 
 class RobotCreate(BaseModel):

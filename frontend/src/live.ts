@@ -18,13 +18,19 @@ export interface LiveState {
   tick: number;
 }
 
-type Message =
-  | { type: "snapshot"; robots?: Robot[]; jobs?: Job[]; alerts?: Alert[]; elevators?: ElevatorState[]; map_version?: number }
+type FleetEvent =
   | { type: "robot"; robot: Robot }
   | { type: "job"; job: Job }
   | { type: "alert"; alert: Alert }
   | { type: "elevator"; elevator: ElevatorState }
   | { type: "map"; version: number };
+
+// A frame of the stream: the snapshot (first, and again after a long gap), or a batch of
+// the newest change of every robot, job, alert and elevator since the last frame.
+type Message =
+  | { type: "snapshot"; robots?: Robot[]; jobs?: Job[]; alerts?: Alert[]; elevators?: ElevatorState[]; map_version?: number }
+  | { type: "events"; events: FleetEvent[] }
+  | FleetEvent;
 
 const empty = (): LiveState => ({
   connection: "closed",
@@ -55,33 +61,46 @@ function byKey<T, K extends string | number>(items: T[] | undefined, key: (t: T)
 
 /** Applies one server message to the state (exported for REST results too). */
 export function apply(msg: Message): void {
-  switch (msg.type) {
-    case "snapshot":
-      set({
-        robots: byKey(msg.robots, (r) => r.id),
-        // keep jobs we already know (older ones loaded over REST); the snapshot wins
-        jobs: { ...state.jobs, ...byKey(msg.jobs, (j) => j.id) },
-        alerts: byKey(msg.alerts, (a) => a.id),
-        elevators: byKey(msg.elevators, (e) => e.id),
-        mapVersion: msg.map_version ?? state.mapVersion,
-      });
-      break;
-    case "robot":
-      set({ robots: { ...state.robots, [msg.robot.id]: msg.robot } });
-      break;
-    case "job":
-      set({ jobs: { ...state.jobs, [msg.job.id]: { ...state.jobs[msg.job.id], ...msg.job } } });
-      break;
-    case "alert":
-      set({ alerts: { ...state.alerts, [msg.alert.id]: msg.alert } });
-      break;
-    case "elevator":
-      set({ elevators: { ...state.elevators, [msg.elevator.id]: msg.elevator } });
-      break;
-    case "map":
-      set({ mapVersion: msg.version });
-      break;
+  if (msg.type === "snapshot") {
+    set({
+      robots: byKey(msg.robots, (r) => r.id),
+      // keep jobs we already know (older ones loaded over REST); the snapshot wins
+      jobs: { ...state.jobs, ...byKey(msg.jobs, (j) => j.id) },
+      alerts: byKey(msg.alerts, (a) => a.id),
+      elevators: byKey(msg.elevators, (e) => e.id),
+      mapVersion: msg.map_version ?? state.mapVersion,
+    });
+    return;
   }
+  // One copy of each table per frame, however many events it holds (a frame may carry
+  // every robot of a large fleet).
+  const next = {
+    robots: { ...state.robots },
+    jobs: { ...state.jobs },
+    alerts: { ...state.alerts },
+    elevators: { ...state.elevators },
+    mapVersion: state.mapVersion,
+  };
+  for (const event of msg.type === "events" ? msg.events : [msg]) {
+    switch (event.type) {
+      case "robot":
+        next.robots[event.robot.id] = event.robot;
+        break;
+      case "job":
+        next.jobs[event.job.id] = { ...next.jobs[event.job.id], ...event.job };
+        break;
+      case "alert":
+        next.alerts[event.alert.id] = event.alert;
+        break;
+      case "elevator":
+        next.elevators[event.elevator.id] = event.elevator;
+        break;
+      case "map":
+        next.mapVersion = event.version;
+        break;
+    }
+  }
+  set(next);
 }
 
 /** Merges jobs fetched over REST without dropping newer live ones. */

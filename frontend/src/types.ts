@@ -38,6 +38,10 @@ export interface Robot {
   elevator_lease?: string | null;
   last_seen?: string | null;
   charger?: string | null;
+  /** the plate on board: from which job, grasped at which station */
+  payload?: { job_id?: number | null; station?: string | null } | null;
+  /** the elevator car the robot stands in */
+  elevator?: string | null;
 }
 
 export interface JobEvent {
@@ -92,6 +96,8 @@ export interface ElevatorState {
   job_id?: number | null;
   since?: string | null;
   queue?: string[];
+  /** robots that report standing in the car */
+  occupants?: string[];
 }
 
 export interface Station {

@@ -6,7 +6,7 @@ from fastapi.testclient import TestClient
 
 from backend.main import create_app
 from robot_agent import protocol as p
-from tests.factories import FakeRobot, create_robot, eventually, login
+from tests.factories import FakeRobot, create_robot, events_of, eventually, login
 
 JOB = {"source": "st_sample_prep", "destination": "st_centrifuge"}
 
@@ -119,37 +119,111 @@ def test_disconnect_timeout_fails_job_with_alert(server_settings) -> None:
         assert robot_view["connected"] is False and robot_view["current_job"] is None
 
 
-def test_elevator_lease_one_holder_fifo_release_on_disconnect(client) -> None:
+E1 = {"elevator_id": "E1", "from_floor": 2, "to_floor": 3}
+
+
+def elevator(client, headers) -> dict:
+    return next(
+        e for e in client.get("/api/v1/elevators", headers=headers).json() if e["id"] == "E1"
+    )
+
+
+def test_elevator_lease_one_holder_fifo(client) -> None:
     robots = connect_fleet(client, {"1A": 90, "2B": 80, "3C": 70})
     headers = login(client)
-    request = {"elevator_id": "E1", "from_floor": 2, "to_floor": 3}
-    robots["1A"].send(p.LeaseRequest(seq=0, **request))
+    robots["1A"].send(p.LeaseRequest(seq=0, **E1))
     assert isinstance(robots["1A"].recv_until(p.LeaseGranted), p.LeaseGranted)
-    robots["2B"].send(p.LeaseRequest(seq=0, **request))
+    robots["2B"].send(p.LeaseRequest(seq=0, **E1))
     assert robots["2B"].recv_until(p.LeaseQueued).position == 1
-    robots["3C"].send(p.LeaseRequest(seq=0, **request))
+    robots["3C"].send(p.LeaseRequest(seq=0, **E1))
     assert robots["3C"].recv_until(p.LeaseQueued).position == 2
-    elevators = client.get("/api/v1/elevators", headers=headers).json()
-    assert elevators == [
-        {
-            "id": "E1",
-            "holder": "1A",
-            "job_id": None,
-            "since": elevators[0]["since"],
-            "queue": ["2B", "3C"],
-        }
-    ]
+    car = elevator(client, headers)
+    assert (car["holder"], car["queue"], car["occupants"]) == ("1A", ["2B", "3C"], [])
     assert client.get("/api/v1/robots/1A", headers=headers).json()["elevator_lease"] == "E1"
-    robots["1A"].close()  # disconnect releases
+    robots["1A"].send(p.LeaseRelease(seq=0, elevator_id="E1"))
     assert robots["2B"].recv_until(p.LeaseGranted).elevator_id == "E1"
     robots["2B"].send(p.LeaseRelease(seq=0, elevator_id="E1"))
     assert robots["3C"].recv_until(p.LeaseGranted).elevator_id == "E1"
-    eventually(lambda: client.get("/api/v1/elevators", headers=headers).json()[0]["holder"] == "3C")
-    robots["2B"].close()
-    robots["3C"].close()
+    eventually(lambda: elevator(client, headers)["holder"] == "3C")
+    for robot in robots.values():
+        robot.close()
 
 
-def test_lease_released_when_job_ends(client) -> None:
+def test_a_disconnected_holder_keeps_the_car_until_it_says_it_is_out(client) -> None:
+    robots = connect_fleet(client, {"1A": 90, "2B": 80})
+    headers = login(client)
+    robots["1A"].send(p.LeaseRequest(seq=0, **E1))
+    robots["1A"].recv_until(p.LeaseGranted)
+    robots["2B"].send(p.LeaseRequest(seq=0, **E1))
+    robots["2B"].recv_until(p.LeaseQueued)
+    robots["1A"].close()  # its agent died: the robot may be in the car
+    eventually(lambda: not client.get("/api/v1/robots/1A", headers=headers).json()["connected"])
+    assert elevator(client, headers)["holder"] == "1A"
+    robots["1A"].connect(elevator="E1")  # restarted inside the car: it keeps the lease
+    assert robots["1A"].recv_until(p.LeaseGranted).elevator_id == "E1"
+    assert elevator(client, headers)["holder"] == "1A"
+    robots["1A"].close()
+    robots["1A"].connect()  # a fresh agent, not in the car, holding nothing: it is out
+    assert robots["2B"].recv_until(p.LeaseGranted).elevator_id == "E1"
+    assert elevator(client, headers)["holder"] == "2B"
+    for robot in robots.values():
+        robot.close()
+
+
+def test_a_car_with_a_robot_inside_is_not_granted(client) -> None:
+    robots = connect_fleet(client, {"1A": 90, "2B": 80, "3C": 70})
+    headers = login(client)
+    robots["1A"].send(p.LeaseRequest(seq=0, **E1))
+    robots["1A"].recv_until(p.LeaseGranted)
+    robots["2B"].send(p.LeaseRequest(seq=0, **E1))
+    robots["2B"].recv_until(p.LeaseQueued)
+    robots["3C"].state("error", elevator="E1")  # stuck in the car without a lease
+    eventually(lambda: elevator(client, headers)["occupants"] == ["3C"])
+    robots["1A"].send(p.LeaseRelease(seq=0, elevator_id="E1"))
+    eventually(lambda: elevator(client, headers)["holder"] is None)
+    assert elevator(client, headers)["queue"] == ["2B"]
+    robots["3C"].state("idle")  # out again
+    assert robots["2B"].recv_until(p.LeaseGranted).elevator_id == "E1"
+    for robot in robots.values():
+        robot.close()
+
+
+def test_a_lease_survives_a_server_restart(server_settings) -> None:
+    with TestClient(create_app(server_settings)) as client:
+        token = create_robot(client, "1A")
+        robot = FakeRobot(client, "1A", token)
+        robot.connect()
+        robot.send(p.LeaseRequest(seq=0, **E1))
+        robot.recv_until(p.LeaseGranted)
+        robot.close()
+    with TestClient(create_app(server_settings)) as client:
+        headers = login(client)
+        assert elevator(client, headers)["holder"] == "1A"
+        other = FakeRobot(client, "2B", create_robot(client, "2B"))
+        other.connect()
+        other.send(p.LeaseRequest(seq=0, **E1))
+        assert other.recv_until(p.LeaseQueued).position == 1
+        robot = FakeRobot(client, "1A", token)
+        robot.connect(leases=["E1"])  # mid-ride: it still holds the car
+        assert robot.recv_until(p.LeaseGranted).elevator_id == "E1"
+        robot.send(p.LeaseRelease(seq=0, elevator_id="E1"))
+        assert other.recv_until(p.LeaseGranted).elevator_id == "E1"
+        robot.close()
+        other.close()
+
+
+def test_a_lease_for_an_elevator_not_in_the_map_is_refused(client) -> None:
+    robot = connect_fleet(client, {"1A": 90})["1A"]
+    robot.send(p.LeaseRequest(seq=0, elevator_id="E99", from_floor=2, to_floor=3))
+    error = robot.recv_until(p.ErrorReply)
+    assert error.code == "unknown_elevator" and "E99" in error.message
+    assert [e["id"] for e in client.get("/api/v1/elevators", headers=login(client)).json()] == [
+        "E1"
+    ]
+    robot.close()
+
+
+def test_an_ended_job_frees_its_queue_place_but_not_a_held_car(client) -> None:
     robots = connect_fleet(client, {"1A": 90, "2B": 80})
     headers = login(client)
     job = client.post(
@@ -162,12 +236,31 @@ def test_lease_released_when_job_ends(client) -> None:
     a.event(job["id"], 1, "accepted")
     a.send(p.LeaseRequest(seq=0, elevator_id="E1", job_id=job["id"], from_floor=2, to_floor=3))
     a.recv_until(p.LeaseGranted)
+    a.event(job["id"], 2, "failed", reason="elevator_failure")
+    assert elevator(client, headers)["holder"] == "1A"  # it may still be in the car
     robots["2B"].send(p.LeaseRequest(seq=0, elevator_id="E1", from_floor=3, to_floor=2))
     robots["2B"].recv_until(p.LeaseQueued)
-    a.event(job["id"], 2, "failed", reason="elevator_failure")
+    a.send(p.LeaseRelease(seq=0, elevator_id="E1"))  # out of the car
     assert robots["2B"].recv_until(p.LeaseGranted).elevator_id == "E1"
     for robot in robots.values():
         robot.close()
+
+
+def test_an_operator_releases_the_car_of_a_dead_robot(client) -> None:
+    robots = connect_fleet(client, {"1A": 90, "2B": 80})
+    headers = login(client)
+    robots["1A"].send(p.LeaseRequest(seq=0, **E1))
+    robots["1A"].recv_until(p.LeaseGranted)
+    robots["2B"].send(p.LeaseRequest(seq=0, **E1))
+    robots["2B"].recv_until(p.LeaseQueued)
+    robots["1A"].close()
+    released = client.post("/api/v1/elevators/E1/release", headers=headers)
+    assert released.status_code == 200, released.text
+    assert robots["2B"].recv_until(p.LeaseGranted).elevator_id == "E1"
+    alerts = client.get("/api/v1/alerts?active=true", headers=headers).json()
+    assert any(a["kind"] == "lease_released" and "admin" in a["message"] for a in alerts)
+    assert client.post("/api/v1/elevators/E9/release", headers=headers).status_code == 404
+    robots["2B"].close()
 
 
 def test_events_websocket_snapshot_then_changes(client) -> None:
@@ -181,10 +274,10 @@ def test_events_websocket_snapshot_then_changes(client) -> None:
         assert {"jobs", "alerts", "elevators"} <= snapshot.keys()
         job = client.post("/api/v1/jobs", json=JOB, headers=headers).json()
         while True:
-            event = events.receive_json()
-            if event["type"] == "job":
+            jobs = [e for e in events_of(events.receive_json()) if e["type"] == "job"]
+            if jobs:
                 break
-        assert event["job"]["id"] == job["id"] and event["job"]["status"] == "queued"
+        assert jobs[0]["job"]["id"] == job["id"] and jobs[0]["job"]["status"] == "queued"
 
 
 def test_events_websocket_needs_token(client) -> None:

@@ -1,41 +1,86 @@
-"""Elevator lease scheduler: one holder per car, FIFO queue, release, expiry."""
+"""Elevator leases: one holder per car, FIFO queue, no grant while someone is inside."""
 
 from __future__ import annotations
 
-from backend.fleet.leases import FifoLeaseScheduler, Grant, Queued
+from backend.fleet.leases import ElevatorLeases, FifoLeaseScheduler, Grant, Queued
+
+
+class RecordingStore:
+    """Stands in for the database writer: keeps what would be written."""
+
+    def __init__(self) -> None:
+        self.rows: dict[str, dict | None] = {}
+
+    def put(self, table, key, row) -> None:
+        self.rows[key] = row
 
 
 def test_one_holder_and_fifo_queue() -> None:
-    leases = FifoLeaseScheduler(timeout_s=60)
+    leases = FifoLeaseScheduler()
     assert leases.claim("E1", "1A", 1, 0.0) == Grant("E1", "1A", 1)
     assert leases.claim("E1", "2B", 2, 0.0) == Queued("E1", "2B", 1)
     assert leases.claim("E1", "3C", 3, 0.0) == Queued("E1", "3C", 2)
     assert leases.claim("E1", "2B", 2, 0.0) == Queued("E1", "2B", 1)  # asking again keeps its place
-    assert leases.free("E1", "1A", 1.0) == [Grant("E1", "2B", 2)]
+    assert leases.release("E1", "1A") is True
+    assert leases.claim("E1", "3C", 3, 0.0) == Queued("E1", "3C", 2)  # 2B is first in line
+    assert leases.grant_next("E1", 1.0) == Grant("E1", "2B", 2)
     assert leases.holder_of("2B") == "E1" and leases.holder_of("1A") is None
-    assert leases.free("E1", "2B", 2.0) == [Grant("E1", "3C", 3)]
-
-
-def test_release_on_disconnect_and_job_end() -> None:
-    leases = FifoLeaseScheduler(timeout_s=60)
-    leases.claim("E1", "1A", 1, 0.0)
-    leases.claim("E1", "2B", 2, 0.0)
-    leases.claim("E1", "3C", 3, 0.0)
-    assert leases.free_robot("1A", 1.0) == [Grant("E1", "2B", 2)]
-    assert leases.free_job(2, 2.0) == [Grant("E1", "3C", 3)]
-    assert leases.free_robot("3C", 3.0) == []
-    assert leases.cars()["E1"].lease is None
-
-
-def test_expiry_passes_the_car_on() -> None:
-    leases = FifoLeaseScheduler(timeout_s=10)
-    leases.claim("E1", "1A", 1, 0.0)
-    leases.claim("E1", "2B", 2, 0.0)
-    assert leases.expire(5.0) == ([], [])
-    assert leases.expire(11.0) == ([Grant("E1", "1A", 1)], [Grant("E1", "2B", 2)])
+    assert leases.release("E1", "2B") is True
+    assert leases.grant_next("E1", 2.0) == Grant("E1", "3C", 3)
 
 
 def test_holder_asking_again_keeps_the_lease() -> None:
-    leases = FifoLeaseScheduler(timeout_s=10)
+    leases = FifoLeaseScheduler()
     leases.claim("E1", "1A", 1, 0.0)
     assert leases.claim("E1", "1A", 1, 1.0) == Grant("E1", "1A", 1)
+
+
+def test_leaving_the_queues_and_an_ended_job_keep_the_held_car() -> None:
+    leases = FifoLeaseScheduler()
+    leases.claim("E1", "1A", 1, 0.0)
+    leases.claim("E1", "2B", 2, 0.0)
+    leases.claim("E1", "3C", 3, 0.0)
+    leases.leave_queues("1A")  # the holder disconnected: it may be in the car
+    leases.drop_job(1)
+    assert leases.holder_of("1A") == "E1"
+    leases.leave_queues("2B")
+    leases.drop_job(3)
+    assert list(leases.cars()["E1"].queue) == []
+
+
+def test_no_grant_while_another_robot_is_inside() -> None:
+    store = RecordingStore()
+    leases = ElevatorLeases(store, FifoLeaseScheduler(), overdue_s=60)  # type: ignore[arg-type]
+    leases.claim("E1", "1A", 7, 0.0)
+    assert store.rows["E1"]["holder"] == "1A" and store.rows["E1"]["job_id"] == 7
+    leases.claim("E1", "2B", 8, 0.0)
+    assert leases.set_inside("3C", "E1", 0.0) == []  # a robot stands in the car, no lease
+    assert leases.release("E1", "1A", 1.0) == []  # so 2B must wait
+    assert leases.view("E1").occupants == ["3C"] and leases.view("E1").queue == ["2B"]
+    assert leases.set_inside("3C", None, 2.0) == [Grant("E1", "2B", 8)]
+    assert store.rows["E1"]["holder"] == "2B"
+
+
+def test_the_next_robot_may_already_stand_in_the_car() -> None:
+    leases = ElevatorLeases(RecordingStore(), FifoLeaseScheduler(), overdue_s=60)  # type: ignore[arg-type]
+    leases.claim("E1", "1A", 1, 0.0)
+    leases.claim("E1", "2B", 2, 0.0)
+    leases.set_inside("2B", "E1", 0.0)  # reported inside (it is its own ride next)
+    assert leases.release("E1", "1A", 1.0) == [Grant("E1", "2B", 2)]
+
+
+def test_a_long_lease_is_reported_once_and_never_taken() -> None:
+    leases = ElevatorLeases(RecordingStore(), FifoLeaseScheduler(), overdue_s=10)  # type: ignore[arg-type]
+    leases.claim("E1", "1A", 1, 0.0)
+    assert leases.overdue(5.0) == []
+    assert leases.overdue(11.0) == [Grant("E1", "1A", 1)]
+    assert leases.overdue(20.0) == []
+    assert leases.holder_of("1A") == "E1"
+
+
+def test_a_released_car_is_deleted_from_the_store() -> None:
+    store = RecordingStore()
+    leases = ElevatorLeases(store, FifoLeaseScheduler(), overdue_s=10)  # type: ignore[arg-type]
+    leases.claim("E1", "1A", 1, 0.0)
+    leases.release("E1", "1A", 1.0)
+    assert store.rows["E1"] is None

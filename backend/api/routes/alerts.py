@@ -1,7 +1,8 @@
 """Alerts staff must see until acknowledged."""
 
-from fastapi import APIRouter, HTTPException, status
+from fastapi import APIRouter, HTTPException, Request, status
 from sqlalchemy import select
+from starlette.concurrency import run_in_threadpool
 
 from backend.api.deps import CurrentUser, HubDep, Operator, SessionDep
 from backend.db.models import AlertRow
@@ -20,8 +21,18 @@ def list_alerts(session: SessionDep, _: CurrentUser, active: bool = False) -> li
 
 
 @router.post("/{alert_id}/ack", response_model=Alert)
-async def acknowledge(alert_id: int, hub: HubDep, user: Operator) -> Alert:
+async def acknowledge(alert_id: int, request: Request, hub: HubDep, user: Operator) -> Alert:
+    """Acknowledge an alert; one acknowledged before is returned as it is."""
     try:
         return await hub.call(hub.acknowledge_alert, alert_id, user.name)
     except NotFound:
-        raise HTTPException(status.HTTP_404_NOT_FOUND, f"no alert {alert_id}") from None
+        alert = await run_in_threadpool(_stored_alert, request, alert_id)
+    if alert is None:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, f"no alert {alert_id}")
+    return alert
+
+
+def _stored_alert(request: Request, alert_id: int) -> Alert | None:
+    with request.app.state.sessions() as session:
+        row = session.get(AlertRow, alert_id)
+        return Alert.model_validate(row) if row is not None else None

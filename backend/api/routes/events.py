@@ -1,53 +1,74 @@
-"""Events websocket for browsers and LIMS: a snapshot first, then every change."""
+"""The events stream for browsers and LIMS: a snapshot first, then coalesced frames.
+
+`GET /events` answers with the snapshot (the same model the stream starts with); the
+websocket on the same path sends the snapshot, then `EventBatch` frames as the fleet
+changes (backend/fleet/events.py). A subscriber that reads slowly gets fewer, larger frames
+(or, far behind, a fresh snapshot); it is never dropped.
+"""
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
 
-from fastapi import APIRouter, WebSocket, WebSocketDisconnect
+from fastapi import APIRouter, Response, WebSocket, WebSocketDisconnect
+from starlette.concurrency import run_in_threadpool
 
-from backend.api.deps import authenticate, websocket_credential
+from backend.api.deps import CurrentUser, HubDep, authenticate, websocket_credential
+from backend.fleet.bus import Gap
+from backend.fleet.events import Snapshot
 from backend.fleet.hub import FleetHub
 
 router = APIRouter(prefix="/events", tags=["events"])
 
 CLOSE_UNAUTHORIZED = 4401
+CLOSE_GOING_AWAY = 1001
+
+
+@router.get("", response_model=Snapshot)
+async def snapshot(hub: HubDep, _: CurrentUser) -> Response:
+    """The current picture of the fleet: what the events websocket sends first."""
+    text, _position = hub.snapshot_text()
+    return Response(text, media_type="application/json")
 
 
 @router.websocket("")
 async def events(websocket: WebSocket) -> None:
     app = websocket.app
     hub: FleetHub = app.state.hub
-    with app.state.sessions() as session:
-        principal = await asyncio.to_thread(
-            authenticate, session, app.state.secret_key, websocket_credential(websocket)
-        )
+    credential = websocket_credential(websocket)
+    principal = await run_in_threadpool(_authenticate, app, credential)
     await websocket.accept()
     if principal is None:
         await websocket.close(CLOSE_UNAUTHORIZED, "missing or invalid credential")
         return
-    subscription = hub.bus.subscribe()
-    watcher = asyncio.create_task(_until_closed(websocket))
+    sender = asyncio.create_task(_send_frames(websocket, hub))
     try:
-        await websocket.send_json(await hub.call(hub.snapshot))
-        while True:
-            getter = asyncio.create_task(subscription.get())
-            done, _ = await asyncio.wait({getter, watcher}, return_when=asyncio.FIRST_COMPLETED)
-            if watcher in done:
-                getter.cancel()
-                return
-            event = getter.result()
-            if event is None:
-                with contextlib.suppress(Exception):
-                    await websocket.close(1001 if hub.bus.closed else 1008)
-                return
-            await websocket.send_json(event)
-    except (WebSocketDisconnect, RuntimeError):
-        return
+        await _until_closed(websocket)
     finally:
-        hub.bus.unsubscribe(subscription)
-        watcher.cancel()
+        sender.cancel()
+        with contextlib.suppress(asyncio.CancelledError, Exception):
+            await sender
+
+
+async def _send_frames(websocket: WebSocket, hub: FleetHub) -> None:
+    """The snapshot, then every frame of the bus (a new snapshot after a gap)."""
+    text, position = hub.snapshot_text()
+    await websocket.send_text(text)
+    while True:
+        try:
+            text, position = await hub.bus.next_frame(position)
+        except Gap:
+            text, position = hub.snapshot_text()
+        except EOFError:
+            await websocket.close(CLOSE_GOING_AWAY)
+            return
+        await websocket.send_text(text)
+
+
+def _authenticate(app, credential: str | None):  # type: ignore[no-untyped-def]
+    with app.state.sessions() as session:
+        return authenticate(session, app.state.secret_key, credential)
 
 
 async def _until_closed(websocket: WebSocket) -> None:

@@ -15,5 +15,11 @@ except PackageNotFoundError:  # pragma: no cover
 
 
 @router.get("")
-def health(hub: HubDep) -> dict[str, object]:
-    return {"status": "ok", "version": VERSION, "map_version": hub.map.version if hub.map else None}
+async def health(hub: HubDep) -> dict[str, object]:
+    """Answered on the event loop without the database: if this is slow, the loop is."""
+    return {
+        "status": "ok",
+        "version": VERSION,
+        "map_version": hub.map.version if hub.map else None,
+        **hub.health(),
+    }

@@ -2,9 +2,10 @@
 
 from typing import Annotated
 
-from fastapi import APIRouter, Header, HTTPException, Query, Response, status
+from fastapi import APIRouter, Header, HTTPException, Query, Request, Response, status
 from sqlalchemy import select
 from sqlalchemy.orm import selectinload
+from starlette.concurrency import run_in_threadpool
 
 from backend.api.deps import CurrentUser, HubDep, Operator, SessionDep
 from backend.db.models import JobRow
@@ -20,12 +21,22 @@ async def create_job(
     body: JobCreate,
     hub: HubDep,
     user: Operator,
+    request: Request,
     response: Response,
     idempotency_key: Annotated[str | None, Header(max_length=256)] = None,
 ) -> Job:
-    """Queue a job; the same `Idempotency-Key` returns the same job (200), never a second."""
+    """Queue a job; the same `Idempotency-Key` returns the same job (200), never a second.
+
+    Answered once the job is written: an acknowledged job is never lost.
+    """
+    if idempotency_key and hub.jobs.by_idempotency_key(idempotency_key) is None:
+        # The hub remembers a day of keys; the database has them all.
+        known = await run_in_threadpool(_job_id_by_key, request, idempotency_key)
+        if known is not None:
+            response.status_code = status.HTTP_200_OK
+            return await _job(request, hub, known)
     try:
-        job, created = await hub.call(hub.create_job, body, user.name, idempotency_key)
+        job_id, created = await hub.call(hub.create_job, body, user.name, idempotency_key)
     except JobRejected as exc:
         raise HTTPException(
             422,
@@ -33,6 +44,27 @@ async def create_job(
         ) from None
     if not created:
         response.status_code = status.HTTP_200_OK
+    return await _job(request, hub, job_id)
+
+
+def _job_id_by_key(request: Request, key: str) -> int | None:
+    with request.app.state.sessions() as session:
+        return session.scalar(select(JobRow.id).where(JobRow.idempotency_key == key))
+
+
+def _job_row(request: Request, job_id: int) -> Job | None:
+    with request.app.state.sessions() as session:
+        row = session.get(JobRow, job_id, options=[selectinload(JobRow.events)])
+        return Job.model_validate(row) if row is not None else None
+
+
+async def _job(request: Request, hub: HubDep, job_id: int) -> Job:
+    """The job as the hub holds it, or as the database has it (ended long ago)."""
+    job = hub.job_view(job_id)
+    if job is None:
+        job = await run_in_threadpool(_job_row, request, job_id)
+    if job is None:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, f"no job {job_id}")
     return job
 
 
@@ -70,19 +102,19 @@ def list_jobs(
 
 
 @router.get("/{job_id}", response_model=Job)
-def get_job(job_id: int, session: SessionDep, _: CurrentUser) -> Job:
-    row = session.get(JobRow, job_id, options=[selectinload(JobRow.events)])
-    if row is None:
-        raise HTTPException(status.HTTP_404_NOT_FOUND, f"no job {job_id}")
-    return Job.model_validate(row)
+async def get_job(job_id: int, request: Request, hub: HubDep, _: CurrentUser) -> Job:
+    return await _job(request, hub, job_id)
 
 
 @router.post("/{job_id}/cancel", response_model=Job)
-async def cancel_job(job_id: int, hub: HubDep, user: Operator) -> Job:
+async def cancel_job(job_id: int, request: Request, hub: HubDep, user: Operator) -> Job:
     """Cancel at once if queued; else the robot stops at a safe point and reports back."""
     try:
         return await hub.call(hub.cancel_job, job_id, user.name)
     except NotFound:
-        raise HTTPException(status.HTTP_404_NOT_FOUND, f"no job {job_id}") from None
+        job = await _job(request, hub, job_id)  # 404 when it never existed
+        raise HTTPException(
+            status.HTTP_409_CONFLICT, f"job {job_id} already {job.status}"
+        ) from None
     except Conflict as exc:
         raise HTTPException(status.HTTP_409_CONFLICT, str(exc)) from None

@@ -4,6 +4,10 @@ Close codes: 4401 no or bad token; 4403 first message not a `hello` from this to
 robot; 1009 a frame larger than the server accepts (smaller oversized messages get an
 `error` reply instead). Every message is parsed with `robot_agent.protocol`; a bad one
 gets an `error` reply and the connection stays up.
+
+Tokens are checked against the hub's memory (no database, no thread), so connections with
+bad tokens cost almost nothing. State reports go to the hub's per-robot slot (newest wins);
+other messages queue on the hub, at most `MESSAGES_PER_S` a second per robot.
 """
 
 from __future__ import annotations
@@ -14,7 +18,7 @@ import logging
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
-from backend.api.deps import authenticate_robot, websocket_credential
+from backend.api.deps import websocket_credential
 from backend.fleet.hub import Connection, FleetHub
 from robot_agent import protocol as p
 
@@ -24,6 +28,7 @@ log = logging.getLogger(__name__)
 HELLO_TIMEOUT_S = 10.0
 CLOSE_UNAUTHORIZED = 4401
 CLOSE_FORBIDDEN = 4403
+MESSAGES_PER_S = 200.0  # non-state messages per robot; more get a `rate_limited` error
 
 
 def _error(code: str, message: str, ref_seq: int | None = None) -> str:
@@ -42,8 +47,7 @@ async def _receive(websocket: WebSocket) -> str | bytes:
 async def robot_socket(websocket: WebSocket) -> None:
     hub: FleetHub = websocket.app.state.hub
     token = websocket_credential(websocket)
-    with websocket.app.state.sessions() as session:
-        robot_id = await asyncio.to_thread(authenticate_robot, session, token)
+    robot_id = await hub.authenticate_robot(token)
     await websocket.accept()
     if robot_id is None:
         await websocket.close(CLOSE_UNAUTHORIZED, "missing or invalid robot token")
@@ -63,7 +67,8 @@ async def robot_socket(websocket: WebSocket) -> None:
     except WebSocketDisconnect:
         pass
     finally:
-        hub.post(hub.robot_disconnected, conn)
+        with contextlib.suppress(Exception):
+            await hub.submit(hub.robot_disconnected, conn)
         conn.close()
         writer.cancel()
         with contextlib.suppress(asyncio.CancelledError, Exception):
@@ -103,6 +108,8 @@ async def _hello(websocket: WebSocket, robot_id: str) -> p.Hello | None:
 
 
 async def _read(websocket: WebSocket, hub: FleetHub, conn: Connection) -> None:
+    loop = asyncio.get_running_loop()
+    budget, last = MESSAGES_PER_S, loop.time()
     while True:
         raw = await _receive(websocket)
         try:
@@ -111,7 +118,19 @@ async def _read(websocket: WebSocket, hub: FleetHub, conn: Connection) -> None:
             log.info("robot %s sent a bad message: %s", conn.robot_id, exc.message)
             conn.outbox.put_nowait(_error(exc.code, exc.message, exc.ref_seq))
             continue
-        hub.post(hub.on_message, message, conn)
+        if isinstance(message, p.State):
+            hub.state_report(conn, message)
+            continue
+        now = loop.time()
+        budget = min(MESSAGES_PER_S, budget + (now - last) * MESSAGES_PER_S)
+        last = now
+        if budget < 1:
+            conn.outbox.put_nowait(
+                _error("rate_limited", f"more than {MESSAGES_PER_S:g} messages/s", message.seq)
+            )
+            continue
+        budget -= 1
+        await hub.submit(hub.on_message, message, conn)
 
 
 async def _write(websocket: WebSocket, conn: Connection) -> None:

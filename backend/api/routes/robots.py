@@ -14,13 +14,14 @@ from backend.schemas.robot import Robot, RobotCreate, RobotWithToken
 router = APIRouter(prefix="/robots", tags=["robots"])
 
 
+# The fleet's state lives on the event loop: these read it there (async), never in a thread.
 @router.get("", response_model=list[Robot])
-def list_robots(hub: HubDep, _: CurrentUser) -> list[Robot]:
+async def list_robots(hub: HubDep, _: CurrentUser) -> list[Robot]:
     return hub.robot_views()
 
 
 @router.get("/{robot_id}", response_model=Robot)
-def get_robot(robot_id: str, hub: HubDep, _: CurrentUser) -> Robot:
+async def get_robot(robot_id: str, hub: HubDep, _: CurrentUser) -> Robot:
     try:
         return hub.robot_view(robot_id)
     except NotFound:
@@ -42,7 +43,7 @@ def robot_events(
     _: CurrentUser,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
 ) -> list[JobEvent]:
-    if robot_id not in hub.robots:
+    if robot_id not in hub.robots.live:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"no robot {robot_id!r}")
     rows = session.scalars(
         select(JobEventRow)

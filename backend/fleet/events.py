@@ -1,0 +1,71 @@
+"""What the events stream (`/api/v1/events`) carries: one typed model per event.
+
+The first frame a subscriber gets is a `Snapshot`; then `EventBatch` frames, each holding
+the newest state of every entity that changed since the last frame (a robot, a job, an
+alert, an elevator, the map version). A `Snapshot` may come again at any time (after the
+subscriber fell far behind); it replaces what the subscriber knew. The OpenAPI documents
+these models (`GET /api/v1/events` answers with the snapshot), and the web app's types are
+generated from it.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, Field
+
+from backend.schemas.admin import Alert, Elevator
+from backend.schemas.job import Job
+from backend.schemas.robot import Robot
+
+
+class RobotChanged(BaseModel):
+    type: Literal["robot"] = "robot"
+    robot: Robot
+
+
+class JobChanged(BaseModel):
+    type: Literal["job"] = "job"
+    job: Job
+
+
+class AlertChanged(BaseModel):
+    type: Literal["alert"] = "alert"
+    alert: Alert
+
+
+class ElevatorChanged(BaseModel):
+    type: Literal["elevator"] = "elevator"
+    elevator: Elevator
+
+
+class MapChanged(BaseModel):
+    type: Literal["map"] = "map"
+    version: int
+
+
+FleetEvent = Annotated[
+    RobotChanged | JobChanged | AlertChanged | ElevatorChanged | MapChanged,
+    Field(discriminator="type"),
+]
+
+
+class EventBatch(BaseModel):
+    """Changes since the previous frame, the newest state of each entity once."""
+
+    type: Literal["events"] = "events"
+    events: list[FleetEvent]
+
+
+class Snapshot(BaseModel):
+    """The whole current picture: what a subscriber gets first."""
+
+    type: Literal["snapshot"] = "snapshot"
+    robots: list[Robot]
+    jobs: list[Job] = Field(description="open jobs and the 50 that ended last")
+    alerts: list[Alert] = Field(description="unacknowledged alerts")
+    elevators: list[Elevator]
+    map_version: int | None
+
+
+EventFrame = Annotated[Snapshot | EventBatch, Field(discriminator="type")]

@@ -1,0 +1,289 @@
+"""The fleet's robots: their tokens, live soft state (paper Table 3) and websocket connections.
+
+`Roster` is the one owner of this state on the hub's owner task. Soft state (pose,
+batteries, status, payload) changes on every report and is written to the database in
+batches (`flush`); a robot's token and registration are written at once.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from typing import Any
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from backend.db.models import RobotRow
+from backend.fleet.dispatcher import AVAILABLE_STATUSES
+from backend.fleet.store import Store
+from backend.schemas.robot import Robot
+from backend.security import new_robot_token, sha256_hex
+from backend.states import RobotStatus
+from robot_agent import protocol as p
+
+ROBOTS = RobotRow.__table__
+
+
+@dataclass(slots=True)
+class RobotLive:
+    """What the fleet knows of one robot now (soft state; the newest report wins)."""
+
+    id: str
+    name: str = ""
+    ip: str | None = None
+    connected: bool = False
+    status: RobotStatus = RobotStatus.unknown
+    batteries: list[p.Battery] = field(default_factory=list)
+    pose: p.Pose | None = None
+    phase: str | None = None
+    map_version: int | None = None
+    charger: str | None = None
+    last_seen: datetime | None = None
+    payload: p.Payload | None = None  # the plate on board (cargo is state)
+    elevator: str | None = None  # the car it stands in, as it reports
+    disconnected_since: float | None = None  # monotonic seconds
+    battery_alerted: bool = False
+    dirty: bool = False
+
+    @property
+    def battery_percent(self) -> float | None:
+        """The weakest battery decides (the H20 needs both)."""
+        return min((b.percent for b in self.batteries), default=None)
+
+    @property
+    def floor(self) -> int | None:
+        return self.pose.floor if self.pose else None
+
+    @property
+    def takes_work(self) -> bool:
+        """Connected, reporting a status that takes jobs, and carrying nothing."""
+        return (
+            self.connected
+            and self.status in AVAILABLE_STATUSES
+            and self.payload is None
+            and self.elevator is None
+        )
+
+    @classmethod
+    def from_row(cls, row: RobotRow) -> RobotLive:
+        return cls(
+            id=row.id,
+            name=row.name,
+            ip=row.ip,
+            status=RobotStatus(row.status)
+            if row.status in RobotStatus.__members__
+            else RobotStatus.unknown,
+            batteries=[p.Battery.model_validate(b) for b in row.batteries or []],
+            pose=p.Pose.model_validate(row.pose) if row.pose else None,
+            phase=row.phase,
+            map_version=row.map_version,
+            charger=row.charger,
+            last_seen=row.last_seen,
+            payload=p.Payload.model_validate(row.payload) if row.payload else None,
+            elevator=row.elevator,
+        )
+
+    def soft_row(self, current_job: int | None) -> dict[str, Any]:
+        """The columns of its `robots` row that reports change."""
+        return {
+            "id": self.id,
+            "ip": self.ip,
+            "connected": self.connected,
+            "status": self.status.value,
+            "batteries": [b.model_dump() for b in self.batteries],
+            "floor": self.floor,
+            "pose": self.pose.model_dump() if self.pose else None,
+            "current_job_id": current_job,
+            "phase": self.phase,
+            "map_version": self.map_version,
+            "charger": self.charger,
+            "last_seen": self.last_seen,
+            "payload": self.payload.model_dump() if self.payload else None,
+            "elevator": self.elevator,
+        }
+
+    def view(self, current_job: int | None, elevator_lease: str | None) -> Robot:
+        return Robot.model_construct(
+            id=self.id,
+            name=self.name,
+            ip=self.ip,
+            connected=self.connected,
+            status=self.status.value,
+            batteries=self.batteries,
+            floor=self.floor,
+            pose=self.pose,
+            current_job=current_job,
+            phase=self.phase,
+            map_version=self.map_version,
+            elevator_lease=elevator_lease,
+            last_seen=self.last_seen,
+            charger=self.charger,
+            payload=self.payload,
+            elevator=self.elevator,
+        )
+
+
+@dataclass(eq=False)
+class Connection:
+    """One robot's websocket: an outbox drained by its writer, unacked hard messages, and
+    the newest state report not applied yet (telemetry is coalesced per robot here)."""
+
+    robot_id: str
+    ip: str | None
+    outbox: asyncio.Queue[str | None] = field(default_factory=asyncio.Queue)
+    pending: dict[int, p.Message] = field(default_factory=dict)
+    hello: p.Hello | None = None
+    latest_state: p.State | None = None
+    states_received: int = 0
+
+    def close(self) -> None:
+        self.outbox.put_nowait(None)
+
+
+class Roster:
+    """Robots, their tokens and connections; soft state written in batches."""
+
+    def __init__(self, store: Store) -> None:
+        self.store = store
+        self.live: dict[str, RobotLive] = {}
+        self.connections: dict[str, Connection] = {}
+        self._token_robot: dict[str, str] = {}  # sha256(token) -> robot id
+        self.on_change: Callable[[RobotLive], None] = lambda robot: None
+
+    def load(self, session: Session) -> None:
+        for row in session.scalars(select(RobotRow)):
+            self.live[row.id] = RobotLive.from_row(row)
+            self._token_robot[row.token_hash] = row.id
+
+    @staticmethod
+    def read_tokens(session: Session) -> list[tuple[str, str, str]]:
+        """(robot id, name, token hash) of every robot, as the database has them."""
+        rows = session.execute(select(RobotRow.id, RobotRow.name, RobotRow.token_hash))
+        return [(robot_id, name, token_hash) for robot_id, name, token_hash in rows]
+
+    def take_tokens(self, rows: list[tuple[str, str, str]]) -> None:
+        """Take tokens set outside the server (`labfleet robot token`)."""
+        self._token_robot = {token_hash: robot_id for robot_id, _, token_hash in rows}
+        for robot_id, name, _ in rows:
+            self.live.setdefault(robot_id, RobotLive(id=robot_id, name=name))
+
+    def robot_for_token(self, token: str | None) -> str | None:
+        """The robot this token belongs to (a dictionary lookup: no database, no wait)."""
+        if not token:
+            return None
+        return self._token_robot.get(sha256_hex(token))
+
+    def register(self, robot_id: str, name: str, charger: str | None) -> str:
+        """Create robot `robot_id`, or rotate its token if it exists; returns the new token."""
+        token = new_robot_token(robot_id)
+        token_hash = sha256_hex(token)
+        self._token_robot = {h: r for h, r in self._token_robot.items() if r != robot_id}
+        self._token_robot[token_hash] = robot_id
+        robot = self.live.get(robot_id)
+        if robot is None:
+            robot = self.live[robot_id] = RobotLive(id=robot_id, name=name or robot_id)
+            robot.charger = charger
+            self.store.insert(
+                ROBOTS,
+                {
+                    "id": robot_id,
+                    "name": robot.name,
+                    "token_hash": token_hash,
+                    "charger": charger,
+                    "batteries": [],
+                    "created_at": datetime.now(UTC),
+                },
+            )
+        else:
+            robot.name = name or robot.name
+            robot.charger = charger or robot.charger
+            self.store.update(
+                ROBOTS,
+                {
+                    "id": robot_id,
+                    "name": robot.name,
+                    "charger": robot.charger,
+                    "token_hash": token_hash,
+                },
+            )
+        self.on_change(robot)
+        return token
+
+    # ------------------------------------------------------------ connections
+
+    def attach(self, conn: Connection) -> RobotLive:
+        """`conn` is now the robot's connection (an older one is closed)."""
+        old = self.connections.get(conn.robot_id)
+        if old is not None and old is not conn:
+            old.close()
+        self.connections[conn.robot_id] = conn
+        robot = self.live.setdefault(conn.robot_id, RobotLive(id=conn.robot_id, name=conn.robot_id))
+        robot.connected = True
+        robot.ip = conn.ip
+        robot.disconnected_since = None
+        robot.last_seen = datetime.now(UTC)
+        self.touch(robot)
+        return robot
+
+    def detach(self, conn: Connection) -> RobotLive | None:
+        """The connection closed; the robot, or None if a newer connection replaced it."""
+        if self.connections.get(conn.robot_id) is not conn:
+            return None
+        del self.connections[conn.robot_id]
+        robot = self.live[conn.robot_id]
+        robot.connected = False
+        robot.disconnected_since = time.monotonic()
+        self.touch(robot)
+        return robot
+
+    def send(self, robot_id: str, message: p.Message) -> bool:
+        """Queue `message` for the robot; hard ones are kept until it acknowledges them."""
+        conn = self.connections.get(robot_id)
+        if conn is None:
+            return False
+        if isinstance(message, p.HARD_TO_AGENT):
+            conn.pending[message.seq] = message
+        conn.outbox.put_nowait(p.dump(message))
+        return True
+
+    def send_all(self, message: p.Message) -> None:
+        for robot_id in list(self.connections):
+            self.send(robot_id, message)
+
+    # ------------------------------------------------------------ soft state
+
+    def apply_state(self, robot: RobotLive, state: p.State) -> None:
+        """Take a state report (the agent is the authority on its own status)."""
+        robot.status = RobotStatus(state.status)
+        robot.pose = state.pose or robot.pose
+        robot.batteries = state.batteries or robot.batteries
+        robot.phase = state.phase
+        if state.map_version is not None:
+            robot.map_version = state.map_version
+        robot.charger = state.charger or robot.charger
+        robot.elevator = state.elevator
+        if state.payload is None:
+            robot.payload = None
+        elif robot.payload is None:
+            robot.payload = state.payload
+        elif state.payload.job_id is not None:
+            # A restarted agent reports an unknown plate; keep what the fleet knows of it.
+            robot.payload = state.payload
+        robot.last_seen = datetime.now(UTC)
+        self.touch(robot)
+
+    def touch(self, robot: RobotLive) -> None:
+        robot.dirty = True
+        self.on_change(robot)
+
+    def flush(self, current_job: Callable[[str], int | None]) -> int:
+        """Record the soft state of every changed robot (one batch); how many."""
+        dirty = [robot for robot in self.live.values() if robot.dirty]
+        for robot in dirty:
+            robot.dirty = False
+            self.store.update(ROBOTS, robot.soft_row(current_job(robot.id)))
+        return len(dirty)

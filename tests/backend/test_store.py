@@ -1,0 +1,137 @@
+"""The fleet's database writer: batches, ordering, coalesced updates, retries, failures."""
+
+from __future__ import annotations
+
+import asyncio
+import sqlite3
+import threading
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+
+import pytest
+from sqlalchemy import select
+
+from backend.db.migrate import upgrade_head
+from backend.db.models import JobEventRow, JobRow, LeaseRow, RobotRow
+from backend.db.session import make_engine, make_session_factory
+from backend.fleet.store import Store, StoreFailed
+
+NOW = datetime(2026, 1, 1, tzinfo=UTC)
+
+
+def job_row(job_id: int, **changes) -> dict:
+    return {
+        "id": job_id,
+        "source": "a",
+        "destination": "b",
+        "floors": [2],
+        "priority": 0,
+        "note": "",
+        "status": "queued",
+        "created_by": "test",
+        "created_at": NOW,
+        "updated_at": NOW,
+        "assign_acked": False,
+        "cancel_requested": False,
+        **changes,
+    }
+
+
+@pytest.fixture
+def database(tmp_path: Path):
+    url = f"sqlite:///{tmp_path / 'fleet.db'}"
+    upgrade_head(url)
+    return url, make_session_factory(make_engine(url))
+
+
+def run(coroutine):
+    return asyncio.run(coroutine)
+
+
+def test_rows_are_written_in_order_and_updates_coalesce(database) -> None:
+    _, sessions = database
+
+    async def scenario() -> None:
+        store = Store(sessions)
+        store.start()
+        store.insert(
+            RobotRow.__table__, {"id": "1A", "name": "1A", "token_hash": "h", "batteries": []}
+        )
+        store.insert(JobRow.__table__, job_row(1, robot_id="1A"))
+        store.update(JobRow.__table__, {"id": 1, "status": "assigned"})
+        store.update(JobRow.__table__, {"id": 1, "status": "running", "phase": "to_source"})
+        store.insert(
+            JobEventRow.__table__,
+            {"job_id": 1, "seq": 1, "kind": "created", "detail": "", "ts": NOW},
+        )
+        await store.durable()
+        await store.stop()
+
+    run(scenario())
+    with sessions() as session:
+        job = session.get(JobRow, 1)
+        assert (job.status, job.phase, job.robot_id) == ("running", "to_source", "1A")
+        assert [e.kind for e in session.scalars(select(JobEventRow))] == ["created"]
+
+
+def test_puts_replace_and_delete_rows(database) -> None:
+    _, sessions = database
+    lease = {"elevator_id": "E1", "holder": "1A", "job_id": None, "since": NOW, "occupants": []}
+
+    async def scenario() -> None:
+        store = Store(sessions)
+        store.start()
+        store.put(LeaseRow.__table__, "E1", lease)
+        await store.durable()
+        store.put(LeaseRow.__table__, "E1", None)
+        store.put(LeaseRow.__table__, "E1", {**lease, "holder": "2B"})  # latest wins
+        await store.durable()
+        await store.stop()
+
+    run(scenario())
+    with sessions() as session:
+        assert [row.holder for row in session.scalars(select(LeaseRow))] == ["2B"]
+
+
+def test_a_locked_database_delays_the_write_and_loses_nothing(database) -> None:
+    url, sessions = database
+    blocker = sqlite3.connect(url.removeprefix("sqlite:///"), check_same_thread=False)
+    blocker.execute("BEGIN EXCLUSIVE")
+    threading.Timer(0.6, blocker.commit).start()  # another process holds the lock for 0.6 s
+
+    async def scenario() -> float:
+        store = Store(sessions, retry_s=0.05)
+        store.start()
+        started = time.monotonic()
+        store.insert(JobRow.__table__, job_row(1))
+        await store.durable()
+        waited = time.monotonic() - started
+        await store.stop()
+        return waited
+
+    waited = run(scenario())
+    assert waited >= 0.5  # it waited for the lock instead of losing the row
+    with sessions() as session:
+        assert session.get(JobRow, 1) is not None
+    blocker.close()
+
+
+def test_a_batch_that_cannot_be_written_fails_its_waiters(database) -> None:
+    _, sessions = database
+
+    async def scenario() -> None:
+        store = Store(sessions)
+        store.start()
+        store.insert(JobRow.__table__, job_row(1))
+        await store.durable()
+        store.insert(JobRow.__table__, job_row(1))  # the same id again: a bug upstream
+        with pytest.raises(StoreFailed):
+            await store.durable()
+        store.insert(JobRow.__table__, job_row(2))  # the writer goes on
+        await store.durable()
+        await store.stop()
+
+    run(scenario())
+    with sessions() as session:
+        assert sorted(session.scalars(select(JobRow.id))) == [1, 2]
