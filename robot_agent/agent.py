@@ -4,6 +4,11 @@ One asyncio process per robot. It keeps the websocket up (reconnecting with back
 loads each map version the RRC pushes, runs assigned jobs through the ITMS, reports state
 at a steady rate (soft: newest wins) and job events as hard state (kept in an outbox until
 the RRC acknowledges them, resent after every reconnect).
+
+Cargo and cars are state the robot reports (`payload`, `elevator`, held `leases`) in its
+hello and every state. Besides jobs it runs two errands of its own: getting out of a car it
+finds itself in (after a restart, or a ride that failed inside), before it takes any work;
+and putting down the plate of an ended job when the RRC sends `return_payload`.
 """
 
 from __future__ import annotations
@@ -21,14 +26,17 @@ from websockets.exceptions import ConnectionClosed, InvalidHandshake, InvalidSta
 
 from maps.index import BuildingIndex
 from maps.io import building_from_dict
+from maps.model import Elevator
 from maps.routing import Router
 from robot_agent import protocol as p
-from robot_agent.elevator import ElevatorHandler
-from robot_agent.itms import MapContext, Transport
+from robot_agent.elevator import CarWatch, ElevatorHandler, open_controller
+from robot_agent.itms import EmitEvent, JobContext, MapContext, PlateReturn, Problem, Transport
+from robot_agent.leases import Leases
 from robot_agent.localization import Localizer
 from robot_agent.navigation import NavigationError, Navigator
 from robot_agent.rmc import DoorControllerClient, RmcClient, RmcConnectionError, RmcError
 from robot_agent.settings import AgentSettings, controller_address
+from robot_agent.stargazer import StarGazerLineError, parse_line
 
 log = logging.getLogger("labfleet.agent")
 
@@ -51,15 +59,29 @@ class RobotAgent:
         self.event_seq: dict[int, int] = {}
         self.done_jobs: set[int] = set()
         self.batteries: list[p.Battery] = []
-        self.elevator = ElevatorHandler(self)
         self.connected = asyncio.Event()
+        self.leases = Leases(self.send, self.next_seq, self.connected)
+        self.elevator = ElevatorHandler(self.leases)
+        self.cars = CarWatch()
+        self.localized = asyncio.Event()  # the first map is loaded and a fix was tried
+        # Errands of the robot's own: getting out of a car, putting down an ended job's plate.
+        self.leaving: asyncio.Task[None] | None = None
+        self.leaving_car: str | None = None
+        self.stuck: str | None = None  # why the robot could not get out of the car yet
+        self.returning: p.ReturnPayload | None = None
+        self.plate_return: PlateReturn | None = None
+        self.return_task: asyncio.Task[None] | None = None
+        self.returns_taken: set[int] = set()  # job ids whose return_payload was acknowledged
+        self.cargo: p.Payload | None = None  # the plate left on board when a job ended
+        self._payload_seen: p.Payload | None = None  # the last payload reported
         self._handlers: dict[type, Callable[[Any], Awaitable[None]]] = {
             p.Welcome: self._on_welcome,
             p.MapUpdate: self._on_map,
             p.AssignJob: self._on_assign,
             p.CancelJob: self._on_cancel,
-            p.LeaseGranted: self.elevator.on_lease_granted,
-            p.LeaseQueued: self.elevator.on_lease_queued,
+            p.ReturnPayload: self._on_return_payload,
+            p.LeaseGranted: self.leases.on_granted,
+            p.LeaseQueued: self.leases.on_queued,
             p.Ack: self._on_ack,
             p.ErrorReply: self._on_error,
         }
@@ -78,8 +100,10 @@ class RobotAgent:
         finally:
             for t in tasks:
                 t.cancel()
-            if self.job_task:
-                self.job_task.cancel()
+            for task in (self.job_task, self.leaving, self.return_task):
+                if task is not None:
+                    task.cancel()
+            await self.cars.close()
             await self.rmc.close()
 
     async def _connect_rmc(self) -> None:
@@ -124,6 +148,9 @@ class RobotAgent:
             delay = min(delay * 2, self.settings.reconnect_max_s)
 
     async def _session(self, ws: ClientConnection) -> None:
+        # What the robot carries and where it stands, asked before anything is sent: the
+        # hello goes first.
+        payload, car = await self.payload(), await self.car_now()
         self.ws = ws
         version = self.current_map.version if self.current_map else None
         await self.send(
@@ -133,11 +160,16 @@ class RobotAgent:
                 agent_version=AGENT_VERSION,
                 map_version=version,
                 active_jobs=self.open_jobs(),
+                payload=payload,
+                elevator=car,
+                leases=self.leases.holding,
             )
         )
         # Hard state survives the reconnect: resend what was never acknowledged, in order.
         for seq in sorted(self.outbox):
             await ws.send(p.dump(self.outbox[seq]))
+        # The RRC keeps leases across a lost connection: claim again what this robot holds.
+        await self.leases.resume()
         self.connected.set()
         async for raw in ws:
             try:
@@ -160,13 +192,68 @@ class RobotAgent:
         self.seq += 1
         return self.seq
 
-    async def send(self, message: p.Message) -> None:
-        """Send now if connected; hard messages wait in the outbox otherwise."""
+    async def send(self, message: p.Message) -> bool:
+        """Send now if connected (True); hard messages wait in the outbox otherwise."""
         if self.ws is None:
-            return
+            return False
         # Hard messages stay in the outbox when this fails; soft ones are newer next time.
-        with contextlib.suppress(ConnectionClosed):
+        try:
             await self.ws.send(p.dump(message))
+        except ConnectionClosed:
+            return False
+        return True
+
+    # ------------------------------------------------------------- cargo and cars
+
+    def _task_on_board(self) -> Transport | PlateReturn | None:
+        return self.transport or self.plate_return
+
+    async def payload(self) -> p.Payload | None:
+        """The plate on board: the running task's, else what the gripper says.
+
+        A plate a job left on the robot is reported with that job while this process knows
+        it; after a restart only the gripper knows (`Payload()`, the RRC knows the rest).
+        """
+        task = self._task_on_board()
+        if task is not None:
+            self._payload_seen = task.payload
+            return self._payload_seen
+        try:
+            holding = await self.rmc.gripper()
+        except (RmcError, RmcConnectionError) as exc:
+            log.debug("gripper unknown: %s", exc)
+            return self._payload_seen
+        if not holding:
+            self.cargo = None
+        self._payload_seen = (self.cargo or p.Payload()) if holding else None
+        return self._payload_seen
+
+    def _elevator_controllers(self) -> dict[str, tuple[str, int]]:
+        """Elevator id -> controller address, from the map (before one: the overrides)."""
+        if self.current_map is None:
+            found = (controller_address(self.settings, i, None) for i in self.settings.controllers)
+            return {
+                i: a for i, a in zip(self.settings.controllers, found, strict=True) if a is not None
+            }
+        controllers: dict[str, tuple[str, int]] = {}
+        for elevator in self.current_map.index.building.elevators:
+            address = controller_address(self.settings, elevator.id, elevator.controller)
+            if address is not None:
+                controllers[elevator.id] = address
+        return controllers
+
+    def _car_by_landmark(self) -> Elevator | None:
+        """The car whose cabin landmark the robot read at its last fix (the paper's way)."""
+        if self.nav is None or self.current_map is None or self.nav.landmark_id is None:
+            return None
+        return self.current_map.index.cabin_elevator(self.nav.landmark_id)
+
+    async def car_now(self) -> str | None:
+        """The car the robot stands in: by its cabin landmark, or its controller's OCCUPANTS."""
+        car = self._car_by_landmark()
+        if car is not None:
+            return car.id
+        return await self.cars.car_of(self.settings.robot_id, self._elevator_controllers())
 
     async def _state_loop(self) -> None:
         while True:
@@ -178,8 +265,10 @@ class RobotAgent:
                     p.Battery(name="aux", percent=power.aux, charging=power.charging),
                 ]
                 status: p.RobotStatus = (
-                    "executing"
-                    if self.transport
+                    "error"
+                    if self.stuck
+                    else "executing"
+                    if self.busy_with() is not None
                     else "charging"
                     if power.charging and power.main < 99.5
                     else "idle"
@@ -189,18 +278,21 @@ class RobotAgent:
                 status = "error"
                 with contextlib.suppress(OSError):
                     await self.rmc.connect(self.settings.rmc_host, self.settings.rmc_port)
-            if self.nav is None:
+            if self.nav is None or not self.localized.is_set():
                 status = "error" if status == "error" else "unknown"
+            task = self._task_on_board()
             await self.send(
                 p.State(
                     seq=self.next_seq(),
                     status=status,
                     pose=self.nav.pose if self.nav else None,
                     batteries=self.batteries,
-                    job_id=self.transport.job_id if self.transport else None,
-                    phase=self.transport.phase if self.transport else None,
+                    job_id=task.job_id if task else None,
+                    phase=task.phase if task else None,
                     map_version=self.current_map.version if self.current_map else None,
                     charger=self.charger,
+                    payload=await self.payload(),
+                    elevator=await self.car_now(),
                 )
             )
 
@@ -226,18 +318,68 @@ class RobotAgent:
         ctx = MapContext(message.map_version, index, Router(building))
         self.maps[message.map_version] = ctx
         self.current_map = ctx
+        car: tuple[Elevator, int] | None = None
         if self.nav is None:
             self.nav = Navigator(self.rmc, Localizer(index), self.settings)
             self.nav.open_door = self._open_door
-            try:
-                await self.nav.fix(self.settings.readings_per_fix)
-            except NavigationError as exc:
-                log.error("cannot localize at start: %s", exc)
-        elif self.transport is None:
+            car = await self._first_fix(ctx)
+        elif self.busy_with() is None:
             self.nav.localizer = Localizer(index)
         if self.charger is None:
             self.charger = self._nearest_charger(ctx)
         await self.send(p.MapAck(seq=self.next_seq(), map_version=message.map_version))
+        if car is not None:
+            self._leave_car(*car)
+        self.localized.set()
+
+    async def _first_fix(self, ctx: MapContext) -> tuple[Elevator, int] | None:
+        """Localize at start; returns (car, floor) when the robot stands in a car.
+
+        In a car the reading is its cabin landmark, which lies over the cabin node of the
+        floor the car is at: that floor comes from the car's controller when it answers,
+        else it is taken to be the home charger's (the robot sends the car there).
+        """
+        assert self.nav is not None
+        car: Elevator | None = None
+        with contextlib.suppress(StarGazerLineError, RmcError, RmcConnectionError):
+            readings = parse_line(await self.rmc.stargazer_line())
+            if readings:
+                car = ctx.index.cabin_elevator(readings[0].landmark_id)
+        if car is None:
+            car_id = await self.cars.car_of(self.settings.robot_id, self._elevator_controllers())
+            car = ctx.index.elevators.get(car_id) if car_id else None
+        floor = None
+        if car is not None:
+            floor = await self._car_floor(car)
+            if floor is None:
+                floor = self._home_floor(ctx, car)
+            self.nav.floor_hint = floor
+            log.warning("started inside the car of %s (floor %d)", car.id, floor)
+        try:
+            await self.nav.fix(self.settings.readings_per_fix)
+        except NavigationError as exc:
+            log.error("cannot localize at start: %s", exc)
+        return (car, floor) if car is not None and floor is not None else None
+
+    async def _car_floor(self, car: Elevator) -> int | None:
+        """The floor the car is at, from its controller (None when there is none)."""
+        client = await open_controller(self.settings, car, timeout=2.0)
+        if client is None:
+            return None
+        try:
+            return (await client.status()).floor
+        except (RmcError, RmcConnectionError) as exc:
+            log.warning("controller of %s: %s", car.id, exc)
+            return None
+        finally:
+            await client.close()
+
+    def _home_floor(self, ctx: MapContext, car: Elevator) -> int:
+        """The home charger's floor if the car serves it, else the car's lowest floor."""
+        home = ctx.index.stations.get(self.charger or "")
+        if home is not None and home[0] in car.entries:
+            return home[0]
+        return min(car.entries)
 
     async def _open_door(self, door_id: str) -> bool:
         """Open an automatic door on the path through its controller; True once it is open."""
@@ -286,6 +428,35 @@ class RobotAgent:
                 best = (d, station_id)
         return best[1] if best else None
 
+    def busy_with(self) -> str | None:
+        """What keeps the robot from taking a job now (None: it is free)."""
+        if self.transport is not None:
+            return f"busy with job {self.transport.job_id}"
+        if self.leaving is not None:
+            return f"leaving the elevator {self.leaving_car} first"
+        if self.returning is not None:
+            return f"returning the plate of job {self.returning.job_id} to {self.returning.station}"
+        return None
+
+    def _context(self, job_id: int | None, ctx: MapContext, emit: EmitEvent) -> JobContext:
+        assert self.nav is not None
+        return JobContext(
+            job_id=job_id,
+            map=ctx,
+            nav=self.nav,
+            rmc=self.rmc,
+            settings=self.settings,
+            elevator=self.elevator,
+            charger=self.charger,
+            emit=emit,
+            battery_percent=self._battery_percent,
+        )
+
+    async def _refuse(self, message: p.Message, reason: str) -> None:
+        await self.send(
+            p.ErrorReply(seq=self.next_seq(), code="busy", message=reason, ref_seq=message.seq)
+        )
+
     async def _on_assign(self, message: p.AssignJob) -> None:
         ack = p.Ack(seq=self.next_seq(), ack_seq=message.seq)
         if message.job_id in self.done_jobs or (
@@ -296,43 +467,125 @@ class RobotAgent:
         if self.transport is not None and self.transport.ended and self.job_task is not None:
             # The RRC saw the last job's final event before that job's task returned.
             await asyncio.shield(self.job_task)
-        if self.transport is not None or self.nav is None or self.charger is None:
-            reason = "busy with another job" if self.transport else "not localized or no charger"
-            await self.send(
-                p.ErrorReply(seq=self.next_seq(), code="busy", message=reason, ref_seq=message.seq)
-            )
+        busy = self.busy_with()
+        if busy is None and (self.nav is None or self.charger is None):
+            busy = "not localized or no charger"
+        if busy is None and await self._gripper_holds():
+            busy = "a plate is still on the robot (it takes no job until it is put down)"
+        if busy is not None:
+            await self._refuse(message, busy)
             return
         ctx = self.maps.get(message.map_version) or self.current_map
         assert ctx is not None
+        emit = self._job_emitter(message.job_id, ctx.version)
         self.transport = Transport(
-            job_id=message.job_id,
-            source=message.source,
-            destination=message.destination,
-            charger=self.charger,
-            ctx=ctx,
-            nav=self.nav,
-            rmc=self.rmc,
-            settings=self.settings,
-            emit=self._job_emitter(message.job_id, ctx.version),
-            elevator=self.elevator,
-            battery_percent=self._battery_percent,
+            self._context(message.job_id, ctx, emit), message.source, message.destination
         )
         await self.send(ack)
-        await self._job_emitter(message.job_id, ctx.version)(kind="accepted")
+        await emit(kind="accepted")
         self.job_task = asyncio.create_task(self._run_job(self.transport))
+
+    async def _gripper_holds(self) -> bool:
+        try:
+            return await self.rmc.gripper()
+        except (RmcError, RmcConnectionError):
+            return False  # an RMC without GRIPPER: the arm will tell at the grasp
 
     async def _run_job(self, transport: Transport) -> None:
         try:
             await transport.run()
         except Exception:  # a bug must not kill the agent; the RRC is told
             log.exception("job %s crashed", transport.job_id)
-            await self._job_emitter(transport.job_id, transport.ctx.version)(
+            await transport.job.emit(
                 kind="failed", reason="lost", detail="agent error; see the robot's log"
             )
         finally:
+            if transport.holding:
+                self.cargo = transport.payload
+            assert transport.job_id is not None
             self.done_jobs.add(transport.job_id)
             self.transport = None
             self.job_task = None
+            self._leave_car_if_inside()
+
+    # ------------------------------------------------------------- errands
+
+    def _leave_car_if_inside(self) -> None:
+        """A ride that failed inside the car left the robot there: get out first."""
+        car = self._car_by_landmark()
+        if car is not None and self.nav is not None and self.nav.pose is not None:
+            self._leave_car(car, self.nav.pose.floor)
+
+    def _leave_car(self, car: Elevator, floor: int) -> None:
+        """Start getting out of `car` (5): nothing else runs until the robot is out."""
+        if self.leaving is not None:
+            return
+        self.leaving_car = car.id
+        self.leaving = asyncio.create_task(self._leave(car, floor), name=f"leave {car.id}")
+
+    async def _leave(self, car: Elevator, floor: int) -> None:
+        try:
+            attempt = 0
+            while True:
+                ctx = self.current_map
+                assert ctx is not None
+                try:
+                    out = await self.elevator.leave(self._context(None, ctx, _log_only), car, floor)
+                except (Problem, NavigationError, RmcError, RmcConnectionError) as exc:
+                    attempt += 1
+                    self.stuck = f"cannot get out of the car of {car.id}: {exc}"
+                    log.error("%s (try %d); trying again", self.stuck, attempt)
+                    await asyncio.sleep(min(self.settings.reconnect_max_s, 0.5 * attempt))
+                    continue
+                log.info("out of the car of %s on floor %d", car.id, out)
+                break
+            if self.charger is None:
+                self.charger = self._nearest_charger(ctx)
+        finally:
+            self.stuck = None
+            self.leaving = None
+            self.leaving_car = None
+
+    async def _on_return_payload(self, message: p.ReturnPayload) -> None:
+        """Hard: acknowledge (again for a retransmission), then put the plate down."""
+        ack = p.Ack(seq=self.next_seq(), ack_seq=message.seq)
+        if message.job_id in self.returns_taken:
+            await self.send(ack)  # a retransmission: taken already, not run twice
+            return
+        if self.transport is not None and self.transport.ended and self.job_task is not None:
+            await asyncio.shield(self.job_task)
+        if self.transport is not None or self.returning is not None:
+            await self._refuse(message, self.busy_with() or "busy")
+            return
+        self.returns_taken.add(message.job_id)
+        self.returning = message
+        await self.send(ack)
+        self.return_task = asyncio.create_task(
+            self._return_plate(message), name=f"return plate {message.job_id}"
+        )
+
+    async def _return_plate(self, message: p.ReturnPayload) -> None:
+        """Put the plate of ended job `message.job_id` down at its station, then go home."""
+        try:
+            await self.localized.wait()
+            if self.leaving is not None:
+                await asyncio.shield(self.leaving)  # leaving the car comes first
+            ctx = self.current_map
+            assert ctx is not None
+            self.event_seq[message.job_id] = message.event_seq_from - 1
+            emit = self._job_emitter(message.job_id, ctx.version)
+            job = self._context(message.job_id, ctx, emit)
+            self.plate_return = PlateReturn(job, message.station)
+            await self.plate_return.run()
+        except Exception:  # a bug must not kill the agent
+            log.exception("returning the plate of job %s crashed", message.job_id)
+        finally:
+            done = self.plate_return
+            if done is not None:
+                self.cargo = done.payload if done.holding else None
+            self.plate_return = None
+            self.returning = None
+            self.return_task = None
 
     async def _on_cancel(self, message: p.CancelJob) -> None:
         if self.transport and self.transport.job_id == message.job_id:
@@ -351,7 +604,7 @@ class RobotAgent:
 
     # ------------------------------------------------------------- job events
 
-    def _job_emitter(self, job_id: int, map_version: int) -> Callable[..., Awaitable[None]]:
+    def _job_emitter(self, job_id: int, map_version: int) -> EmitEvent:
         async def emit(
             kind: p.JobEventKind,
             phase: p.Phase | None = None,
@@ -378,6 +631,13 @@ class RobotAgent:
     async def _battery_percent(self) -> float:
         power = await self.rmc.power()
         return min(power.main, power.aux)
+
+
+async def _log_only(
+    kind: str, phase: str | None = None, reason: str | None = None, detail: str = ""
+) -> None:
+    """Events of work that belongs to no job are logged, not sent."""
+    log.info("%s %s %s", kind, phase or "", detail)
 
 
 def run_agent(settings: AgentSettings) -> None:

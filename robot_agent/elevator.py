@@ -1,13 +1,16 @@
 """Elevator handler (paper 3.4, Figure 7c).
 
 One ride: hold the elevator lease from the RRC; at the entry point check and correct the
-pose up to three times; find the entry button with the camera and press it; watch the door
-with the ultrasonic sensor and press again while it stays closed; after failed tries use
-the automated elevator controller (AEC) over TCP; enter and localize on the cabin landmark;
+pose up to three times; make sure the car is empty (its controller's `OCCUPANTS`, where one
+answers); find the entry button with the camera and press it; watch the door with the
+ultrasonic sensor and press again while it stays closed; after failed tries use the
+automated elevator controller (AEC) over TCP; enter and localize on the cabin landmark;
 find and press the destination button (AEC as fallback); ride; leave on arrival. When all of
 that fails the ITMS is told `elevator_failure` and the robot returns to its charger.
 
-A cancel never stops the robot inside the cabin: it takes effect once the robot is out.
+A cancel never stops the robot inside the cabin: it takes effect once the robot is out. The
+lease ends only once the robot is out of the car; an agent that (re)starts inside a car
+gets out first (`leave`), holding the lease while it does.
 """
 
 from __future__ import annotations
@@ -17,23 +20,19 @@ import contextlib
 import io
 import logging
 import math
-from collections.abc import Awaitable, Callable
+import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from maps.model import Elevator
 from maps.routing import RideLeg
-from robot_agent import protocol as p
-from robot_agent.itms import ElevatorRide, Problem
+from robot_agent.itms import ElevatorRide, JobContext, Problem, Report
+from robot_agent.leases import Claim, Leases, LeaseTimeout
 from robot_agent.localization import normalize_angle
 from robot_agent.navigation import NavigationError
 from robot_agent.rmc import ElevatorControllerClient, RmcConnectionError, RmcError
-from robot_agent.settings import controller_address
-
-if TYPE_CHECKING:
-    from robot_agent.agent import RobotAgent
+from robot_agent.settings import AgentSettings, controller_address
 
 log = logging.getLogger("labfleet.elevator")
 
@@ -50,92 +49,181 @@ class ElevatorSettings:
     door_wait_s: float = 20.0  # world seconds to watch the door after a press
     lease_wait_s: float = 600.0  # real seconds to wait for the lease
     arrival_wait_s: float = 120.0
+    occupied_wait_s: float = 600.0  # world seconds to wait for an occupied car to empty
+    occupied_poll_s: float = 1.0  # world seconds between OCCUPANTS questions
+
+
+def heading(a: Point, b: Point) -> float:
+    """Degrees from a towards b."""
+    return math.degrees(math.atan2(b[1] - a[1], b[0] - a[0]))
+
+
+async def open_controller(
+    settings: AgentSettings, elevator: Elevator, timeout: float = 5.0
+) -> ElevatorControllerClient | None:
+    """A connection to the elevator's automated controller, or None (none, unreachable)."""
+    address = controller_address(settings, elevator.id, elevator.controller)
+    if address is None:
+        return None
+    client = ElevatorControllerClient()
+    try:
+        await client.connect(*address, timeout=timeout)
+    except (OSError, RmcConnectionError) as exc:
+        log.warning("elevator controller of %s unreachable: %s", elevator.id, exc)
+        return None
+    return client
+
+
+class CarWatch:
+    """Who is inside each car, from the elevators' controllers (`OCCUPANTS`).
+
+    Connections are kept between questions; an unreachable controller is asked again after
+    `retry_s`, one that does not know `OCCUPANTS` (a real AEC may not) never again.
+    """
+
+    def __init__(self, retry_s: float = 5.0, timeout_s: float = 0.5) -> None:
+        self.retry_s = retry_s
+        self.timeout_s = timeout_s
+        self._clients: dict[str, ElevatorControllerClient] = {}
+        self._next_try: dict[str, float] = {}
+        self._unsupported: set[str] = set()
+
+    async def occupants(self, elevator_id: str, address: tuple[str, int]) -> tuple[str, ...] | None:
+        """The robots inside car `elevator_id` now, or None when its controller cannot say."""
+        if elevator_id in self._unsupported or time.monotonic() < self._next_try.get(
+            elevator_id, 0.0
+        ):
+            return None
+        client = self._clients.get(elevator_id)
+        try:
+            if client is None:
+                client = ElevatorControllerClient()
+                await client.connect(*address, timeout=self.timeout_s)
+                self._clients[elevator_id] = client
+            found = await asyncio.wait_for(client.occupants(), self.timeout_s)
+        except RmcError as exc:
+            if exc.code in ("bad_request", "bad_reply"):
+                self._unsupported.add(elevator_id)
+            return None
+        except (OSError, RmcConnectionError, TimeoutError):
+            self._next_try[elevator_id] = time.monotonic() + self.retry_s
+            await self._drop(elevator_id)
+            return None
+        return found.inside
+
+    async def car_of(self, robot_id: str, controllers: dict[str, tuple[str, int]]) -> str | None:
+        """The car whose controller lists `robot_id` inside (of elevator id -> address)."""
+        for elevator_id, address in sorted(controllers.items()):
+            inside = await self.occupants(elevator_id, address)
+            if inside and robot_id in inside:
+                return elevator_id
+        return None
+
+    async def close(self) -> None:
+        for elevator_id in list(self._clients):
+            await self._drop(elevator_id)
+
+    async def _drop(self, elevator_id: str) -> None:
+        client = self._clients.pop(elevator_id, None)
+        if client is not None:
+            await client.close()
 
 
 class ElevatorHandler(ElevatorRide):
-    """Rides elevator legs for the robot of `agent`."""
+    """Rides elevator legs (and gets out of a car) with the leases of `leases`."""
 
-    def __init__(self, agent: RobotAgent, settings: ElevatorSettings | None = None) -> None:
-        self.agent = agent
+    def __init__(self, leases: Leases, settings: ElevatorSettings | None = None) -> None:
+        self.leases = leases
         self.settings = settings or ElevatorSettings()
-        self._granted: dict[str, asyncio.Event] = {}
-        self.queue_position: dict[str, int] = {}
-        self.held: str | None = None
 
-    # ------------------------------------------------------------- lease (RRC)
+    @property
+    def held(self) -> str | None:
+        """The car whose lease the robot holds now."""
+        return self.leases.held
 
-    async def on_lease_granted(self, message: p.LeaseGranted) -> None:
-        self._granted.setdefault(message.elevator_id, asyncio.Event()).set()
-
-    async def on_lease_queued(self, message: p.LeaseQueued) -> None:
-        self.queue_position[message.elevator_id] = message.position
-
-    async def _acquire(self, leg: RideLeg, job_id: int) -> None:
-        event = self._granted.setdefault(leg.elevator_id, asyncio.Event())
-        event.clear()
-        request = p.LeaseRequest(
-            seq=self.agent.next_seq(),
-            elevator_id=leg.elevator_id,
-            job_id=job_id,
-            from_floor=leg.from_floor,
-            to_floor=leg.to_floor,
-        )
-        deadline = asyncio.get_running_loop().time() + self.settings.lease_wait_s
-        # The request is soft (a lease dies with the connection), so ask again after a reconnect.
-        while not event.is_set():
-            await self.agent.connected.wait()
-            await self.agent.send(request)
-            with contextlib.suppress(TimeoutError):
-                await asyncio.wait_for(event.wait(), timeout=5.0)
-            if asyncio.get_running_loop().time() > deadline:
-                raise Problem("elevator_failure", f"no lease for {leg.elevator_id} in time")
-        self.held = leg.elevator_id
-
-    async def _release(self, elevator_id: str) -> None:
-        self.held = None
-        await self.agent.send(p.LeaseRelease(seq=self.agent.next_seq(), elevator_id=elevator_id))
+    async def _acquire(self, claim: Claim) -> None:
+        try:
+            await self.leases.acquire(claim, self.settings.lease_wait_s)
+        except LeaseTimeout as exc:
+            raise Problem("elevator_failure", str(exc)) from None
 
     # ------------------------------------------------------------- the ride
 
     async def ride(
         self,
         leg: RideLeg,
-        job_id: int,
-        report: Callable[..., Awaitable[None]],
+        job: JobContext,
+        report: Report,
         entry: Point,
         cabin: Point,
         exit_point: Point,
     ) -> None:
         """From the entry point on `leg.from_floor` to the entry point on `leg.to_floor`."""
-        ctx = self.agent.current_map
-        assert ctx is not None and self.agent.nav is not None
-        elevator = ctx.index.elevators[leg.elevator_id]
-        nav = self.agent.nav
+        elevator = job.map.index.elevators[leg.elevator_id]
+        nav = job.nav
         await report("elevator_entry")
-        await self._acquire(leg, job_id)
+        await self._acquire(Claim(leg.elevator_id, job.job_id, leg.from_floor, leg.to_floor))
         stop = nav.should_stop
         aec: ElevatorControllerClient | None = None
+        out = False
         try:
-            await self._align(entry, cabin)
-            aec = await self._controller(elevator)
-            await self._open_door(elevator, leg.from_floor, aec, report)
+            await self._align(job, entry, cabin)
+            aec = await open_controller(job.settings, elevator)
+            await self._wait_until_empty(job, elevator, aec, report)
+            await self._open_door(job, elevator, leg.from_floor, aec, report)
             nav.should_stop = lambda: False  # 3.4: never stop inside the cabin
             await self._hold_door(elevator, aec)
-            await self._enter(cabin)
+            await self._enter(job, cabin)
             await report("elevator_ride")
             try:
-                await self._select_floor(elevator, leg.to_floor, aec, report)
+                await self._select_floor(job, elevator, leg.to_floor, aec, report)
             except Problem:
-                await self._leave_cabin(elevator, leg.from_floor, aec, entry, cabin)
+                out = await self._get_out(job, elevator, leg.from_floor, aec, entry, cabin)
                 raise
-            await self._wait_arrival(elevator, leg.to_floor, aec, exit_point, cabin)
+            await self._wait_arrival(job, elevator, leg.to_floor, aec, exit_point, cabin)
             await self._hold_door(elevator, aec)
-            await nav.drive_to(*exit_point, self.agent.settings.waypoint_tolerance_m)
+            await nav.drive_to(*exit_point, job.settings.waypoint_tolerance_m)
+            out = True
         finally:
             nav.should_stop = stop
-            await self._release(leg.elevator_id)
             if aec is not None:
                 await aec.close()
+            if out or not await self._inside(job, elevator):
+                await self.leases.release(leg.elevator_id)
+            else:
+                log.error("still inside the car of %s: keeping its lease until out", elevator.id)
+
+    async def leave(self, job: JobContext, elevator: Elevator, floor: int) -> int:
+        """Get out of the car the robot stands in (its agent restarted inside it).
+
+        Hold the car's lease; open the door where the car is (the AEC, when it answers,
+        says which floor that is and holds the door; else the cabin panel button of `floor`
+        is pressed as on a ride); drive out to that floor's entry point; release the lease.
+        Returns the floor the robot is out on; raises Problem while it is still inside.
+        """
+        nav = job.nav
+        aec = await open_controller(job.settings, elevator)
+        try:
+            if aec is not None:
+                with contextlib.suppress(RmcError, RmcConnectionError):
+                    floor = (await aec.status()).floor
+            await self._acquire(Claim(elevator.id, job.job_id, floor, floor))
+            nav.floor_hint = floor
+            nav.should_stop = lambda: False
+            entry = job.map.index.node(floor, elevator.entries.get(floor, ""))
+            if entry is None:
+                raise Problem("wrong_points", f"{elevator.id} has no entry point on floor {floor}")
+            cabin_node = job.map.index.node(floor, elevator.cabins.get(floor, ""))
+            pose = await nav.fix(job.settings.readings_per_fix)
+            cabin = (cabin_node.x, cabin_node.y) if cabin_node else (pose.x, pose.y)
+            log.info("in the car of %s on floor %d: getting out first", elevator.id, floor)
+            if not await self._get_out(job, elevator, floor, aec, (entry.x, entry.y), cabin):
+                raise Problem("elevator_failure", f"could not get out of {elevator.id}")
+        finally:
+            if aec is not None:
+                await aec.close()
+        await self.leases.release(elevator.id)
+        return floor
 
     async def _hold_door(self, elevator: Elevator, aec: ElevatorControllerClient | None) -> None:
         """Keep the door open while the robot drives through, where a controller allows it."""
@@ -143,35 +231,109 @@ class ElevatorHandler(ElevatorRide):
             with contextlib.suppress(RmcError, RmcConnectionError):
                 await aec.hold(elevator.door_time * 3)
 
-    async def _leave_cabin(
+    async def _inside(self, job: JobContext, elevator: Elevator) -> bool:
+        """Whether the robot stands in the car now (it reads the cabin landmark); unsure: yes."""
+        try:
+            await job.nav.fix()
+        except (NavigationError, RmcError, RmcConnectionError):
+            return True
+        return job.nav.landmark_id == elevator.cabin_landmark
+
+    async def _get_out(
         self,
+        job: JobContext,
         elevator: Elevator,
         floor: int,
         aec: ElevatorControllerClient | None,
         entry: Point,
         cabin: Point,
-    ) -> None:
-        """The ride cannot go on: get out where the robot came in, so it can go home."""
-        await self._hold_door(elevator, aec)
-        try:
-            await self._wait_arrival(elevator, floor, aec, entry, cabin)
-            await self.agent.nav.drive_to(*entry, self.agent.settings.waypoint_tolerance_m)
-        except (Problem, NavigationError) as exc:
-            log.error("stuck in the cabin of %s: %s", elevator.id, exc)
+    ) -> bool:
+        """Open the door at `floor`, where the car is, and drive out to `entry`; True if out.
 
-    async def _align(self, entry: Point, cabin: Point) -> None:
+        The AEC holds the door where it answers; else the panel button of `floor` is
+        pressed (which opens the door of a car standing there), up to `presses` times.
+        """
+        nav = job.nav
+        label = elevator.button_labels.get(floor, str(floor))
+        for attempt in range(self.settings.presses):
+            opened_by_aec = False
+            if aec is not None:
+                try:
+                    await aec.call(floor)
+                    await aec.hold(elevator.door_time * 3)
+                    opened_by_aec = True
+                except (RmcError, RmcConnectionError) as exc:
+                    log.warning("AEC of %s: %s", elevator.id, exc)
+            try:
+                if not opened_by_aec:
+                    await nav.drive_to(*cabin, job.settings.waypoint_tolerance_m)
+                    pose = await nav.fix()
+                    await nav.rotate(normalize_angle(heading(entry, cabin) - pose.theta))
+                    if not await self._press(job, "panel", label):
+                        continue
+                await self._wait_arrival(
+                    job, elevator, floor, aec, entry, cabin, wait_s=self.settings.door_wait_s
+                )
+                await self._hold_door(elevator, aec)
+                await nav.drive_to(*entry, job.settings.waypoint_tolerance_m)
+                return True
+            except (Problem, NavigationError) as exc:
+                log.warning("getting out of %s, try %d: %s", elevator.id, attempt + 1, exc)
+        log.error("stuck in the cabin of %s on floor %d", elevator.id, floor)
+        return False
+
+    async def _wait_until_empty(
+        self,
+        job: JobContext,
+        elevator: Elevator,
+        aec: ElevatorControllerClient | None,
+        report: Report,
+    ) -> None:
+        """Defence in depth: never drive into a car another robot is in (the RRC should
+        never grant one). Waits, asking the controller, until the car is empty."""
+        if aec is None:
+            return
+        robot_id = job.settings.robot_id
+        started = await job.rmc.clock()
+        reported: tuple[str, ...] = ()
+        while True:
+            try:
+                others = tuple(r for r in (await aec.occupants()).inside if r != robot_id)
+            except (RmcError, RmcConnectionError):
+                return  # the controller cannot say (a real AEC may not know OCCUPANTS)
+            if not others:
+                if reported:
+                    log.info("the car of %s is empty now", elevator.id)
+                return
+            if others != reported:
+                reported = others
+                log.warning(
+                    "car %s was granted but holds %s: waiting until it is empty",
+                    elevator.id,
+                    ", ".join(others),
+                )
+                await report(
+                    "elevator_entry",
+                    detail=f"waiting: the car of {elevator.id} holds {', '.join(others)}",
+                )
+            if await job.rmc.clock() - started > self.settings.occupied_wait_s:
+                raise Problem(
+                    "elevator_failure", f"the car of {elevator.id} stayed occupied by {others}"
+                )
+            await job.rmc.sleep(self.settings.occupied_poll_s)
+
+    async def _align(self, job: JobContext, entry: Point, cabin: Point) -> None:
         """3.4 (1): check the pose at the entry point and correct it up to three times."""
-        nav = self.agent.nav
-        assert nav is not None
-        heading = math.degrees(math.atan2(cabin[1] - entry[1], cabin[0] - entry[0]))
+        nav = job.nav
+        facing = heading(entry, cabin)
         for _ in range(self.settings.pose_corrections):
             try:
                 pose = await nav.drive_to(*entry, self.settings.entry_tolerance_m, readings=3)
             except NavigationError as exc:
                 log.warning("pose correction at the entry point failed: %s", exc)
                 continue
-            if abs(normalize_angle(heading - pose.theta)) > 1.0:
-                await nav.rotate(normalize_angle(heading - pose.theta))
+            if abs(normalize_angle(facing - pose.theta)) > 1.0:
+                await nav.rotate(normalize_angle(facing - pose.theta))
             pose = await nav.fix(3)
             off = math.dist((pose.x, pose.y), entry)
             if off <= self.settings.entry_check_m:
@@ -181,45 +343,34 @@ class ElevatorHandler(ElevatorRide):
             )
         raise Problem("elevator_failure", "could not reach the elevator entry point (PAE)")
 
-    async def _controller(self, elevator: Elevator) -> ElevatorControllerClient | None:
-        address = controller_address(self.agent.settings, elevator.id, elevator.controller)
-        if address is None:
-            return None
-        client = ElevatorControllerClient()
-        try:
-            await client.connect(*address)
-        except (OSError, RmcConnectionError) as exc:
-            log.warning("elevator controller %s unreachable: %s", elevator.controller, exc)
-            return None
-        return client
+    async def _door_open(self, job: JobContext) -> bool:
+        return await job.rmc.sonar() > self.settings.door_open_m
 
-    async def _door_open(self) -> bool:
-        return await self.agent.rmc.sonar() > self.settings.door_open_m
-
-    async def _watch_door(self, world_seconds: float) -> bool:
+    async def _watch_door(self, job: JobContext, world_seconds: float) -> bool:
         """Watch the door with the ultrasonic sensor for up to `world_seconds`."""
-        clock = self.agent.rmc
+        clock = job.rmc
         started = await clock.clock()
         while await clock.clock() - started < world_seconds:
-            if await self._door_open():
+            if await self._door_open(job):
                 return True
             await asyncio.sleep(0.02)
         return False
 
     async def _open_door(
         self,
+        job: JobContext,
         elevator: Elevator,
         floor: int,
         aec: ElevatorControllerClient | None,
-        report: Callable[..., Awaitable[None]],
+        report: Report,
     ) -> None:
         """Press the entry button until the door opens; then the AEC; else fail (PBE)."""
-        if await self._door_open():
+        if await self._door_open(job):
             return
         for attempt in range(self.settings.presses):
-            pressed = await self._press("entry", None)
+            pressed = await self._press(job, "entry", None)
             log.info("entry button press %d: %s", attempt + 1, pressed)
-            if pressed and await self._watch_door(self.settings.door_wait_s):
+            if pressed and await self._watch_door(job, self.settings.door_wait_s):
                 return
         if aec is not None:
             await report(
@@ -233,28 +384,27 @@ class ElevatorHandler(ElevatorRide):
             except (RmcError, RmcConnectionError) as exc:
                 log.warning("AEC call failed: %s", exc)
             else:
-                if await self._watch_door(self.settings.door_wait_s * 3):
+                if await self._watch_door(job, self.settings.door_wait_s * 3):
                     return
         raise Problem("elevator_failure", f"the door of {elevator.id} did not open (PBE, AEC)")
 
-    async def _enter(self, cabin: Point) -> None:
-        nav = self.agent.nav
-        assert nav is not None
+    async def _enter(self, job: JobContext, cabin: Point) -> None:
         try:
-            await nav.drive_to(*cabin, self.agent.settings.waypoint_tolerance_m)
+            await job.nav.drive_to(*cabin, job.settings.waypoint_tolerance_m)
         except NavigationError as exc:
             raise Problem("elevator_failure", f"could not enter the cabin: {exc}") from None
 
     async def _select_floor(
         self,
+        job: JobContext,
         elevator: Elevator,
         floor: int,
         aec: ElevatorControllerClient | None,
-        report: Callable[..., Awaitable[None]],
+        report: Report,
     ) -> None:
         label = elevator.button_labels.get(floor, str(floor))
         for _ in range(self.settings.presses):
-            if await self._press("panel", label):
+            if await self._press(job, "panel", label):
                 return
         if aec is not None:
             await report(
@@ -268,20 +418,20 @@ class ElevatorHandler(ElevatorRide):
 
     async def _wait_arrival(
         self,
+        job: JobContext,
         elevator: Elevator,
         floor: int,
         aec: ElevatorControllerClient | None,
         exit_point: Point,
         cabin: Point,
+        wait_s: float | None = None,
     ) -> None:
         """Turn to the door and wait for it to open on `floor`."""
-        nav = self.agent.nav
-        assert nav is not None
+        nav, rmc = job.nav, job.rmc
         pose = await nav.fix()
-        heading = math.degrees(math.atan2(exit_point[1] - cabin[1], exit_point[0] - cabin[0]))
-        await nav.rotate(normalize_angle(heading - pose.theta))
-        started = await self.agent.rmc.clock()
-        while await self.agent.rmc.clock() - started < self.settings.arrival_wait_s:
+        await nav.rotate(normalize_angle(heading(cabin, exit_point) - pose.theta))
+        started = await rmc.clock()
+        while await rmc.clock() - started < (wait_s or self.settings.arrival_wait_s):
             car_floor = None
             if aec is not None:
                 with contextlib.suppress(RmcError, RmcConnectionError):
@@ -290,16 +440,16 @@ class ElevatorHandler(ElevatorRide):
                     if car.floor == floor and not car.moving and car.door == "closed":
                         # Arrived, but the door shut before the robot saw it open.
                         await aec.hold(elevator.door_time * 3)
-            if (car_floor is None or car_floor == floor) and await self._door_open():
+            if (car_floor is None or car_floor == floor) and await self._door_open(job):
                 nav.floor_hint = floor
                 await nav.fix()
                 return
             await asyncio.sleep(0.02)
         raise Problem("elevator_failure", f"{elevator.id} did not arrive at floor {floor}")
 
-    async def _press(self, camera: str, label: str | None) -> bool:
+    async def _press(self, job: JobContext, camera: str, label: str | None) -> bool:
         """Find a button in a camera frame and press it; False when not found or missed."""
-        rmc = self.agent.rmc
+        rmc = job.rmc
         try:
             png, depth_npy = await rmc.camera(camera)
         except RmcError as exc:

@@ -55,6 +55,9 @@ class Navigator:
         self.pose = pose
         self.stats = SensorStats()
         self.floor_hint: int | None = pose.floor if pose else None
+        # StarGazer ID of the landmark overhead at the last fix, known to the map or not
+        # (a cabin landmark says which car the robot stands in); None under no landmark.
+        self.landmark_id: int | None = None
         self.should_stop: Callable[[], bool] = lambda: False
         # Opens the automatic door with this id (paper 4: doors on the robot's path).
         self.open_door: Callable[[str], Awaitable[bool]] | None = None
@@ -78,7 +81,9 @@ class Navigator:
                 continue
             if not parsed:
                 self.stats.dead_zones += 1
+                self.landmark_id = None
                 break  # nothing overhead: asking again at the same spot will not help
+            self.landmark_id = parsed[0].landmark_id
             pose = self.localizer.locate(parsed[0], floor_hint=self.floor_hint)
             if pose is None:
                 self.stats.unknown_ids += 1

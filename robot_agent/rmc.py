@@ -224,6 +224,10 @@ class RmcClient:
     async def place(self) -> None:
         await self._main.request("PLACE")
 
+    async def gripper(self) -> bool:
+        """Whether the gripper holds a plate (the arm knows it; survives an agent restart)."""
+        return _word(await self._main.request("GRIPPER"), 1) == "1"
+
     async def arm_press(self, x: float, y: float, z: float) -> None:
         """Press at an arm-frame point (metres; x forward, y left, z up from the floor)."""
         await self._main.request(f"ARM PRESS {x:.4f} {y:.4f} {z:.4f}")

@@ -22,6 +22,7 @@ USAGE = {
     "POWER": "POWER",
     "GRASP": "GRASP",
     "PLACE": "PLACE",
+    "GRIPPER": "GRIPPER",
     "ARM": "ARM PRESS <x> <y> <z>",
     "CAMERA": "CAMERA <entry|panel>",
     "TRUTH": "TRUTH",
@@ -109,6 +110,10 @@ class RmcHandler:
         except ArmError as exc:
             return f"ERR arm_failure {exc}"
         return "OK GRASPED" if grasp else "OK PLACED"
+
+    async def do_gripper(self, _args: list[str]) -> str:
+        """Whether the gripper holds a plate (a real H20 arm knows it from its gripper)."""
+        return f"OK GRIPPER {int(self.robot.holding)}"
 
     async def do_arm(self, args: list[str]) -> str:
         if len(args) != 4 or args[0].upper() != "PRESS":

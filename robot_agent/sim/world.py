@@ -50,7 +50,9 @@ class Unavailable(Exception):
 class RobotSpec:
     """A robot to create: its id, home charger (station id or None) and battery %.
 
-    `start` = (floor, node id) puts it there instead of on its charger (tests, demos).
+    `start` = (floor, node id) puts it there instead of on its charger (tests, demos); a
+    cabin node with the car at that floor puts it inside the car. `holding` starts it with a
+    plate in its gripper (as after an agent restart mid-job).
     """
 
     id: str
@@ -58,6 +60,7 @@ class RobotSpec:
     battery: float = 100.0
     start: tuple[int, str] | None = None
     heading: float = 0.0
+    holding: bool = False
 
 
 class World:
@@ -173,7 +176,9 @@ class World:
                 )
                 robot.batteries.charging = False
                 self.start_nodes[spec.id] = placed.node.id
+            robot.holding = spec.holding
             self.robots[spec.id] = robot
+            self.moved(robot)  # a robot placed in a car is one of its occupants
 
     def _parking_near(self, floor: int, x: float, y: float):  # -> PlacedNode
         occupied = [(r.x, r.y) for r in self.robots.values() if r.floor == floor]
