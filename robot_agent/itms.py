@@ -143,7 +143,7 @@ class Errand:
                 travel = self.phase
                 await self.elevator.ride(
                     leg,
-                    self.job_id,
+                    self.job,
                     self._phase,
                     entry=before.points[-2],
                     cabin=before.points[-1],
