@@ -229,18 +229,14 @@ class RobotAgent:
         return self._payload_seen
 
     def _elevator_controllers(self) -> dict[str, tuple[str, int]]:
-        """Elevator id -> controller address, from the map (before one: the overrides)."""
+        """Elevator id -> controller address, from the map; before one, every `--controller`
+        (a door's controller does not know OCCUPANTS and is not asked again)."""
         if self.current_map is None:
-            found = (controller_address(self.settings, i, None) for i in self.settings.controllers)
-            return {
-                i: a for i, a in zip(self.settings.controllers, found, strict=True) if a is not None
-            }
-        controllers: dict[str, tuple[str, int]] = {}
-        for elevator in self.current_map.index.building.elevators:
-            address = controller_address(self.settings, elevator.id, elevator.controller)
-            if address is not None:
-                controllers[elevator.id] = address
-        return controllers
+            known = {element_id: None for element_id in self.settings.controllers}
+        else:
+            known = {e.id: e.controller for e in self.current_map.index.building.elevators}
+        addresses = {i: controller_address(self.settings, i, a) for i, a in known.items()}
+        return {i: a for i, a in addresses.items() if a is not None}
 
     def _car_by_landmark(self) -> Elevator | None:
         """The car whose cabin landmark the robot read at its last fix (the paper's way)."""

@@ -341,7 +341,7 @@ def test_a_reconnect_during_the_ride_reclaims_the_lease_and_does_not_stop_the_ri
             claim = await rrc.wait_for(
                 lambda m: isinstance(m, p.LeaseRequest) and rrc.received.index(m) > after
             )
-            assert claim.elevator_id == "E1"
+            assert (claim.elevator_id, claim.from_floor, claim.to_floor) == ("E1", 2, 3)
             await rrc.wait_for(
                 lambda m: (
                     isinstance(m, p.JobEvent)
@@ -354,6 +354,6 @@ def test_a_reconnect_during_the_ride_reclaims_the_lease_and_does_not_stop_the_ri
             assert not [e for e in events if e[0] in ("problem", "failed")], events
             assert world.robots["1A"].floor == 3 and not inside(world)
             release = rrc.index_of(lambda m: isinstance(m, p.LeaseRelease))
-            assert release is not None and release > after
+            assert release is not None and release > rrc.received.index(claim)
 
     run(scenario())
