@@ -12,6 +12,7 @@ from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse
 
 from backend.api.routes import api_router
+from backend.api.throttle import LoginThrottle
 from backend.bootstrap import ensure_admin, ensure_map
 from backend.db.migrate import upgrade_head
 from backend.db.session import make_engine, make_session_factory
@@ -79,6 +80,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.settings = settings
     app.state.secret_key = secret_key
+    app.state.login_throttle = LoginThrottle()
     app.add_exception_handler(Overloaded, _unavailable)
     app.add_exception_handler(StoreFailed, _unavailable)
     app.include_router(api_router)

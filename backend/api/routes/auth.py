@@ -6,10 +6,11 @@ from fastapi import APIRouter, HTTPException, Request, status
 from fastapi.params import Depends
 from sqlalchemy import select
 
-from backend.api.deps import CurrentUser, SessionDep
+from backend.api.deps import CurrentUser
+from backend.api.throttle import LoginThrottle, TooManyLogins
 from backend.db.models import UserRow
 from backend.schemas.admin import LoginRequest, Me, TokenResponse
-from backend.security import issue_token, verify_password
+from backend.security import hash_password, issue_token, verify_password
 from backend.states import Role
 
 router = APIRouter(prefix="/auth", tags=["auth"])
@@ -30,18 +31,34 @@ async def login_form(request: Request) -> LoginRequest:
 
 
 @router.post("/token", response_model=TokenResponse)
-def login(
+async def login(
     request: Request,
-    session: SessionDep,
     credentials: Annotated[LoginRequest, Depends(login_form)],
 ) -> TokenResponse:
-    user = session.scalar(select(UserRow).where(UserRow.username == credentials.username))
-    if user is None or not verify_password(user.password_hash, credentials.password):
+    """A bearer token for a user's name and password.
+
+    Failed logins are throttled per account and per address (429 with `Retry-After`), and
+    an unknown user costs as much time as a wrong password, so names cannot be probed.
+    """
+    throttle: LoginThrottle = request.app.state.login_throttle
+    address = request.client.host if request.client else "-"
+    try:
+        throttle.check(credentials.username, address)
+        user = await throttle.run_check(lambda: _check_password(request, credentials))
+    except TooManyLogins as exc:
+        raise HTTPException(
+            status.HTTP_429_TOO_MANY_REQUESTS,
+            exc.why,
+            headers={"Retry-After": str(exc.retry_after)},
+        ) from None
+    if user is None:
+        throttle.failed(credentials.username, address)
         raise HTTPException(
             status.HTTP_401_UNAUTHORIZED,
             "wrong username or password",
             headers={"WWW-Authenticate": "Bearer"},
         )
+    throttle.succeeded(credentials.username)
     ttl = request.app.state.settings.token_ttl_s
     return TokenResponse(
         access_token=issue_token(request.app.state.secret_key, user.username, ttl),
@@ -49,6 +66,20 @@ def login(
         username=user.username,
         expires_in=ttl,
     )
+
+
+# Checked against when the user does not exist, so that takes as long as a wrong password.
+_NO_USER_HASH = hash_password("no such user: this hash never matches a real password")
+
+
+def _check_password(request: Request, credentials: LoginRequest) -> UserRow | None:
+    """The user if the password is theirs (runs on a worker thread)."""
+    with request.app.state.sessions() as session:
+        user = session.scalar(select(UserRow).where(UserRow.username == credentials.username))
+    if user is None:
+        verify_password(_NO_USER_HASH, credentials.password)
+        return None
+    return user if verify_password(user.password_hash, credentials.password) else None
 
 
 @router.get("/me", response_model=Me)

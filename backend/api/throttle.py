@@ -1,0 +1,104 @@
+"""Login throttling: failed logins per account and per address, and hashing concurrency.
+
+A password check (argon2) costs tens of milliseconds of CPU by design. Without limits a
+few clients guessing passwords in parallel starve the server, and nothing stops guessing.
+`LoginThrottle` counts failures per account and per client address within a window and
+refuses further attempts (429 with `Retry-After`) for a lockout that doubles with every
+further failure; a success clears the account's count. At most `concurrent` checks run at
+once, and at most `waiting` more wait for their turn; beyond that logins get 429 at once.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import TypeVar
+
+from starlette.concurrency import run_in_threadpool
+
+T = TypeVar("T")
+
+
+@dataclass
+class Failures:
+    times: list[float] = field(default_factory=list)
+    locked_until: float = 0.0
+    lockouts: int = 0
+
+
+class TooManyLogins(Exception):
+    """Refused before checking the password; retry after `retry_after` seconds."""
+
+    def __init__(self, retry_after: float, why: str) -> None:
+        super().__init__(why)
+        self.retry_after = max(1, round(retry_after))
+        self.why = why
+
+
+class LoginThrottle:
+    def __init__(
+        self,
+        per_account: int = 5,
+        per_address: int = 20,
+        window_s: float = 300.0,
+        lockout_s: float = 30.0,
+        max_lockout_s: float = 900.0,
+        concurrent: int = 2,
+        waiting: int = 16,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.limits = {"account": per_account, "address": per_address}
+        self.window_s = window_s
+        self.lockout_s = lockout_s
+        self.max_lockout_s = max_lockout_s
+        self.clock = clock
+        self._failures: dict[tuple[str, str], Failures] = {}
+        self._checks = asyncio.Semaphore(concurrent)
+        self._waiting_limit = waiting
+        self._waiting = 0
+
+    def check(self, username: str, address: str) -> None:
+        """Raise `TooManyLogins` when the account or the address is locked out."""
+        now = self.clock()
+        for kind, key in (("account", username), ("address", address)):
+            failures = self._failures.get((kind, key))
+            if failures is not None and failures.locked_until > now:
+                raise TooManyLogins(
+                    failures.locked_until - now, f"too many failed logins for this {kind}"
+                )
+
+    def failed(self, username: str, address: str) -> None:
+        now = self.clock()
+        for kind, key in (("account", username), ("address", address)):
+            failures = self._failures.setdefault((kind, key), Failures())
+            failures.times = [t for t in failures.times if now - t < self.window_s] + [now]
+            if len(failures.times) >= self.limits[kind]:
+                lockout = min(self.lockout_s * 2**failures.lockouts, self.max_lockout_s)
+                failures.locked_until = now + lockout
+                failures.lockouts += 1
+        self._forget_old(now)
+
+    def succeeded(self, username: str) -> None:
+        self._failures.pop(("account", username), None)
+
+    async def run_check(self, check: Callable[[], T]) -> T:
+        """Run a password check on a worker thread, a few at a time (429 when too many)."""
+        if self._waiting >= self._waiting_limit:
+            raise TooManyLogins(1, "too many logins at once; try again in a moment")
+        self._waiting += 1
+        try:
+            async with self._checks:
+                return await run_in_threadpool(check)
+        finally:
+            self._waiting -= 1
+
+    def _forget_old(self, now: float) -> None:
+        if len(self._failures) < 10_000:
+            return
+        self._failures = {
+            key: f
+            for key, f in self._failures.items()
+            if f.locked_until > now or (f.times and now - f.times[-1] < self.window_s)
+        }
