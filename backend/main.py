@@ -11,6 +11,7 @@ from anyio import to_thread
 from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse
 
+from backend.api.principals import Principals
 from backend.api.routes import api_router
 from backend.api.throttle import LoginThrottle
 from backend.bootstrap import ensure_admin, ensure_map
@@ -35,11 +36,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         # Blocking request work (sync routes, password hashing) runs on this many threads;
-        # the pool has a connection for each, and one more for the fleet's writer.
+        # the pool has a connection for each; the fleet's writer has its own engine.
         to_thread.current_default_thread_limiter().total_tokens = settings.worker_threads
         await asyncio.to_thread(upgrade_head, settings.database_url)
         engine = make_engine(settings.database_url, pool_size=settings.worker_threads + 2)
         sessions = make_session_factory(engine)
+        writer_engine = make_engine(settings.database_url, pool_size=1)
         await asyncio.to_thread(ensure_admin, sessions, settings)
         await asyncio.to_thread(ensure_map, sessions, settings)
         bus = EventBus(settings.events_interval_s)
@@ -49,8 +51,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             bus,
             HighestBatteryDispatcher(settings.min_battery_percent),
             FifoLeaseScheduler(),
+            writer=writer_engine,
         )
         app.state.sessions = sessions
+        app.state.principals = Principals(sessions, secret_key)
         app.state.bus = bus
         app.state.hub = hub
         await hub.start()
@@ -71,6 +75,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             await hub.stop()
             await bus.close()
             engine.dispose()
+            writer_engine.dispose()
 
     app = FastAPI(
         title="LabFleet RRC",

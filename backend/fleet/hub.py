@@ -25,7 +25,7 @@ from datetime import UTC, datetime
 from functools import singledispatchmethod
 from typing import Any, TypeVar
 
-from sqlalchemy import select
+from sqlalchemy import Engine, select
 from sqlalchemy.orm import Session, sessionmaker
 
 from backend.db.models import MapVersionRow
@@ -102,12 +102,14 @@ class FleetHub:
         bus: EventBus,
         dispatcher: Dispatcher,
         scheduler: LeaseScheduler,
+        writer: Engine | None = None,
     ) -> None:
         self.settings = settings
         self.sessions = sessions
         self.bus = bus
         self.dispatcher = dispatcher
-        self.store = Store(sessions)
+        # The writer has a connection of its own: it never waits for the request pool.
+        self.store = Store(writer or sessions.kw["bind"])
         self.jobs = JobBook(self.store, dispatcher.job_order)
         self.robots = Roster(self.store)
         self.alerts = AlertBook(self.store)

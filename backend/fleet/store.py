@@ -24,9 +24,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from sqlalchemy import Table, bindparam, delete, insert, update
+from sqlalchemy import Connection, Engine, Table, bindparam, delete, insert, update
 from sqlalchemy.exc import OperationalError
-from sqlalchemy.orm import Session, sessionmaker
 
 from backend.db.models import AlertRow, JobEventRow, JobRow, LeaseRow, MapVersionRow, RobotRow
 
@@ -69,8 +68,8 @@ class StoreFailed(RuntimeError):
 class Store:
     """Records hard-state changes on the loop; one thread writes them in batches."""
 
-    def __init__(self, sessions: sessionmaker[Session], retry_s: float = 0.5) -> None:
-        self.sessions = sessions
+    def __init__(self, engine: Engine, retry_s: float = 0.5) -> None:
+        self.engine = engine
         self.retry_s = retry_s
         self._batch = Batch()
         self._lock = threading.Lock()
@@ -164,8 +163,9 @@ class Store:
         delay = self.retry_s
         while True:
             try:
-                with self.sessions.begin() as session:
-                    self._apply(session, batch)
+                # Core statements on a connection of its own: no ORM work per row.
+                with self.engine.begin() as connection:
+                    self._apply(connection, batch)
                 self.committed_batches += 1
                 self.last_error = None
                 return None
@@ -183,13 +183,13 @@ class Store:
                 return exc
 
     @staticmethod
-    def _apply(session: Session, batch: Batch) -> None:
+    def _apply(connection: Connection, batch: Batch) -> None:
         for table in TABLE_ORDER:
             name = table.name
             key = table.c[_PRIMARY_KEY[name]]
             rows = batch.inserts.get(name)
             if rows:
-                session.execute(insert(table), rows)
+                connection.execute(insert(table), rows)
             for columns, group in _by_columns(batch.updates.get(name, {})).items():
                 changed = [column for column in columns if column != key.name]
                 if not changed:
@@ -203,13 +203,13 @@ class Store:
                     {"k_": row[key.name], **{f"v_{column}": row[column] for column in changed}}
                     for row in group
                 ]
-                session.execute(statement, params)
+                connection.execute(statement, params)
             puts = batch.puts.get(name)
             if puts:
-                session.execute(delete(table).where(key.in_(list(puts))))
+                connection.execute(delete(table).where(key.in_(list(puts))))
                 present = [row for row in puts.values() if row is not None]
                 if present:
-                    session.execute(insert(table), present)
+                    connection.execute(insert(table), present)
 
     def _resolve(self, waiters: list[asyncio.Future[None]], error: Exception | None) -> None:
         if not waiters or self._loop is None or self._loop.is_closed():

@@ -42,7 +42,8 @@ def job_row(job_id: int, **changes) -> dict:
 def database(tmp_path: Path):
     url = f"sqlite:///{tmp_path / 'fleet.db'}"
     upgrade_head(url)
-    return url, make_session_factory(make_engine(url))
+    engine = make_engine(url)
+    return url, engine, make_session_factory(engine)
 
 
 def run(coroutine):
@@ -50,10 +51,10 @@ def run(coroutine):
 
 
 def test_rows_are_written_in_order_and_updates_coalesce(database) -> None:
-    _, sessions = database
+    _, engine, sessions = database
 
     async def scenario() -> None:
-        store = Store(sessions)
+        store = Store(engine)
         store.start()
         store.insert(
             RobotRow.__table__, {"id": "1A", "name": "1A", "token_hash": "h", "batteries": []}
@@ -76,11 +77,11 @@ def test_rows_are_written_in_order_and_updates_coalesce(database) -> None:
 
 
 def test_puts_replace_and_delete_rows(database) -> None:
-    _, sessions = database
+    _, engine, sessions = database
     lease = {"elevator_id": "E1", "holder": "1A", "job_id": None, "since": NOW, "occupants": []}
 
     async def scenario() -> None:
-        store = Store(sessions)
+        store = Store(engine)
         store.start()
         store.put(LeaseRow.__table__, "E1", lease)
         await store.durable()
@@ -95,13 +96,13 @@ def test_puts_replace_and_delete_rows(database) -> None:
 
 
 def test_a_locked_database_delays_the_write_and_loses_nothing(database) -> None:
-    url, sessions = database
+    url, engine, sessions = database
     blocker = sqlite3.connect(url.removeprefix("sqlite:///"), check_same_thread=False)
     blocker.execute("BEGIN EXCLUSIVE")
     threading.Timer(0.6, blocker.commit).start()  # another process holds the lock for 0.6 s
 
     async def scenario() -> float:
-        store = Store(sessions, retry_s=0.05)
+        store = Store(engine, retry_s=0.05)
         store.start()
         started = time.monotonic()
         store.insert(JobRow.__table__, job_row(1))
@@ -118,10 +119,10 @@ def test_a_locked_database_delays_the_write_and_loses_nothing(database) -> None:
 
 
 def test_a_batch_that_cannot_be_written_fails_its_waiters(database) -> None:
-    _, sessions = database
+    _, engine, sessions = database
 
     async def scenario() -> None:
-        store = Store(sessions)
+        store = Store(engine)
         store.start()
         store.insert(JobRow.__table__, job_row(1))
         await store.durable()

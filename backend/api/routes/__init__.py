@@ -20,20 +20,21 @@ from backend.api.routes import (
 )
 
 api_router = APIRouter(prefix="/api/v1")
+# Requests are matched against routers in this order: the busiest come first.
 for module in (
-    health,
-    auth,
+    jobs,
     robot_socket,
+    events,
+    health,
     robots,
+    auth,
+    elevators,
+    alerts,
     stations,
     maps,
     map_survey,
     map_elements,
-    jobs,
-    elevators,
-    alerts,
     users,
     api_keys,
-    events,
 ):
     api_router.include_router(module.router)

@@ -2,7 +2,7 @@
 
 from datetime import UTC, datetime
 
-from fastapi import APIRouter, HTTPException, Response, status
+from fastapi import APIRouter, HTTPException, Request, Response, status
 from sqlalchemy import select
 
 from backend.accounts import create_api_key
@@ -28,10 +28,11 @@ def create(body: ApiKeyCreate, session: SessionDep, _: Admin) -> ApiKeyCreated:
 
 
 @router.delete("/{key_id}", status_code=status.HTTP_204_NO_CONTENT)
-def revoke(key_id: int, session: SessionDep, _: Admin) -> Response:
+def revoke(key_id: int, request: Request, session: SessionDep, _: Admin) -> Response:
     row = session.get(ApiKeyRow, key_id)
     if row is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"no API key {key_id}")
     row.revoked_at = row.revoked_at or datetime.now(UTC)
     session.commit()
+    request.app.state.principals.forget_key(row.key_hash)
     return Response(status_code=status.HTTP_204_NO_CONTENT)

@@ -12,9 +12,8 @@ import asyncio
 import contextlib
 
 from fastapi import APIRouter, Response, WebSocket, WebSocketDisconnect
-from starlette.concurrency import run_in_threadpool
 
-from backend.api.deps import CurrentUser, HubDep, authenticate, websocket_credential
+from backend.api.deps import CurrentUser, HubDep, websocket_credential
 from backend.fleet.bus import Gap
 from backend.fleet.events import Snapshot
 from backend.fleet.hub import FleetHub
@@ -36,8 +35,7 @@ async def snapshot(hub: HubDep, _: CurrentUser) -> Response:
 async def events(websocket: WebSocket) -> None:
     app = websocket.app
     hub: FleetHub = app.state.hub
-    credential = websocket_credential(websocket)
-    principal = await run_in_threadpool(_authenticate, app, credential)
+    principal = await app.state.principals.resolve(websocket_credential(websocket))
     await websocket.accept()
     if principal is None:
         await websocket.close(CLOSE_UNAUTHORIZED, "missing or invalid credential")
@@ -64,11 +62,6 @@ async def _send_frames(websocket: WebSocket, hub: FleetHub) -> None:
             await websocket.close(CLOSE_GOING_AWAY)
             return
         await websocket.send_text(text)
-
-
-def _authenticate(app, credential: str | None):  # type: ignore[no-untyped-def]
-    with app.state.sessions() as session:
-        return authenticate(session, app.state.secret_key, credential)
 
 
 async def _until_closed(websocket: WebSocket) -> None:

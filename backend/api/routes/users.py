@@ -1,6 +1,6 @@
 """User accounts (admin)."""
 
-from fastapi import APIRouter, HTTPException, Response, status
+from fastapi import APIRouter, HTTPException, Request, Response, status
 from sqlalchemy import select
 from sqlalchemy.exc import IntegrityError
 
@@ -30,7 +30,7 @@ def add_user(body: UserCreate, session: SessionDep, _: Admin) -> User:
 
 
 @router.delete("/{username}", status_code=status.HTTP_204_NO_CONTENT)
-def delete_user(username: str, session: SessionDep, admin: Admin) -> Response:
+def delete_user(username: str, request: Request, session: SessionDep, admin: Admin) -> Response:
     if username == admin.name:
         raise HTTPException(status.HTTP_409_CONFLICT, "you cannot delete yourself")
     user = session.scalar(select(UserRow).where(UserRow.username == username))
@@ -38,4 +38,5 @@ def delete_user(username: str, session: SessionDep, admin: Admin) -> Response:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"no user {username!r}")
     session.delete(user)
     session.commit()
+    request.app.state.principals.forget_user(username)
     return Response(status_code=status.HTTP_204_NO_CONTENT)

@@ -1,0 +1,91 @@
+"""Who a bearer credential stands for: a user (signed token) or a LIMS client (API key).
+
+`Principals` remembers each answer for `ttl_s` seconds, so a request costs an HMAC check and
+a dictionary lookup, not a database query; the routes that change users and keys tell it to
+forget at once (`forget_user`, `forget_key`), and the short lifetime covers changes made
+outside the server (the CLI). Only found principals are remembered, at most `max_entries`.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import OrderedDict
+from dataclasses import dataclass
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session, sessionmaker
+from starlette.concurrency import run_in_threadpool
+
+from backend.db.models import ApiKeyRow, UserRow
+from backend.security import API_KEY_PREFIX, read_token, sha256_hex
+from backend.states import Role
+
+
+@dataclass(frozen=True)
+class Principal:
+    """Who is calling: a user (by token) or a LIMS client (by API key)."""
+
+    name: str
+    role: Role
+    kind: str  # "user" | "api_key"
+
+
+Key = tuple[str, str]  # ("user", username) or ("key", sha256 of the key)
+
+
+class Principals:
+    def __init__(
+        self,
+        sessions: sessionmaker[Session],
+        secret_key: str,
+        ttl_s: float = 30.0,
+        max_entries: int = 10_000,
+    ) -> None:
+        self.sessions = sessions
+        self.secret_key = secret_key
+        self.ttl_s = ttl_s
+        self.max_entries = max_entries
+        self._known: OrderedDict[Key, tuple[float, Principal]] = OrderedDict()
+
+    async def resolve(self, credential: str | None) -> Principal | None:
+        """The principal of a bearer credential, or None (missing, invalid, revoked)."""
+        key = self._key(credential)
+        if key is None:
+            return None
+        known = self._known.get(key)
+        if known is not None and time.monotonic() - known[0] < self.ttl_s:
+            return known[1]
+        principal = await run_in_threadpool(self._lookup, key)
+        if principal is not None:
+            self._known[key] = (time.monotonic(), principal)
+            self._known.move_to_end(key)
+            while len(self._known) > self.max_entries:
+                self._known.popitem(last=False)
+        else:
+            self._known.pop(key, None)
+        return principal
+
+    def forget_user(self, username: str) -> None:
+        self._known.pop(("user", username), None)
+
+    def forget_key(self, key_hash: str) -> None:
+        self._known.pop(("key", key_hash), None)
+
+    def _key(self, credential: str | None) -> Key | None:
+        if not credential:
+            return None
+        if credential.startswith(API_KEY_PREFIX):
+            return ("key", sha256_hex(credential))
+        username = read_token(self.secret_key, credential)
+        return ("user", username) if username is not None else None
+
+    def _lookup(self, key: Key) -> Principal | None:
+        kind, value = key
+        with self.sessions() as session:
+            if kind == "key":
+                row = session.scalar(select(ApiKeyRow).where(ApiKeyRow.key_hash == value))
+                if row is None or row.revoked_at is not None:
+                    return None
+                return Principal(f"api-key:{row.name}", Role(row.role), "api_key")
+            user = session.scalar(select(UserRow).where(UserRow.username == value))
+            return Principal(user.username, Role(user.role), "user") if user else None
