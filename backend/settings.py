@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import secrets
+from dataclasses import replace
 from pathlib import Path
 from typing import Literal
 
@@ -10,6 +11,7 @@ from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from maps.io import default_building_path
+from maps.limits import Limits
 
 Environment = Literal["development", "test", "production"]
 # Secrets that must never be used outside development.
@@ -42,6 +44,17 @@ class Settings(BaseSettings):
     live_view_enabled: bool = True
     live_view_host: str = "127.0.0.1"
     live_view_port: int = 8080  # 0 = pick a free port
+    # Reading an uploaded map file or sheet (maps.limits; the other caps: LABFLEET_MAP_MAX_*).
+    map_time_limit_s: float = Limits.time_limit_s
+    map_memory_limit_mb: int = Limits.memory_limit_mb
+
+    def map_limits(self) -> Limits:
+        """The caps on one map file or sheet: `LABFLEET_MAP_*`, with this class's two fields."""
+        return replace(
+            Limits.from_env(),
+            time_limit_s=self.map_time_limit_s,
+            memory_limit_mb=self.map_memory_limit_mb,
+        )
 
     def resolved_secret_key(self) -> str:
         """The HMAC key for tokens.

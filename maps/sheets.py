@@ -5,16 +5,21 @@ dy, orientation` in any order and any letter case. `dx, dy` are the offset from 
 landmark to the `to` landmark in floor axes, metres (eq. 2); `orientation` is the installed
 orientation of the `to` landmark, degrees (eq. 3; may be empty when not known). Row numbers
 in errors are the sheet's own (the header is row 1). Reading is all or nothing: any bad cell
-raises SheetError listing every problem, and no rows are returned.
+raises SheetError listing every problem, and no rows are returned. A sheet over the caps of
+`maps.limits` (size, rows, columns, the XLSX's unpacked size) raises FileRefused unread.
 """
 
 from __future__ import annotations
 
 import csv
+import io
 import math
 import pathlib
+import zipfile
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
+from maps.limits import MB, FileRefused, Limits
 from maps.model import Building, Measurement
 
 COLUMNS = ("floor", "from", "to", "dx", "dy", "orientation")
@@ -37,6 +42,9 @@ class SheetError(ValueError):
     def __init__(self, problems: list[SheetProblem]) -> None:
         self.problems = problems
         super().__init__("; ".join(str(p) for p in problems))
+
+    def __reduce__(self) -> tuple[type, tuple[list[SheetProblem]]]:
+        return type(self), (self.problems,)
 
 
 @dataclass(frozen=True, slots=True)
@@ -142,33 +150,113 @@ def rows_from_cells(table: list[list[object]]) -> list[SheetRow]:
     return rows
 
 
-def read_sheet(path: str | pathlib.Path) -> list[SheetRow]:
+def _too_big(title: str, rows: int | str, columns: int | str, limits: Limits) -> FileRefused:
+    return FileRefused(
+        f"sheet {title!r} is {rows} rows x {columns} columns; at most "
+        f"{limits.max_sheet_rows} rows x {limits.max_sheet_columns} columns (delete the "
+        "rows and columns outside the measurements)"
+    )
+
+
+def _bounded_rows(
+    rows: Iterable[Sequence[object]], title: str, limits: Limits
+) -> list[list[object]]:
+    """The rows as lists, refusing the sheet at the first row or column over the caps."""
+    table: list[list[object]] = []
+    for number, cells in enumerate(rows, start=1):
+        if number > limits.max_sheet_rows:
+            raise _too_big(title, f"more than {limits.max_sheet_rows}", "?", limits)
+        if len(cells) > limits.max_sheet_columns:
+            raise _too_big(title, f"at least {number}", len(cells), limits)
+        table.append(list(cells))
+    return table
+
+
+def _csv_table(content: bytes, limits: Limits) -> list[list[object]]:
+    try:
+        text = content.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        message = f"not UTF-8 text (byte {exc.start}); save the sheet as CSV UTF-8 or XLSX"
+        raise SheetError([SheetProblem(0, "", message)]) from None
+    try:
+        return _bounded_rows(csv.reader(io.StringIO(text, newline="")), "CSV", limits)
+    except csv.Error as exc:
+        raise SheetError([SheetProblem(0, "", f"not a CSV sheet: {exc}")]) from None
+
+
+def _check_zip(content: bytes, limits: Limits) -> None:
+    """Refuse an XLSX whose zip holds too many files or unpacks too large, before parsing.
+
+    A zip member's declared size bounds what zipfile (and so openpyxl) unpacks of it.
+    """
+    with zipfile.ZipFile(io.BytesIO(content)) as archive:
+        members = archive.infolist()
+        if len(members) > limits.max_xlsx_members:
+            raise FileRefused(
+                f"the workbook holds {len(members)} files; at most {limits.max_xlsx_members}"
+            )
+        unpacked = sum(m.file_size for m in members)
+        if unpacked > limits.max_xlsx_uncompressed_bytes:
+            raise FileRefused(
+                f"the workbook unpacks to {unpacked / MB:.0f} MB; at most "
+                f"{limits.max_xlsx_uncompressed_bytes // MB} MB"
+            )
+
+
+def _xlsx_table(content: bytes, limits: Limits) -> list[list[object]]:
+    """The first worksheet's cell values (read-only mode: one row in memory at a time)."""
+    import openpyxl
+
+    _check_zip(content, limits)
+    book = openpyxl.load_workbook(io.BytesIO(content), read_only=True, data_only=True)
+    try:
+        sheet = book.worksheets[0]
+        declared_rows, declared_columns = sheet.max_row or 0, sheet.max_column or 0
+        if declared_rows > limits.max_sheet_rows or declared_columns > limits.max_sheet_columns:
+            raise _too_big(sheet.title, declared_rows, declared_columns, limits)
+        # The declared size may be absent or wrong; without it each row is as long as its
+        # last cell, and _bounded_rows checks every one.
+        sheet.reset_dimensions()
+        return _bounded_rows(sheet.iter_rows(values_only=True), sheet.title, limits)
+    finally:
+        book.close()
+
+
+def read_sheet_bytes(content: bytes, filename: str, limits: Limits = Limits()) -> list[SheetRow]:
+    """Rows of a sheet's bytes: XLSX when it is a zip or named .xlsx/.xlsm, else CSV.
+
+    Raises SheetError (problems name rows and columns) or FileRefused (over the caps).
+    """
+    if len(content) > limits.max_file_bytes:
+        raise FileRefused(f"the sheet is larger than {limits.max_file_bytes // MB} MB")
+    suffix = pathlib.PurePath(filename).suffix.lower()
+    if content.startswith(b"PK\x03\x04") or suffix in (".xlsx", ".xlsm"):
+        try:
+            table = _xlsx_table(content, limits)
+        except (SheetError, FileRefused):
+            raise
+        except MemoryError:
+            raise FileRefused("the workbook needs too much memory to read") from None
+        except Exception as exc:  # openpyxl and zipfile raise many kinds for a broken file
+            name = filename or "the file"
+            raise SheetError([SheetProblem(0, "", f"cannot read {name} as XLSX: {exc}")]) from None
+    else:
+        table = _csv_table(content, limits)
+    return rows_from_cells(table)
+
+
+def read_sheet(path: str | pathlib.Path, limits: Limits = Limits()) -> list[SheetRow]:
     """Read a measurement sheet (.csv, or .xlsx: the first worksheet); raises SheetError."""
     path = pathlib.Path(path)
     suffix = path.suffix.lower()
+    if suffix not in (".csv", ".xlsx", ".xlsm"):
+        raise SheetError([SheetProblem(0, "", f"unknown sheet type {suffix!r}; use .csv or .xlsx")])
     try:
-        if suffix == ".csv":
-            with path.open(newline="", encoding="utf-8-sig") as handle:
-                table: list[list[object]] = [list(r) for r in csv.reader(handle)]
-        elif suffix in (".xlsx", ".xlsm"):
-            import openpyxl
-
-            book = openpyxl.load_workbook(path, read_only=True, data_only=True)
-            try:
-                table = [list(r) for r in book.worksheets[0].iter_rows(values_only=True)]
-            finally:
-                book.close()
-        else:
-            raise SheetError(
-                [SheetProblem(0, "", f"unknown sheet type {suffix!r}; use .csv or .xlsx")]
-            )
+        with path.open("rb") as handle:
+            content = handle.read(limits.max_file_bytes + 1)
     except OSError as exc:
         raise SheetError([SheetProblem(0, "", f"cannot read {path}: {exc}")]) from None
-    except SheetError:
-        raise
-    except Exception as exc:  # openpyxl raises many kinds for a broken file
-        raise SheetError([SheetProblem(0, "", f"cannot read {path} as XLSX: {exc}")]) from None
-    return rows_from_cells(table)
+    return read_sheet_bytes(content, str(path), limits)
 
 
 def rows_from_building(building: Building) -> list[SheetRow]:

@@ -14,9 +14,14 @@ import itertools
 import math
 from collections import Counter
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+import yaml
+from pydantic import ValidationError
 
+from maps.io import parse_yaml
+from maps.limits import MB, FileRefused, Limits
 from maps.model import Building, Elevator, Floor
 
 MIN_CABIN_CLEARANCE_M = 1.1  # paper 3.1
@@ -318,3 +323,44 @@ def _coverage(building: Building, radius: float) -> list[Problem]:
                         )
                     )
     return out
+
+
+def check_building(data: Any) -> tuple[Building | None, list[Problem]]:
+    """Parse plain data as a building and validate it: the building if usable, every problem.
+
+    Structural problems (from the model) name a field path, e.g. `floors.0.landmarks.3.id`.
+    """
+    try:
+        building = Building.model_validate(data)
+    except ValidationError as exc:
+        return None, [
+            Problem(".".join(str(part) for part in err["loc"]) or "building", err["msg"])
+            for err in exc.errors(include_url=False)
+        ]
+    problems = validate(building)
+    return (None if problems else building), problems
+
+
+def check_building_text(
+    content: bytes, limits: Limits = Limits()
+) -> tuple[Building | None, list[Problem]]:
+    """`check_building` of a map file's bytes; YAML problems name `line n` or `file`.
+
+    Raises FileRefused for a file over the caps of `limits` (size, aliases, depth, nodes).
+    """
+    if len(content) > limits.max_file_bytes:
+        raise FileRefused(f"the file is larger than {limits.max_file_bytes // MB} MB")
+    try:
+        text = content.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        return None, [Problem("file", f"not UTF-8 text (byte {exc.start})")]
+    try:
+        _root, data = parse_yaml(text, limits)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}" if mark is not None else "file"
+        problem = getattr(exc, "problem", None) or str(exc)
+        return None, [Problem(where, f"not valid YAML: {problem}")]
+    if not isinstance(data, dict):
+        return None, [Problem("file", "expected a building mapping")]
+    return check_building(data)

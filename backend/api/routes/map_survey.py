@@ -8,7 +8,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import pathlib
 import tempfile
 from collections import defaultdict
@@ -16,7 +15,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Annotated, Literal
 
-from fastapi import APIRouter, HTTPException, Query, Response, UploadFile, status
+from fastapi import APIRouter, HTTPException, Query, Request, Response, UploadFile, status
 from starlette.concurrency import run_in_threadpool
 
 from backend.api.deps import CurrentUser, HubDep, MapEditor
@@ -25,6 +24,7 @@ from backend.api.routes.maps import (
     MapRejected,
     NoteQuery,
     current_building,
+    map_limits,
     rejected,
     save_change,
 )
@@ -38,7 +38,8 @@ from backend.schemas.survey import (
     SheetProblem,
     SurveyRequest,
 )
-from maps import sheets
+from maps import safe_load, sheets
+from maps.limits import FileRefused
 from maps.model import Building, Floor, Landmark, Measurement
 from maps.survey import SurveyError, SurveyResult, solve_survey
 
@@ -189,36 +190,6 @@ def _problem(row: int, column: str, message: str) -> SheetProblem:
     return SheetProblem(row=row, column=column, message=message, element=where)
 
 
-def _sheet_suffix(filename: str, content: bytes) -> str:
-    """`.xlsx` for a zip (an XLSX workbook) or an .xlsx/.xlsm name, else `.csv`."""
-    if content.startswith(b"PK\x03\x04"):
-        return ".xlsx"
-    return ".xlsx" if pathlib.PurePath(filename).suffix.lower() in (".xlsx", ".xlsm") else ".csv"
-
-
-def parse_sheet(filename: str, content: bytes) -> list[sheets.SheetRow]:
-    """The rows of an uploaded sheet (CSV or XLSX by name or content); raises SheetError."""
-    suffix = _sheet_suffix(filename, content)
-    if suffix == ".csv":
-        try:
-            content.decode("utf-8-sig")
-        except UnicodeDecodeError as exc:
-            message = f"not UTF-8 text (byte {exc.start}); save the sheet as CSV UTF-8 or XLSX"
-            raise sheets.SheetError([sheets.SheetProblem(0, "", message)]) from None
-    with tempfile.TemporaryDirectory(prefix="labfleet-sheet-") as folder:
-        path = pathlib.Path(folder) / f"sheet{suffix}"
-        path.write_bytes(content)
-        try:
-            return sheets.read_sheet(path)
-        except sheets.SheetError as exc:
-            # Name the uploaded file, not the temporary copy.
-            problems = [
-                dataclasses.replace(p, message=p.message.replace(str(path), filename or "the file"))
-                for p in exc.problems
-            ]
-            raise sheets.SheetError(problems) from None
-
-
 def survey_sheet(
     building: Building | None, rows: list[sheets.SheetRow]
 ) -> tuple[dict[int, SolvedFloor], dict[int, list[sheets.SheetRow]], list[SheetProblem]]:
@@ -297,6 +268,7 @@ async def _read_upload(file: UploadFile) -> bytes:
 
 @router.post("/sheet", response_model=SheetPreview)
 async def import_sheet(
+    request: Request,
     file: UploadFile,
     hub: HubDep,
     user: MapEditor,
@@ -313,9 +285,13 @@ async def import_sheet(
     content = await _read_upload(file)
     filename = file.filename or ""
     try:
-        rows = await run_in_threadpool(parse_sheet, filename, content)
+        rows = await run_in_threadpool(
+            safe_load.read_sheet_upload, content, filename, map_limits(request)
+        )
     except sheets.SheetError as exc:
         raise rejected([_problem(p.row, p.column, p.message) for p in exc.problems]) from None
+    except FileRefused as exc:
+        raise rejected([_problem(0, "", exc.message)]) from None
     if not apply:
         building = hub.map.building if hub.map is not None else None
         solved, by_floor, problems = await run_in_threadpool(survey_sheet, building, rows)

@@ -9,9 +9,8 @@ answers 422 with every problem.
 from collections.abc import Callable, Sequence
 from typing import Annotated, Any
 
-import yaml
 from fastapi import APIRouter, HTTPException, Query, Request, Response, status
-from pydantic import BaseModel, ValidationError
+from pydantic import BaseModel
 from sqlalchemy import select
 from starlette.concurrency import run_in_threadpool
 
@@ -19,12 +18,15 @@ from backend.api.deps import CurrentUser, HubDep, MapEditor, SessionDep
 from backend.db.models import MapVersionRow
 from backend.fleet.hub import FleetHub
 from backend.schemas.map import MapSave, MapVersion, MapVersionInfo, Problem
+from maps import safe_load
+from maps import validation as maps_validation
 from maps.io import dump_building_yaml
+from maps.limits import FileRefused, Limits
 from maps.model import Building
 
 router = APIRouter(prefix="/map", tags=["map"])
 
-MAX_UPLOAD_BYTES = 5 * 1024 * 1024
+MAX_UPLOAD_BYTES = Limits.max_file_bytes
 NoteQuery = Annotated[str, Query(max_length=2000, description="why this version was saved")]
 Change = Callable[[Building], Building]
 
@@ -42,21 +44,23 @@ class MapElementMissing(LookupError):
 
 
 def check_building(data: dict[str, Any]) -> tuple[Building | None, list[Problem]]:
-    """Parse and validate a building; every problem found, each naming its element."""
-    try:
-        building = Building.model_validate(data)
-    except ValidationError as exc:
-        return None, [
-            Problem(
-                element=".".join(str(part) for part in err["loc"]) or "building", message=err["msg"]
-            )
-            for err in exc.errors()
-        ]
-    try:
-        from maps.validation import validate
-    except ImportError:  # pragma: no cover - lands separately
-        return building, []
-    return building, [Problem(element=p.element, message=p.message) for p in validate(building)]
+    """Parse and validate a building; every problem found, each naming its element.
+
+    In this process: for a building the server built itself (a copy with one change).
+    Uploads go through `maps.safe_load`, in a worker.
+    """
+    building, problems = maps_validation.check_building(data)
+    return building, [Problem(element=p.element, message=p.message) for p in problems]
+
+
+def map_limits(request: Request) -> Limits:
+    """The caps on one uploaded map file or sheet (`LABFLEET_MAP_*`)."""
+    return request.app.state.settings.map_limits()
+
+
+def refused(exc: FileRefused) -> HTTPException:
+    """The 422 answer for a file over a cap of `maps.limits` (nothing was read)."""
+    return rejected([Problem(element=exc.element, message=exc.message)])
 
 
 def _apply_and_save(hub: FleetHub, change: Change, note: str, by: str) -> MapVersionRow:
@@ -101,11 +105,16 @@ def current_map(session: SessionDep, hub: HubDep, _: CurrentUser) -> MapVersion:
 
 
 @router.put("", response_model=MapVersion, status_code=status.HTTP_201_CREATED)
-async def save_map(body: MapSave, hub: HubDep, user: MapEditor) -> MapVersion:
+async def save_map(request: Request, body: MapSave, hub: HubDep, user: MapEditor) -> MapVersion:
     """Validate and save a new version; robots are pushed it. A failure saves nothing."""
-    building, problems = check_building(body.building)
+    try:
+        building, problems = await run_in_threadpool(
+            safe_load.check_building_data, body.building, map_limits(request)
+        )
+    except FileRefused as exc:
+        raise refused(exc) from None
     if building is None or problems:
-        raise rejected(problems)
+        raise rejected([Problem(element=p.element, message=p.message) for p in problems])
     row = await hub.call(hub.save_map, building, body.note, user.name)
     return MapVersion.model_validate(row)
 
@@ -152,8 +161,8 @@ def export_yaml(hub: HubDep, _: CurrentUser) -> Response:
     )
 
 
-async def _upload_text(request: Request) -> str:
-    """The YAML text of an import: the multipart field `file`, or the request body itself."""
+async def _upload_bytes(request: Request) -> bytes:
+    """The map file of an import: the multipart field `file`, or the request body itself."""
     declared = request.headers.get("content-length")
     if declared is not None and declared.isdigit() and int(declared) > MAX_UPLOAD_BYTES + 4096:
         raise _too_large()
@@ -167,12 +176,7 @@ async def _upload_text(request: Request) -> str:
         content = await request.body()
     if len(content) > MAX_UPLOAD_BYTES:
         raise _too_large()
-    try:
-        return content.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise rejected(
-            [Problem(element="file", message=f"not UTF-8 text (byte {exc.start})")]
-        ) from None
+    return content
 
 
 def _too_large() -> HTTPException:
@@ -180,23 +184,6 @@ def _too_large() -> HTTPException:
         413,
         {"message": f"the file is larger than {MAX_UPLOAD_BYTES // (1024 * 1024)} MB"},
     )
-
-
-def _building_from_yaml(text: str) -> Building:
-    """Parse and validate a map file's text; raises MapRejected naming lines and fields."""
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}" if mark is not None else "file"
-        problem = getattr(exc, "problem", None) or str(exc)
-        raise MapRejected([Problem(element=where, message=f"not valid YAML: {problem}")]) from None
-    if not isinstance(data, dict):
-        raise MapRejected([Problem(element="file", message="expected a building mapping")])
-    building, problems = check_building(data)
-    if building is None or problems:
-        raise MapRejected(problems)
-    return building
 
 
 @router.post(
@@ -220,10 +207,18 @@ def _building_from_yaml(text: str) -> Building:
 async def import_yaml(
     request: Request, hub: HubDep, user: MapEditor, note: NoteQuery = ""
 ) -> MapVersion:
-    """Replace the whole building with a map file (YAML body or multipart `file`)."""
-    text = await _upload_text(request)
+    """Replace the whole building with a map file (YAML body or multipart `file`).
+
+    The file is read in a worker with a time and memory limit; YAML aliases are refused.
+    """
+    content = await _upload_bytes(request)
     try:
-        building = await run_in_threadpool(_building_from_yaml, text)
-    except MapRejected as exc:
-        raise rejected(exc.problems) from None
-    return await save_change(hub, lambda _current: building, note or "YAML import", user.name)
+        building, problems = await run_in_threadpool(
+            safe_load.check_building_upload, content, map_limits(request)
+        )
+    except FileRefused as exc:
+        raise refused(exc) from None
+    if building is None or problems:
+        raise rejected([Problem(element=p.element, message=p.message) for p in problems])
+    row = await hub.call(hub.save_map, building, note or "YAML import", user.name)
+    return MapVersion.model_validate(row)
