@@ -13,20 +13,16 @@ from backend.db.models import MapVersionRow, UserRow
 from backend.security import hash_password, new_password
 from backend.settings import Settings
 from backend.states import Role
+from maps.limits import Limits
 from maps.model import Building
+from maps.safe_load import load_building_file
 
 log = logging.getLogger(__name__)
 
 
-def load_map_file(path: Path) -> Building:
-    """Read a building YAML file (maps.io when present, else plain pydantic)."""
-    try:
-        from maps.io import load_building
-    except ImportError:  # pragma: no cover - maps.io lands separately
-        import yaml
-
-        return Building.model_validate(yaml.safe_load(path.read_text()))
-    return load_building(path)
+def load_map_file(path: Path, limits: Limits | None = None) -> Building:
+    """Read a building YAML file in a limited worker (`maps.safe_load`)."""
+    return load_building_file(path, limits or Limits())
 
 
 def ensure_admin(sessions: sessionmaker[Session], settings: Settings) -> str | None:
@@ -58,7 +54,7 @@ def ensure_map(sessions: sessionmaker[Session], settings: Settings) -> int | Non
         if not path.exists():
             log.warning("no map version and no map file at %s; starting without a map", path)
             return None
-        building = load_map_file(path)
+        building = load_map_file(path, settings.map_limits())
         session.add(
             MapVersionRow(
                 version=1,

@@ -13,11 +13,8 @@ server needs about 3 GB per 1,000, so measure an old server with fewer).
 from __future__ import annotations
 
 import argparse
-import os
-import statistics
 import sys
 import tempfile
-import threading
 import time
 import urllib.error
 import urllib.request
@@ -27,49 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from labfleet_cli.stack import Stack
 from tests.bombs import xlsx_far_cell, xlsx_zip_bomb, yaml_anchor_bomb
-
-PAGE = os.sysconf("SC_PAGE_SIZE")
-
-
-def group_rss_mb(pgid: int) -> float:
-    """Resident memory of every process in process group `pgid`, MB."""
-    total = 0
-    for entry in os.listdir("/proc"):
-        if not entry.isdigit():
-            continue
-        try:
-            stat = Path(f"/proc/{entry}/stat").read_text()
-            fields = stat.rsplit(")", 1)[1].split()
-            if int(fields[2]) != pgid:
-                continue
-            total += int(Path(f"/proc/{entry}/statm").read_text().split()[1]) * PAGE
-        except (OSError, IndexError, ValueError):
-            continue
-    return total / 1e6
-
-
-class Watch(threading.Thread):
-    """Polls /health and the group's RSS until stopped."""
-
-    def __init__(self, stack: Stack, pgid: int) -> None:
-        super().__init__(daemon=True)
-        self.stack, self.pgid = stack, pgid
-        self.health_s: list[float] = []
-        self.failures = 0
-        self.peak_mb = 0.0
-        self.done = threading.Event()
-
-    def run(self) -> None:
-        while not self.done.is_set():
-            self.peak_mb = max(self.peak_mb, group_rss_mb(self.pgid))
-            start = time.perf_counter()
-            try:
-                with urllib.request.urlopen(self.stack.base_url + "/api/v1/health", timeout=5):
-                    pass
-                self.health_s.append(time.perf_counter() - start)
-            except OSError:
-                self.failures += 1
-            time.sleep(0.05)
+from tests.integration.probes import HealthProbe, group_rss_mb
 
 
 def post(stack: Stack, path: str, body: bytes, content_type: str) -> int:
@@ -124,24 +79,20 @@ def main() -> None:
         for name, path, body, content_type in bombs:
             time.sleep(1.0)
             before = group_rss_mb(pgid)
-            watch = Watch(stack, pgid)
-            watch.start()
-            start = time.perf_counter()
-            status = post(stack, path, body, content_type)
-            seconds = time.perf_counter() - start
-            watch.done.set()
-            watch.join()
+            with HealthProbe(stack.base_url, pgid) as watch:
+                start = time.perf_counter()
+                status = post(stack, path, body, content_type)
+                seconds = time.perf_counter() - start
             time.sleep(1.0)
             kept = group_rss_mb(pgid) - before
-            health = sorted(watch.health_s) or [float("nan")]
-            p99 = health[min(len(health) - 1, int(0.99 * len(health)))]
+            health = watch.latencies or [float("nan")]
+            p99 = watch.p99()
             print(
                 f"{name:32} {len(body):8d} {status:6d} {seconds:7.2f} "
                 f"{watch.peak_mb - before:8.0f} {kept:8.0f} {p99:12.3f} "
                 f"{max(health):6.3f} {watch.failures:4d}",
                 flush=True,
             )
-        print(f"median /health over the run: {statistics.median(health):.3f} s")
 
 
 if __name__ == "__main__":

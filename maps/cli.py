@@ -1,35 +1,71 @@
 """`labfleet map ...`: validate, locate, survey, stats, export and schema for map files.
 
-Exit codes: 0 success; 1 the map, sheet or line has problems (each printed); 2 usage.
+Exit codes: 0 success; 1 the map, sheet or line has problems (each printed); 2 usage, or a
+file refused unread (over a cap of `maps.limits`, e.g. YAML aliases; the message names it).
+Map files and sheets are read in a worker with a time and memory limit (`maps.safe_load`);
+`LABFLEET_MAP_*` environment variables change the limits.
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import pathlib
 import sys
 from collections import defaultdict
+from collections.abc import Callable
 
 from maps.index import BuildingIndex
-from maps.io import MapFileError, load_building, save_building
+from maps.io import MapFileError, save_building
+from maps.limits import FileRefused, Limits
 from maps.model import Building, Floor, Landmark
+from maps.safe_load import load_building_file, read_sheet_file
 from maps.schema import write_building_json_schema
-from maps.sheets import SheetError, SheetRow, read_sheet, rows_from_building, write_sheet
+from maps.sheets import SheetError, SheetRow, rows_from_building, write_sheet
 from maps.stats import format_path_counts, path_counts
 from maps.survey import SurveyError, SurveyResult, solve_survey
 from maps.validation import DEFAULT_COVERAGE_RADIUS_M, validate
 
 
+class Refused(Exception):
+    """A file refused unread: the command exits 2 (see `main`)."""
+
+
 def _load(path: str) -> Building | None:
+    """The map file's building, or None with each problem printed; raises Refused."""
     try:
-        return load_building(path)
+        return load_building_file(path, Limits.from_env())
+    except FileRefused as exc:
+        raise Refused(f"{path}: {exc}") from None
     except MapFileError as exc:
         for problem in exc.problems:
             print(problem, file=sys.stderr)
         return None
 
 
+def _read_sheet(path: str) -> list[SheetRow]:
+    try:
+        return read_sheet_file(path, Limits.from_env())
+    except FileRefused as exc:
+        raise Refused(f"{path}: {exc}") from None
+
+
+def refusing(command: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:
+    """`command`, printing a Refused file's message and exiting 2."""
+
+    @functools.wraps(command)
+    def run(args: argparse.Namespace) -> int:
+        try:
+            return command(args)
+        except Refused as exc:
+            print(f"refused: {exc}", file=sys.stderr)
+            return 2
+
+    return run
+
+
+@refusing
 def cmd_validate(args: argparse.Namespace) -> int:
     building = _load(args.file)
     if building is None:
@@ -47,6 +83,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
     return 0
 
 
+@refusing
 def cmd_locate(args: argparse.Namespace) -> int:
     from robot_agent.localization import Localizer  # the agent's localization (3.2)
 
@@ -105,9 +142,10 @@ def _survey_floor(
     return floor, result
 
 
+@refusing
 def cmd_survey(args: argparse.Namespace) -> int:
     try:
-        rows = read_sheet(args.sheet)
+        rows = _read_sheet(args.sheet)
     except SheetError as exc:
         for problem in exc.problems:
             print(f"{args.sheet}: {problem}", file=sys.stderr)
@@ -154,6 +192,7 @@ def cmd_survey(args: argparse.Namespace) -> int:
     return 1 if trouble else 0
 
 
+@refusing
 def cmd_stats(args: argparse.Namespace) -> int:
     building = _load(args.file)
     if building is None:
@@ -162,6 +201,7 @@ def cmd_stats(args: argparse.Namespace) -> int:
     return 0
 
 
+@refusing
 def cmd_export(args: argparse.Namespace) -> int:
     building = _load(args.file)
     if building is None:

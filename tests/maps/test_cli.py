@@ -113,3 +113,41 @@ def test_schema_command_writes_json(tmp_path: pathlib.Path) -> None:
     out = tmp_path / "schema.json"
     assert main(["map", "schema", "--out", str(out)]) == 0
     assert json.loads(out.read_text())["title"] == "Building"
+
+
+# ------------------------------------------------------------ refused files (exit 2)
+
+
+def test_validate_refuses_yaml_aliases_and_exits_2(
+    tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from tests.bombs import yaml_anchor_bomb
+
+    path = tmp_path / "bomb.yaml"
+    path.write_bytes(yaml_anchor_bomb())
+    assert main(["map", "validate", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert f"refused: {path}: line 4: YAML aliases are not allowed (*L)" in err
+
+
+def test_survey_refuses_a_sheet_over_the_caps_and_exits_2(
+    tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from tests.bombs import xlsx_far_cell, xlsx_zip_bomb
+
+    far, bomb = tmp_path / "far.xlsx", tmp_path / "bomb.xlsx"
+    far.write_bytes(xlsx_far_cell())
+    bomb.write_bytes(xlsx_zip_bomb())
+    assert main(["map", "survey", str(far), "--out", str(tmp_path / "out.yaml")]) == 2
+    assert "sheet 'Floor 2' is 5000 rows x 16384 columns; at most" in capsys.readouterr().err
+    assert main(["map", "survey", str(bomb), "--out", str(tmp_path / "out.yaml")]) == 2
+    assert "the workbook unpacks to 86 MB; at most 32 MB" in capsys.readouterr().err
+    assert not (tmp_path / "out.yaml").exists()
+
+
+def test_time_limit_comes_from_the_environment(
+    tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("LABFLEET_MAP_TIME_LIMIT_S", "0.001")
+    assert main(["map", "stats", SAMPLE]) == 2
+    assert "reading the file took longer than 0.001 s" in capsys.readouterr().err
