@@ -49,6 +49,7 @@ def add_server_commands(subparsers: Any) -> None:
 def cmd_serve(args: argparse.Namespace) -> int:
     import uvicorn
 
+    from backend.connections import guarded_protocol
     from backend.main import create_app
 
     overrides: dict[str, Any] = {}
@@ -67,6 +68,12 @@ def cmd_serve(args: argparse.Namespace) -> int:
         port=settings.port,
         log_level=args.log_level,
         ws_max_size=4 * 1024 * 1024,
+        timeout_keep_alive=settings.keep_alive_timeout_s,
+        http=guarded_protocol(
+            header_timeout_s=settings.header_timeout_s,
+            max_per_address=settings.max_connections_per_address,
+            max_connections=settings.max_connections,
+        ),
     )
     return 0
 

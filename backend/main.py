@@ -17,6 +17,7 @@ from backend.fleet.dispatcher import HighestBatteryDispatcher
 from backend.fleet.hub import FleetHub
 from backend.fleet.leases import FifoLeaseScheduler
 from backend.frontend import mount_frontend
+from backend.middleware import RequestGuard, SecurityHeaders
 from backend.settings import Settings
 
 log = logging.getLogger(__name__)
@@ -70,6 +71,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.settings = settings
     app.state.secret_key = secret_key
+    app.add_middleware(
+        RequestGuard,
+        max_body_bytes=settings.max_body_bytes,
+        body_timeout_s=settings.body_timeout_s,
+        max_json_depth=settings.max_json_depth,
+    )
+    app.add_middleware(SecurityHeaders)  # outermost: also on the guard's 408/413/422
     app.include_router(api_router)
     if settings.live_view_enabled:
         from backend.live_proxy import router as live_router

@@ -44,6 +44,14 @@ class Settings(BaseSettings):
     live_view_enabled: bool = True
     live_view_host: str = "127.0.0.1"
     live_view_port: int = 8080  # 0 = pick a free port
+    # Slow and piled-up clients (backend.connections, backend.middleware; `labfleet serve`).
+    header_timeout_s: float = Field(10.0, gt=0, description="to send each request head")
+    body_timeout_s: float = Field(60.0, gt=0, description="to send a whole request body")
+    keep_alive_timeout_s: float = Field(5.0, gt=0, description="idle between two requests")
+    max_connections_per_address: int = Field(64, ge=0, description="HTTP, per IP; 0 = any")
+    max_connections: int = Field(2000, ge=0, description="HTTP in all; 0 = any")
+    max_body_bytes: int = Field(6 * 1024 * 1024, gt=0, description="413 above")
+    max_json_depth: int = Field(64, gt=0, description="nesting of a JSON body; 422 above")
     # Reading an uploaded map file or sheet (maps.limits; the other caps: LABFLEET_MAP_MAX_*).
     map_time_limit_s: float = Limits.time_limit_s
     map_memory_limit_mb: int = Limits.memory_limit_mb

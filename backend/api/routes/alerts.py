@@ -4,6 +4,7 @@ from fastapi import APIRouter, HTTPException, status
 from sqlalchemy import select
 
 from backend.api.deps import CurrentUser, HubDep, Operator, SessionDep
+from backend.api.params import Id
 from backend.db.models import AlertRow
 from backend.fleet.hub import NotFound
 from backend.schemas.admin import Alert
@@ -20,7 +21,7 @@ def list_alerts(session: SessionDep, _: CurrentUser, active: bool = False) -> li
 
 
 @router.post("/{alert_id}/ack", response_model=Alert)
-async def acknowledge(alert_id: int, hub: HubDep, user: Operator) -> Alert:
+async def acknowledge(alert_id: Id, hub: HubDep, user: Operator) -> Alert:
     try:
         return await hub.call(hub.acknowledge_alert, alert_id, user.name)
     except NotFound:

@@ -7,6 +7,7 @@ from sqlalchemy import select
 from sqlalchemy.orm import selectinload
 
 from backend.api.deps import CurrentUser, HubDep, Operator, SessionDep
+from backend.api.params import Id, Offset
 from backend.db.models import JobRow
 from backend.fleet.hub import Conflict, JobRejected, NotFound
 from backend.schemas.job import Job, JobCreate
@@ -45,7 +46,7 @@ def list_jobs(
     ] = None,
     robot_id: str | None = None,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    offset: Annotated[Offset, Query()] = 0,
 ) -> list[Job]:
     query = select(JobRow).options(selectinload(JobRow.events)).order_by(JobRow.id.desc())
     if status_filter:
@@ -70,7 +71,7 @@ def list_jobs(
 
 
 @router.get("/{job_id}", response_model=Job)
-def get_job(job_id: int, session: SessionDep, _: CurrentUser) -> Job:
+def get_job(job_id: Id, session: SessionDep, _: CurrentUser) -> Job:
     row = session.get(JobRow, job_id, options=[selectinload(JobRow.events)])
     if row is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"no job {job_id}")
@@ -78,7 +79,7 @@ def get_job(job_id: int, session: SessionDep, _: CurrentUser) -> Job:
 
 
 @router.post("/{job_id}/cancel", response_model=Job)
-async def cancel_job(job_id: int, hub: HubDep, user: Operator) -> Job:
+async def cancel_job(job_id: Id, hub: HubDep, user: Operator) -> Job:
     """Cancel at once if queued; else the robot stops at a safe point and reports back."""
     try:
         return await hub.call(hub.cancel_job, job_id, user.name)

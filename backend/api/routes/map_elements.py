@@ -14,6 +14,7 @@ from typing import Annotated, Literal, Protocol
 from fastapi import APIRouter, Body, status
 
 from backend.api.deps import HubDep, MapEditor
+from backend.api.params import MapNumber
 from backend.api.routes.map_survey import apply_survey, survey_floor
 from backend.api.routes.maps import (
     Change,
@@ -90,7 +91,7 @@ def delete_from_floor(number: int, kind: FloorList, element_id: int | str) -> Ch
 
 @router.put("/floors/{number}", response_model=MapVersion, status_code=status.HTTP_201_CREATED)
 async def put_floor(
-    number: int, body: Floor, hub: HubDep, user: MapEditor, note: NoteQuery = ""
+    number: MapNumber, body: Floor, hub: HubDep, user: MapEditor, note: NoteQuery = ""
 ) -> MapVersion:
     """Create or replace a whole floor (with its landmarks, nodes, paths, ...)."""
 
@@ -107,7 +108,7 @@ async def put_floor(
 
 @router.delete("/floors/{number}", response_model=MapVersion)
 async def delete_floor(
-    number: int, hub: HubDep, user: MapEditor, note: NoteQuery = ""
+    number: MapNumber, hub: HubDep, user: MapEditor, note: NoteQuery = ""
 ) -> MapVersion:
     """Remove a floor (refused while an elevator still serves it)."""
 
@@ -128,8 +129,8 @@ async def delete_floor(
     status_code=status.HTTP_201_CREATED,
 )
 async def put_landmark(
-    number: int,
-    landmark_id: int,
+    number: MapNumber,
+    landmark_id: MapNumber,
     body: Landmark,
     hub: HubDep,
     user: MapEditor,
@@ -142,7 +143,7 @@ async def put_landmark(
 
 @router.delete("/floors/{number}/landmarks/{landmark_id}", response_model=MapVersion)
 async def delete_landmark(
-    number: int, landmark_id: int, hub: HubDep, user: MapEditor, note: NoteQuery = ""
+    number: MapNumber, landmark_id: MapNumber, hub: HubDep, user: MapEditor, note: NoteQuery = ""
 ) -> MapVersion:
     change = delete_from_floor(number, "landmarks", landmark_id)
     return await save_change(hub, change, note, user.name)
@@ -154,7 +155,7 @@ async def delete_landmark(
     status_code=status.HTTP_201_CREATED,
 )
 async def put_measurements(
-    number: int,
+    number: MapNumber,
     body: Annotated[list[Measurement], Body(max_length=20_000)],
     hub: HubDep,
     user: MapEditor,
@@ -192,7 +193,7 @@ async def put_measurements(
     status_code=status.HTTP_201_CREATED,
 )
 async def put_node(
-    number: int, node_id: str, body: Node, hub: HubDep, user: MapEditor, note: NoteQuery = ""
+    number: MapNumber, node_id: str, body: Node, hub: HubDep, user: MapEditor, note: NoteQuery = ""
 ) -> MapVersion:
     """Create or replace a key point (backbone key point, station point, entry point, ...)."""
     return await save_change(hub, put_in_floor(number, "nodes", node_id, body), note, user.name)
@@ -200,7 +201,7 @@ async def put_node(
 
 @router.delete("/floors/{number}/nodes/{node_id}", response_model=MapVersion)
 async def delete_node(
-    number: int, node_id: str, hub: HubDep, user: MapEditor, note: NoteQuery = ""
+    number: MapNumber, node_id: str, hub: HubDep, user: MapEditor, note: NoteQuery = ""
 ) -> MapVersion:
     return await save_change(hub, delete_from_floor(number, "nodes", node_id), note, user.name)
 
@@ -211,7 +212,7 @@ async def delete_node(
     status_code=status.HTTP_201_CREATED,
 )
 async def put_path(
-    number: int, path_id: str, body: Path, hub: HubDep, user: MapEditor, note: NoteQuery = ""
+    number: MapNumber, path_id: str, body: Path, hub: HubDep, user: MapEditor, note: NoteQuery = ""
 ) -> MapVersion:
     """Create or replace a backbone, subpath or elevator path."""
     return await save_change(hub, put_in_floor(number, "paths", path_id, body), note, user.name)
@@ -219,7 +220,7 @@ async def put_path(
 
 @router.delete("/floors/{number}/paths/{path_id}", response_model=MapVersion)
 async def delete_path(
-    number: int, path_id: str, hub: HubDep, user: MapEditor, note: NoteQuery = ""
+    number: MapNumber, path_id: str, hub: HubDep, user: MapEditor, note: NoteQuery = ""
 ) -> MapVersion:
     return await save_change(hub, delete_from_floor(number, "paths", path_id), note, user.name)
 
@@ -230,7 +231,12 @@ async def delete_path(
     status_code=status.HTTP_201_CREATED,
 )
 async def put_station(
-    number: int, station_id: str, body: Station, hub: HubDep, user: MapEditor, note: NoteQuery = ""
+    number: MapNumber,
+    station_id: str,
+    body: Station,
+    hub: HubDep,
+    user: MapEditor,
+    note: NoteQuery = "",
 ) -> MapVersion:
     """Create or replace a station (lab, grasp, place or charger) on one of the floor's nodes."""
     change = put_in_floor(number, "stations", station_id, body)
@@ -239,7 +245,7 @@ async def put_station(
 
 @router.delete("/floors/{number}/stations/{station_id}", response_model=MapVersion)
 async def delete_station(
-    number: int, station_id: str, hub: HubDep, user: MapEditor, note: NoteQuery = ""
+    number: MapNumber, station_id: str, hub: HubDep, user: MapEditor, note: NoteQuery = ""
 ) -> MapVersion:
     change = delete_from_floor(number, "stations", station_id)
     return await save_change(hub, change, note, user.name)
@@ -251,7 +257,7 @@ async def delete_station(
     status_code=status.HTTP_201_CREATED,
 )
 async def put_door(
-    number: int, door_id: str, body: Door, hub: HubDep, user: MapEditor, note: NoteQuery = ""
+    number: MapNumber, door_id: str, body: Door, hub: HubDep, user: MapEditor, note: NoteQuery = ""
 ) -> MapVersion:
     """Create or replace an automatic door on a stretch of one of the floor's paths."""
     return await save_change(hub, put_in_floor(number, "doors", door_id, body), note, user.name)
@@ -259,7 +265,7 @@ async def put_door(
 
 @router.delete("/floors/{number}/doors/{door_id}", response_model=MapVersion)
 async def delete_door(
-    number: int, door_id: str, hub: HubDep, user: MapEditor, note: NoteQuery = ""
+    number: MapNumber, door_id: str, hub: HubDep, user: MapEditor, note: NoteQuery = ""
 ) -> MapVersion:
     return await save_change(hub, delete_from_floor(number, "doors", door_id), note, user.name)
 

@@ -15,6 +15,7 @@ from sqlalchemy import select
 from starlette.concurrency import run_in_threadpool
 
 from backend.api.deps import CurrentUser, HubDep, MapEditor, SessionDep
+from backend.api.params import Id
 from backend.db.models import MapVersionRow
 from backend.fleet.hub import FleetHub
 from backend.schemas.map import MapSave, MapVersion, MapVersionInfo, Problem
@@ -133,7 +134,7 @@ def list_versions(session: SessionDep, _: CurrentUser) -> list[MapVersionInfo]:
 
 
 @router.get("/versions/{version}", response_model=MapVersion)
-def get_version(version: int, session: SessionDep, _: CurrentUser) -> MapVersion:
+def get_version(version: Id, session: SessionDep, _: CurrentUser) -> MapVersion:
     row = session.get(MapVersionRow, version)
     if row is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"no map version {version}")

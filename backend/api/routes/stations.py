@@ -3,13 +3,14 @@
 from fastapi import APIRouter
 
 from backend.api.deps import CurrentUser, HubDep
+from backend.api.params import MapNumber
 from backend.schemas.map import Station
 
 router = APIRouter(prefix="/stations", tags=["stations"])
 
 
 @router.get("", response_model=list[Station])
-def list_stations(hub: HubDep, _: CurrentUser, floor: int | None = None) -> list[Station]:
+def list_stations(hub: HubDep, _: CurrentUser, floor: MapNumber | None = None) -> list[Station]:
     if hub.map is None:
         return []
     return [

@@ -1,0 +1,21 @@
+"""Types of path and query parameters that every route shares.
+
+Database ids are SQLite/PostgreSQL BIGINTs: an id of 2^63 or more cannot exist, and
+passing one to the database raises OverflowError (a 500). Bounding the parameter makes it
+a 422 that names the parameter, and documents the range in the OpenAPI.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from pydantic import Field
+
+INT64_MAX = 2**63 - 1
+
+# A row id (job, alert, API key, map version): 0 .. 2^63-1, as robot_agent.protocol.Id.
+Id = Annotated[int, Field(ge=0, le=INT64_MAX)]
+# A count or position in a list (offset).
+Offset = Annotated[int, Field(ge=0, le=INT64_MAX)]
+# A floor number or a landmark's StarGazer ID inside the map: any signed 64-bit integer.
+MapNumber = Annotated[int, Field(ge=-INT64_MAX - 1, le=INT64_MAX)]

@@ -1,0 +1,137 @@
+"""Slow and piled-up clients: a request-head deadline and connection caps for uvicorn.
+
+Uvicorn (0.30 to at least 0.58) has no timeout for reading a request head: its keep-alive
+timer is only armed after a response, and every byte received cancels it. A connection
+that sends nothing, or half a head one byte at a time, is kept open for ever; 1,000 such
+connections stayed open for over 60 s and 20,000 used up the server's file descriptors.
+
+`guarded_protocol` subclasses uvicorn's HTTP protocol (httptools or h11, whichever
+uvicorn would pick) so that each connection
+- must complete each request head within `header_timeout_s` of connecting, or of the
+  previous response: otherwise it is closed (with a 408 if part of a head came);
+- counts against `max_per_address` open connections from its IP address and
+  `max_connections` in all; one over either is answered 503 and closed at once.
+A connection upgraded to a websocket leaves both counts (robots and browsers hold one each
+for hours; their handshake and messages are the websocket routes' business). The request
+*body* has its own deadline in `backend.middleware.RequestGuard`.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from collections import Counter
+from typing import Any
+
+_REFUSED = (
+    b"HTTP/1.1 503 Service Unavailable\r\ncontent-type: application/json\r\n"
+    b"connection: close\r\ncontent-length: %d\r\n\r\n%s"
+)
+_TIMED_OUT = (
+    b"HTTP/1.1 408 Request Timeout\r\ncontent-type: application/json\r\n"
+    b"connection: close\r\ncontent-length: %d\r\n\r\n%s"
+)
+
+
+def _response(template: bytes, detail: str) -> bytes:
+    body = b'{"detail": "%s"}' % detail.encode()
+    return template % (len(body), body)
+
+
+def base_protocol(http: str = "auto") -> type[asyncio.Protocol]:
+    """The HTTP protocol class uvicorn would use for `http` ("auto", "httptools", "h11")."""
+    if http in ("auto", "httptools"):
+        try:
+            from uvicorn.protocols.http.httptools_impl import HttpToolsProtocol
+        except ImportError:
+            if http == "httptools":
+                raise
+        else:
+            return HttpToolsProtocol
+    from uvicorn.protocols.http.h11_impl import H11Protocol
+
+    return H11Protocol
+
+
+def guarded_protocol(
+    *,
+    header_timeout_s: float,
+    max_per_address: int,
+    max_connections: int,
+    base: type[asyncio.Protocol] | None = None,
+) -> type[asyncio.Protocol]:
+    """A uvicorn HTTP protocol class with the head deadline and caps (0 = no cap)."""
+    parent: Any = base or base_protocol()
+    open_per_address: Counter[str] = Counter()
+
+    class GuardedProtocol(parent):  # type: ignore[misc, valid-type]
+        _address: str | None = None
+        _head_timer: asyncio.TimerHandle | None = None
+        _head_bytes = 0
+
+        def connection_made(self, transport: asyncio.Transport) -> None:  # type: ignore[override]
+            super().connection_made(transport)
+            self._address = self.client[0] if self.client else "?"
+            open_per_address[self._address] += 1
+            if max_per_address and open_per_address[self._address] > max_per_address:
+                detail = f"more than {max_per_address} connections from your address"
+                self._refuse(detail)
+            elif max_connections and len(self.connections) > max_connections:
+                self._refuse(f"the server has more than {max_connections} connections")
+            else:
+                self._arm_head_timer()
+
+        def connection_lost(self, exc: Exception | None) -> None:
+            self._release()
+            super().connection_lost(exc)
+
+        def data_received(self, data: bytes) -> None:
+            self._head_bytes += len(data)
+            cycle = self.cycle
+            super().data_received(data)
+            if self.cycle is not cycle:  # a request head was parsed: its ASGI cycle began
+                self._disarm_head_timer()
+
+        def on_response_complete(self) -> None:
+            super().on_response_complete()
+            if self.transport.is_closing():
+                return
+            if self.cycle is None or self.cycle.response_complete:
+                self._head_bytes = 0
+                self._arm_head_timer()  # now waiting for the next request's head
+
+        def handle_websocket_upgrade(self, *args: Any) -> None:
+            self._release()
+            super().handle_websocket_upgrade(*args)
+
+        def _arm_head_timer(self) -> None:
+            self._disarm_head_timer()
+            self._head_timer = self.loop.call_later(header_timeout_s, self._head_timed_out)
+
+        def _disarm_head_timer(self) -> None:
+            if self._head_timer is not None:
+                self._head_timer.cancel()
+                self._head_timer = None
+
+        def _head_timed_out(self) -> None:
+            self._head_timer = None
+            if self.transport.is_closing():
+                return
+            if self._head_bytes:
+                detail = f"the request head did not arrive within {header_timeout_s:g} s"
+                self.transport.write(_response(_TIMED_OUT, detail))
+            self.transport.close()
+
+        def _refuse(self, detail: str) -> None:
+            self.transport.write(_response(_REFUSED, detail))
+            self.transport.close()
+
+        def _release(self) -> None:
+            self._disarm_head_timer()
+            if self._address is not None:
+                open_per_address[self._address] -= 1
+                if open_per_address[self._address] <= 0:
+                    del open_per_address[self._address]
+                self._address = None
+
+    GuardedProtocol.__name__ = GuardedProtocol.__qualname__ = f"Guarded{parent.__name__}"
+    return GuardedProtocol
