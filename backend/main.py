@@ -8,7 +8,8 @@ from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
 
-from backend.api.routes import api_router
+from backend.api.responses import document_errors
+from backend.api.routes import ROUTERS, api_router
 from backend.bootstrap import ensure_admin, ensure_map
 from backend.db.migrate import upgrade_head
 from backend.db.session import make_engine, make_session_factory
@@ -79,6 +80,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.add_middleware(SecurityHeaders)  # outermost: also on the guard's 408/413/422
     app.include_router(api_router)
+    document_errors(app, ROUTERS, api_router.prefix)
     if settings.live_view_enabled:
         from backend.live_proxy import router as live_router
 

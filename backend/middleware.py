@@ -103,19 +103,21 @@ class RequestGuard:
             return
         if disconnected:
             return
-        if _is_json(headers.get("content-type", "")) and json_depth_exceeds(
-            body, self.max_json_depth
-        ):
-            detail = [
-                {
-                    "loc": ["body"],
-                    "msg": f"JSON nested deeper than {self.max_json_depth} levels",
-                    "type": "json_too_deep",
-                }
-            ]
-            await send_json(send, 422, detail)
+        problem = self._json_problem(body) if _is_json(headers.get("content-type", "")) else None
+        if problem is not None:
+            await send_json(send, 422, [{"loc": ["body"], "msg": problem[1], "type": problem[0]}])
             return
         await self.app(scope, _replay(body, receive), send)
+
+    def _json_problem(self, body: bytes) -> tuple[str, str] | None:
+        """(type, message) of a JSON body no parser should see, or None."""
+        try:
+            body.decode("utf-8")
+        except UnicodeDecodeError as exc:  # FastAPI would answer 400
+            return "json_invalid", f"JSON body is not UTF-8 (byte {exc.start})"
+        if json_depth_exceeds(body, self.max_json_depth):
+            return "json_too_deep", f"JSON nested deeper than {self.max_json_depth} levels"
+        return None
 
     async def _read(self, receive: Receive) -> tuple[bytes, bool]:
         chunks: list[bytes] = []

@@ -10,9 +10,14 @@ Robot poses are reported in the building frame (eqs. 6-7): floor-local + referen
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, Strict
+
+# Numbers must be JSON/YAML numbers: pydantic's lax mode would read true/false as 1/0 and
+# "2" as 2, which the JSON Schema of the map does not allow.
+Int = Annotated[int, Strict()]
+Number = Annotated[float, Strict()]
 
 # "cabin": the point inside an elevator car, under the cabin landmark, as seen from one floor.
 NodeKind = Literal["key", "station", "charger", "elevator_entry", "door", "cabin"]
@@ -28,35 +33,35 @@ class MapModel(BaseModel):
 class Reference(MapModel):
     """Multifloor reference of a floor (eq. 4): where its start point lies in the building."""
 
-    x: float = 0.0
-    y: float = 0.0
+    x: Number = 0.0
+    y: Number = 0.0
 
 
 class Landmark(MapModel):
     """A ceiling landmark. `id` is the StarGazer ID, unique in the whole building."""
 
-    id: int = Field(ge=0, le=65535)
-    x: float
-    y: float
-    orientation: float = Field(0.0, description="installed orientation theta_R, degrees")
-    height: float = Field(2.4, gt=0, description="ceiling height above the floor, metres")
+    id: Int = Field(ge=0, le=65535)
+    x: Number
+    y: Number
+    orientation: Number = Field(0.0, description="installed orientation theta_R, degrees")
+    height: Number = Field(2.4, gt=0, description="ceiling height above the floor, metres")
 
 
 class Measurement(MapModel):
     """A cart measurement between two neighbouring landmarks (eq. 2), in floor axes."""
 
-    from_id: int
-    to_id: int
-    dx: float
-    dy: float
+    from_id: Int
+    to_id: Int
+    dx: Number
+    dy: Number
 
 
 class Node(MapModel):
     """A key point on the floor (backbone key point, station point, entry point, ...)."""
 
     id: str = Field(min_length=1, max_length=64)
-    x: float
-    y: float
+    x: Number
+    y: Number
     kind: NodeKind = "key"
 
 
@@ -75,7 +80,7 @@ class Station(MapModel):
     name: str
     kind: StationKind = "lab"
     node: str
-    heading: float = Field(0.0, description="heading the robot faces at the station, degrees")
+    heading: Number = Field(0.0, description="heading the robot faces at the station, degrees")
 
 
 class Door(MapModel):
@@ -89,11 +94,11 @@ class Door(MapModel):
 
 
 class Floor(MapModel):
-    number: int
+    number: Int
     name: str = ""
-    elevation: float = Field(0.0, description="height of the floor in the 3D view, metres")
+    elevation: Number = Field(0.0, description="height of the floor in the 3D view, metres")
     reference: Reference = Field(default_factory=Reference)
-    origin_landmark: int | None = Field(
+    origin_landmark: Int | None = Field(
         None, description="landmark at the floor's start point (survey origin)"
     )
     landmarks: list[Landmark] = Field(default_factory=list)
@@ -119,17 +124,17 @@ class Elevator(MapModel):
     cabins: dict[int, str] = Field(
         default_factory=dict, description="floor number -> cabin node id on that floor"
     )
-    cabin_landmark: int = Field(ge=0, le=65535, description="StarGazer ID of the cabin landmark")
-    cabin_landmark_orientation: float = Field(
+    cabin_landmark: Int = Field(ge=0, le=65535, description="StarGazer ID of the cabin landmark")
+    cabin_landmark_orientation: Number = Field(
         0.0, description="installed orientation of the cabin landmark, degrees"
     )
-    cabin_landmark_clearance: float = Field(
+    cabin_landmark_clearance: Number = Field(
         1.3, description="metres between the sensor and the cabin landmark (paper: >= 1.1)"
     )
-    cabin_depth: float = Field(1.5, gt=0, description="metres from the entry point into the cabin")
+    cabin_depth: Number = Field(1.5, gt=0, description="metres from the entry point into the cabin")
     controller: str | None = Field(None, description="host:port of the automated controller")
-    travel_time_per_floor: float = Field(4.0, gt=0, description="seconds")
-    door_time: float = Field(3.0, gt=0, description="seconds the doors stay open")
+    travel_time_per_floor: Number = Field(4.0, gt=0, description="seconds")
+    door_time: Number = Field(3.0, gt=0, description="seconds the doors stay open")
     button_labels: dict[int, str] = Field(
         default_factory=dict, description="floor number -> label on the panel, e.g. 0 -> 'G'"
     )

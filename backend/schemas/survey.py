@@ -4,15 +4,15 @@ from __future__ import annotations
 
 from pydantic import BaseModel, Field
 
-from maps.model import Measurement
+from maps.model import Int, Measurement
 
 
 class SurveyRequest(BaseModel):
     """Measured offsets of one floor, to solve without saving (the map editor, as you type)."""
 
-    floor: int
+    floor: Int
     measurements: list[Measurement] = Field(max_length=20_000)
-    origin_id: int | None = Field(
+    origin_id: Int | None = Field(
         None, description="landmark fixed at its current position (default: the floor's origin)"
     )
 

@@ -20,20 +20,24 @@ from backend.api.routes import (
 )
 
 api_router = APIRouter(prefix="/api/v1")
-for module in (
-    health,
-    auth,
-    robot_socket,
-    robots,
-    stations,
-    maps,
-    map_survey,
-    map_elements,
-    jobs,
-    elevators,
-    alerts,
-    users,
-    api_keys,
-    events,
-):
-    api_router.include_router(module.router)
+ROUTERS = [
+    module.router
+    for module in (
+        health,
+        auth,
+        robot_socket,
+        robots,
+        stations,
+        maps,
+        map_survey,
+        map_elements,
+        jobs,
+        elevators,
+        alerts,
+        users,
+        api_keys,
+        events,
+    )
+]
+for router in ROUTERS:
+    api_router.include_router(router)

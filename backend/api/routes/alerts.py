@@ -5,6 +5,7 @@ from sqlalchemy import select
 
 from backend.api.deps import CurrentUser, HubDep, Operator, SessionDep
 from backend.api.params import Id
+from backend.api.responses import errors
 from backend.db.models import AlertRow
 from backend.fleet.hub import NotFound
 from backend.schemas.admin import Alert
@@ -20,7 +21,7 @@ def list_alerts(session: SessionDep, _: CurrentUser, active: bool = False) -> li
     return [Alert.model_validate(a) for a in session.scalars(query)]
 
 
-@router.post("/{alert_id}/ack", response_model=Alert)
+@router.post("/{alert_id}/ack", response_model=Alert, responses=errors(404))
 async def acknowledge(alert_id: Id, hub: HubDep, user: Operator) -> Alert:
     try:
         return await hub.call(hub.acknowledge_alert, alert_id, user.name)

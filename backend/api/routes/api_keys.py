@@ -8,6 +8,7 @@ from sqlalchemy import select
 from backend.accounts import create_api_key
 from backend.api.deps import Admin, SessionDep
 from backend.api.params import Id
+from backend.api.responses import errors
 from backend.db.models import ApiKeyRow
 from backend.schemas.admin import ApiKey, ApiKeyCreate, ApiKeyCreated
 
@@ -28,7 +29,7 @@ def create(body: ApiKeyCreate, session: SessionDep, _: Admin) -> ApiKeyCreated:
     return ApiKeyCreated(id=row.id, name=row.name, key=key)
 
 
-@router.delete("/{key_id}", status_code=status.HTTP_204_NO_CONTENT)
+@router.delete("/{key_id}", status_code=status.HTTP_204_NO_CONTENT, responses=errors(404))
 def revoke(key_id: Id, session: SessionDep, _: Admin) -> Response:
     row = session.get(ApiKeyRow, key_id)
     if row is None:

@@ -8,6 +8,7 @@ from sqlalchemy.orm import selectinload
 
 from backend.api.deps import CurrentUser, HubDep, Operator, SessionDep
 from backend.api.params import Id, Offset
+from backend.api.responses import errors
 from backend.db.models import JobRow
 from backend.fleet.hub import Conflict, JobRejected, NotFound
 from backend.schemas.job import Job, JobCreate
@@ -70,7 +71,7 @@ def list_jobs(
     return [Job.model_validate(r) for r in rows]
 
 
-@router.get("/{job_id}", response_model=Job)
+@router.get("/{job_id}", response_model=Job, responses=errors(404))
 def get_job(job_id: Id, session: SessionDep, _: CurrentUser) -> Job:
     row = session.get(JobRow, job_id, options=[selectinload(JobRow.events)])
     if row is None:
@@ -78,7 +79,7 @@ def get_job(job_id: Id, session: SessionDep, _: CurrentUser) -> Job:
     return Job.model_validate(row)
 
 
-@router.post("/{job_id}/cancel", response_model=Job)
+@router.post("/{job_id}/cancel", response_model=Job, responses=errors(404, 409))
 async def cancel_job(job_id: Id, hub: HubDep, user: Operator) -> Job:
     """Cancel at once if queued; else the robot stops at a safe point and reports back."""
     try:

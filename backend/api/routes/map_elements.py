@@ -15,6 +15,7 @@ from fastapi import APIRouter, Body, status
 
 from backend.api.deps import HubDep, MapEditor
 from backend.api.params import MapNumber
+from backend.api.responses import errors
 from backend.api.routes.map_survey import apply_survey, survey_floor
 from backend.api.routes.maps import (
     Change,
@@ -26,7 +27,7 @@ from backend.api.routes.maps import (
 from backend.schemas.map import MapVersion, Problem
 from maps.model import Building, Door, Elevator, Floor, Landmark, Measurement, Node, Path, Station
 
-router = APIRouter(prefix="/map", tags=["map"])
+router = APIRouter(prefix="/map", tags=["map"], responses=errors(404))
 
 FloorList = Literal["landmarks", "nodes", "paths", "stations", "doors"]
 

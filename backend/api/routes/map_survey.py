@@ -19,6 +19,7 @@ from fastapi import APIRouter, HTTPException, Query, Request, Response, UploadFi
 from starlette.concurrency import run_in_threadpool
 
 from backend.api.deps import CurrentUser, HubDep, MapEditor
+from backend.api.responses import errors
 from backend.api.routes.maps import (
     MAX_UPLOAD_BYTES,
     MapRejected,
@@ -266,7 +267,7 @@ async def _read_upload(file: UploadFile) -> bytes:
     return content
 
 
-@router.post("/sheet", response_model=SheetPreview)
+@router.post("/sheet", response_model=SheetPreview, responses=errors(404, 413))
 async def import_sheet(
     request: Request,
     file: UploadFile,
@@ -314,7 +315,10 @@ async def import_sheet(
 @router.get(
     "/sheet",
     response_class=Response,
-    responses={200: {"content": {media: {} for media in SHEET_MEDIA_TYPES.values()}}},
+    responses={
+        200: {"content": {media: {} for media in SHEET_MEDIA_TYPES.values()}},
+        **errors(404),
+    },
 )
 def export_sheet(
     hub: HubDep,

@@ -16,6 +16,7 @@ from starlette.concurrency import run_in_threadpool
 
 from backend.api.deps import CurrentUser, HubDep, MapEditor, SessionDep
 from backend.api.params import Id
+from backend.api.responses import errors
 from backend.db.models import MapVersionRow
 from backend.fleet.hub import FleetHub
 from backend.schemas.map import MapSave, MapVersion, MapVersionInfo, Problem
@@ -98,7 +99,7 @@ def current_building(hub: FleetHub) -> tuple[int, Building]:
     return hub.map.version, hub.map.building
 
 
-@router.get("", response_model=MapVersion)
+@router.get("", response_model=MapVersion, responses=errors(404))
 def current_map(session: SessionDep, hub: HubDep, _: CurrentUser) -> MapVersion:
     version, _building = current_building(hub)
     row = session.get(MapVersionRow, version)
@@ -133,7 +134,7 @@ def list_versions(session: SessionDep, _: CurrentUser) -> list[MapVersionInfo]:
     return [MapVersionInfo.model_validate(r._asdict()) for r in rows]
 
 
-@router.get("/versions/{version}", response_model=MapVersion)
+@router.get("/versions/{version}", response_model=MapVersion, responses=errors(404))
 def get_version(version: Id, session: SessionDep, _: CurrentUser) -> MapVersion:
     row = session.get(MapVersionRow, version)
     if row is None:
@@ -150,7 +151,7 @@ def map_schema(_: CurrentUser) -> dict[str, Any]:
 @router.get(
     "/export.yaml",
     response_class=Response,
-    responses={200: {"content": {"application/yaml": {}}}},
+    responses={200: {"content": {"application/yaml": {}}}, **errors(404)},
 )
 def export_yaml(hub: HubDep, _: CurrentUser) -> Response:
     """The current building as a map file (the format of `maps/buildings/*.yaml`)."""
@@ -191,6 +192,7 @@ def _too_large() -> HTTPException:
     "/import",
     response_model=MapVersion,
     status_code=status.HTTP_201_CREATED,
+    responses=errors(413),
     openapi_extra={
         "requestBody": {
             "content": {

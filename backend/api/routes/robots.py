@@ -6,6 +6,7 @@ from fastapi import APIRouter, HTTPException, Query, status
 from sqlalchemy import select
 
 from backend.api.deps import Admin, CurrentUser, HubDep, SessionDep
+from backend.api.responses import errors
 from backend.db.models import JobEventRow
 from backend.fleet.hub import NotFound
 from backend.schemas.job import JobEvent
@@ -19,7 +20,7 @@ def list_robots(hub: HubDep, _: CurrentUser) -> list[Robot]:
     return hub.robot_views()
 
 
-@router.get("/{robot_id}", response_model=Robot)
+@router.get("/{robot_id}", response_model=Robot, responses=errors(404))
 def get_robot(robot_id: str, hub: HubDep, _: CurrentUser) -> Robot:
     try:
         return hub.robot_view(robot_id)
@@ -34,7 +35,7 @@ async def create_robot(body: RobotCreate, hub: HubDep, _: Admin) -> RobotWithTok
     return RobotWithToken(robot=robot, token=token)
 
 
-@router.get("/{robot_id}/events", response_model=list[JobEvent])
+@router.get("/{robot_id}/events", response_model=list[JobEvent], responses=errors(404))
 def robot_events(
     robot_id: str,
     session: SessionDep,

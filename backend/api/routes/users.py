@@ -6,6 +6,7 @@ from sqlalchemy.exc import IntegrityError
 
 from backend.accounts import create_user
 from backend.api.deps import Admin, SessionDep
+from backend.api.responses import errors
 from backend.db.models import UserRow
 from backend.schemas.admin import User, UserCreate
 
@@ -19,7 +20,7 @@ def list_users(session: SessionDep, _: Admin) -> list[User]:
     ]
 
 
-@router.post("", response_model=User, status_code=status.HTTP_201_CREATED)
+@router.post("", response_model=User, status_code=status.HTTP_201_CREATED, responses=errors(409))
 def add_user(body: UserCreate, session: SessionDep, _: Admin) -> User:
     try:
         user = create_user(session, body.username, body.password, body.role)
@@ -29,7 +30,7 @@ def add_user(body: UserCreate, session: SessionDep, _: Admin) -> User:
     return User.model_validate(user)
 
 
-@router.delete("/{username}", status_code=status.HTTP_204_NO_CONTENT)
+@router.delete("/{username}", status_code=status.HTTP_204_NO_CONTENT, responses=errors(404, 409))
 def delete_user(username: str, session: SessionDep, admin: Admin) -> Response:
     if username == admin.name:
         raise HTTPException(status.HTTP_409_CONFLICT, "you cannot delete yourself")
