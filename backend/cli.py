@@ -1,9 +1,11 @@
-"""Server commands of the `labfleet` CLI: `serve` and `user ...`."""
+"""Server commands of the `labfleet` CLI: `serve`, `user ...` and `db backup|restore`."""
 
 from __future__ import annotations
 
 import argparse
+import sqlite3
 import sys
+from pathlib import Path
 from typing import Any
 
 from backend.settings import Settings
@@ -44,6 +46,51 @@ def add_server_commands(subparsers: Any) -> None:
     robot_token.add_argument("--name", default="")
     robot_token.add_argument("--charger", help="station id of the robot's home charger")
     robot_token.set_defaults(func=cmd_robot_token)
+
+    db = subparsers.add_parser("db", help="back up or restore the database (SQLite)")
+    db_commands = db.add_subparsers(dest="db_command", metavar="ACTION", required=True)
+    backup = db_commands.add_parser(
+        "backup", help="copy the database to FILE (online: the server may be running)"
+    )
+    backup.add_argument("file", type=Path)
+    backup.set_defaults(func=cmd_db_backup)
+    restore = db_commands.add_parser(
+        "restore", help="replace the database with backup FILE (stop the server first)"
+    )
+    restore.add_argument("file", type=Path)
+    restore.set_defaults(func=cmd_db_restore)
+
+
+def cmd_db_backup(args: argparse.Namespace) -> int:
+    from backend.db.backup import BackupError, backup
+
+    settings = Settings()
+    try:
+        done = backup(settings.database_url, args.file)
+    except (BackupError, sqlite3.Error, OSError) as exc:
+        print(f"labfleet db backup: {exc}", file=sys.stderr)
+        return 2
+    print(
+        f"backed up {settings.database_url} to {done.path} ({done.jobs} jobs, "
+        f"{done.map_versions} map versions, {done.size_bytes // 1024} KiB) in {done.seconds:.2f} s"
+    )
+    return 0
+
+
+def cmd_db_restore(args: argparse.Namespace) -> int:
+    from backend.db.backup import BackupError, restore
+
+    settings = Settings()
+    try:
+        done = restore(args.file, settings.database_url)
+    except (BackupError, sqlite3.Error, OSError) as exc:
+        print(f"labfleet db restore: {exc}", file=sys.stderr)
+        return 2
+    print(
+        f"restored {args.file} into {done.path} ({done.jobs} jobs, {done.map_versions} map "
+        f"versions) in {done.seconds:.2f} s; start the server now"
+    )
+    return 0
 
 
 def cmd_serve(args: argparse.Namespace) -> int:

@@ -25,6 +25,9 @@ class Settings(BaseSettings):
 
     environment: Environment = "development"
     database_url: str = "sqlite:///./var/labfleet.db"
+    # SQLite's PRAGMA synchronous: FULL syncs each commit (no acknowledged job lost on power
+    # loss); NORMAL is faster and may lose the last commits (docs/security.md).
+    sqlite_synchronous: Literal["FULL", "NORMAL", "EXTRA"] = "FULL"
     data_dir: Path = Field(Path("./var"), description="where a generated secret key is kept")
     secret_key: str | None = None
     admin_password: str | None = None

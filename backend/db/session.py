@@ -1,7 +1,14 @@
-"""Engine and session factory; SQLite gets WAL, a busy timeout and foreign keys."""
+"""Engine and session factory; SQLite gets WAL, a busy timeout and foreign keys.
+
+SQLite runs `synchronous=FULL` by default: in WAL mode, NORMAL does not sync the WAL at
+each commit, so a power loss can drop the last acknowledged transactions (a job the API
+answered 201 for, a job event a robot got its `ack` for). FULL syncs every commit; the
+cost is measured by `benchmarks/db_sync.py` (docs/security.md).
+"""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -9,18 +16,28 @@ from sqlalchemy import Engine, create_engine, event
 from sqlalchemy.engine import make_url
 from sqlalchemy.orm import Session, sessionmaker
 
-
-def _sqlite_pragmas(dbapi_connection: Any, _record: Any) -> None:
-    cursor = dbapi_connection.cursor()
-    cursor.execute("PRAGMA journal_mode=WAL")
-    cursor.execute("PRAGMA busy_timeout=5000")
-    cursor.execute("PRAGMA foreign_keys=ON")
-    cursor.execute("PRAGMA synchronous=NORMAL")
-    cursor.close()
+SYNCHRONOUS = ("FULL", "NORMAL", "EXTRA", "OFF")
 
 
-def make_engine(database_url: str) -> Engine:
-    """An engine for `database_url`; creates the folder of a SQLite file if needed."""
+def _sqlite_pragmas(synchronous: str) -> Callable[[Any, Any], None]:
+    def on_connect(dbapi_connection: Any, _record: Any) -> None:
+        cursor = dbapi_connection.cursor()
+        cursor.execute("PRAGMA journal_mode=WAL")
+        cursor.execute("PRAGMA busy_timeout=5000")
+        cursor.execute("PRAGMA foreign_keys=ON")
+        cursor.execute(f"PRAGMA synchronous={synchronous}")
+        cursor.close()
+
+    return on_connect
+
+
+def make_engine(database_url: str, sqlite_synchronous: str = "FULL") -> Engine:
+    """An engine for `database_url`; creates the folder of a SQLite file if needed.
+
+    `sqlite_synchronous` is SQLite's `PRAGMA synchronous` (FULL, NORMAL, EXTRA or OFF).
+    """
+    if sqlite_synchronous.upper() not in SYNCHRONOUS:
+        raise ValueError(f"sqlite_synchronous must be one of {', '.join(SYNCHRONOUS)}")
     url = make_url(database_url)
     kwargs: dict[str, Any] = {}
     if url.get_backend_name() == "sqlite":
@@ -29,7 +46,7 @@ def make_engine(database_url: str) -> Engine:
         kwargs["connect_args"] = {"check_same_thread": False, "timeout": 5}
     engine = create_engine(url, **kwargs)
     if url.get_backend_name() == "sqlite":
-        event.listen(engine, "connect", _sqlite_pragmas)
+        event.listen(engine, "connect", _sqlite_pragmas(sqlite_synchronous.upper()))
     return engine
 
 
