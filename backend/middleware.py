@@ -165,10 +165,11 @@ APP_POLICY = (
     "base-uri 'self'; form-action 'self'; object-src 'none'"
 )
 # The live 3D view (viser's client, proxied under /live/): its one HTML file unpacks its
-# code from an inline script into inline <script> and <style> elements and compiles WASM,
-# so it needs 'unsafe-inline' and 'wasm-unsafe-eval'. It is only ever framed by the app.
+# code from an inline script into inline <script> and <style> elements, compiles WASM and
+# evaluates strings as code, so it needs 'unsafe-inline' and 'unsafe-eval' (found by
+# tests/browser/test_security_headers.py). It is only ever framed by the app.
 LIVE_POLICY = (
-    "default-src 'self'; script-src 'self' 'unsafe-inline' 'wasm-unsafe-eval' blob:; "
+    "default-src 'self'; script-src 'self' 'unsafe-inline' 'unsafe-eval' blob:; "
     "style-src 'self' 'unsafe-inline'; img-src 'self' data: blob:; font-src 'self' data:; "
     "connect-src 'self' data: blob:; worker-src 'self' blob:; frame-ancestors 'self'; "
     "base-uri 'self'; object-src 'none'"
