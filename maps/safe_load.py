@@ -7,21 +7,24 @@ limit and an address-space limit (`resource.setrlimit` in the child), on top of 
 FileRefused naming it; the caller's process never holds the file's expansion, and a server
 calls these from a thread, never on its event loop.
 
-Workers are forked from a small forkserver process (multiprocessing's `forkserver` context)
-that has already imported the readers, so a read costs milliseconds, not an interpreter
-start, and no worker inherits the server's threads or memory.
+A worker is a fresh interpreter (`python -m maps.safe_load`): it shares no memory, threads
+or file descriptors with the server, and imports nothing of the caller's `__main__`. It
+imports the readers, then limits itself, then reads one pickled call from stdin and writes
+the pickled outcome to stdout.
 """
 
 from __future__ import annotations
 
 import contextlib
-import multiprocessing
+import os
 import pathlib
+import pickle
 import resource
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Callable
-from multiprocessing.connection import Connection
 from typing import Any, TypeVar
 
 from maps.limits import FileRefused, Limits
@@ -29,22 +32,9 @@ from maps.model import Building
 
 T = TypeVar("T")
 
-_PRELOAD = ["maps.io", "maps.sheets", "maps.validation"]
-_context: Any = None
-_context_lock = threading.Lock()
 # At most this many workers at once; a further read waits for one (reads are rare and
-# map editors few, but one upload loop must not fork hundreds of workers).
+# map editors few, but one upload loop must not start hundreds of workers).
 _slots = threading.BoundedSemaphore(2)
-
-
-def _get_context() -> Any:
-    global _context
-    with _context_lock:
-        if _context is None:
-            context = multiprocessing.get_context("forkserver")
-            context.set_forkserver_preload(_PRELOAD)
-            _context = context
-        return _context
 
 
 def _address_space_bytes() -> int:
@@ -52,8 +42,13 @@ def _address_space_bytes() -> int:
         return int(statm.read().split()[0]) * resource.getpagesize()
 
 
-def _child(conn: Connection, fn: Callable[..., Any], args: tuple[Any, ...], limits: Limits) -> None:
-    """Runs in the worker: set the limits, call `fn`, send back ("ok", value) or ("error", exc)."""
+def _worker_main() -> None:
+    """The worker: import the readers, set the limits, run one call, send its outcome."""
+    import maps.io
+    import maps.sheets
+    import maps.validation  # noqa: F401 - imported before the limits are set
+
+    fn, args, limits = pickle.load(sys.stdin.buffer)
     with contextlib.suppress(OSError, ValueError):  # not every platform has /proc or RLIMIT_AS
         ceiling = _address_space_bytes() + limits.memory_limit_mb * 1024 * 1024
         resource.setrlimit(resource.RLIMIT_AS, (ceiling, ceiling))
@@ -67,60 +62,64 @@ def _child(conn: Connection, fn: Callable[..., Any], args: tuple[Any, ...], limi
     except Exception as exc:
         outcome = ("error", exc)
     try:
-        conn.send(outcome)
+        data = pickle.dumps(outcome)
     except MemoryError:
-        conn.send(("memory", None))
+        data = pickle.dumps(("memory", None))
     except Exception as exc:  # a value or exception that does not pickle
-        conn.send(("error", RuntimeError(f"worker result not sendable: {exc!r}")))
-    finally:
-        conn.close()
+        data = pickle.dumps(("error", RuntimeError(f"worker result not sendable: {exc!r}")))
+    sys.stdout.buffer.write(data)
+    sys.stdout.buffer.flush()
+
+
+def _worker_env() -> dict[str, str]:
+    """The caller's environment, with its import path (so the worker finds these modules)."""
+    paths = [p for p in sys.path if p and os.path.isdir(p)]
+    return {**os.environ, "PYTHONPATH": os.pathsep.join(paths), "OPENBLAS_NUM_THREADS": "1"}
 
 
 def run_limited(fn: Callable[..., T], *args: Any, limits: Limits = Limits()) -> T:
     """`fn(*args)` in a worker process limited by `limits`; its result or its exception.
 
-    Raises FileRefused when the worker takes longer than `limits.time_limit_s` (it is
-    killed) or runs out of its `limits.memory_limit_mb`.
+    `fn` must be importable by name (a module-level function). Raises FileRefused when the
+    worker takes longer than `limits.time_limit_s` (it is killed) or runs out of its
+    `limits.memory_limit_mb`.
     """
-    context = _get_context()
     deadline = time.monotonic() + limits.time_limit_s
     if not _slots.acquire(timeout=limits.time_limit_s):
         raise FileRefused("the server is busy reading other files; try again")
     try:
-        receive, send = context.Pipe(duplex=False)
-        worker = context.Process(target=_child, args=(send, fn, args, limits), daemon=True)
-        worker.start()
-        send.close()
+        worker = subprocess.Popen(
+            [sys.executable, "-m", "maps.safe_load"],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            env=_worker_env(),
+        )
         try:
-            outcome = _wait(receive, worker, deadline, limits)
-        finally:
-            receive.close()
-            if worker.is_alive():
-                worker.kill()
-            worker.join(5)
+            out, err = worker.communicate(
+                pickle.dumps((fn, args, limits)), timeout=max(0.0, deadline - time.monotonic())
+            )
+        except subprocess.TimeoutExpired:
+            worker.kill()
+            worker.communicate()
+            raise FileRefused(
+                f"reading the file took longer than {limits.time_limit_s:g} s"
+            ) from None
     finally:
         _slots.release()
-    kind, value = outcome
+    if not out:
+        if worker.returncode < 0 or b"MemoryError" in err:
+            raise FileRefused(
+                f"reading the file needs more than {limits.memory_limit_mb} MB of memory"
+            )
+        tail = err.decode(errors="replace").strip().splitlines()[-1:] or ["no output"]
+        raise RuntimeError(f"map reader exited with {worker.returncode}: {tail[0]}")
+    kind, value = pickle.loads(out)
     if kind == "ok":
         return value  # type: ignore[no-any-return]
     if kind == "memory":
         raise FileRefused(f"reading the file needs more than {limits.memory_limit_mb} MB of memory")
     raise value
-
-
-def _wait(receive: Connection, worker: Any, deadline: float, limits: Limits) -> tuple[str, Any]:
-    remaining = max(0.0, deadline - time.monotonic())
-    if not receive.poll(remaining):
-        if worker.is_alive():
-            worker.kill()
-            raise FileRefused(f"reading the file took longer than {limits.time_limit_s:g} s")
-        worker.join(1)
-        return ("memory", None) if worker.exitcode else ("error", RuntimeError("no result"))
-    try:
-        return receive.recv()  # type: ignore[no-any-return]
-    except EOFError:  # the worker died before it sent anything (killed at the memory cap)
-        worker.join(1)
-        return ("memory", None)
 
 
 # ------------------------------------------------------------ the readers, each in a worker
@@ -165,3 +164,7 @@ def read_sheet_file(path: str | pathlib.Path, limits: Limits = Limits()) -> list
     from maps.sheets import read_sheet
 
     return run_limited(read_sheet, str(path), limits, limits=limits)
+
+
+if __name__ == "__main__":
+    _worker_main()
