@@ -12,7 +12,8 @@ from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse
 
 from backend.api.principals import Principals
-from backend.api.routes import api_router
+from backend.api.responses import document_errors
+from backend.api.routes import ROUTERS, api_router
 from backend.api.throttle import LoginThrottle
 from backend.bootstrap import ensure_admin, ensure_map
 from backend.db.migrate import upgrade_head
@@ -23,6 +24,7 @@ from backend.fleet.hub import FleetHub, Overloaded
 from backend.fleet.leases import FifoLeaseScheduler
 from backend.fleet.store import StoreFailed
 from backend.frontend import mount_frontend
+from backend.middleware import RequestGuard, SecurityHeaders
 from backend.settings import Settings
 
 log = logging.getLogger(__name__)
@@ -39,9 +41,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         # the pool has a connection for each; the fleet's writer has its own engine.
         to_thread.current_default_thread_limiter().total_tokens = settings.worker_threads
         await asyncio.to_thread(upgrade_head, settings.database_url)
-        engine = make_engine(settings.database_url, pool_size=settings.worker_threads + 2)
+        engine = make_engine(
+            settings.database_url, settings.sqlite_synchronous, settings.worker_threads + 2
+        )
         sessions = make_session_factory(engine)
-        writer_engine = make_engine(settings.database_url, pool_size=1)
+        writer_engine = make_engine(settings.database_url, settings.sqlite_synchronous, 1)
         await asyncio.to_thread(ensure_admin, sessions, settings)
         await asyncio.to_thread(ensure_map, sessions, settings)
         bus = EventBus(settings.events_interval_s)
@@ -88,7 +92,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.login_throttle = LoginThrottle()
     app.add_exception_handler(Overloaded, _unavailable)
     app.add_exception_handler(StoreFailed, _unavailable)
+    app.add_middleware(
+        RequestGuard,
+        max_body_bytes=settings.max_body_bytes,
+        body_timeout_s=settings.body_timeout_s,
+        max_json_depth=settings.max_json_depth,
+    )
+    app.add_middleware(SecurityHeaders)  # outermost: also on the guard's 408/413/422
     app.include_router(api_router)
+    document_errors(app, ROUTERS, api_router.prefix)
     if settings.live_view_enabled:
         from backend.live_proxy import router as live_router
 

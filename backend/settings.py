@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import secrets
+from dataclasses import replace
 from pathlib import Path
 from typing import Literal
 
@@ -10,6 +11,7 @@ from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from maps.io import default_building_path
+from maps.limits import Limits
 
 Environment = Literal["development", "test", "production"]
 # Secrets that must never be used outside development.
@@ -23,6 +25,9 @@ class Settings(BaseSettings):
 
     environment: Environment = "development"
     database_url: str = "sqlite:///./var/labfleet.db"
+    # SQLite's PRAGMA synchronous: FULL syncs each commit (no acknowledged job lost on power
+    # loss); NORMAL is faster and may lose the last commits (docs/security.md).
+    sqlite_synchronous: Literal["FULL", "NORMAL", "EXTRA"] = "FULL"
     data_dir: Path = Field(Path("./var"), description="where a generated secret key is kept")
     secret_key: str | None = None
     admin_password: str | None = None
@@ -52,6 +57,25 @@ class Settings(BaseSettings):
     live_view_host: str = "127.0.0.1"
     live_view_port: int = 8080  # 0 = pick a free port
     live_view_rate_hz: float = Field(5.0, gt=0, le=30, description="live view redraws per second")
+    # Slow and piled-up clients (backend.connections, backend.middleware; `labfleet serve`).
+    header_timeout_s: float = Field(10.0, gt=0, description="to send each request head")
+    body_timeout_s: float = Field(60.0, gt=0, description="to send a whole request body")
+    keep_alive_timeout_s: float = Field(5.0, gt=0, description="idle between two requests")
+    max_connections_per_address: int = Field(64, ge=0, description="HTTP, per IP; 0 = any")
+    max_connections: int = Field(2000, ge=0, description="HTTP in all; 0 = any")
+    max_body_bytes: int = Field(6 * 1024 * 1024, gt=0, description="413 above")
+    max_json_depth: int = Field(64, gt=0, description="nesting of a JSON body; 422 above")
+    # Reading an uploaded map file or sheet (maps.limits; the other caps: LABFLEET_MAP_MAX_*).
+    map_time_limit_s: float = Limits.time_limit_s
+    map_memory_limit_mb: int = Limits.memory_limit_mb
+
+    def map_limits(self) -> Limits:
+        """The caps on one map file or sheet: `LABFLEET_MAP_*`, with this class's two fields."""
+        return replace(
+            Limits.from_env(),
+            time_limit_s=self.map_time_limit_s,
+            memory_limit_mb=self.map_memory_limit_mb,
+        )
 
     def resolved_secret_key(self) -> str:
         """The HMAC key for tokens.

@@ -21,20 +21,24 @@ from backend.api.routes import (
 
 api_router = APIRouter(prefix="/api/v1")
 # Requests are matched against routers in this order: the busiest come first.
-for module in (
-    jobs,
-    robot_socket,
-    events,
-    health,
-    robots,
-    auth,
-    elevators,
-    alerts,
-    stations,
-    maps,
-    map_survey,
-    map_elements,
-    users,
-    api_keys,
-):
-    api_router.include_router(module.router)
+ROUTERS = [
+    module.router
+    for module in (
+        jobs,
+        robot_socket,
+        events,
+        health,
+        robots,
+        auth,
+        elevators,
+        alerts,
+        stations,
+        maps,
+        map_survey,
+        map_elements,
+        users,
+        api_keys,
+    )
+]
+for router in ROUTERS:
+    api_router.include_router(router)

@@ -7,6 +7,8 @@ from sqlalchemy import select
 
 from backend.accounts import create_api_key
 from backend.api.deps import Admin, SessionDep
+from backend.api.params import Id
+from backend.api.responses import errors
 from backend.db.models import ApiKeyRow
 from backend.schemas.admin import ApiKey, ApiKeyCreate, ApiKeyCreated
 
@@ -27,8 +29,8 @@ def create(body: ApiKeyCreate, session: SessionDep, _: Admin) -> ApiKeyCreated:
     return ApiKeyCreated(id=row.id, name=row.name, key=key)
 
 
-@router.delete("/{key_id}", status_code=status.HTTP_204_NO_CONTENT)
-def revoke(key_id: int, request: Request, session: SessionDep, _: Admin) -> Response:
+@router.delete("/{key_id}", status_code=status.HTTP_204_NO_CONTENT, responses=errors(404))
+def revoke(key_id: Id, request: Request, session: SessionDep, _: Admin) -> Response:
     row = session.get(ApiKeyRow, key_id)
     if row is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"no API key {key_id}")

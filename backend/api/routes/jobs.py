@@ -8,6 +8,8 @@ from sqlalchemy.orm import selectinload
 from starlette.concurrency import run_in_threadpool
 
 from backend.api.deps import CurrentUser, HubDep, Operator, SessionDep
+from backend.api.params import Id, Offset
+from backend.api.responses import errors
 from backend.db.models import JobRow
 from backend.fleet.hub import Conflict, JobRejected, NotFound
 from backend.schemas.job import Job, JobCreate
@@ -77,7 +79,7 @@ def list_jobs(
     ] = None,
     robot_id: str | None = None,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    offset: Annotated[Offset, Query()] = 0,
 ) -> list[Job]:
     query = select(JobRow).options(selectinload(JobRow.events)).order_by(JobRow.id.desc())
     if status_filter:
@@ -101,13 +103,13 @@ def list_jobs(
     return [Job.model_validate(r) for r in rows]
 
 
-@router.get("/{job_id}", response_model=Job)
-async def get_job(job_id: int, request: Request, hub: HubDep, _: CurrentUser) -> Job:
+@router.get("/{job_id}", response_model=Job, responses=errors(404))
+async def get_job(job_id: Id, request: Request, hub: HubDep, _: CurrentUser) -> Job:
     return await _job(request, hub, job_id)
 
 
-@router.post("/{job_id}/cancel", response_model=Job)
-async def cancel_job(job_id: int, request: Request, hub: HubDep, user: Operator) -> Job:
+@router.post("/{job_id}/cancel", response_model=Job, responses=errors(404, 409))
+async def cancel_job(job_id: Id, request: Request, hub: HubDep, user: Operator) -> Job:
     """Cancel at once if queued; else the robot stops at a safe point and reports back."""
     try:
         return await hub.call(hub.cancel_job, job_id, user.name)
