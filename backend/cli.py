@@ -1,4 +1,4 @@
-"""Server commands of the `labfleet` CLI: `serve`, `user ...` and `db backup|restore`."""
+"""Server commands of the `labfleet` CLI: `serve`, `openapi`, `user ...`, `db backup|restore`."""
 
 from __future__ import annotations
 
@@ -21,6 +21,11 @@ def add_server_commands(subparsers: Any) -> None:
     serve.add_argument("--no-live-view", action="store_true", help="do not start the 3D view")
     serve.add_argument("--log-level", default="info")
     serve.set_defaults(func=cmd_serve)
+
+    openapi = subparsers.add_parser(
+        "openapi", help="print the REST API's OpenAPI document (docs/openapi.json is this)"
+    )
+    openapi.set_defaults(func=cmd_openapi)
 
     user = subparsers.add_parser("user", help="manage users, API keys and robot tokens")
     user_commands = user.add_subparsers(dest="user_command", metavar="ACTION", required=True)
@@ -90,6 +95,16 @@ def cmd_db_restore(args: argparse.Namespace) -> int:
         f"restored {args.file} into {done.path} ({done.jobs} jobs, {done.map_versions} map "
         f"versions) in {done.seconds:.2f} s; start the server now"
     )
+    return 0
+
+
+def cmd_openapi(args: argparse.Namespace) -> int:
+    import json
+
+    from backend.main import create_app
+
+    app = create_app(Settings(live_view_enabled=False, secret_key="openapi-document-only"))
+    print(json.dumps(app.openapi(), indent=1, sort_keys=True))
     return 0
 
 

@@ -21,6 +21,7 @@ from pydantic.json_schema import models_json_schema
 from starlette.routing import compile_path
 
 from backend.api import deps
+from backend.fleet.events import EventBatch, Snapshot
 from backend.schemas.admin import LoginRequest
 from backend.schemas.errors import ErrorResponse
 
@@ -79,13 +80,34 @@ def _error_response(code: int) -> dict[str, Any]:
 
 
 def _add_components(schema: dict[str, Any]) -> None:
+    """The error body, the login body, and the frames of the events websocket (which no
+    route returns, so FastAPI would leave them out; the web app's types come from here)."""
     _, definitions = models_json_schema(
-        [(ErrorResponse, "serialization"), (LoginRequest, "validation")],
+        [
+            (ErrorResponse, "serialization"),
+            (LoginRequest, "validation"),
+            (Snapshot, "serialization"),
+            (EventBatch, "serialization"),
+        ],
         ref_template="#/components/schemas/{model}",
     )
     components = schema.setdefault("components", {}).setdefault("schemas", {})
     for name, definition in definitions.get("$defs", {}).items():
         components.setdefault(name, definition)
+    components["EventFrame"] = {
+        "description": "A frame of the events websocket (GET /api/v1/events upgraded)",
+        "oneOf": [
+            {"$ref": "#/components/schemas/Snapshot"},
+            {"$ref": "#/components/schemas/EventBatch"},
+        ],
+        "discriminator": {
+            "propertyName": "type",
+            "mapping": {
+                "snapshot": "#/components/schemas/Snapshot",
+                "events": "#/components/schemas/EventBatch",
+            },
+        },
+    }
 
 
 def add_error_responses(

@@ -12,34 +12,39 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, ConfigDict, Field
 
 from backend.schemas.admin import Alert, Elevator
 from backend.schemas.job import Job
 from backend.schemas.robot import Robot
 
 
-class RobotChanged(BaseModel):
+class Event(BaseModel):
+    # Fields with defaults are always sent, so the schema says they are there.
+    model_config = ConfigDict(json_schema_serialization_defaults_required=True)
+
+
+class RobotChanged(Event):
     type: Literal["robot"] = "robot"
     robot: Robot
 
 
-class JobChanged(BaseModel):
+class JobChanged(Event):
     type: Literal["job"] = "job"
     job: Job
 
 
-class AlertChanged(BaseModel):
+class AlertChanged(Event):
     type: Literal["alert"] = "alert"
     alert: Alert
 
 
-class ElevatorChanged(BaseModel):
+class ElevatorChanged(Event):
     type: Literal["elevator"] = "elevator"
     elevator: Elevator
 
 
-class MapChanged(BaseModel):
+class MapChanged(Event):
     type: Literal["map"] = "map"
     version: int
 
@@ -50,14 +55,14 @@ FleetEvent = Annotated[
 ]
 
 
-class EventBatch(BaseModel):
+class EventBatch(Event):
     """Changes since the previous frame, the newest state of each entity once."""
 
     type: Literal["events"] = "events"
     events: list[FleetEvent]
 
 
-class Snapshot(BaseModel):
+class Snapshot(Event):
     """The whole current picture: what a subscriber gets first."""
 
     type: Literal["snapshot"] = "snapshot"

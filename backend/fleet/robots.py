@@ -112,7 +112,7 @@ class RobotLive:
             name=self.name,
             ip=self.ip,
             connected=self.connected,
-            status=self.status.value,
+            status=self.status,
             batteries=self.batteries,
             floor=self.floor,
             pose=self.pose,

@@ -64,7 +64,9 @@ class ApiKeyCreated(BaseModel):
 
 
 class Alert(BaseModel):
-    model_config = ConfigDict(from_attributes=True)
+    model_config = ConfigDict(
+        from_attributes=True, json_schema_serialization_defaults_required=True
+    )
 
     id: int
     kind: str
@@ -77,6 +79,8 @@ class Alert(BaseModel):
 
 
 class Elevator(BaseModel):
+    model_config = ConfigDict(json_schema_serialization_defaults_required=True)
+
     id: str
     holder: str | None = None
     job_id: int | None = None

@@ -6,6 +6,7 @@ from datetime import datetime
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from backend.states import JobStatus
 from maps.model import Int
 
 
@@ -20,7 +21,9 @@ class JobCreate(BaseModel):
 
 
 class JobEvent(BaseModel):
-    model_config = ConfigDict(from_attributes=True)
+    model_config = ConfigDict(
+        from_attributes=True, json_schema_serialization_defaults_required=True
+    )
 
     seq: int
     kind: str
@@ -32,7 +35,9 @@ class JobEvent(BaseModel):
 
 
 class Job(BaseModel):
-    model_config = ConfigDict(from_attributes=True)
+    model_config = ConfigDict(
+        from_attributes=True, json_schema_serialization_defaults_required=True
+    )
 
     id: int
     source: str
@@ -43,7 +48,7 @@ class Job(BaseModel):
     priority: int = 0
     external_ref: str | None = None
     note: str = ""
-    status: str
+    status: JobStatus
     robot_id: str | None = None
     phase: str | None = None
     map_version: int | None = None

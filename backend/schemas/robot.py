@@ -4,17 +4,21 @@ from __future__ import annotations
 
 from datetime import datetime
 
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, ConfigDict, Field
 
+from backend.states import RobotStatus
 from robot_agent.protocol import Battery, Payload, Pose
 
 
 class Robot(BaseModel):
+    # Every field is always sent: the schema (and the web app's types) say so.
+    model_config = ConfigDict(json_schema_serialization_defaults_required=True)
+
     id: str
     name: str = ""
     ip: str | None = None
     connected: bool = False
-    status: str = "unknown"
+    status: RobotStatus = RobotStatus.unknown
     batteries: list[Battery] = Field(default_factory=list)
     floor: int | None = None
     pose: Pose | None = None

@@ -3,7 +3,7 @@
 
 import { useEffect, useState } from "preact/hooks";
 import { eventsUrl, getSession, onSessionChange } from "./api.ts";
-import type { Alert, ElevatorState, Job, Robot } from "./types.ts";
+import type { Alert, ElevatorState, EventFrame, FleetEvent, Job, Robot } from "./types.ts";
 
 export type Connection = "connecting" | "open" | "closed";
 
@@ -18,19 +18,10 @@ export interface LiveState {
   tick: number;
 }
 
-type FleetEvent =
-  | { type: "robot"; robot: Robot }
-  | { type: "job"; job: Job }
-  | { type: "alert"; alert: Alert }
-  | { type: "elevator"; elevator: ElevatorState }
-  | { type: "map"; version: number };
-
-// A frame of the stream: the snapshot (first, and again after a long gap), or a batch of
-// the newest change of every robot, job, alert and elevator since the last frame.
-type Message =
-  | { type: "snapshot"; robots?: Robot[]; jobs?: Job[]; alerts?: Alert[]; elevators?: ElevatorState[]; map_version?: number }
-  | { type: "events"; events: FleetEvent[] }
-  | FleetEvent;
+// A frame of the stream (EventFrame, from the server's OpenAPI): the snapshot (first, and
+// again after a long gap), or a batch of the newest change of every robot, job, alert and
+// elevator since the last frame. REST results are applied as single events.
+type Message = EventFrame | FleetEvent;
 
 const empty = (): LiveState => ({
   connection: "closed",

@@ -1,4 +1,19 @@
 // Shapes of the REST and websocket contract (docs/api.md) and of the map (maps/model.py).
+// The fleet's shapes come from the server's OpenAPI (docs/openapi.json, `npm run types`).
+
+import type { components } from "./generated/api.ts";
+
+type Schemas = components["schemas"];
+export type Battery = Schemas["Battery"];
+export type Pose = Schemas["Pose"];
+export type Robot = Schemas["Robot"];
+export type JobEvent = Schemas["JobEvent"];
+export type Job = Schemas["Job"];
+export type Alert = Schemas["Alert"];
+export type ElevatorState = Schemas["Elevator"];
+/** A frame of the events websocket: the snapshot, or a batch of changes. */
+export type EventFrame = Schemas["EventFrame"];
+export type FleetEvent = Schemas["EventBatch"]["events"][number];
 
 export type Role = "viewer" | "operator" | "map_editor" | "admin";
 
@@ -8,97 +23,16 @@ export type JobStatus = "queued" | "assigned" | "running" | "completed" | "faile
 export const JOB_STATUSES: JobStatus[] = ["queued", "assigned", "running", "completed", "failed", "cancelled"];
 export const ACTIVE_JOB_STATUSES: JobStatus[] = ["queued", "assigned", "running"];
 
-export interface Battery {
-  name: string;
-  percent: number;
-  charging?: boolean;
-}
 
-export interface Pose {
-  x: number;
-  y: number;
-  theta: number;
-  floor: number;
-  landmark?: number | null;
-  inferred?: boolean;
-}
 
-export interface Robot {
-  id: string;
-  name?: string;
-  ip: string | null;
-  connected: boolean;
-  status: RobotStatus;
-  batteries: Battery[];
-  floor: number | null;
-  pose: Pose | null;
-  current_job: number | null;
-  phase?: string | null;
-  map_version?: number | null;
-  elevator_lease?: string | null;
-  last_seen?: string | null;
-  charger?: string | null;
-  /** the plate on board: from which job, grasped at which station */
-  payload?: { job_id?: number | null; station?: string | null } | null;
-  /** the elevator car the robot stands in */
-  elevator?: string | null;
-}
 
-export interface JobEvent {
-  seq: number;
-  kind: string;
-  phase?: string | null;
-  reason?: string | null;
-  detail?: unknown;
-  ts: string;
-}
 
-export interface Job {
-  id: number;
-  source: string;
-  destination: string;
-  source_floor?: number | null;
-  destination_floor?: number | null;
-  floors?: number[];
-  priority: number;
-  external_ref?: string | null;
-  note?: string | null;
-  status: JobStatus;
-  robot_id: string | null;
-  phase: string | null;
-  map_version?: number | null;
-  reason?: string | null;
-  created_at: string;
-  updated_at?: string;
-  created_by?: string | null;
-  events?: JobEvent[];
-}
 
 export interface RobotEvent extends JobEvent {
   job_id?: number;
-  robot_id?: string;
 }
 
-export interface Alert {
-  id: number;
-  kind: string;
-  message: string;
-  robot_id?: string | null;
-  job_id?: number | null;
-  created_at: string;
-  acknowledged_at?: string | null;
-  acknowledged_by?: string | null;
-}
 
-export interface ElevatorState {
-  id: string;
-  holder: string | null;
-  job_id?: number | null;
-  since?: string | null;
-  queue?: string[];
-  /** robots that report standing in the car */
-  occupants?: string[];
-}
 
 export interface Station {
   id: string;
