@@ -1,4 +1,9 @@
-"""Shared fixtures: a server app on a temporary, migrated SQLite database."""
+"""Shared fixtures: a server app on a new, migrated database, SQLite and PostgreSQL.
+
+Tests that use `database_url` (or `server_settings`/`client`, which use it) run once per
+backend, with ids `[sqlite]` and `[postgresql]`; see tests/databases.py for how the
+PostgreSQL server is found and when its variants are skipped.
+"""
 
 from __future__ import annotations
 
@@ -7,19 +12,35 @@ from pathlib import Path
 
 import pytest
 
+from tests.databases import BACKENDS, postgres_server, sqlite_url
+
 REPO = Path(__file__).resolve().parents[1]
 SAMPLE_MAP = REPO / "maps" / "buildings" / "celisca.yaml"
 ADMIN_PASSWORD = "admin-password-1"
 
 
+@pytest.fixture(params=BACKENDS)
+def database_url(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[str]:
+    """The URL of a new, empty database: a SQLite file, or a PostgreSQL database."""
+    if request.param == "sqlite":
+        yield sqlite_url(tmp_path)
+        return
+    server = postgres_server()
+    url = server.create_database()
+    try:
+        yield url
+    finally:
+        server.drop_database(url)
+
+
 @pytest.fixture
-def server_settings(tmp_path: Path):
-    """Settings for one test: temp DB and data dir, no live view, fast ticks."""
+def server_settings(tmp_path: Path, database_url: str):
+    """Settings for one test: new DB and temp data dir, no live view, fast ticks."""
     from backend.settings import Settings
 
     return Settings(
         environment="test",
-        database_url=f"sqlite:///{tmp_path / 'labfleet.db'}",
+        database_url=database_url,
         data_dir=tmp_path,
         secret_key="test-secret-key",
         admin_password=ADMIN_PASSWORD,
