@@ -59,6 +59,8 @@ class Stack:
     live_view_port: int = 0
     admin_password: str = "admin-password-for-tests"
     map_file: Path | None = None
+    # Any SQLAlchemy URL for the server; default a SQLite file in `run_dir`.
+    database_url: str | None = None
     env: dict[str, str] = field(default_factory=dict)
     processes: dict[str, subprocess.Popen[bytes]] = field(default_factory=dict)
     sim_robots: dict[str, SimRobot] = field(default_factory=dict)
@@ -110,7 +112,8 @@ class Stack:
 
     def server_env(self) -> dict[str, str]:
         return {
-            "LABFLEET_DATABASE_URL": f"sqlite:///{self.run_dir / 'labfleet.db'}",
+            "LABFLEET_DATABASE_URL": self.database_url
+            or f"sqlite:///{self.run_dir / 'labfleet.db'}",
             "LABFLEET_ADMIN_PASSWORD": self.admin_password,
             "LABFLEET_LIVE_VIEW_PORT": str(self.live_view_port),
             "LABFLEET_DATA_DIR": str(self.run_dir),

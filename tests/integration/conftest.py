@@ -10,12 +10,28 @@ import pytest
 from labfleet_cli.stack import Stack
 from maps.index import BuildingIndex
 from maps.io import default_building_path, load_building
+from tests.databases import BACKENDS, postgres_server, sqlite_url
+
+# On a test: run it once per database backend, ids [sqlite] and [postgresql]. Without it,
+# `stack` uses SQLite only (the whole system is slow to run twice).
+ON_EVERY_DATABASE = pytest.mark.parametrize("stack", BACKENDS, indirect=True)
 
 
 @pytest.fixture
-def stack(tmp_path: Path) -> Iterator[Stack]:
-    with Stack(tmp_path / "run") as running:
-        yield running
+def stack(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[Stack]:
+    backend = getattr(request, "param", "sqlite")
+    run_dir = tmp_path / "run"
+    if backend == "sqlite":
+        with Stack(run_dir, database_url=sqlite_url(run_dir)) as running:
+            yield running
+        return
+    server = postgres_server()
+    url = server.create_database()
+    try:
+        with Stack(run_dir, database_url=url) as running:
+            yield running
+    finally:
+        server.drop_database(url)
 
 
 @pytest.fixture(scope="session")

@@ -6,9 +6,10 @@ import signal
 import time
 
 from labfleet_cli.stack import Stack
-from tests.integration.conftest import job_done, robots_ready
+from tests.integration.conftest import ON_EVERY_DATABASE, job_done, robots_ready
 
 
+@ON_EVERY_DATABASE
 def test_server_killed_mid_job_loses_nothing(stack: Stack) -> None:
     stack.start_fleet(["1A"], speed=15, batteries=[95])
     stack.wait_for(lambda: robots_ready(stack, ["1A"]), timeout=60)

@@ -6,11 +6,12 @@ import math
 
 from labfleet_cli.stack import Stack
 from maps.index import BuildingIndex
-from tests.integration.conftest import job_done, robots_ready
+from tests.integration.conftest import ON_EVERY_DATABASE, job_done, robots_ready
 
 TRAVEL_ORDER = ["to_source", "grasping", "to_destination", "placing", "to_charger", "docking"]
 
 
+@ON_EVERY_DATABASE
 def test_job_goes_to_highest_battery_and_ends_on_charger(
     stack: Stack, building_index: BuildingIndex
 ) -> None:
