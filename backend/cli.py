@@ -76,7 +76,11 @@ def _sessions(settings: Settings) -> Any:
     from backend.db.session import make_engine, make_session_factory
 
     upgrade_head(settings.database_url)
-    return make_session_factory(make_engine(settings.database_url))
+    return make_session_factory(
+        make_engine(
+            settings.database_url, settings.database_pool_size, settings.database_max_overflow
+        )
+    )
 
 
 def cmd_user_create(args: argparse.Namespace) -> int:

@@ -30,7 +30,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         upgrade_head(settings.database_url)
-        engine = make_engine(settings.database_url)
+        engine = make_engine(
+            settings.database_url, settings.database_pool_size, settings.database_max_overflow
+        )
         sessions = make_session_factory(engine)
         ensure_admin(sessions, settings)
         ensure_map(sessions, settings)

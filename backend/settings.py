@@ -23,6 +23,9 @@ class Settings(BaseSettings):
 
     environment: Environment = "development"
     database_url: str = "sqlite:///./var/labfleet.db"
+    # Connection pool of a server database (PostgreSQL); SQLite ignores these.
+    database_pool_size: int = 5
+    database_max_overflow: int = 10
     data_dir: Path = Field(Path("./var"), description="where a generated secret key is kept")
     secret_key: str | None = None
     admin_password: str | None = None

@@ -1,4 +1,9 @@
-"""Engine and session factory; SQLite gets WAL, a busy timeout and foreign keys."""
+"""Engine and session factory; SQLite gets WAL, a busy timeout and foreign keys.
+
+Other databases (PostgreSQL) get a connection pool of `pool_size` connections plus up to
+`max_overflow` more under load, each checked before use (a server restart or a firewall
+that dropped an idle connection then costs a reconnect, not a failed request).
+"""
 
 from __future__ import annotations
 
@@ -19,7 +24,7 @@ def _sqlite_pragmas(dbapi_connection: Any, _record: Any) -> None:
     cursor.close()
 
 
-def make_engine(database_url: str) -> Engine:
+def make_engine(database_url: str, pool_size: int = 5, max_overflow: int = 10) -> Engine:
     """An engine for `database_url`; creates the folder of a SQLite file if needed."""
     url = make_url(database_url)
     kwargs: dict[str, Any] = {}
@@ -27,6 +32,8 @@ def make_engine(database_url: str) -> Engine:
         if url.database and url.database != ":memory:":
             Path(url.database).parent.mkdir(parents=True, exist_ok=True)
         kwargs["connect_args"] = {"check_same_thread": False, "timeout": 5}
+    else:
+        kwargs.update(pool_size=pool_size, max_overflow=max_overflow, pool_pre_ping=True)
     engine = create_engine(url, **kwargs)
     if url.get_backend_name() == "sqlite":
         event.listen(engine, "connect", _sqlite_pragmas)
