@@ -15,16 +15,19 @@ down_revision: str | None = None
 branch_labels: str | Sequence[str] | None = None
 depends_on: str | Sequence[str] | None = None
 
+# 64-bit integers: BIGINT on PostgreSQL, INTEGER on SQLite (as backend.db.base.BigInt).
+INT = sa.BigInteger().with_variant(sa.Integer(), "sqlite")
+
 
 def upgrade() -> None:
 
     op.create_table(
         "alerts",
-        sa.Column("id", sa.Integer(), autoincrement=True, nullable=False),
+        sa.Column("id", INT, autoincrement=True, nullable=False),
         sa.Column("kind", sa.String(length=32), nullable=False),
         sa.Column("message", sa.Text(), nullable=False),
         sa.Column("robot_id", sa.String(length=32), nullable=True),
-        sa.Column("job_id", sa.Integer(), nullable=True),
+        sa.Column("job_id", INT, nullable=True),
         sa.Column("created_at", sa.DateTime(), nullable=False),
         sa.Column("acknowledged_at", sa.DateTime(), nullable=True),
         sa.Column("acknowledged_by", sa.String(length=128), nullable=True),
@@ -32,7 +35,7 @@ def upgrade() -> None:
     )
     op.create_table(
         "api_keys",
-        sa.Column("id", sa.Integer(), autoincrement=True, nullable=False),
+        sa.Column("id", INT, autoincrement=True, nullable=False),
         sa.Column("name", sa.String(length=128), nullable=False),
         sa.Column("prefix", sa.String(length=16), nullable=False),
         sa.Column("key_hash", sa.String(length=64), nullable=False),
@@ -44,7 +47,7 @@ def upgrade() -> None:
     )
     op.create_table(
         "map_versions",
-        sa.Column("version", sa.Integer(), autoincrement=False, nullable=False),
+        sa.Column("version", INT, autoincrement=False, nullable=False),
         sa.Column("building", sa.JSON(), nullable=False),
         sa.Column("created_by", sa.String(length=128), nullable=False),
         sa.Column("note", sa.Text(), nullable=False),
@@ -60,11 +63,11 @@ def upgrade() -> None:
         sa.Column("connected", sa.Boolean(), nullable=False),
         sa.Column("status", sa.String(length=16), nullable=False),
         sa.Column("batteries", sa.JSON(), nullable=False),
-        sa.Column("floor", sa.Integer(), nullable=True),
+        sa.Column("floor", INT, nullable=True),
         sa.Column("pose", sa.JSON(), nullable=True),
-        sa.Column("current_job_id", sa.Integer(), nullable=True),
+        sa.Column("current_job_id", INT, nullable=True),
         sa.Column("phase", sa.String(length=32), nullable=True),
-        sa.Column("map_version", sa.Integer(), nullable=True),
+        sa.Column("map_version", INT, nullable=True),
         sa.Column("charger", sa.String(length=64), nullable=True),
         sa.Column("last_seen", sa.DateTime(), nullable=True),
         sa.Column("created_at", sa.DateTime(), nullable=False),
@@ -73,7 +76,7 @@ def upgrade() -> None:
     )
     op.create_table(
         "users",
-        sa.Column("id", sa.Integer(), autoincrement=True, nullable=False),
+        sa.Column("id", INT, autoincrement=True, nullable=False),
         sa.Column("username", sa.String(length=64), nullable=False),
         sa.Column("password_hash", sa.String(length=256), nullable=False),
         sa.Column("role", sa.String(length=16), nullable=False),
@@ -83,20 +86,20 @@ def upgrade() -> None:
     )
     op.create_table(
         "jobs",
-        sa.Column("id", sa.Integer(), autoincrement=True, nullable=False),
+        sa.Column("id", INT, autoincrement=True, nullable=False),
         sa.Column("source", sa.String(length=64), nullable=False),
         sa.Column("destination", sa.String(length=64), nullable=False),
-        sa.Column("source_floor", sa.Integer(), nullable=True),
-        sa.Column("destination_floor", sa.Integer(), nullable=True),
+        sa.Column("source_floor", INT, nullable=True),
+        sa.Column("destination_floor", INT, nullable=True),
         sa.Column("floors", sa.JSON(), nullable=False),
-        sa.Column("priority", sa.Integer(), nullable=False),
+        sa.Column("priority", INT, nullable=False),
         sa.Column("external_ref", sa.String(length=256), nullable=True),
         sa.Column("note", sa.Text(), nullable=False),
         sa.Column("idempotency_key", sa.String(length=256), nullable=True),
         sa.Column("status", sa.String(length=16), nullable=False),
         sa.Column("robot_id", sa.String(length=32), nullable=True),
         sa.Column("phase", sa.String(length=32), nullable=True),
-        sa.Column("map_version", sa.Integer(), nullable=True),
+        sa.Column("map_version", INT, nullable=True),
         sa.Column("reason", sa.String(length=64), nullable=True),
         sa.Column("assign_acked", sa.Boolean(), nullable=False),
         sa.Column("cancel_requested", sa.Boolean(), nullable=False),
@@ -118,10 +121,10 @@ def upgrade() -> None:
 
     op.create_table(
         "job_events",
-        sa.Column("id", sa.Integer(), autoincrement=True, nullable=False),
-        sa.Column("job_id", sa.Integer(), nullable=False),
-        sa.Column("seq", sa.Integer(), nullable=False),
-        sa.Column("robot_event_seq", sa.Integer(), nullable=True),
+        sa.Column("id", INT, autoincrement=True, nullable=False),
+        sa.Column("job_id", INT, nullable=False),
+        sa.Column("seq", INT, nullable=False),
+        sa.Column("robot_event_seq", INT, nullable=True),
         sa.Column("robot_id", sa.String(length=32), nullable=True),
         sa.Column("kind", sa.String(length=32), nullable=False),
         sa.Column("phase", sa.String(length=32), nullable=True),
