@@ -6,6 +6,7 @@ from datetime import datetime
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from backend.schemas import Text
 from backend.states import Role
 
 
@@ -54,7 +55,7 @@ class ApiKey(BaseModel):
 
 
 class ApiKeyCreate(BaseModel):
-    name: str = Field(min_length=1, max_length=128)
+    name: Text = Field(min_length=1, max_length=128)
 
 
 class ApiKeyCreated(BaseModel):

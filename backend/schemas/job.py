@@ -6,6 +6,8 @@ from datetime import datetime
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from backend.schemas import Text
+
 
 class JobCreate(BaseModel):
     model_config = ConfigDict(extra="forbid")
@@ -13,8 +15,8 @@ class JobCreate(BaseModel):
     source: str = Field(min_length=1, description="station id where the robot grasps")
     destination: str = Field(min_length=1, description="station id where the robot places")
     priority: int = Field(0, ge=0, le=10, description="higher runs first")
-    external_ref: str | None = Field(None, max_length=256, description="e.g. a LIMS order id")
-    note: str = Field("", max_length=2000)
+    external_ref: Text | None = Field(None, max_length=256, description="e.g. a LIMS order id")
+    note: Text = Field("", max_length=2000)
 
 
 class JobEvent(BaseModel):

@@ -7,6 +7,8 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from backend.schemas import Text
+
 
 class MapVersionInfo(BaseModel):
     model_config = ConfigDict(from_attributes=True)
@@ -23,7 +25,7 @@ class MapVersion(MapVersionInfo):
 
 class MapSave(BaseModel):
     building: dict[str, Any] = Field(description="a building; its schema is GET /map/schema")
-    note: str = Field("", max_length=2000)
+    note: Text = Field("", max_length=2000)
 
 
 class Problem(BaseModel):

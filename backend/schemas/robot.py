@@ -6,6 +6,7 @@ from datetime import datetime
 
 from pydantic import BaseModel, Field
 
+from backend.schemas import Text
 from robot_agent.protocol import Battery, Pose
 
 
@@ -28,8 +29,10 @@ class Robot(BaseModel):
 
 class RobotCreate(BaseModel):
     id: str = Field(min_length=1, max_length=32, pattern=r"^[A-Za-z0-9_-]+$", examples=["1A"])
-    name: str = ""
-    charger: str | None = Field(None, description="station id of the robot's home charger")
+    name: Text = Field("", max_length=128)
+    charger: Text | None = Field(
+        None, max_length=64, description="station id of the robot's home charger"
+    )
 
 
 class RobotWithToken(BaseModel):

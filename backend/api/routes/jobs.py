@@ -9,6 +9,7 @@ from sqlalchemy.orm import selectinload
 from backend.api.deps import CurrentUser, HubDep, Operator, SessionDep
 from backend.db.models import JobRow
 from backend.fleet.hub import Conflict, JobRejected, NotFound
+from backend.schemas import Text
 from backend.schemas.job import Job, JobCreate
 from backend.states import JobStatus
 
@@ -21,7 +22,7 @@ async def create_job(
     hub: HubDep,
     user: Operator,
     response: Response,
-    idempotency_key: Annotated[str | None, Header(max_length=256)] = None,
+    idempotency_key: Annotated[Text | None, Header(max_length=256)] = None,
 ) -> Job:
     """Queue a job; the same `Idempotency-Key` returns the same job (200), never a second."""
     try:

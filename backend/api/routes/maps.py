@@ -18,6 +18,7 @@ from starlette.concurrency import run_in_threadpool
 from backend.api.deps import CurrentUser, HubDep, MapEditor, SessionDep
 from backend.db.models import MapVersionRow
 from backend.fleet.hub import FleetHub
+from backend.schemas import Text
 from backend.schemas.map import MapSave, MapVersion, MapVersionInfo, Problem
 from maps.io import dump_building_yaml
 from maps.model import Building
@@ -25,7 +26,7 @@ from maps.model import Building
 router = APIRouter(prefix="/map", tags=["map"])
 
 MAX_UPLOAD_BYTES = 5 * 1024 * 1024
-NoteQuery = Annotated[str, Query(max_length=2000, description="why this version was saved")]
+NoteQuery = Annotated[Text, Query(max_length=2000, description="why this version was saved")]
 Change = Callable[[Building], Building]
 
 
