@@ -19,6 +19,21 @@ SAMPLE_MAP = REPO / "maps" / "buildings" / "celisca.yaml"
 ADMIN_PASSWORD = "admin-password-1"
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _cheap_password_hashes() -> Iterator[None]:
+    """argon2 at its production cost takes ~0.5 s a hash on a busy 2-core machine, and a
+    test logs in and creates users several times; in-process servers of tests hash cheaply
+    (hashes stay argon2id, verified from the parameters stored in them)."""
+    from argon2 import PasswordHasher
+
+    from backend import security
+
+    patch = pytest.MonkeyPatch()
+    patch.setattr(security, "_hasher", PasswordHasher(time_cost=1, memory_cost=1024, parallelism=1))
+    yield
+    patch.undo()
+
+
 @pytest.fixture(params=BACKENDS)
 def database_url(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[str]:
     """The URL of a new, empty database: a SQLite file, or a PostgreSQL database."""
