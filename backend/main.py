@@ -42,7 +42,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         to_thread.current_default_thread_limiter().total_tokens = settings.worker_threads
         await asyncio.to_thread(upgrade_head, settings.database_url)
         engine = make_engine(
-            settings.database_url, settings.sqlite_synchronous, settings.worker_threads + 2
+            settings.database_url,
+            settings.sqlite_synchronous,
+            settings.database_pool_size or settings.worker_threads + 2,
+            settings.database_max_overflow,
         )
         sessions = make_session_factory(engine)
         writer_engine = make_engine(settings.database_url, settings.sqlite_synchronous, 1)

@@ -28,6 +28,9 @@ class Settings(BaseSettings):
     # SQLite's PRAGMA synchronous: FULL syncs each commit (no acknowledged job lost on power
     # loss); NORMAL is faster and may lose the last commits (docs/security.md).
     sqlite_synchronous: Literal["FULL", "NORMAL", "EXTRA"] = "FULL"
+    # Connection pool of the server's database (default: one per worker thread, and two).
+    database_pool_size: int | None = Field(None, ge=1)
+    database_max_overflow: int = Field(4, ge=0)
     data_dir: Path = Field(Path("./var"), description="where a generated secret key is kept")
     secret_key: str | None = None
     admin_password: str | None = None

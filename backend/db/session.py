@@ -4,6 +4,10 @@ SQLite runs `synchronous=FULL` by default: in WAL mode, NORMAL does not sync the
 each commit, so a power loss can drop the last acknowledged transactions (a job the API
 answered 201 for, a job event a robot got its `ack` for). FULL syncs every commit; the
 cost is measured by `benchmarks/db_sync.py` (docs/security.md).
+
+Other databases (PostgreSQL) get a connection pool of `pool_size` connections plus up to
+`max_overflow` more under load, each checked before use (a server restart or a firewall
+that dropped an idle connection then costs a reconnect, not a failed request).
 """
 
 from __future__ import annotations
@@ -31,12 +35,17 @@ def _sqlite_pragmas(synchronous: str) -> Callable[[Any, Any], None]:
     return on_connect
 
 
-def make_engine(database_url: str, sqlite_synchronous: str = "FULL", pool_size: int = 5) -> Engine:
+def make_engine(
+    database_url: str,
+    sqlite_synchronous: str = "FULL",
+    pool_size: int = 5,
+    max_overflow: int = 10,
+) -> Engine:
     """An engine for `database_url`; creates the folder of a SQLite file if needed.
 
     `sqlite_synchronous` is SQLite's `PRAGMA synchronous` (FULL, NORMAL, EXTRA or OFF).
-    `pool_size` connections are kept (a few more may open under load); a checkout waits
-    at most 10 s, so a starved pool is an error, never a hang.
+    `pool_size` connections are kept, `max_overflow` more may open under load; a checkout
+    waits at most 10 s, so a starved pool is an error, never a hang.
     """
     if sqlite_synchronous.upper() not in SYNCHRONOUS:
         raise ValueError(f"sqlite_synchronous must be one of {', '.join(SYNCHRONOUS)}")
@@ -44,11 +53,13 @@ def make_engine(database_url: str, sqlite_synchronous: str = "FULL", pool_size: 
     kwargs: dict[str, Any] = {}
     in_memory = url.get_backend_name() == "sqlite" and url.database in (None, "", ":memory:")
     if not in_memory:
-        kwargs.update(pool_size=pool_size, max_overflow=4, pool_timeout=10)
+        kwargs.update(pool_size=pool_size, max_overflow=max_overflow, pool_timeout=10)
     if url.get_backend_name() == "sqlite":
         if not in_memory:
             Path(url.database).parent.mkdir(parents=True, exist_ok=True)
         kwargs["connect_args"] = {"check_same_thread": False, "timeout": 5}
+    else:
+        kwargs["pool_pre_ping"] = True
     engine = create_engine(url, **kwargs)
     if url.get_backend_name() == "sqlite":
         event.listen(engine, "connect", _sqlite_pragmas(sqlite_synchronous.upper()))

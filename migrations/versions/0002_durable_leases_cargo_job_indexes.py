@@ -15,13 +15,16 @@ down_revision: str | None = "0001"
 branch_labels: str | Sequence[str] | None = None
 depends_on: str | Sequence[str] | None = None
 
+# 64-bit integers: BIGINT on PostgreSQL, INTEGER on SQLite (as backend.db.base.BigInt).
+INT = sa.BigInteger().with_variant(sa.Integer(), "sqlite")
+
 
 def upgrade() -> None:
     op.create_table(
         "elevator_leases",
         sa.Column("elevator_id", sa.String(length=64), nullable=False),
         sa.Column("holder", sa.String(length=32), nullable=False),
-        sa.Column("job_id", sa.Integer(), nullable=True),
+        sa.Column("job_id", INT, nullable=True),
         sa.Column("since", sa.DateTime(), nullable=False),
         sa.Column("occupants", sa.JSON(), nullable=False),
         sa.PrimaryKeyConstraint("elevator_id", name=op.f("pk_elevator_leases")),

@@ -12,6 +12,7 @@ from backend.api.params import Id, Offset
 from backend.api.responses import errors
 from backend.db.models import JobRow
 from backend.fleet.hub import Conflict, JobRejected, NotFound
+from backend.schemas import Text
 from backend.schemas.job import Job, JobCreate
 from backend.states import JobStatus
 
@@ -25,7 +26,7 @@ async def create_job(
     user: Operator,
     request: Request,
     response: Response,
-    idempotency_key: Annotated[str | None, Header(max_length=256)] = None,
+    idempotency_key: Annotated[Text | None, Header(max_length=256)] = None,
 ) -> Job:
     """Queue a job; the same `Idempotency-Key` returns the same job (200), never a second.
 

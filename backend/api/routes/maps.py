@@ -19,6 +19,7 @@ from backend.api.params import Id
 from backend.api.responses import errors
 from backend.db.models import MapVersionRow
 from backend.fleet.hub import FleetHub
+from backend.schemas import Text
 from backend.schemas.map import MapSave, MapVersion, MapVersionInfo, Problem
 from maps import safe_load
 from maps import validation as maps_validation
@@ -29,7 +30,7 @@ from maps.model import Building
 router = APIRouter(prefix="/map", tags=["map"])
 
 MAX_UPLOAD_BYTES = Limits.max_file_bytes
-NoteQuery = Annotated[str, Query(max_length=2000, description="why this version was saved")]
+NoteQuery = Annotated[Text, Query(max_length=2000, description="why this version was saved")]
 Change = Callable[[Building], Building]
 
 
