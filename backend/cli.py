@@ -124,17 +124,24 @@ def cmd_serve(args: argparse.Namespace) -> int:
     if args.no_live_view:
         overrides["live_view_enabled"] = False
     settings = Settings(**overrides)
+    app = create_app(settings)
     uvicorn.run(
-        create_app(settings),
+        app,
         host=settings.host,
         port=settings.port,
         log_level=args.log_level,
+        access_log=settings.access_log,
         ws_max_size=4 * 1024 * 1024,
+        # An events frame is rendered once for every subscriber; compressed, it would be
+        # compressed once per subscriber (hundreds of times). Put a compressing proxy in
+        # front of slow links instead (docs/deployment.md).
+        ws_per_message_deflate=False,
         timeout_keep_alive=settings.keep_alive_timeout_s,
         http=guarded_protocol(
             header_timeout_s=settings.header_timeout_s,
             max_per_address=settings.max_connections_per_address,
             max_connections=settings.max_connections,
+            blocked=app.state.offenders.is_blocked,
         ),
     )
     return 0

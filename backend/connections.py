@@ -10,7 +10,9 @@ uvicorn would pick) so that each connection
 - must complete each request head within `header_timeout_s` of connecting, or of the
   previous response: otherwise it is closed (with a 408 if part of a head came);
 - counts against `max_per_address` open connections from its IP address and
-  `max_connections` in all; one over either is answered 503 and closed at once.
+  `max_connections` in all; one over either is answered 503 and closed at once;
+- is refused with 429 at once while its address is blocked for failing to authenticate
+  again and again (`backend.api.throttle.Offenders`).
 A connection upgraded to a websocket leaves both counts (robots and browsers hold one each
 for hours; their handshake and messages are the websocket routes' business). The request
 *body* has its own deadline in `backend.middleware.RequestGuard`.
@@ -19,12 +21,22 @@ for hours; their handshake and messages are the websocket routes' business). The
 from __future__ import annotations
 
 import asyncio
+import contextlib
+import socket
 from collections import Counter
+from collections.abc import Callable
 from typing import Any
+
+WEBSOCKET_SEND_BUFFER = 128 * 1024  # bytes of kernel send buffer per websocket
+BLOCKED_DELAY_S = 1.0  # a blocked address waits this long for its refusal
 
 _REFUSED = (
     b"HTTP/1.1 503 Service Unavailable\r\ncontent-type: application/json\r\n"
     b"connection: close\r\ncontent-length: %d\r\n\r\n%s"
+)
+_BLOCKED = (
+    b"HTTP/1.1 429 Too Many Requests\r\ncontent-type: application/json\r\n"
+    b"retry-after: 30\r\nconnection: close\r\ncontent-length: %d\r\n\r\n%s"
 )
 _TIMED_OUT = (
     b"HTTP/1.1 408 Request Timeout\r\ncontent-type: application/json\r\n"
@@ -57,9 +69,13 @@ def guarded_protocol(
     header_timeout_s: float,
     max_per_address: int,
     max_connections: int,
+    blocked: Callable[[str], bool] = lambda address: False,
     base: type[asyncio.Protocol] | None = None,
 ) -> type[asyncio.Protocol]:
-    """A uvicorn HTTP protocol class with the head deadline and caps (0 = no cap)."""
+    """A uvicorn HTTP protocol class with the head deadline and caps (0 = no cap).
+
+    A connection from an address `blocked` says is refused (429) as soon as it is made.
+    """
     parent: Any = base or base_protocol()
     open_per_address: Counter[str] = Counter()
 
@@ -67,12 +83,24 @@ def guarded_protocol(
         _address: str | None = None
         _head_timer: asyncio.TimerHandle | None = None
         _head_bytes = 0
+        _held = False  # a blocked address's connection, waiting for its refusal
 
         def connection_made(self, transport: asyncio.Transport) -> None:  # type: ignore[override]
             super().connection_made(transport)
             self._address = self.client[0] if self.client else "?"
             open_per_address[self._address] += 1
-            if max_per_address and open_per_address[self._address] > max_per_address:
+            if blocked(self._address):
+                # Answered only after a pause (what it sends meanwhile is dropped): a client
+                # retrying at once in a loop then costs one connection a second, not
+                # thousands.
+                self._held = True
+                self.loop.call_later(
+                    BLOCKED_DELAY_S,
+                    self._refuse,
+                    "too many failed credentials from your address",
+                    _BLOCKED,
+                )
+            elif max_per_address and open_per_address[self._address] > max_per_address:
                 detail = f"more than {max_per_address} connections from your address"
                 self._refuse(detail)
             elif max_connections and len(self.connections) > max_connections:
@@ -85,6 +113,8 @@ def guarded_protocol(
             super().connection_lost(exc)
 
         def data_received(self, data: bytes) -> None:
+            if self._held:
+                return
             self._head_bytes += len(data)
             cycle = self.cycle
             super().data_received(data)
@@ -101,7 +131,18 @@ def guarded_protocol(
 
         def handle_websocket_upgrade(self, *args: Any) -> None:
             self._release()
+            self._small_send_buffer()
             super().handle_websocket_upgrade(*args)
+
+        def _small_send_buffer(self) -> None:
+            """A websocket peer that stops reading should block the server's writes soon:
+            with the kernel's default (megabytes on loopback), hundreds of idle events
+            subscribers would each take megabytes of frames first, all copied for
+            nothing. `WEBSOCKET_SEND_BUFFER` still carries frames at LAN speed."""
+            sock = self.transport.get_extra_info("socket")
+            if sock is not None:
+                with contextlib.suppress(OSError):
+                    sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, WEBSOCKET_SEND_BUFFER)
 
         def _arm_head_timer(self) -> None:
             self._disarm_head_timer()
@@ -121,8 +162,10 @@ def guarded_protocol(
                 self.transport.write(_response(_TIMED_OUT, detail))
             self.transport.close()
 
-        def _refuse(self, detail: str) -> None:
-            self.transport.write(_response(_REFUSED, detail))
+        def _refuse(self, detail: str, template: bytes = _REFUSED) -> None:
+            if self.transport.is_closing():
+                return
+            self.transport.write(_response(template, detail))
             self.transport.close()
 
         def _release(self) -> None:

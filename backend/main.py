@@ -14,7 +14,7 @@ from fastapi.responses import JSONResponse
 from backend.api.principals import Principals
 from backend.api.responses import document_errors
 from backend.api.routes import ROUTERS, api_router
-from backend.api.throttle import LoginThrottle
+from backend.api.throttle import LoginThrottle, Offenders
 from backend.bootstrap import ensure_admin, ensure_map
 from backend.db.migrate import upgrade_head
 from backend.db.session import make_engine, make_session_factory
@@ -24,6 +24,7 @@ from backend.fleet.hub import FleetHub, Overloaded
 from backend.fleet.leases import FifoLeaseScheduler
 from backend.fleet.store import StoreFailed
 from backend.frontend import mount_frontend
+from backend.logs import install_redaction, quiet_connections
 from backend.middleware import RequestGuard, SecurityHeaders
 from backend.settings import Settings
 
@@ -37,6 +38,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        install_redaction()  # after uvicorn set up its loggers
+        if not settings.access_log:
+            quiet_connections()
         # Blocking request work (sync routes, password hashing) runs on this many threads;
         # the pool has a connection for each; the fleet's writer has its own engine.
         to_thread.current_default_thread_limiter().total_tokens = settings.worker_threads
@@ -85,6 +89,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             writer_engine.dispose()
 
     app = FastAPI(
+        # No telemetry leaves a lab (and its per-request checks cost time).
+        telemetry={"tracing": False, "metrics": False, "logs": False},
         title="LabFleet RRC",
         version="1",
         summary="Fleet manager for multifloor lab transport robots",
@@ -92,7 +98,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.settings = settings
     app.state.secret_key = secret_key
-    app.state.login_throttle = LoginThrottle()
+    app.state.offenders = Offenders()
+    app.state.login_throttle = LoginThrottle(offenders=app.state.offenders)
     app.add_exception_handler(Overloaded, _unavailable)
     app.add_exception_handler(StoreFailed, _unavailable)
     app.add_middleware(

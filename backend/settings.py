@@ -56,6 +56,7 @@ class Settings(BaseSettings):
         None, description="where robots put plates of failed jobs (default: the job's source)"
     )
     worker_threads: int = Field(16, ge=2, description="threads for blocking request work")
+    access_log: bool = Field(False, description="a line per request (costs ~10 % under load)")
     live_view_enabled: bool = True
     live_view_host: str = "127.0.0.1"
     live_view_port: int = 8080  # 0 = pick a free port

@@ -60,6 +60,8 @@ async def get_principal(
 ) -> Principal:
     principals: Principals = request.app.state.principals
     principal = await principals.resolve(credentials.credentials if credentials else None)
+    if principal is None and credentials is not None:  # a wrong credential, not a missing one
+        request.app.state.offenders.failed(request.client.host if request.client else None)
     if principal is None:
         raise HTTPException(
             status.HTTP_401_UNAUTHORIZED,

@@ -48,7 +48,9 @@ class LoginThrottle:
         concurrent: int = 2,
         waiting: int = 16,
         clock: Callable[[], float] = time.monotonic,
+        offenders: Offenders | None = None,
     ) -> None:
+        self.offenders = offenders
         self.limits = {"account": per_account, "address": per_address}
         self.window_s = window_s
         self.lockout_s = lockout_s
@@ -70,6 +72,8 @@ class LoginThrottle:
                 )
 
     def failed(self, username: str, address: str) -> None:
+        if self.offenders is not None:
+            self.offenders.failed(address)
         now = self.clock()
         for kind, key in (("account", username), ("address", address)):
             failures = self._failures.setdefault((kind, key), Failures())
@@ -102,3 +106,58 @@ class LoginThrottle:
             for key, f in self._failures.items()
             if f.locked_until > now or (f.times and now - f.times[-1] < self.window_s)
         }
+
+
+class Offenders:
+    """Addresses that keep failing to authenticate are refused at the door for a while.
+
+    Each failed credential (a robot token, an events credential, a password) counts against
+    the client's address; `limit` failures within `window_s` block it for `block_s`, doubled
+    each time it is blocked again (at most `max_block_s`). A blocked address's new
+    connections are closed before any HTTP is parsed (backend.connections), so a flood of
+    bad credentials costs the server almost nothing and the fleet keeps its time.
+    """
+
+    def __init__(
+        self,
+        limit: int = 50,
+        window_s: float = 60.0,
+        block_s: float = 30.0,
+        max_block_s: float = 600.0,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.limit = limit
+        self.window_s = window_s
+        self.block_s = block_s
+        self.max_block_s = max_block_s
+        self.clock = clock
+        self._failures: dict[str, Failures] = {}
+        self._blocked: dict[str, float] = {}  # address -> until
+
+    def failed(self, address: str | None) -> None:
+        if not address:
+            return
+        now = self.clock()
+        failures = self._failures.setdefault(address, Failures())
+        failures.times = [t for t in failures.times if now - t < self.window_s] + [now]
+        if len(failures.times) >= self.limit:
+            block = min(self.block_s * 2**failures.lockouts, self.max_block_s)
+            self._blocked[address] = now + block
+            failures.lockouts += 1
+            failures.times = []
+        if len(self._failures) > 10_000:
+            self._failures = {
+                a: f
+                for a, f in self._failures.items()
+                if f.times and now - f.times[-1] < self.window_s
+            }
+
+    def is_blocked(self, address: str | None) -> bool:
+        """Whether connections from `address` are refused now (a dictionary lookup)."""
+        until = self._blocked.get(address or "")
+        if until is None:
+            return False
+        if until > self.clock():
+            return True
+        del self._blocked[address or ""]
+        return False

@@ -19,6 +19,9 @@ from dataclasses import dataclass
 from typing import Any
 
 Key = tuple[str, Any]  # ("robot", "1A"), ("job", 7), ...
+# Sending a frame costs each subscriber's websocket a write: with many subscribers frames
+# come less often (each then carries more), so fan-out stays a bounded share of the loop.
+PER_SUBSCRIBER_S = 0.0002
 Render = Callable[[], str]  # the event object as JSON, rendered at frame time
 
 
@@ -69,7 +72,7 @@ class EventBus:
 
     async def _run(self) -> None:
         while True:
-            await asyncio.sleep(self.interval_s)
+            await asyncio.sleep(max(self.interval_s, self.subscribers * PER_SUBSCRIBER_S))
             self.flush()
 
     def flush(self) -> None:
@@ -91,6 +94,11 @@ class EventBus:
         """The index of the next frame: a new subscriber starts here after its snapshot."""
         return self._next_index
 
+    def retains(self, position: int) -> bool:
+        """Whether the frames from `position` on are all still here."""
+        first = self._frames[0].index if self._frames else self._next_index
+        return position >= first
+
     async def next_frame(self, position: int) -> tuple[str, int]:
         """The frame text from `position` on (missed frames merged) and the next position.
 
@@ -103,8 +111,7 @@ class EventBus:
             await self._new_frame.wait()
         if self.closed:
             raise EOFError
-        first = self._frames[0].index if self._frames else self._next_index
-        if position < first:
+        if not self.retains(position):
             raise Gap
         missed = [frame for frame in self._frames if frame.index >= position]
         if len(missed) == 1:

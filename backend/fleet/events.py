@@ -15,7 +15,7 @@ from typing import Annotated, Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 from backend.schemas.admin import Alert, Elevator
-from backend.schemas.job import Job
+from backend.schemas.job import JobSummary
 from backend.schemas.robot import Robot
 
 
@@ -31,7 +31,7 @@ class RobotChanged(Event):
 
 class JobChanged(Event):
     type: Literal["job"] = "job"
-    job: Job
+    job: JobSummary
 
 
 class AlertChanged(Event):
@@ -67,7 +67,10 @@ class Snapshot(Event):
 
     type: Literal["snapshot"] = "snapshot"
     robots: list[Robot]
-    jobs: list[Job] = Field(description="open jobs and the 50 that ended last")
+    jobs: list[JobSummary] = Field(
+        description="jobs on robots, the first 100 waiting, and the 50 that ended last"
+    )
+    queued_total: int = Field(description="jobs waiting in all (GET /jobs lists every one)")
     alerts: list[Alert] = Field(description="unacknowledged alerts")
     elevators: list[Elevator]
     map_version: int | None

@@ -88,6 +88,8 @@ class CurrentMap:
 
 
 TOKEN_RELOAD_S = 1.0  # unknown robot tokens reload the tokens at most this often
+SNAPSHOT_REUSE_S = 1.0  # a snapshot serves the subscribers connecting this long
+SNAPSHOT_QUEUED = 100  # waiting jobs in a snapshot (front of the queue)
 Command = tuple[Callable[..., Any], tuple[Any, ...], asyncio.Future[Any] | None]
 _APPLY_STATES: Command = (lambda: None, (), None)
 
@@ -122,7 +124,7 @@ class FleetHub:
         self._dispatch_due = False
         self._last_dispatch = 0.0
         self._last_flush = 0.0
-        self._snapshot: tuple[int, str] | None = None
+        self._snapshot: tuple[float, int, str] | None = None  # when, position, JSON
         self._token_reload: tuple[float, asyncio.Future[None]] | None = None
         self._returning: dict[str, int] = {}  # robot -> job whose plate it was told to return
         self.jobs.on_change = self._job_changed
@@ -302,23 +304,34 @@ class FleetHub:
         return job.view() if job else None
 
     def snapshot_text(self) -> tuple[str, int]:
-        """The current snapshot as JSON and the bus position it is current for.
+        """A snapshot as JSON and the bus position it is current for.
 
-        Rendered once per bus frame, whatever the number of subscribers asking.
+        A subscriber sends it, then every frame from that position on, so a snapshot up to
+        `SNAPSHOT_REUSE_S` old serves every subscriber that connects meanwhile: hundreds
+        connecting at once cost one rendering. It holds the jobs on robots, the first
+        `SNAPSHOT_QUEUED` waiting ones and the last 50 that ended (the rest: GET /jobs).
         """
+        now = time.monotonic()
+        if (
+            self._snapshot is not None
+            and now - self._snapshot[0] < SNAPSHOT_REUSE_S
+            and self.bus.retains(self._snapshot[1])
+        ):
+            return self._snapshot[2], self._snapshot[1]
         self.bus.flush()  # changes recorded so far belong to the snapshot
-        position = self.bus.position
-        if self._snapshot is None or self._snapshot[0] != position:
-            open_jobs = sorted(self.jobs, key=lambda j: j.id)
-            snapshot = Snapshot(
-                robots=self.robot_views(),
-                jobs=[j.view() for j in [*open_jobs, *self.jobs.recent_ended(50)]],
-                alerts=[a.view() for a in sorted(self.alerts.active.values(), key=lambda a: a.id)],
-                elevators=self.elevator_views(),
-                map_version=self.map.version if self.map else None,
-            )
-            self._snapshot = (position, snapshot.model_dump_json())
-        return self._snapshot[1], position
+        jobs = sorted(
+            [*self.jobs.on_robots(), *self.jobs.queued(SNAPSHOT_QUEUED)], key=lambda j: j.id
+        )
+        snapshot = Snapshot(
+            robots=self.robot_views(),
+            jobs=[j.summary() for j in [*jobs, *self.jobs.recent_ended(50)]],
+            queued_total=self.jobs.queued_count(),
+            alerts=[a.view() for a in sorted(self.alerts.active.values(), key=lambda a: a.id)],
+            elevators=self.elevator_views(),
+            map_version=self.map.version if self.map else None,
+        )
+        self._snapshot = (now, self.bus.position, snapshot.model_dump_json())
+        return self._snapshot[2], self._snapshot[1]
 
     # ------------------------------------------------------------ publishing
 
@@ -330,7 +343,7 @@ class FleetHub:
 
     def _job_changed(self, job: JobRecord) -> None:
         self.bus.changed(
-            ("job", job.id), lambda: '{"type":"job","job":' + job.view().model_dump_json() + "}"
+            ("job", job.id), lambda: '{"type":"job","job":' + job.summary().model_dump_json() + "}"
         )
         if job.robot_id:
             robot = self.robots.live.get(job.robot_id)

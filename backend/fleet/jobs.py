@@ -22,7 +22,7 @@ from sqlalchemy.orm import Session, selectinload
 from backend.db.models import JobEventRow, JobRow
 from backend.fleet.dispatcher import WaitingJob
 from backend.fleet.store import Store
-from backend.schemas.job import Job
+from backend.schemas.job import Job, JobSummary
 from backend.states import ACTIVE_ON_ROBOT, JobStatus
 
 JOBS = JobRow.__table__
@@ -121,8 +121,15 @@ class JobRecord:
         values["status"] = self.status.value
         return {"id": self.id, **values}
 
+    @property
+    def last_event(self) -> JobEventRecord | None:
+        return self.events[-1] if self.events else None
+
     def view(self) -> Job:
         return Job.model_validate(self, from_attributes=True)
+
+    def summary(self) -> JobSummary:
+        return JobSummary.model_validate(self, from_attributes=True)
 
     @classmethod
     def from_row(cls, row: JobRow) -> JobRecord:
@@ -246,10 +253,17 @@ class JobBook:
         job_id = self._by_robot.get(robot_id)
         return self.open.get(job_id) if job_id is not None else None
 
+    def on_robots(self) -> list[JobRecord]:
+        """The jobs assigned to or running on a robot."""
+        return [self.open[job_id] for job_id in self._by_robot.values()]
+
+    def queued(self, limit: int) -> list[JobRecord]:
+        """The first `limit` queued jobs in dispatch order."""
+        return [self.open[job_id] for _, job_id in itertools.islice(self._queue, limit)]
+
     def waiting(self, limit: int) -> list[WaitingJob]:
         """The first `limit` queued jobs in dispatch order."""
-        jobs = (self.open[job_id] for _, job_id in itertools.islice(self._queue, limit))
-        return [WaitingJob(job.id, job.priority, job.created_at) for job in jobs]
+        return [WaitingJob(job.id, job.priority, job.created_at) for job in self.queued(limit)]
 
     def queued_count(self) -> int:
         return len(self._queue)

@@ -35,7 +35,10 @@ class JobEvent(BaseModel):
     ts: datetime
 
 
-class Job(BaseModel):
+class JobSummary(BaseModel):
+    """A job without its history: what the events stream carries (its newest entry is
+    `last_event`; GET /jobs/{id} has the whole history)."""
+
     model_config = ConfigDict(
         from_attributes=True, json_schema_serialization_defaults_required=True
     )
@@ -58,4 +61,10 @@ class Job(BaseModel):
     created_at: datetime
     updated_at: datetime
     created_by: str = ""
+    last_event: JobEvent | None = None
+
+
+class Job(JobSummary):
+    """A job with its whole history."""
+
     events: list[JobEvent] = Field(default_factory=list)

@@ -3,14 +3,14 @@
 
 import { useEffect, useState } from "preact/hooks";
 import { eventsUrl, getSession, onSessionChange } from "./api.ts";
-import type { Alert, ElevatorState, EventFrame, FleetEvent, Job, Robot } from "./types.ts";
+import type { Alert, ElevatorState, EventFrame, FleetEvent, Job, JobSummary, Robot } from "./types.ts";
 
 export type Connection = "connecting" | "open" | "closed";
 
 export interface LiveState {
   connection: Connection;
   robots: Record<string, Robot>;
-  jobs: Record<number, Job>;
+  jobs: Record<number, JobSummary>;
   alerts: Record<number, Alert>;
   elevators: Record<string, ElevatorState>;
   mapVersion: number | null;

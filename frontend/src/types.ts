@@ -9,6 +9,8 @@ export type Pose = Schemas["Pose"];
 export type Robot = Schemas["Robot"];
 export type JobEvent = Schemas["JobEvent"];
 export type Job = Schemas["Job"];
+/** A job as the events stream carries it: without its history (GET /jobs/{id} has it). */
+export type JobSummary = Schemas["JobSummary"];
 export type Alert = Schemas["Alert"];
 export type ElevatorState = Schemas["Elevator"];
 /** A frame of the events websocket: the snapshot, or a batch of changes. */

@@ -43,6 +43,22 @@ def connect(stack: Stack, source: str) -> socket.socket:
     return socket.create_connection(address, timeout=5, source_address=(source, 0))
 
 
+def read_response(sock: socket.socket) -> bytes:
+    """One whole HTTP response (head and Content-Length body), however it is split."""
+    data = b""
+    while b"\r\n\r\n" not in data:
+        data += sock.recv(4096)
+    head, _, body = data.partition(b"\r\n\r\n")
+    length = next(
+        int(line.split(b":", 1)[1])
+        for line in head.split(b"\r\n")
+        if line.lower().startswith(b"content-length:")
+    )
+    while len(body) < length:
+        body += sock.recv(4096)
+    return data
+
+
 def wait_closed(sockets: list[socket.socket], timeout: float) -> tuple[float, list[bytes]]:
     """Read every socket until the server closes it; seconds taken and what each got."""
     received = {s.fileno(): b"" for s in sockets}
@@ -94,7 +110,7 @@ def test_a_thousand_half_open_connections_are_closed_after_the_head_timeout(
 def test_a_head_trickled_byte_by_byte_is_cut_at_the_deadline(server: Stack) -> None:
     sock = connect(server, "127.0.0.30")
     sock.sendall(b"GET /api/v1/health HTTP/1.1\r\nHost: rrc\r\n\r\n")  # one good request
-    assert sock.recv(4096).startswith(b"HTTP/1.1 200 ")
+    assert read_response(sock).startswith(b"HTTP/1.1 200 ")
     start = time.monotonic()
     sock.settimeout(0.3)
     answer = b""

@@ -46,6 +46,7 @@ async def login(
         throttle.check(credentials.username, address)
         user = await throttle.run_check(lambda: _check_password(request, credentials))
     except TooManyLogins as exc:
+        request.app.state.offenders.failed(address)  # guessing on: soon refused at the door
         raise HTTPException(
             status.HTTP_429_TOO_MANY_REQUESTS,
             exc.why,

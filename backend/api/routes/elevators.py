@@ -3,6 +3,7 @@
 from fastapi import APIRouter, HTTPException, status
 
 from backend.api.deps import Admin, CurrentUser, HubDep
+from backend.api.responses import errors
 from backend.fleet.hub import Conflict, NotFound
 from backend.schemas.admin import Elevator
 
@@ -14,7 +15,7 @@ async def list_elevators(hub: HubDep, _: CurrentUser) -> list[Elevator]:
     return hub.elevator_views()
 
 
-@router.post("/{elevator_id}/release", response_model=Elevator)
+@router.post("/{elevator_id}/release", response_model=Elevator, responses=errors(404, 409))
 async def release_lease(elevator_id: str, hub: HubDep, admin: Admin) -> Elevator:
     """End the lease of a car whose holder cannot (its robot is dead or was carried out).
 

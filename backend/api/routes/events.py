@@ -38,12 +38,15 @@ async def events(websocket: WebSocket) -> None:
     principal = await app.state.principals.resolve(websocket_credential(websocket))
     await websocket.accept()
     if principal is None:
+        websocket.app.state.offenders.failed(websocket.client.host if websocket.client else None)
         await websocket.close(CLOSE_UNAUTHORIZED, "missing or invalid credential")
         return
     sender = asyncio.create_task(_send_frames(websocket, hub))
+    hub.bus.subscribers += 1
     try:
         await _until_closed(websocket)
     finally:
+        hub.bus.subscribers -= 1
         sender.cancel()
         with contextlib.suppress(asyncio.CancelledError, Exception):
             await sender

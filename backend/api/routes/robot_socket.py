@@ -50,6 +50,7 @@ async def robot_socket(websocket: WebSocket) -> None:
     robot_id = await hub.authenticate_robot(token)
     await websocket.accept()
     if robot_id is None:
+        websocket.app.state.offenders.failed(websocket.client.host if websocket.client else None)
         await websocket.close(CLOSE_UNAUTHORIZED, "missing or invalid robot token")
         return
     try:

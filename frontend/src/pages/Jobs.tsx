@@ -4,7 +4,7 @@
 import { useCallback, useEffect, useMemo, useState } from "preact/hooks";
 import { api, can, errorMessage, type Session } from "../api.ts";
 import { mergeJobs, useLive } from "../live.ts";
-import { ACTIVE_JOB_STATUSES, JOB_STATUSES, type Job, type Station } from "../types.ts";
+import { ACTIVE_JOB_STATUSES, JOB_STATUSES, type Job, type JobSummary, type Station } from "../types.ts";
 import { ConfirmButton } from "../confirm.tsx";
 import { EmptyRow } from "../fields.tsx";
 import { floorLabel, focusLater, formatTime, useApi, useEscape, useMap } from "../util.ts";
@@ -117,12 +117,12 @@ function stationName(index: StationIndex, id: string): string {
 }
 
 /** The floors a job's route crosses, in order: source floor → destination floor. */
-export function jobFloors(j: Job): number[] {
+export function jobFloors(j: JobSummary): number[] {
   if (j.floors?.length) return j.floors;
   return [...new Set([j.source_floor, j.destination_floor].filter((f): f is number => typeof f === "number"))];
 }
 
-function routeFloors(j: Job, floorName: (n: number) => string): string {
+function routeFloors(j: JobSummary, floorName: (n: number) => string): string {
   const floors = jobFloors(j);
   if (!floors.length) return "—";
   return floors.map(floorName).join(" → ") + (floors.length > 1 ? " (elevator)" : "");
