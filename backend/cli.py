@@ -142,7 +142,10 @@ def cmd_serve(args: argparse.Namespace) -> int:
             max_per_address=settings.max_connections_per_address,
             max_connections=settings.max_connections,
             blocked=app.state.offenders.is_blocked,
+            trusted=frozenset(settings.trusted_proxies),
         ),
+        proxy_headers=True,
+        forwarded_allow_ips=settings.trusted_proxies,
     )
     return 0
 

@@ -70,11 +70,13 @@ def guarded_protocol(
     max_per_address: int,
     max_connections: int,
     blocked: Callable[[str], bool] = lambda address: False,
+    trusted: frozenset[str] = frozenset(),
     base: type[asyncio.Protocol] | None = None,
 ) -> type[asyncio.Protocol]:
     """A uvicorn HTTP protocol class with the head deadline and caps (0 = no cap).
 
     A connection from an address `blocked` says is refused (429) as soon as it is made.
+    `trusted` proxies (which speak for many clients) have no per-address cap.
     """
     parent: Any = base or base_protocol()
     open_per_address: Counter[str] = Counter()
@@ -100,7 +102,11 @@ def guarded_protocol(
                     "too many failed credentials from your address",
                     _BLOCKED,
                 )
-            elif max_per_address and open_per_address[self._address] > max_per_address:
+            elif (
+                max_per_address
+                and open_per_address[self._address] > max_per_address
+                and self._address not in trusted
+            ):
                 detail = f"more than {max_per_address} connections from your address"
                 self._refuse(detail)
             elif max_connections and len(self.connections) > max_connections:

@@ -98,7 +98,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.settings = settings
     app.state.secret_key = secret_key
-    app.state.offenders = Offenders()
+    app.state.offenders = Offenders(trusted=frozenset(settings.trusted_proxies))
     app.state.login_throttle = LoginThrottle(offenders=app.state.offenders)
     app.add_exception_handler(Overloaded, _unavailable)
     app.add_exception_handler(StoreFailed, _unavailable)

@@ -67,6 +67,11 @@ class Settings(BaseSettings):
     keep_alive_timeout_s: float = Field(5.0, gt=0, description="idle between two requests")
     max_connections_per_address: int = Field(64, ge=0, description="HTTP, per IP; 0 = any")
     max_connections: int = Field(2000, ge=0, description="HTTP in all; 0 = any")
+    trusted_proxies: list[str] = Field(
+        ["127.0.0.1", "::1"],
+        description="proxies speaking for many clients: their X-Forwarded-For is believed and "
+        "they are never capped per address or refused at the door",
+    )
     max_body_bytes: int = Field(6 * 1024 * 1024, gt=0, description="413 above")
     max_json_depth: int = Field(64, gt=0, description="nesting of a JSON body; 422 above")
     # Reading an uploaded map file or sheet (maps.limits; the other caps: LABFLEET_MAP_MAX_*).

@@ -115,7 +115,9 @@ class Offenders:
     the client's address; `limit` failures within `window_s` block it for `block_s`, doubled
     each time it is blocked again (at most `max_block_s`). A blocked address's new
     connections are closed before any HTTP is parsed (backend.connections), so a flood of
-    bad credentials costs the server almost nothing and the fleet keeps its time.
+    bad credentials costs the server almost nothing and the fleet keeps its time. A
+    `trusted` proxy is never blocked at the door: it speaks for many clients, whose
+    failures count against their forwarded addresses.
     """
 
     def __init__(
@@ -124,9 +126,11 @@ class Offenders:
         window_s: float = 60.0,
         block_s: float = 30.0,
         max_block_s: float = 600.0,
+        trusted: frozenset[str] = frozenset(),
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self.limit = limit
+        self.trusted = trusted
         self.window_s = window_s
         self.block_s = block_s
         self.max_block_s = max_block_s
@@ -155,7 +159,7 @@ class Offenders:
     def is_blocked(self, address: str | None) -> bool:
         """Whether connections from `address` are refused now (a dictionary lookup)."""
         until = self._blocked.get(address or "")
-        if until is None:
+        if until is None or address in self.trusted:
             return False
         if until > self.clock():
             return True

@@ -8,7 +8,7 @@ import pytest
 
 from backend.api import throttle as throttle_module
 from backend.api.routes import auth
-from backend.api.throttle import LoginThrottle, TooManyLogins
+from backend.api.throttle import LoginThrottle, Offenders, TooManyLogins
 from tests.conftest import ADMIN_PASSWORD
 
 WRONG = {"username": "admin", "password": "not the password"}
@@ -87,3 +87,36 @@ def test_checks_beyond_the_waiting_limit_are_refused_at_once(monkeypatch) -> Non
         return len(results), throttle._waiting
 
     assert asyncio.run(scenario()) == (2, 0)
+
+
+def test_an_address_failing_again_and_again_is_blocked_for_longer_each_time() -> None:
+    now = [0.0]
+    offenders = Offenders(limit=3, window_s=60, block_s=30, clock=lambda: now[0])
+    for _ in range(2):
+        offenders.failed("10.0.0.7")
+    assert not offenders.is_blocked("10.0.0.7")
+    offenders.failed("10.0.0.7")
+    assert offenders.is_blocked("10.0.0.7") and not offenders.is_blocked("10.0.0.8")
+    now[0] = 31.0
+    assert not offenders.is_blocked("10.0.0.7")  # the block is over
+    for _ in range(3):
+        offenders.failed("10.0.0.7")
+    now[0] = 31.0 + 59.0
+    assert offenders.is_blocked("10.0.0.7")  # doubled: 60 s
+
+
+def test_failures_spread_beyond_the_window_never_block() -> None:
+    now = [0.0]
+    offenders = Offenders(limit=3, window_s=10, clock=lambda: now[0])
+    for _ in range(10):
+        offenders.failed("10.0.0.7")
+        now[0] += 6.0
+    assert not offenders.is_blocked("10.0.0.7")
+
+
+def test_a_trusted_proxy_is_never_blocked() -> None:
+    offenders = Offenders(limit=2, trusted=frozenset({"127.0.0.1"}))
+    for address in ("127.0.0.1", "10.0.0.7"):
+        for _ in range(2):
+            offenders.failed(address)
+    assert not offenders.is_blocked("127.0.0.1") and offenders.is_blocked("10.0.0.7")

@@ -18,6 +18,14 @@ def labfleet_db(stack: Stack, *argv: str) -> subprocess.CompletedProcess[str]:
     )
 
 
+def all_job_ids(stack: Stack) -> set[int]:
+    """Every job's id, page by page through GET /jobs."""
+    ids: set[int] = set()
+    while page := stack.api("GET", f"/jobs?limit=1000&offset={len(ids)}"):
+        ids |= {j["id"] for j in page}
+    return ids
+
+
 def test_backup_during_load_then_restore_keeps_every_acknowledged_job(tmp_path: Path) -> None:
     backup_file = tmp_path / "labfleet-backup.db"
     acked: list[tuple[float, int]] = []  # (time the 201 came, job id)
@@ -58,7 +66,7 @@ def test_backup_during_load_then_restore_keeps_every_acknowledged_job(tmp_path: 
         result = labfleet_db(restored, "restore", str(backup_file))
         assert result.returncode == 0, result.stderr
         restored.start_server()
-        jobs = {j["id"] for j in restored.api("GET", "/jobs?limit=1000")}
+        jobs = all_job_ids(restored)
         assert set(before) <= jobs  # every job acknowledged before the backup began
         assert jobs <= {job_id for _, job_id in acked}
         assert restored.api("GET", f"/jobs/{before[-1]}")["status"] == "queued"

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pytest
 
+from backend.api.throttle import Offenders
 from labfleet_cli.stack import Stack
 from tests.integration.probes import HealthProbe
 
@@ -170,3 +171,22 @@ def test_a_declared_body_over_the_cap_is_413_before_it_is_sent(server: Stack) ->
     )
     _, (answer,) = wait_closed([sock], timeout=5)
     assert answer.startswith(b"HTTP/1.1 413 ")
+
+
+def test_an_address_guessing_credentials_is_refused_at_the_door(server: Stack) -> None:
+    guess = b"GET /api/v1/robots HTTP/1.1\r\nHost: rrc\r\nAuthorization: Bearer guess\r\n\r\n"
+    sock = connect(server, "127.0.0.60")
+    for _ in range(Offenders().limit):  # one keep-alive connection, guess after guess
+        sock.sendall(guess)
+        assert read_response(sock).startswith(b"HTTP/1.1 401 ")
+    sock.close()
+    refused = connect(server, "127.0.0.60")
+    refused.sendall(guess)
+    _, (answer,) = wait_closed([refused], timeout=5)
+    assert answer.startswith(b"HTTP/1.1 429 ")
+    assert b"too many failed credentials from your address" in answer
+    other = connect(server, "127.0.0.61")  # only that address
+    other.sendall(guess)
+    assert read_response(other).startswith(b"HTTP/1.1 401 ")
+    other.close()
+    assert server.api("GET", "/health", auth=False)["status"] == "ok"
