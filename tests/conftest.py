@@ -7,6 +7,7 @@ PostgreSQL server is found and when its variants are skipped.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -30,6 +31,21 @@ def _cheap_password_hashes() -> Iterator[None]:
 
     patch = pytest.MonkeyPatch()
     patch.setattr(security, "_hasher", PasswordHasher(time_cost=1, memory_cost=1024, parallelism=1))
+    yield
+    patch.undo()
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _first_start_map_read_once() -> Iterator[None]:
+    """Reading the first-start map starts a limited worker interpreter (~0.8 s on this
+    machine); the in-process servers of tests all start on the same sample file, so it is
+    read once a session. Servers started as processes (tests/integration) read it as in
+    production."""
+    from backend import bootstrap
+
+    read = functools.cache(bootstrap.load_map_file)
+    patch = pytest.MonkeyPatch()
+    patch.setattr(bootstrap, "load_map_file", lambda path, limits=None: read(path, limits))
     yield
     patch.undo()
 
