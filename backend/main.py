@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
@@ -18,6 +19,7 @@ from backend.api.throttle import LoginThrottle, Offenders
 from backend.bootstrap import ensure_admin, ensure_map
 from backend.db.migrate import upgrade_head
 from backend.db.session import make_engine, make_session_factory
+from backend.failover import Leadership, StandbyGate
 from backend.fleet.bus import EventBus
 from backend.fleet.dispatcher import HighestBatteryDispatcher
 from backend.fleet.hub import FleetHub, Overloaded
@@ -44,49 +46,16 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         # Blocking request work (sync routes, password hashing) runs on this many threads;
         # the pool has a connection for each; the fleet's writer has its own engine.
         to_thread.current_default_thread_limiter().total_tokens = settings.worker_threads
-        await asyncio.to_thread(upgrade_head, settings.database_url)
-        engine = make_engine(
-            settings.database_url,
-            settings.sqlite_synchronous,
-            settings.database_pool_size or settings.worker_threads + 2,
-            settings.database_max_overflow,
-        )
-        sessions = make_session_factory(engine)
-        writer_engine = make_engine(settings.database_url, settings.sqlite_synchronous, 1)
-        await asyncio.to_thread(ensure_admin, sessions, settings)
-        await asyncio.to_thread(ensure_map, sessions, settings)
-        bus = EventBus(settings.events_interval_s)
-        hub = FleetHub(
-            settings,
-            sessions,
-            bus,
-            HighestBatteryDispatcher(settings.min_battery_percent),
-            FifoLeaseScheduler(),
-            writer=writer_engine,
-        )
-        app.state.sessions = sessions
-        app.state.principals = Principals(sessions, secret_key)
-        app.state.bus = bus
-        app.state.hub = hub
-        await hub.start()
-        live_view = None
-        if settings.live_view_enabled:
-            from backend.live_view import LiveView
-
-            live_view = LiveView(
-                hub, settings.live_view_host, settings.live_view_port, settings.live_view_rate_hz
-            )
-            await live_view.start()
-        app.state.live_view = live_view
+        fleet = contextlib.AsyncExitStack()
+        leadership: Leadership = app.state.leadership
         try:
+            # Active: the fleet runs before the port opens. Standby: it starts on a takeover.
+            await leadership.start(lambda: _start_fleet(app, settings, fleet))
             yield
         finally:
-            if live_view is not None:
-                await live_view.stop()
-            await hub.stop()
-            await bus.close()
-            engine.dispose()
-            writer_engine.dispose()
+            await leadership.stop()
+            await fleet.aclose()  # while this server still holds the lock
+            await leadership.release()
 
     app = FastAPI(
         # No telemetry leaves a lab (and its per-request checks cost time).
@@ -98,6 +67,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.settings = settings
     app.state.secret_key = secret_key
+    app.state.leadership = Leadership(
+        settings.database_url, settings.failover_poll_s, settings.failover_check_s
+    )
     app.state.offenders = Offenders()
     app.state.login_throttle = LoginThrottle(offenders=app.state.offenders)
     app.add_exception_handler(Overloaded, _unavailable)
@@ -108,6 +80,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         body_timeout_s=settings.body_timeout_s,
         max_json_depth=settings.max_json_depth,
     )
+    app.add_middleware(StandbyGate, leadership=app.state.leadership)  # before any body
     app.add_middleware(SecurityHeaders)  # outermost: also on the guard's 408/413/422
     app.include_router(api_router)
     document_errors(app, ROUTERS, api_router.prefix)
@@ -118,6 +91,50 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     if not mount_frontend(app, settings.frontend_dir):
         log.info("no built frontend at %s; serving the API only", settings.frontend_dir)
     return app
+
+
+async def _start_fleet(app: FastAPI, settings: Settings, fleet: contextlib.AsyncExitStack) -> None:
+    """Migrate, bootstrap, load the fleet from the database and run it (and the live view);
+    what stops them again goes on `fleet`."""
+    await asyncio.to_thread(upgrade_head, settings.database_url)
+    engine = make_engine(
+        settings.database_url,
+        settings.sqlite_synchronous,
+        settings.database_pool_size or settings.worker_threads + 2,
+        settings.database_max_overflow,
+    )
+    fleet.callback(engine.dispose)
+    sessions = make_session_factory(engine)
+    writer_engine = make_engine(settings.database_url, settings.sqlite_synchronous, 1)
+    fleet.callback(writer_engine.dispose)
+    await asyncio.to_thread(ensure_admin, sessions, settings)
+    await asyncio.to_thread(ensure_map, sessions, settings)
+    bus = EventBus(settings.events_interval_s)
+    fleet.push_async_callback(bus.close)
+    hub = FleetHub(
+        settings,
+        sessions,
+        bus,
+        HighestBatteryDispatcher(settings.min_battery_percent),
+        FifoLeaseScheduler(),
+        writer=writer_engine,
+    )
+    app.state.sessions = sessions
+    app.state.principals = Principals(sessions, app.state.secret_key)
+    app.state.bus = bus
+    app.state.hub = hub
+    await hub.start()
+    fleet.push_async_callback(hub.stop)
+    app.state.live_view = None
+    if settings.live_view_enabled:
+        from backend.live_view import LiveView
+
+        live_view = LiveView(
+            hub, settings.live_view_host, settings.live_view_port, settings.live_view_rate_hz
+        )
+        await live_view.start()
+        fleet.push_async_callback(live_view.stop)
+        app.state.live_view = live_view
 
 
 async def _unavailable(request: Request, exc: Exception) -> JSONResponse:

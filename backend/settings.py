@@ -31,6 +31,11 @@ class Settings(BaseSettings):
     # Connection pool of the server's database (default: one per worker thread, and two).
     database_pool_size: int | None = Field(None, ge=1)
     database_max_overflow: int = Field(4, ge=0)
+    # Failover (backend/failover.py): servers on one PostgreSQL database, one active.
+    failover_poll_s: float = Field(1.0, gt=0, description="a standby asks for the lock this often")
+    failover_check_s: float = Field(
+        1.0, gt=0, description="the active confirms its lock this often (exits if it cannot)"
+    )
     data_dir: Path = Field(Path("./var"), description="where a generated secret key is kept")
     secret_key: str | None = None
     admin_password: str | None = None

@@ -66,6 +66,8 @@ def server_settings(tmp_path: Path, database_url: str):
         dispatch_interval_s=0.2,
         robot_disconnect_timeout_s=30.0,
         min_battery_percent=20.0,
+        # On PostgreSQL a server waits 2.5 lock checks after taking the lock (failover).
+        failover_check_s=0.05,
     )
 
 

@@ -1,10 +1,11 @@
-"""Liveness: no credential needed."""
+"""Liveness: no credential needed. A standby server answers 503 (backend/failover.py)."""
 
 from importlib.metadata import PackageNotFoundError, version
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Request, Response
 
-from backend.api.deps import HubDep
+from backend.failover import STANDBY_DETAIL
+from backend.fleet.hub import FleetHub
 
 router = APIRouter(prefix="/health", tags=["health"])
 
@@ -14,9 +15,22 @@ except PackageNotFoundError:  # pragma: no cover
     VERSION = "0"
 
 
-@router.get("")
-async def health(hub: HubDep) -> dict[str, object]:
+@router.get(
+    "",
+    responses={
+        503: {
+            "description": "A standby server (failover on PostgreSQL): `status` is `standby`; "
+            "the active server is another one"
+        }
+    },
+)
+async def health(request: Request, response: Response) -> dict[str, object]:
     """Answered on the event loop without the database: if this is slow, the loop is."""
+    if not request.app.state.leadership.active:
+        response.status_code = 503
+        response.headers["Retry-After"] = "1"
+        return {"status": "standby", "version": VERSION, "detail": STANDBY_DETAIL}
+    hub: FleetHub = request.app.state.hub
     return {
         "status": "ok",
         "version": VERSION,
