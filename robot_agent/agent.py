@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import itertools
 import logging
 import math
 import random
@@ -60,6 +61,7 @@ class RobotAgent:
         self.done_jobs: set[int] = set()
         self.batteries: list[p.Battery] = []
         self.connected = asyncio.Event()
+        self.welcomed = False  # the RRC welcomed this session (an active server)
         self.leases = Leases(self.send, self.next_seq, self.connected)
         self.elevator = ElevatorHandler(self.leases)
         self.cars = CarWatch()
@@ -123,29 +125,38 @@ class RobotAgent:
                 delay = min(delay * 2, self.settings.reconnect_max_s)
 
     async def _connection_loop(self) -> None:
+        """Keep a session with the RRC: its servers in turn (failover), each attempt after a
+        jittered backoff that doubles after every round of them that failed."""
         delay = 0.2
         headers = {"Authorization": f"Bearer {self.settings.token}"}
-        while True:
+        urls = self.settings.server_urls
+        tried = 0  # servers tried since the last session was up
+        for url in itertools.cycle(urls):
+            self.welcomed = False
             try:
                 async with connect(
-                    self.settings.server_url,
+                    url,
                     additional_headers=headers,
                     max_size=p.MAX_MESSAGE_BYTES,
                     open_timeout=5,
                 ) as ws:
-                    delay = 0.2
                     await self._session(ws)
             except (OSError, ConnectionClosed, InvalidHandshake, TimeoutError) as exc:
                 if isinstance(exc, InvalidStatus) and exc.response.status_code in (401, 403):
-                    log.error("the RRC refused this robot's token (%s)", exc)
+                    log.error("the RRC at %s refused this robot's token (%s)", url, exc)
                 else:
-                    log.info("RRC connection lost or refused: %s", exc)
+                    # A standby closes with 1013 (try again later): the next server is active.
+                    log.info("RRC connection to %s lost or refused: %s", url, exc)
             finally:
                 self.ws = None
                 self.connected.clear()
-            # Jittered exponential backoff, so a restarted server is not hit by all at once.
+            if self.welcomed:  # a session was up: back off from the start again
+                delay, tried = 0.2, 0
+            tried += 1
+            # Jittered, so a restarted server is not hit by all robots at once.
             await asyncio.sleep(delay * (0.5 + random.random()))
-            delay = min(delay * 2, self.settings.reconnect_max_s)
+            if tried % len(urls) == 0:
+                delay = min(delay * 2, self.settings.reconnect_max_s)
 
     async def _session(self, ws: ClientConnection) -> None:
         # What the robot carries and where it stands, asked before anything is sent: the
@@ -295,6 +306,7 @@ class RobotAgent:
     # ------------------------------------------------------------- messages
 
     async def _on_welcome(self, message: p.Welcome) -> None:
+        self.welcomed = True
         log.info("connected to the RRC as %s", message.robot_id)
 
     async def _on_map(self, message: p.MapUpdate) -> None:

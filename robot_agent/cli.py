@@ -4,13 +4,22 @@ from __future__ import annotations
 
 import argparse
 
+from pydantic import ValidationError
+
 from robot_agent.settings import AgentSettings
 
 
 def add_agent_commands(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("agent", help="run the robot agent for one robot")
     parser.add_argument("--robot-id", help="robot id, e.g. 1A")
-    parser.add_argument("--server", help="RRC robot websocket URL")
+    parser.add_argument(
+        "--server",
+        action="append",
+        default=[],
+        metavar="URL",
+        help="RRC robot websocket URL; with failover every server's (repeatable or "
+        "comma-separated, tried in turn)",
+    )
     parser.add_argument("--token", help="this robot's token (or LABFLEET_AGENT_TOKEN)")
     parser.add_argument("--rmc", help="host:port of the robot's RMC (or the simulator)")
     parser.add_argument("--charger", help="home charger station id")
@@ -31,7 +40,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.robot_id:
         overrides["robot_id"] = args.robot_id
     if args.server:
-        overrides["server_url"] = args.server
+        overrides["server_url"] = ",".join(args.server)
     if args.token:
         overrides["token"] = args.token
     if args.charger:
@@ -49,7 +58,11 @@ def _run(args: argparse.Namespace) -> int:
         if bad:
             raise SystemExit(f"--controller must be ID=host:port, got {bad[0]!r}")
         overrides["controllers"] = {k: v for k, _, v in pairs}
-    settings = AgentSettings(**overrides)
+    try:
+        settings = AgentSettings(**overrides)
+    except ValidationError as exc:
+        problems = "; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in exc.errors())
+        raise SystemExit(f"labfleet agent: {problems}") from None
     if not settings.token:
         raise SystemExit("no robot token: pass --token or set LABFLEET_AGENT_TOKEN")
     run_agent(settings)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from pydantic import Field
+from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
@@ -10,6 +10,7 @@ class AgentSettings(BaseSettings):
     model_config = SettingsConfigDict(env_prefix="LABFLEET_AGENT_")
 
     robot_id: str = Field("1A", min_length=1, max_length=32)
+    # The RRC's robot websocket; with failover, every server's, comma-separated (tried in turn).
     server_url: str = "ws://127.0.0.1:8000/api/v1/robots/ws"
     token: str = ""
     rmc_host: str = "127.0.0.1"
@@ -32,6 +33,20 @@ class AgentSettings(BaseSettings):
     battery_per_metre: float = Field(0.05, ge=0)
     battery_reserve_percent: float = Field(10.0, ge=0)
     charge_check_s: float = Field(30.0, gt=0, description="robot-clock seconds between checks")
+
+    @field_validator("server_url")
+    @classmethod
+    def _server_urls(cls, value: str) -> str:
+        urls = [url.strip() for url in value.split(",")]
+        bad = [url for url in urls if not url.startswith(("ws://", "wss://"))]
+        if bad:
+            raise ValueError(f"a server URL must start with ws:// or wss://, got {bad[0]!r}")
+        return ",".join(urls)
+
+    @property
+    def server_urls(self) -> list[str]:
+        """The servers to connect to, in the order they are tried."""
+        return self.server_url.split(",")
 
 
 def controller_address(
