@@ -66,6 +66,9 @@ class Stack:
     sim_robots: dict[str, SimRobot] = field(default_factory=dict)
     sim_controllers: dict[str, int] = field(default_factory=dict)  # elevator/door id -> port
     robot_tokens: dict[str, str] = field(default_factory=dict)
+    # Servers by process name -> (port, live view port); "server" is on `port`. Failover
+    # tests start another on the same database; agents get every server's URL.
+    servers: dict[str, tuple[int, int]] = field(default_factory=dict)
     _admin_token: str | None = None
 
     def __post_init__(self) -> None:
@@ -81,6 +84,16 @@ class Stack:
     @property
     def robot_ws_url(self) -> str:
         return f"ws://127.0.0.1:{self.port}/api/v1/robots/ws"
+
+    @property
+    def robot_ws_urls(self) -> str:
+        """Every started server's robot websocket, comma-separated (the agent's --server)."""
+        ports = [port for port, _ in self.servers.values()] or [self.port]
+        return ",".join(f"ws://127.0.0.1:{port}/api/v1/robots/ws" for port in ports)
+
+    def use(self, name: str) -> None:
+        """Make REST calls (`api`, `base_url`) go to server `name` from now on."""
+        self.port = self.servers[name][0]
 
     def __enter__(self) -> Self:
         return self
@@ -110,35 +123,52 @@ class Stack:
         self.processes[name] = proc
         return proc
 
-    def server_env(self) -> dict[str, str]:
+    def _ports_of(self, name: str) -> tuple[int, int]:
+        if name not in self.servers:
+            first = name == "server"
+            ports = (self.port, self.live_view_port) if first else tuple(free_ports(2))
+            self.servers[name] = (ports[0], ports[1])
+        return self.servers[name]
+
+    def server_env(self, name: str = "server") -> dict[str, str]:
         return {
             "LABFLEET_DATABASE_URL": self.database_url
             or f"sqlite:///{self.run_dir / 'labfleet.db'}",
             "LABFLEET_ADMIN_PASSWORD": self.admin_password,
-            "LABFLEET_LIVE_VIEW_PORT": str(self.live_view_port),
-            "LABFLEET_DATA_DIR": str(self.run_dir),
+            "LABFLEET_LIVE_VIEW_PORT": str(self._ports_of(name)[1]),
+            "LABFLEET_DATA_DIR": str(self.run_dir),  # one secret key: tokens work on each
             **({"LABFLEET_MAP_FILE": str(self.map_file)} if self.map_file else {}),
         }
 
-    def start_server(self, timeout: float = 60.0) -> None:
+    def start_server(self, timeout: float = 60.0, name: str = "server", status: str = "ok") -> None:
+        """Start server process `name` and wait until its health says `status` (a second
+        server on a PostgreSQL database starts as a `standby`)."""
+        port = self._ports_of(name)[0]
         self._spawn(
-            "server",
-            ["serve", "--host", "127.0.0.1", "--port", str(self.port)],
-            env=self.server_env(),
+            name, ["serve", "--host", "127.0.0.1", "--port", str(port)], env=self.server_env(name)
         )
-        self.wait_healthy(timeout)
+        self.wait_healthy(timeout, name, status)
 
-    def wait_healthy(self, timeout: float = 60.0) -> None:
+    def health(self, name: str = "server") -> dict[str, Any]:
+        """Server `name`'s /health answer, a standby's 503 included (OSError: unreachable)."""
+        url = f"http://127.0.0.1:{self._ports_of(name)[0]}/api/v1/health"
+        try:
+            with urllib.request.urlopen(url, timeout=5) as response:
+                return dict(json.loads(response.read()))
+        except urllib.error.HTTPError as exc:
+            return dict(json.loads(exc.read()))
+
+    def wait_healthy(self, timeout: float = 60.0, name: str = "server", status: str = "ok") -> None:
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            proc = self.processes.get("server")
+            proc = self.processes.get(name)
             if proc and proc.poll() is not None:
-                raise RuntimeError(f"server exited with {proc.returncode}; see {self.run_dir}")
-            with contextlib.suppress(OSError, ApiError):
-                if self.api("GET", "/health", auth=False).get("status") == "ok":
+                raise RuntimeError(f"{name} exited with {proc.returncode}; see {self.run_dir}")
+            with contextlib.suppress(OSError, ValueError):
+                if self.health(name).get("status") == status:
                     return
             time.sleep(0.2)
-        raise TimeoutError(f"server not healthy after {timeout} s; see {self.run_dir}")
+        raise TimeoutError(f"{name} not {status} after {timeout} s; see {self.run_dir}")
 
     def kill(self, name: str, sig: int = signal.SIGTERM, timeout: float = 10.0) -> None:
         proc = self.processes.pop(name, None)
@@ -220,7 +250,7 @@ class Stack:
                 "--robot-id",
                 robot_id,
                 "--server",
-                self.robot_ws_url,
+                self.robot_ws_urls,
                 "--token",
                 token,
                 "--rmc",
