@@ -61,28 +61,20 @@ def test_a_second_server_is_a_standby_until_the_active_lets_go(server_settings) 
         assert post_job(standby, headers) > second_job
 
 
-def _lock_holder(url: str) -> int:
-    """The backend pid of the session holding the failover lock."""
-    engine = create_engine(url, poolclass=NullPool)
+def cut_the_lock_holder(database_url: str) -> None:
+    """End the PostgreSQL session that holds the failover lock, as a lost connection does."""
+    engine = create_engine(database_url, poolclass=NullPool)
     try:
         with engine.connect() as connection:
-            return connection.scalar(
+            ended = connection.scalar(
                 text(
-                    "SELECT pid FROM pg_locks WHERE locktype = 'advisory' AND granted "
-                    "AND objid = :key AND database = "
+                    "SELECT pg_terminate_backend(pid) FROM pg_locks WHERE locktype = 'advisory' "
+                    "AND granted AND objid = :key AND database = "
                     "(SELECT oid FROM pg_database WHERE datname = current_database())"
                 ),
                 {"key": LOCK_KEY},
             )
-    finally:
-        engine.dispose()
-
-
-def _terminate(url: str, pid: int) -> None:
-    engine = create_engine(url, poolclass=NullPool)
-    try:
-        with engine.connect() as connection:
-            connection.execute(text("SELECT pg_terminate_backend(:pid)"), {"pid": pid})
+        assert ended, "nobody held the lock"
     finally:
         engine.dispose()
 
@@ -104,11 +96,10 @@ def test_an_active_that_loses_its_lock_connection_stops_and_another_takes_over(
         await first.start(lambda: start("first"))
         await second.start(lambda: start("second"))
         assert (first.active, second.active) == (True, False)
-        pid = await asyncio.to_thread(_lock_holder, database_url)
         await asyncio.sleep(0.5)
         assert started == [("first", 0)] and not lost  # never two actives
 
-        await asyncio.to_thread(_terminate, database_url, pid)
+        await asyncio.to_thread(cut_the_lock_holder, database_url)
         async with asyncio.timeout(5):
             while not second.active:
                 await asyncio.sleep(0.02)

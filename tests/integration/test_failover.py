@@ -1,8 +1,9 @@
-"""Failover on PostgreSQL with the real processes: the active server killed mid-ride.
+"""Failover on PostgreSQL with the real processes: the active server killed mid-ride, or
+cut off from its lock.
 
 Two servers on one database, agents given both URLs. The standby must take over within
 10 s of the SIGKILL, the agents reconnect to it, and the jobs complete with every event
-once, the car never holding two robots.
+once, the car never holding two robots. An active whose lock session ends exits.
 """
 
 from __future__ import annotations
@@ -14,7 +15,9 @@ import pytest
 from sqlalchemy import create_engine, text
 from sqlalchemy.pool import NullPool
 
+from backend.failover import EXIT_LOST
 from labfleet_cli.stack import Stack
+from tests.backend.test_failover import cut_the_lock_holder
 from tests.integration.conftest import job_done, robots_ready
 from tests.integration.test_faults import car, phase
 from tests.integration.test_multifloor import UP, max_occupants
@@ -82,3 +85,13 @@ def test_the_standby_takes_over_when_the_active_is_killed_mid_ride(stack: Stack)
     stack.wait_for(lambda: car(stack)["holder"] is None, timeout=60)
     assert query(stack, "SELECT elevator_id, holder FROM elevator_leases") == []
     assert max_occupants(stack) == 1, "two robots were in the car at once"
+
+
+@pytest.mark.parametrize("stack", ["postgresql"], indirect=True)
+def test_an_active_that_loses_its_lock_exits_and_the_standby_takes_over(stack: Stack) -> None:
+    stack.start_server()
+    stack.start_server(name="server2", status="standby")
+    assert stack.database_url is not None
+    cut_the_lock_holder(stack.database_url)
+    assert stack.processes["server"].wait(10) == EXIT_LOST  # it stopped acting at once
+    stack.wait_healthy(TAKEOVER_S, name="server2")
