@@ -11,9 +11,10 @@ standby takes it and starts the fleet from the database, exactly as a fresh star
 
 Fencing, so that two servers never act at once: the active confirms every
 `failover_check_s` that its session still holds the lock, and exits at once (status 3, for
-a supervisor to restart it as a standby) when a confirmation fails or does not come within
-that time. A server that has taken the lock waits `GRACE_CHECKS` check intervals before it
-writes anything, by when a former active that lost its session has stopped.
+a supervisor to restart it as a standby) when a confirmation fails or takes longer than
+`CONFIRM_CHECKS` intervals. So a former active stops at most 1 + `CONFIRM_CHECKS` intervals
+after its session ended; a server that has taken the lock waits `GRACE_CHECKS` intervals,
+a little longer, before it writes anything.
 
 On SQLite there is one server: no lock, always active.
 """
@@ -24,15 +25,16 @@ import asyncio
 import contextlib
 import logging
 import os
-import threading
 from collections.abc import Awaitable, Callable
-from typing import Any
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any, TypeVar
 
 from sqlalchemy.engine import make_url
 
 from backend.middleware import ASGIApp, Receive, Scope, Send, send_json
 
 log = logging.getLogger(__name__)
+T = TypeVar("T")
 
 LOCK_KEY = 0x4C46_0001  # the one lock every LabFleet server of a database asks for
 # pg_locks shows a bigint advisory key as classid (high 32 bits), objid (low), objsubid 1.
@@ -40,7 +42,8 @@ _HOLDS_LOCK = (
     "SELECT count(*) FROM pg_locks WHERE locktype = 'advisory' AND granted"
     f" AND pid = pg_backend_pid() AND classid = 0 AND objid = {LOCK_KEY} AND objsubid = 1"
 )
-GRACE_CHECKS = 2.5  # after taking the lock: a former active's last check has failed by then
+CONFIRM_CHECKS = 2.0  # a confirmation slower than this many intervals: the lock is lost
+GRACE_CHECKS = 1 + CONFIRM_CHECKS + 0.5  # after taking the lock (see above)
 EXIT_LOST = 3  # the exit status of an active that lost the lock
 HEALTH_PATH = "/api/v1/health"  # the one route a standby serves (its route says standby)
 STANDBY_DETAIL = "standby: the active server is elsewhere"
@@ -72,8 +75,9 @@ class Leadership:
         self.active = False
         self.lost: Callable[[str], None] = exit_process
         self._connection: Any = None  # psycopg.Connection holding the lock (or asking)
-        self._held = False
-        self._guard = threading.Lock()  # one thread at a time on the connection
+        # The connection's one thread: never queued behind other work of the process
+        # (a confirmation must not time out waiting for a worker).
+        self._thread: ThreadPoolExecutor | None = None
         self._task: asyncio.Task[None] | None = None
 
     # ------------------------------------------------------------ on the loop
@@ -100,7 +104,10 @@ class Leadership:
 
     async def release(self) -> None:
         """Free the lock (and its connection): another server may take over."""
-        await asyncio.to_thread(self._close)
+        if self._thread is not None:
+            await self._on_lock_thread(self._close)
+            self._thread.shutdown(wait=False)
+            self._thread = None
 
     async def _run(self, start_fleet: Callable[[], Awaitable[None]]) -> None:
         if not self.active:
@@ -123,10 +130,10 @@ class Leadership:
         if not self.contended:
             return True
         try:
-            taken = await asyncio.to_thread(self._try_lock)
+            taken = await self._on_lock_thread(self._try_lock)
         except Exception as exc:  # the database is unreachable: a standby asks again later
             log.warning("cannot ask the database for the lock: %s", exc)
-            await asyncio.to_thread(self._close)
+            await self._on_lock_thread(self._close)
             return False
         if taken:
             await asyncio.sleep(GRACE_CHECKS * self.check_s)
@@ -135,11 +142,12 @@ class Leadership:
     async def _confirm_forever(self) -> None:
         while True:
             await asyncio.sleep(self.check_s)
+            timeout = CONFIRM_CHECKS * self.check_s
             try:
-                async with asyncio.timeout(self.check_s):
-                    held = await asyncio.to_thread(self._holds_lock)
+                async with asyncio.timeout(timeout):
+                    held = await self._on_lock_thread(self._holds_lock)
             except TimeoutError:
-                self.lost(f"the lock was not confirmed within {self.check_s:g} s")
+                self.lost(f"the lock was not confirmed within {timeout:g} s")
                 return
             except Exception as exc:
                 self.lost(f"the lock's connection failed ({exc})")
@@ -148,38 +156,39 @@ class Leadership:
                 self.lost("the lock is no longer held")
                 return
 
-    # ------------------------------------------------------------ on a worker thread
+    async def _on_lock_thread(self, work: Callable[[], T]) -> T:
+        if self._thread is None:
+            self._thread = ThreadPoolExecutor(1, thread_name_prefix="failover-lock")
+        return await asyncio.get_running_loop().run_in_executor(self._thread, work)
+
+    # ------------------------------------------------------------ on the lock's thread
 
     def _try_lock(self) -> bool:
         import psycopg
 
-        with self._guard:
-            if self._connection is None:
-                self._connection = psycopg.connect(
-                    self._conninfo,
-                    autocommit=True,  # never idle in a transaction, which may be timed out
-                    connect_timeout=5,
-                    application_name="labfleet failover lock",
-                    keepalives=1,
-                    keepalives_idle=5,
-                    keepalives_interval=1,
-                    keepalives_count=3,
-                )
-            row = self._connection.execute("SELECT pg_try_advisory_lock(%s)", (LOCK_KEY,))
-            self._held = bool(row.fetchone()[0])
-            return self._held
+        if self._connection is None:
+            self._connection = psycopg.connect(
+                self._conninfo,
+                autocommit=True,  # never idle in a transaction, which may be timed out
+                connect_timeout=5,
+                application_name="labfleet failover lock",
+                keepalives=1,
+                keepalives_idle=5,
+                keepalives_interval=1,
+                keepalives_count=3,
+            )
+        row = self._connection.execute("SELECT pg_try_advisory_lock(%s)", (LOCK_KEY,))
+        return bool(row.fetchone()[0])
 
     def _holds_lock(self) -> bool:
-        with self._guard:
-            if self._connection is None:
-                return False
-            # A psycopg connection never reconnects by itself: an answer comes from the
-            # session that took the lock.
-            return bool(self._connection.execute(_HOLDS_LOCK).fetchone()[0])
+        if self._connection is None:
+            return False
+        # A psycopg connection never reconnects by itself: the answer comes from the
+        # session that took the lock.
+        return bool(self._connection.execute(_HOLDS_LOCK).fetchone()[0])
 
     def _close(self) -> None:
-        with self._guard:
-            connection, self._connection, self._held = self._connection, None, False
+        connection, self._connection = self._connection, None
         if connection is not None:
             with contextlib.suppress(Exception):
                 connection.close()

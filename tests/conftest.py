@@ -34,6 +34,20 @@ def _cheap_password_hashes() -> Iterator[None]:
     patch.undo()
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _servers_in_tests_never_exit() -> Iterator[None]:
+    """An in-process server whose failover lock looks lost (its short test interval
+    missed under load) logs it instead of ending the test run with the process."""
+    import logging
+
+    from backend import failover
+
+    patch = pytest.MonkeyPatch()
+    patch.setattr(failover, "exit_process", logging.getLogger("tests").error)
+    yield
+    patch.undo()
+
+
 @pytest.fixture(params=BACKENDS)
 def database_url(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[str]:
     """The URL of a new, empty database: a SQLite file, or a PostgreSQL database."""
@@ -66,7 +80,7 @@ def server_settings(tmp_path: Path, database_url: str):
         dispatch_interval_s=0.2,
         robot_disconnect_timeout_s=30.0,
         min_battery_percent=20.0,
-        # On PostgreSQL a server waits 2.5 lock checks after taking the lock (failover).
+        # On PostgreSQL a server waits 3.5 lock checks after taking the lock (failover).
         failover_check_s=0.05,
     )
 
