@@ -78,7 +78,7 @@ class Leadership:
         # The connection's one thread: never queued behind other work of the process
         # (a confirmation must not time out waiting for a worker).
         self._thread: ThreadPoolExecutor | None = None
-        self._task: asyncio.Task[None] | None = None
+        self._tasks: list[asyncio.Task[None]] = []  # taking over, confirming the lock
 
     # ------------------------------------------------------------ on the loop
 
@@ -87,20 +87,22 @@ class Leadership:
         is none; else return at once as a standby, which runs `start_fleet` in the
         background once it takes the lock."""
         if await self._take():
+            self._fence()
             await start_fleet()
             self.active = True
         else:
             log.warning("standby: another server holds this database's lock; waiting for it")
-        self._task = asyncio.create_task(self._run(start_fleet), name="failover")
+            self._tasks.append(asyncio.create_task(self._take_over(start_fleet), name="standby"))
 
     async def stop(self) -> None:
         """Stop waiting for the lock or confirming it (the fleet stops next, then `release`)."""
         self.active = False
-        if self._task is not None:
-            self._task.cancel()
+        for task in self._tasks:
+            task.cancel()
+        for task in self._tasks:
             with contextlib.suppress(asyncio.CancelledError):
-                await self._task
-            self._task = None
+                await task
+        self._tasks = []
 
     async def release(self) -> None:
         """Free the lock (and its connection): another server may take over."""
@@ -109,21 +111,24 @@ class Leadership:
             self._thread.shutdown(wait=False)
             self._thread = None
 
-    async def _run(self, start_fleet: Callable[[], Awaitable[None]]) -> None:
-        if not self.active:
-            while not await self._take():
-                await asyncio.sleep(self.poll_s)
-            log.warning("took the database's lock: starting the fleet as the active server")
-            try:
-                await start_fleet()
-            except Exception:
-                log.exception("the fleet did not start")
-                self.lost("the fleet did not start after taking the lock")
-                return
-            self.active = True
-            log.warning("active: this server runs the fleet now")
+    async def _take_over(self, start_fleet: Callable[[], Awaitable[None]]) -> None:
+        while not await self._take():
+            await asyncio.sleep(self.poll_s)
+        log.warning("took the database's lock: starting the fleet as the active server")
+        self._fence()
+        try:
+            await start_fleet()
+        except Exception:
+            log.exception("the fleet did not start")
+            self.lost("the fleet did not start after taking the lock")
+            return
+        self.active = True
+        log.warning("active: this server runs the fleet now")
+
+    def _fence(self) -> None:
+        """Confirm the lock from now on, while the fleet starts and runs."""
         if self.contended:
-            await self._confirm_forever()
+            self._tasks.append(asyncio.create_task(self._confirm_forever(), name="fence"))
 
     async def _take(self) -> bool:
         """Ask for the lock once; taken, wait out the grace. Always true on SQLite."""
