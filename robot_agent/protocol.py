@@ -287,6 +287,13 @@ def _parse(adapter: TypeAdapter[Any], raw: str | bytes) -> Any:
     if len(raw) > MAX_MESSAGE_BYTES:
         raise ProtocolError("too_large", f"message of {len(raw)} bytes exceeds {MAX_MESSAGE_BYTES}")
     try:
+        # pydantic's own JSON parser: half the CPU of json.loads + validate_python, which
+        # counts at thousands of states a second. A message it refuses takes the slow
+        # path below, which says what is wrong with it.
+        return adapter.validate_json(raw)
+    except ValidationError:
+        pass
+    try:
         data = json.loads(raw)
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise ProtocolError("bad_json", f"not JSON: {exc}") from None
