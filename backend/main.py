@@ -14,6 +14,7 @@ from fastapi.responses import JSONResponse
 from backend.api.principals import Principals
 from backend.api.responses import document_errors
 from backend.api.routes import ROUTERS, api_router
+from backend.api.sockets import OpenSockets
 from backend.api.throttle import LoginThrottle, Offenders
 from backend.bootstrap import ensure_admin, ensure_map
 from backend.db.migrate import upgrade_head
@@ -66,6 +67,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         )
         app.state.sessions = sessions
         app.state.principals = Principals(sessions, secret_key)
+        app.state.sockets = OpenSockets()
         app.state.bus = bus
         app.state.hub = hub
         await hub.start()

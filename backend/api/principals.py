@@ -28,6 +28,12 @@ class Principal:
     name: str
     role: Role
     kind: str  # "user" | "api_key"
+    key: Key  # the credential it was found by
+    user_id: int | None = None
+
+    def revocation_keys(self) -> list[Key | tuple[str, int]]:
+        """What revoking closes this principal's sockets by: its credential, and its user."""
+        return [self.key] + ([("user_id", self.user_id)] if self.user_id is not None else [])
 
 
 Key = tuple[str, str]  # ("user", username) or ("key", sha256 of the key)
@@ -86,6 +92,8 @@ class Principals:
                 row = session.scalar(select(ApiKeyRow).where(ApiKeyRow.key_hash == value))
                 if row is None or row.revoked_at is not None:
                     return None
-                return Principal(f"api-key:{row.name}", Role(row.role), "api_key")
+                return Principal(f"api-key:{row.name}", Role(row.role), "api_key", key)
             user = session.scalar(select(UserRow).where(UserRow.username == value))
-            return Principal(user.username, Role(user.role), "user") if user else None
+            if user is None:
+                return None
+            return Principal(user.username, Role(user.role), "user", key, user.id)

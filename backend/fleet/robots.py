@@ -26,6 +26,7 @@ from backend.states import RobotStatus
 from robot_agent import protocol as p
 
 ROBOTS = RobotRow.__table__
+CLOSE_TOKEN_REVOKED = 4401  # what a bad token gets at the door (backend.api.sockets)
 
 
 @dataclass(slots=True)
@@ -134,13 +135,18 @@ class Connection:
 
     robot_id: str
     ip: str | None
+    token_hash: str | None = None  # of the token it authenticated with
     outbox: asyncio.Queue[str | None] = field(default_factory=asyncio.Queue)
     pending: dict[int, p.Message] = field(default_factory=dict)
     hello: p.Hello | None = None
     latest_state: p.State | None = None
     states_received: int = 0
+    close_code: int = 1000
+    close_reason: str = ""
 
-    def close(self) -> None:
+    def close(self, code: int = 1000, reason: str = "") -> None:
+        """Close the websocket after what is queued, with `code` (4401: token revoked)."""
+        self.close_code, self.close_reason = code, reason
         self.outbox.put_nowait(None)
 
 
@@ -166,8 +172,13 @@ class Roster:
         return [(robot_id, name, token_hash) for robot_id, name, token_hash in rows]
 
     def take_tokens(self, rows: list[tuple[str, str, str]]) -> None:
-        """Take tokens set outside the server (`labfleet robot token`)."""
+        """Take tokens set outside the server (`labfleet robot token`); a connected robot
+        whose token was rotated there is disconnected (4401)."""
         self._token_robot = {token_hash: robot_id for robot_id, _, token_hash in rows}
+        current = {robot_id: token_hash for robot_id, _, token_hash in rows}
+        for robot_id, conn in self.connections.items():
+            if conn.token_hash is not None and current.get(robot_id) != conn.token_hash:
+                conn.close(CLOSE_TOKEN_REVOKED, "robot token rotated")
         for robot_id, name, _ in rows:
             self.live.setdefault(robot_id, RobotLive(id=robot_id, name=name))
 
@@ -183,6 +194,9 @@ class Roster:
         token_hash = sha256_hex(token)
         self._token_robot = {h: r for h, r in self._token_robot.items() if r != robot_id}
         self._token_robot[token_hash] = robot_id
+        connected = self.connections.get(robot_id)
+        if connected is not None:  # it spoke with the old token: that ends now
+            connected.close(CLOSE_TOKEN_REVOKED, "robot token rotated")
         robot = self.live.get(robot_id)
         if robot is None:
             robot = self.live[robot_id] = RobotLive(id=robot_id, name=name or robot_id)

@@ -37,4 +37,5 @@ def revoke(key_id: Id, request: Request, session: SessionDep, _: Admin) -> Respo
     row.revoked_at = row.revoked_at or datetime.now(UTC)
     session.commit()
     request.app.state.principals.forget_key(row.key_hash)
+    request.app.state.sockets.revoke(("key", row.key_hash))  # its open streams close now
     return Response(status_code=status.HTTP_204_NO_CONTENT)

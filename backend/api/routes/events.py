@@ -14,13 +14,13 @@ import contextlib
 from fastapi import APIRouter, Response, WebSocket, WebSocketDisconnect
 
 from backend.api.deps import CurrentUser, HubDep, websocket_credential
+from backend.api.sockets import CLOSE_UNAUTHORIZED, OpenSockets, serve_until_revoked
 from backend.fleet.bus import Gap
 from backend.fleet.events import Snapshot
 from backend.fleet.hub import FleetHub
 
 router = APIRouter(prefix="/events", tags=["events"])
 
-CLOSE_UNAUTHORIZED = 4401
 CLOSE_GOING_AWAY = 1001
 
 
@@ -41,6 +41,13 @@ async def events(websocket: WebSocket) -> None:
         websocket.app.state.offenders.failed(websocket.client.host if websocket.client else None)
         await websocket.close(CLOSE_UNAUTHORIZED, "missing or invalid credential")
         return
+    sockets: OpenSockets = app.state.sockets
+    with sockets.watch(principal.revocation_keys()) as revoked:
+        await serve_until_revoked(websocket, revoked, _subscribe(websocket, hub))
+
+
+async def _subscribe(websocket: WebSocket, hub: FleetHub) -> None:
+    """Send the fleet's frames until the client goes away."""
     sender = asyncio.create_task(_send_frames(websocket, hub))
     hub.bus.subscribers += 1
     try:

@@ -20,6 +20,7 @@ from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
 from backend.api.deps import websocket_credential
 from backend.fleet.hub import Connection, FleetHub
+from backend.security import sha256_hex
 from robot_agent import protocol as p
 
 router = APIRouter(prefix="/robots", tags=["robots"])
@@ -60,7 +61,9 @@ async def robot_socket(websocket: WebSocket) -> None:
     if hello is None:
         return
     client = websocket.client
-    conn = Connection(robot_id=robot_id, ip=client.host if client else None)
+    conn = Connection(
+        robot_id=robot_id, ip=client.host if client else None, token_hash=sha256_hex(token or "")
+    )
     writer = asyncio.create_task(_write(websocket, conn))
     try:
         await hub.call(hub.robot_connected, conn, hello)
@@ -140,6 +143,6 @@ async def _write(websocket: WebSocket, conn: Connection) -> None:
         text = await conn.outbox.get()
         if text is None:
             with contextlib.suppress(Exception):
-                await websocket.close(1000)
+                await websocket.close(conn.close_code, conn.close_reason)
             return
         await websocket.send_text(text)

@@ -37,7 +37,9 @@ def delete_user(username: str, request: Request, session: SessionDep, admin: Adm
     user = session.scalar(select(UserRow).where(UserRow.username == username))
     if user is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"no user {username!r}")
+    user_id = user.id
     session.delete(user)
     session.commit()
     request.app.state.principals.forget_user(username)
+    request.app.state.sockets.revoke(("user_id", user_id))  # their open streams close now
     return Response(status_code=status.HTTP_204_NO_CONTENT)
