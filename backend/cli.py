@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from backend.data_dir import private_umask
 from backend.settings import Settings
 from backend.states import Role
 
@@ -69,6 +70,7 @@ def add_server_commands(subparsers: Any) -> None:
 def cmd_db_backup(args: argparse.Namespace) -> int:
     from backend.db.backup import BackupError, backup
 
+    private_umask()
     settings = Settings()
     try:
         done = backup(settings.database_url, args.file)
@@ -85,6 +87,7 @@ def cmd_db_backup(args: argparse.Namespace) -> int:
 def cmd_db_restore(args: argparse.Namespace) -> int:
     from backend.db.backup import BackupError, restore
 
+    private_umask()
     settings = Settings()
     try:
         done = restore(args.file, settings.database_url)
@@ -123,6 +126,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
         overrides["live_view_port"] = args.live_view_port
     if args.no_live_view:
         overrides["live_view_enabled"] = False
+    private_umask()  # the database, its journal and a generated key: 0600
     settings = Settings(**overrides)
     app = create_app(settings)
     uvicorn.run(
@@ -151,6 +155,7 @@ def _sessions(settings: Settings) -> Any:
     from backend.db.migrate import upgrade_head
     from backend.db.session import make_engine, make_session_factory
 
+    private_umask()  # the CLI may create the database
     upgrade_head(settings.database_url)
     return make_session_factory(make_engine(settings.database_url, settings.sqlite_synchronous))
 

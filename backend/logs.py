@@ -1,6 +1,6 @@
 """Server logging: secrets never reach a log line, and the access log is a choice.
 
-Websocket clients may authenticate with `?token=...` (browsers cannot set headers on a
+Browsers open websockets with a single-use `?ticket=...` (they cannot set headers on a
 websocket), and URLs are what access logs record; `RedactSecrets` replaces the value of any
 `token`, `key`, `ticket` or `password` query parameter, and anything that looks like one of
 LabFleet's credentials, with `***` in every record of the server's loggers.
@@ -17,7 +17,7 @@ import re
 # ?token=..., &api_key=..., ticket=..., password=... in URLs, and bare credentials.
 _QUERY_SECRET = re.compile(r"((?:^|[?&;\s])(?:token|key|api_key|ticket|password)=)[^&\s\"']+", re.I)
 _CREDENTIAL = re.compile(
-    r"\b(lfr?_)[A-Za-z0-9_\-]{8,}|\b[A-Za-z0-9_\-]{20,}\.[A-Za-z0-9_\-]{20,}\b"
+    r"\b(lf[a-z]?_)[A-Za-z0-9_\-]{8,}|\b[A-Za-z0-9_\-]{20,}\.[A-Za-z0-9_\-]{20,}\b"
 )
 
 

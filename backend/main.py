@@ -16,7 +16,9 @@ from backend.api.responses import document_errors
 from backend.api.routes import ROUTERS, api_router
 from backend.api.sockets import OpenSockets
 from backend.api.throttle import LoginThrottle, Offenders
+from backend.api.tickets import Tickets
 from backend.bootstrap import ensure_admin, ensure_map
+from backend.data_dir import make_private
 from backend.db.migrate import upgrade_head
 from backend.db.session import make_engine, make_session_factory
 from backend.fleet.bus import EventBus
@@ -46,6 +48,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         # the pool has a connection for each; the fleet's writer has its own engine.
         to_thread.current_default_thread_limiter().total_tokens = settings.worker_threads
         await asyncio.to_thread(upgrade_head, settings.database_url)
+        await asyncio.to_thread(make_private, settings.data_dir, settings.database_url)
         engine = make_engine(
             settings.database_url,
             settings.sqlite_synchronous,
@@ -101,6 +104,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.secret_key = secret_key
     app.state.offenders = Offenders()
+    app.state.tickets = Tickets()
     app.state.login_throttle = LoginThrottle(offenders=app.state.offenders)
     app.add_exception_handler(Overloaded, _unavailable)
     app.add_exception_handler(StoreFailed, _unavailable)

@@ -20,6 +20,7 @@ from argon2.exceptions import InvalidHashError, VerificationError
 
 API_KEY_PREFIX = "lf_"
 ROBOT_TOKEN_PREFIX = "lfr_"
+TICKET_PREFIX = "lft_"  # websocket tickets (backend.api.tickets)
 _hasher = PasswordHasher()
 
 

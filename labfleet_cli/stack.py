@@ -69,7 +69,9 @@ class Stack:
     _admin_token: str | None = None
 
     def __post_init__(self) -> None:
-        self.run_dir.mkdir(parents=True, exist_ok=True)
+        # The server's data folder: its database, secret key and logs are private.
+        self.run_dir.mkdir(mode=0o700, parents=True, exist_ok=True)
+        self.run_dir.chmod(0o700)
         spare = iter(free_ports(2))
         self.port = self.port or next(spare)
         self.live_view_port = self.live_view_port or next(spare)
@@ -97,7 +99,8 @@ class Stack:
         env: dict[str, str] | None = None,
         stdout_pipe: bool = False,
     ) -> subprocess.Popen[bytes]:
-        log = open(self.run_dir / f"{name}.log", "ab")  # noqa: SIM115 - lives with the process
+        fd = os.open(self.run_dir / f"{name}.log", os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o600)
+        log = os.fdopen(fd, "ab")  # lives with the process
         full_env = {**os.environ, **self.env, **(env or {})}
         proc = subprocess.Popen(
             LABFLEET + args,
@@ -211,6 +214,8 @@ class Stack:
         return str(answer["token"])
 
     def start_agent(self, robot_id: str) -> None:
+        """Run the agent of simulated robot `robot_id` (registered first if needed); its
+        token is in its environment, never on its command line (`ps` shows those)."""
         robot = self.sim_robots[robot_id]
         token = self.robot_tokens.get(robot_id) or self.add_robot(robot_id, robot.charger)
         self._spawn(
@@ -221,8 +226,6 @@ class Stack:
                 robot_id,
                 "--server",
                 self.robot_ws_url,
-                "--token",
-                token,
                 "--rmc",
                 f"127.0.0.1:{robot.port}",
                 "--charger",
@@ -232,7 +235,7 @@ class Stack:
                     for cid, port in self.sim_controllers.items()
                 ],
             ],
-            env={"LABFLEET_AGENT_STATE_INTERVAL_S": "0.2"},
+            env={"LABFLEET_AGENT_STATE_INTERVAL_S": "0.2", "LABFLEET_AGENT_TOKEN": token},
         )
 
     def start_fleet(

@@ -3,15 +3,23 @@
 from __future__ import annotations
 
 import argparse
+import sys
+from pathlib import Path
 
-from robot_agent.settings import AgentSettings
+from robot_agent.settings import AgentSettings, read_token
 
 
 def add_agent_commands(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("agent", help="run the robot agent for one robot")
     parser.add_argument("--robot-id", help="robot id, e.g. 1A")
     parser.add_argument("--server", help="RRC robot websocket URL")
-    parser.add_argument("--token", help="this robot's token (or LABFLEET_AGENT_TOKEN)")
+    parser.add_argument(
+        "--token-file",
+        type=Path,
+        help="file holding this robot's token (or LABFLEET_AGENT_TOKEN / _TOKEN_FILE)",
+    )
+    # Kept for old scripts; `ps` shows command lines to every user of the machine.
+    parser.add_argument("--token", help=argparse.SUPPRESS)
     parser.add_argument("--rmc", help="host:port of the robot's RMC (or the simulator)")
     parser.add_argument("--charger", help="home charger station id")
     parser.add_argument(
@@ -33,7 +41,14 @@ def _run(args: argparse.Namespace) -> int:
     if args.server:
         overrides["server_url"] = args.server
     if args.token:
+        print(
+            "labfleet agent: --token is visible to every user in `ps`; "
+            "use --token-file or LABFLEET_AGENT_TOKEN",
+            file=sys.stderr,
+        )
         overrides["token"] = args.token
+    if args.token_file:
+        overrides["token_file"] = args.token_file
     if args.charger:
         overrides["charger"] = args.charger
     if args.rmc:
@@ -50,7 +65,9 @@ def _run(args: argparse.Namespace) -> int:
             raise SystemExit(f"--controller must be ID=host:port, got {bad[0]!r}")
         overrides["controllers"] = {k: v for k, _, v in pairs}
     settings = AgentSettings(**overrides)
-    if not settings.token:
-        raise SystemExit("no robot token: pass --token or set LABFLEET_AGENT_TOKEN")
+    try:
+        settings = settings.model_copy(update={"token": read_token(settings)})
+    except ValueError as exc:
+        raise SystemExit(f"labfleet agent: {exc}") from None
     run_agent(settings)
     return 0

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
@@ -11,7 +13,11 @@ class AgentSettings(BaseSettings):
 
     robot_id: str = Field("1A", min_length=1, max_length=32)
     server_url: str = "ws://127.0.0.1:8000/api/v1/robots/ws"
+    # The robot's token: LABFLEET_AGENT_TOKEN, or a file (LABFLEET_AGENT_TOKEN_FILE,
+    # `--token-file`) only the agent's user can read; never a command-line argument,
+    # which every user of the machine sees in `ps`.
     token: str = ""
+    token_file: Path | None = None
     rmc_host: str = "127.0.0.1"
     rmc_port: int = 9100
     charger: str | None = Field(None, description="home charger station id")
@@ -32,6 +38,22 @@ class AgentSettings(BaseSettings):
     battery_per_metre: float = Field(0.05, ge=0)
     battery_reserve_percent: float = Field(10.0, ge=0)
     charge_check_s: float = Field(30.0, gt=0, description="robot-clock seconds between checks")
+
+
+def read_token(settings: AgentSettings) -> str:
+    """The robot's token: `token`, else the first line of `token_file`; raises
+    `ValueError` naming what is missing or unreadable."""
+    if settings.token:
+        return settings.token
+    if settings.token_file is None:
+        raise ValueError("no robot token: set LABFLEET_AGENT_TOKEN or pass --token-file FILE")
+    try:
+        token = settings.token_file.read_text().strip()
+    except OSError as exc:
+        raise ValueError(f"cannot read the robot token file {settings.token_file}: {exc}") from None
+    if not token:
+        raise ValueError(f"the robot token file {settings.token_file} is empty")
+    return token
 
 
 def controller_address(

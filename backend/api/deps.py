@@ -11,6 +11,7 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
 from backend.api.principals import Principal, Principals
+from backend.api.tickets import Tickets
 from backend.db.models import RobotRow
 from backend.fleet.hub import FleetHub
 from backend.security import sha256_hex
@@ -46,12 +47,24 @@ def authenticate_robot(session: Session, token: str | None) -> str | None:
 
 
 def websocket_credential(websocket: WebSocket) -> str | None:
-    """`Authorization: Bearer ...` or `?token=` of a websocket handshake."""
+    """The `Authorization: Bearer ...` of a websocket handshake (never a URL's query: URLs
+    are logged)."""
     header = websocket.headers.get("authorization", "")
     scheme, _, value = header.partition(" ")
     if scheme.lower() == "bearer" and value:
         return value.strip()
-    return websocket.query_params.get("token")
+    return None
+
+
+async def websocket_principal(websocket: WebSocket) -> Principal | None:
+    """Who opens a websocket: by its `Authorization` header (programs), or by a ticket
+    from `POST /auth/ws-ticket` in `?ticket=` (browsers), which is used up."""
+    principals: Principals = websocket.app.state.principals
+    credential = websocket_credential(websocket)
+    if credential is not None:
+        return await principals.resolve(credential)
+    tickets: Tickets = websocket.app.state.tickets
+    return await principals.resolve_key(tickets.redeem(websocket.query_params.get("ticket")))
 
 
 async def get_principal(

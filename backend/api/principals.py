@@ -55,7 +55,10 @@ class Principals:
 
     async def resolve(self, credential: str | None) -> Principal | None:
         """The principal of a bearer credential, or None (missing, invalid, revoked)."""
-        key = self._key(credential)
+        return await self.resolve_key(self._key(credential))
+
+    async def resolve_key(self, key: Key | None) -> Principal | None:
+        """The principal of a credential's key (`Principal.key`), or None if it is gone."""
         if key is None:
             return None
         known = self._known.get(key)

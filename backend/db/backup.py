@@ -89,6 +89,8 @@ def backup(database_url: str, target: Path) -> Summary:
         raise BackupError("the backup file is the database itself")
     partial = target.with_name(target.name + ".partial")
     partial.unlink(missing_ok=True)
+    # The copy holds every hash the database does: its owner's alone from the first byte.
+    os.close(os.open(partial, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
     source, copy = _connect(source_path), _connect(partial)
     try:
         source.backup(copy)  # one step: one consistent snapshot, writers carry on (WAL)
@@ -127,6 +129,7 @@ def restore(backup_file: Path, database_url: str) -> Summary:
             target.close()
     finally:
         source.close()
+    target_path.chmod(0o600)
     upgrade_head(database_url)
     check = _connect(target_path)
     try:

@@ -23,6 +23,11 @@ class TokenResponse(BaseModel):
     expires_in: int
 
 
+class WsTicket(BaseModel):
+    ticket: str = Field(description="for `?ticket=` of one websocket; single use")
+    expires_in: int = Field(description="seconds it stays valid")
+
+
 class Me(BaseModel):
     username: str
     role: Role

@@ -126,10 +126,16 @@ export function logout(): void {
   setSession(null);
 }
 
-/** The websocket URL of the events stream for the current session. */
-export function eventsUrl(token: string): string {
+/** A single-use ticket (valid ~30 s) for opening one websocket: no token goes in a URL. */
+export async function wsTicket(): Promise<string> {
+  const r = await api<{ ticket: string }>("/auth/ws-ticket", { method: "POST" });
+  return r.ticket;
+}
+
+/** The websocket URL of the events stream, with a ticket from `wsTicket()`. */
+export function eventsUrl(ticket: string): string {
   const proto = location.protocol === "https:" ? "wss:" : "ws:";
-  return `${proto}//${location.host}${API}/events?token=${encodeURIComponent(token)}`;
+  return `${proto}//${location.host}${API}/events?ticket=${encodeURIComponent(ticket)}`;
 }
 
 export function errorMessage(e: unknown): string {

@@ -1,8 +1,9 @@
 // The events websocket (/api/v1/events) as a store: a snapshot first, then updates.
 // One connection per tab; it reconnects with exponential backoff while a session exists.
+// Each connection opens with a single-use ticket (POST /auth/ws-ticket), never the token.
 
 import { useEffect, useState } from "preact/hooks";
-import { eventsUrl, getSession, onSessionChange } from "./api.ts";
+import { eventsUrl, getSession, onSessionChange, wsTicket } from "./api.ts";
 import type { Alert, ElevatorState, EventFrame, FleetEvent, Job, JobSummary, Robot } from "./types.ts";
 
 export type Connection = "connecting" | "open" | "closed";
@@ -36,6 +37,7 @@ const empty = (): LiveState => ({
 let state: LiveState = empty();
 const listeners = new Set<(s: LiveState) => void>();
 let socket: WebSocket | null = null;
+let connecting = false; // a ticket is on its way
 let retryDelay = 500;
 let retryTimer: number | undefined;
 
@@ -116,11 +118,27 @@ export function mergeRobots(robots: Robot[]): void {
   set({ robots: { ...state.robots, ...byKey(robots, (r) => r.id) } });
 }
 
+function retry(): void {
+  if (!getSession()) return;
+  retryTimer = window.setTimeout(connect, retryDelay);
+  retryDelay = Math.min(retryDelay * 2, 10_000);
+}
+
 function connect(): void {
-  const session = getSession();
-  if (!session || socket) return;
+  if (!getSession() || socket || connecting) return;
+  connecting = true;
   set({ connection: "connecting" });
-  const ws = new WebSocket(eventsUrl(session.token));
+  wsTicket().then(open, () => {
+    connecting = false;
+    set({ connection: "closed" });
+    retry();
+  });
+}
+
+function open(ticket: string): void {
+  connecting = false;
+  if (!getSession() || socket) return; // logged out (or connected) meanwhile
+  const ws = new WebSocket(eventsUrl(ticket));
   socket = ws;
   ws.onopen = () => {
     retryDelay = 500;
@@ -137,10 +155,7 @@ function connect(): void {
     if (socket !== ws) return;
     socket = null;
     set({ connection: "closed" });
-    if (getSession()) {
-      retryTimer = window.setTimeout(connect, retryDelay);
-      retryDelay = Math.min(retryDelay * 2, 10_000);
-    }
+    retry();
   };
 }
 

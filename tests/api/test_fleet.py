@@ -265,9 +265,9 @@ def test_an_operator_releases_the_car_of_a_dead_robot(client) -> None:
 
 def test_events_websocket_snapshot_then_changes(client) -> None:
     headers = login(client)
-    token = headers["Authorization"].split()[1]
     create_robot(client, "1A")
-    with client.websocket_connect(f"/api/v1/events?token={token}") as events:
+    ticket = client.post("/api/v1/auth/ws-ticket", headers=headers).json()["ticket"]
+    with client.websocket_connect(f"/api/v1/events?ticket={ticket}") as events:
         snapshot = events.receive_json()
         assert snapshot["type"] == "snapshot"
         assert [r["id"] for r in snapshot["robots"]] == ["1A"]

@@ -23,17 +23,34 @@ def test_no_token_closes_4401(client) -> None:
 
 def test_bad_token_closes_4401(client) -> None:
     with (
-        client.websocket_connect("/api/v1/robots/ws?token=lfr_nope") as ws,
+        client.websocket_connect(
+            "/api/v1/robots/ws", headers={"Authorization": "Bearer lfr_nope"}
+        ) as ws,
         pytest.raises(WebSocketDisconnect) as exc,
     ):
         ws.receive_text()
     assert exc.value.code == 4401
 
 
+def test_a_robot_token_in_the_url_is_not_accepted(client) -> None:
+    # URLs are logged (access logs, proxies): a credential there is refused, not used.
+    token = create_robot(client, "1A")
+    with (
+        client.websocket_connect(f"/api/v1/robots/ws?token={token}") as ws,
+        pytest.raises(WebSocketDisconnect) as exc,
+    ):
+        ws.receive_text()
+    assert exc.value.code == 4401
+
+
+def bearer(token: str) -> dict[str, str]:
+    return {"Authorization": f"Bearer {token}"}
+
+
 def test_robot_a_token_cannot_speak_as_b(client) -> None:
     token_a = create_robot(client, "1A")
     create_robot(client, "2B")
-    with client.websocket_connect(f"/api/v1/robots/ws?token={token_a}") as ws:
+    with client.websocket_connect("/api/v1/robots/ws", headers=bearer(token_a)) as ws:
         ws.send_text(p.dump(p.Hello(seq=1, robot_id="2B")))
         reply = p.parse_to_agent(ws.receive_text())
         assert isinstance(reply, p.ErrorReply) and reply.code == "wrong_robot"
@@ -46,7 +63,7 @@ def test_robot_a_token_cannot_speak_as_b(client) -> None:
 
 def test_first_message_must_be_hello(client) -> None:
     token = create_robot(client, "1A")
-    with client.websocket_connect(f"/api/v1/robots/ws?token={token}") as ws:
+    with client.websocket_connect("/api/v1/robots/ws", headers=bearer(token)) as ws:
         ws.send_text(p.dump(p.MapAck(seq=1, map_version=1)))
         assert p.parse_to_agent(ws.receive_text()).code == "hello_expected"
         with pytest.raises(WebSocketDisconnect) as exc:

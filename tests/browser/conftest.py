@@ -63,33 +63,3 @@ def login(page: Page, stack: Stack, username: str = "admin", password: str | Non
     page.get_by_label("Username").fill(username)
     page.get_by_label("Password").fill(password or stack.admin_password)
     page.get_by_role("button", name="Log in").click()
-
-
-def start_fleet(
-    stack: Stack, robots: list[str], speed: float, sim_extra: list[str] | None = None
-) -> None:
-    """`stack.start_fleet`, but each agent is told where the simulator's door and elevator
-    controllers listen (`--controller ID=host:port`); without it an agent takes the map's
-    placeholder address for "no controller", never opens door D2 and is blocked there.
-    """
-    if "server" not in stack.processes:
-        stack.start_server()
-    stack.start_sim(robots, speed, extra=sim_extra)
-    controllers = [
-        arg
-        for element_id, port in stack.sim_controllers.items()
-        for arg in ("--controller", f"{element_id}=127.0.0.1:{port}")
-    ]
-    for robot_id in robots:
-        robot = stack.sim_robots[robot_id]
-        token = stack.robot_tokens.get(robot_id) or stack.add_robot(robot_id, robot.charger)
-        stack._spawn(
-            f"agent-{robot_id}",
-            [
-                "agent",
-                *("--robot-id", robot_id, "--server", stack.robot_ws_url, "--token", token),
-                *("--rmc", f"127.0.0.1:{robot.port}", "--charger", robot.charger),
-                *controllers,
-            ],
-            env={"LABFLEET_AGENT_STATE_INTERVAL_S": "0.2"},
-        )

@@ -9,7 +9,7 @@ import pytest
 from playwright.sync_api import Page, expect
 
 from labfleet_cli.stack import Stack
-from tests.browser.conftest import login, screenshot, start_fleet
+from tests.browser.conftest import login, screenshot
 from tests.integration.conftest import job_done, robots_ready
 
 pytestmark = pytest.mark.browser
@@ -18,7 +18,7 @@ pytestmark = pytest.mark.browser
 @pytest.fixture(scope="module")
 def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
     with Stack(tmp_path_factory.mktemp("alerts") / "run") as running:
-        start_fleet(running, ["1A"], speed=25, sim_extra=["--fail-arm", "1.0"])
+        running.start_fleet(["1A"], speed=25, sim_extra=["--fail-arm", "1.0"])
         running.wait_for(lambda: robots_ready(running, ["1A"]), timeout=60)
         yield running
 

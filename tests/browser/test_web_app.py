@@ -16,7 +16,7 @@ import pytest
 from playwright.sync_api import Page, expect
 
 from labfleet_cli.stack import Stack
-from tests.browser.conftest import login, screenshot, start_fleet
+from tests.browser.conftest import login, screenshot
 from tests.integration.conftest import job_done, robots_ready
 
 pytestmark = pytest.mark.browser
@@ -33,7 +33,7 @@ JOB_TIMEOUT_MS = 90_000
 @pytest.fixture(scope="module")
 def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
     with Stack(tmp_path_factory.mktemp("web") / "run") as running:
-        start_fleet(running, ["1A"], speed=25)
+        running.start_fleet(["1A"], speed=25)
         for name, (role, password) in USERS.items():
             running.api("POST", "/users", {"username": name, "password": password, "role": role})
         running.wait_for(lambda: robots_ready(running, ["1A"]), timeout=60)

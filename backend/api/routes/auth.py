@@ -8,8 +8,9 @@ from sqlalchemy import select
 
 from backend.api.deps import CurrentUser
 from backend.api.throttle import LoginThrottle, TooManyLogins
+from backend.api.tickets import Tickets
 from backend.db.models import UserRow
-from backend.schemas.admin import LoginRequest, Me, TokenResponse
+from backend.schemas.admin import LoginRequest, Me, TokenResponse, WsTicket
 from backend.security import hash_password, issue_token, verify_password
 from backend.states import Role
 
@@ -81,6 +82,17 @@ def _check_password(request: Request, credentials: LoginRequest) -> UserRow | No
         verify_password(_NO_USER_HASH, credentials.password)
         return None
     return user if verify_password(user.password_hash, credentials.password) else None
+
+
+@router.post("/ws-ticket", response_model=WsTicket)
+async def ws_ticket(request: Request, principal: CurrentUser) -> WsTicket:
+    """A ticket for opening one websocket (events) as the caller: `?ticket=...`.
+
+    Browsers cannot put a credential in a websocket's headers, and a URL is logged; the
+    ticket is valid for `expires_in` seconds and for one connection only.
+    """
+    tickets: Tickets = request.app.state.tickets
+    return WsTicket(ticket=tickets.issue(principal.key), expires_in=round(tickets.ttl_s))
 
 
 @router.get("/me", response_model=Me)
