@@ -10,7 +10,7 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session, sessionmaker
 
 from backend.db.models import MapVersionRow, UserRow
-from backend.security import hash_password, new_password
+from backend.security import hash_password, new_password, password_problem
 from backend.settings import Settings
 from backend.states import Role
 from maps.limits import Limits
@@ -31,6 +31,9 @@ def ensure_admin(sessions: sessionmaker[Session], settings: Settings) -> str | N
         if session.scalar(select(func.count(UserRow.id))):
             return None
         password = settings.admin_password or new_password()
+        problem = password_problem(password, "admin")
+        if problem is not None:
+            raise ValueError(f"LABFLEET_ADMIN_PASSWORD: {problem}")
         session.add(
             UserRow(username="admin", password_hash=hash_password(password), role=Role.admin)
         )

@@ -37,6 +37,13 @@ def add_server_commands(subparsers: Any) -> None:
     create.add_argument("--password", help="default: generated and printed once")
     create.set_defaults(func=cmd_user_create)
 
+    password = user_commands.add_parser(
+        "password", help="set a user's password (ends the user's logins)"
+    )
+    password.add_argument("username")
+    password.add_argument("--password", help="default: generated and printed once")
+    password.set_defaults(func=cmd_user_password)
+
     api_key = user_commands.add_parser("api-key", help="API keys for LIMS clients")
     api_key_commands = api_key.add_subparsers(
         dest="api_key_command", metavar="ACTION", required=True
@@ -160,13 +167,26 @@ def _sessions(settings: Settings) -> Any:
     return make_session_factory(make_engine(settings.database_url, settings.sqlite_synchronous))
 
 
+def _new_password(args: argparse.Namespace) -> str | None:
+    """`--password` if it keeps the policy (else None, the rule on stderr), or a new one."""
+    from backend.security import new_password, password_problem
+
+    password = args.password or new_password()
+    problem = password_problem(password, args.username)
+    if problem is not None:
+        print(f"refused: {problem}", file=sys.stderr)
+        return None
+    return password
+
+
 def cmd_user_create(args: argparse.Namespace) -> int:
     from sqlalchemy.exc import IntegrityError
 
     from backend.accounts import create_user
-    from backend.security import new_password
 
-    password = args.password or new_password()
+    password = _new_password(args)
+    if password is None:
+        return 2
     try:
         with _sessions(Settings()).begin() as session:
             create_user(session, args.username, password, Role(args.role))
@@ -174,6 +194,30 @@ def cmd_user_create(args: argparse.Namespace) -> int:
         print(f"user {args.username!r} already exists", file=sys.stderr)
         return 1
     print(f"created {args.role} {args.username!r}")
+    if not args.password:
+        print(f"password: {password}")
+    return 0
+
+
+def cmd_user_password(args: argparse.Namespace) -> int:
+    from sqlalchemy import select
+
+    from backend.accounts import end_sessions
+    from backend.db.models import UserRow
+    from backend.security import hash_password
+
+    password = _new_password(args)
+    if password is None:
+        return 2
+    with _sessions(Settings()).begin() as session:
+        user = session.scalar(select(UserRow).where(UserRow.username == args.username))
+        if user is None:
+            print(f"no user {args.username!r}", file=sys.stderr)
+            return 1
+        user.password_hash = hash_password(password)
+        ended = end_sessions(session, user.id)
+    # A running server forgets cached logins within 30 s (backend.api.principals).
+    print(f"password of {args.username!r} set; {len(ended)} login(s) ended")
     if not args.password:
         print(f"password: {password}")
     return 0

@@ -103,7 +103,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.settings = settings
     app.state.secret_key = secret_key
-    app.state.offenders = Offenders()
+    app.state.offenders = Offenders(limit=settings.offender_failures)
     app.state.tickets = Tickets()
     app.state.login_throttle = LoginThrottle(offenders=app.state.offenders)
     app.add_exception_handler(Overloaded, _unavailable)

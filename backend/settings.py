@@ -42,7 +42,10 @@ class Settings(BaseSettings):
     )
     host: str = "127.0.0.1"
     port: int = 8000
-    token_ttl_s: int = 12 * 3600
+    # A login: access tokens live minutes (a stolen one soon expires), the session and its
+    # rotating refresh token hours; logout ends both at once.
+    token_ttl_s: int = Field(15 * 60, gt=0, description="access token lifetime")
+    session_ttl_s: int = Field(12 * 3600, gt=0, description="a login, refreshed or not")
     min_battery_percent: float = 20.0
     robot_disconnect_timeout_s: float = 30.0
     # A lease is never taken from a robot that may be in the car; held this long, it raises
@@ -68,6 +71,9 @@ class Settings(BaseSettings):
     keep_alive_timeout_s: float = Field(5.0, gt=0, description="idle between two requests")
     max_connections_per_address: int = Field(64, ge=0, description="HTTP, per IP; 0 = any")
     max_connections: int = Field(2000, ge=0, description="HTTP in all; 0 = any")
+    # Failed credentials from one address within a minute before it is refused at the door
+    # for a while (backend.api.throttle.Offenders); 0 = never.
+    offender_failures: int = Field(50, ge=0, description="per address and minute; 0 = off")
     max_body_bytes: int = Field(6 * 1024 * 1024, gt=0, description="413 above")
     max_json_depth: int = Field(64, gt=0, description="nesting of a JSON body; 422 above")
     # Reading an uploaded map file or sheet (maps.limits; the other caps: LABFLEET_MAP_MAX_*).

@@ -57,7 +57,7 @@ class Stack:
     run_dir: Path
     port: int = 0
     live_view_port: int = 0
-    admin_password: str = "admin-password-for-tests"
+    admin_password: str = "stack-first-start-pass"
     map_file: Path | None = None
     # Any SQLAlchemy URL for the server; default a SQLite file in `run_dir`.
     database_url: str | None = None

@@ -16,7 +16,7 @@ from tests.databases import BACKENDS, postgres_server, sqlite_url
 
 REPO = Path(__file__).resolve().parents[1]
 SAMPLE_MAP = REPO / "maps" / "buildings" / "celisca.yaml"
-ADMIN_PASSWORD = "admin-password-1"
+ADMIN_PASSWORD = "first-start-pass-1"  # keeps the password policy
 
 
 @pytest.fixture(autouse=True, scope="session")

@@ -10,6 +10,8 @@ from fastapi.testclient import TestClient
 from robot_agent import protocol as p
 from tests.conftest import ADMIN_PASSWORD
 
+USER_PASSWORD = "correct-horse-battery-7"  # of every user the tests create
+
 
 def login(
     client: TestClient, username: str = "admin", password: str = ADMIN_PASSWORD
@@ -22,7 +24,7 @@ def login(
 def user_headers(client: TestClient, role: str, username: str | None = None) -> dict[str, str]:
     """Create a user with `role` (as admin) and return its auth headers."""
     username = username or f"{role}-user"
-    password = f"{role}-password-1"
+    password = USER_PASSWORD
     response = client.post(
         "/api/v1/users",
         json={"username": username, "password": password, "role": role},

@@ -1,9 +1,13 @@
-"""Who a bearer credential stands for: a user (signed token) or a LIMS client (API key).
+"""Who a bearer credential stands for: a user's login (signed token) or a LIMS client (API key).
 
-`Principals` remembers each answer for `ttl_s` seconds, so a request costs an HMAC check and
-a dictionary lookup, not a database query; the routes that change users and keys tell it to
-forget at once (`forget_user`, `forget_key`), and the short lifetime covers changes made
-outside the server (the CLI). Only found principals are remembered, at most `max_entries`.
+A user's access token names its login session (`sid`) and user id (`uid`); it stands for
+the user only while that session exists and belongs to that user id, so logout, a
+password change or deleting the user ends it, and a user created again under the same name
+(a new id) never revives it. `Principals` remembers each answer for `ttl_s` seconds, so a
+request costs an HMAC check and a dictionary lookup, not a database query; the routes that
+end sessions and keys tell it to forget at once (`forget_session`, `forget_user`,
+`forget_key`), and the short lifetime covers changes made outside the server (the CLI).
+Only found principals are remembered, at most `max_entries`.
 """
 
 from __future__ import annotations
@@ -11,12 +15,13 @@ from __future__ import annotations
 import time
 from collections import OrderedDict
 from dataclasses import dataclass
+from datetime import UTC, datetime
 
 from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 from starlette.concurrency import run_in_threadpool
 
-from backend.db.models import ApiKeyRow, UserRow
+from backend.db.models import ApiKeyRow, SessionRow, UserRow
 from backend.security import API_KEY_PREFIX, read_token, sha256_hex
 from backend.states import Role
 
@@ -36,7 +41,7 @@ class Principal:
         return [self.key] + ([("user_id", self.user_id)] if self.user_id is not None else [])
 
 
-Key = tuple[str, str]  # ("user", username) or ("key", sha256 of the key)
+Key = tuple[str, str]  # ("session", session id) or ("key", sha256 of the key)
 
 
 class Principals:
@@ -55,7 +60,17 @@ class Principals:
 
     async def resolve(self, credential: str | None) -> Principal | None:
         """The principal of a bearer credential, or None (missing, invalid, revoked)."""
-        return await self.resolve_key(self._key(credential))
+        if not credential:
+            return None
+        if credential.startswith(API_KEY_PREFIX):
+            return await self.resolve_key(("key", sha256_hex(credential)))
+        claims = read_token(self.secret_key, credential)
+        if claims is None or not isinstance(claims.get("sid"), str):
+            return None
+        principal = await self.resolve_key(("session", claims["sid"]))
+        if principal is None or principal.user_id != claims.get("uid"):
+            return None
+        return principal
 
     async def resolve_key(self, key: Key | None) -> Principal | None:
         """The principal of a credential's key (`Principal.key`), or None if it is gone."""
@@ -74,19 +89,17 @@ class Principals:
             self._known.pop(key, None)
         return principal
 
-    def forget_user(self, username: str) -> None:
-        self._known.pop(("user", username), None)
+    def forget_session(self, session_id: str) -> None:
+        self._known.pop(("session", session_id), None)
+
+    def forget_user(self, user_id: int) -> None:
+        """Forget every session of user `user_id` (deleted, or their password changed)."""
+        for key, (_, principal) in list(self._known.items()):
+            if principal.user_id == user_id:
+                self._known.pop(key, None)
 
     def forget_key(self, key_hash: str) -> None:
         self._known.pop(("key", key_hash), None)
-
-    def _key(self, credential: str | None) -> Key | None:
-        if not credential:
-            return None
-        if credential.startswith(API_KEY_PREFIX):
-            return ("key", sha256_hex(credential))
-        username = read_token(self.secret_key, credential)
-        return ("user", username) if username is not None else None
 
     def _lookup(self, key: Key) -> Principal | None:
         kind, value = key
@@ -96,7 +109,12 @@ class Principals:
                 if row is None or row.revoked_at is not None:
                     return None
                 return Principal(f"api-key:{row.name}", Role(row.role), "api_key", key)
-            user = session.scalar(select(UserRow).where(UserRow.username == value))
-            if user is None:
+            found = session.execute(
+                select(SessionRow.expires_at, UserRow)
+                .join(UserRow, UserRow.id == SessionRow.user_id)
+                .where(SessionRow.id == value)
+            ).first()
+            if found is None or found[0] < datetime.now(UTC):
                 return None
+            user = found[1]
             return Principal(user.username, Role(user.role), "user", key, user.id)

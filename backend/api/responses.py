@@ -34,6 +34,7 @@ DESCRIPTIONS = {
     409: "Conflicts with the element's state",
     413: "The request body or file is too large",
     422: "A parameter, field or file is invalid; nothing was changed",
+    429: "Too many failed attempts: wait for `Retry-After` seconds",
 }
 ERROR_REF = {"$ref": "#/components/schemas/ErrorResponse"}
 
@@ -57,7 +58,7 @@ LOGIN_BODY = {
     },
 }
 # Errors of routes whose files others own (backend/api/routes/auth.py): path, method -> codes.
-OWN_ERRORS = {("/api/v1/auth/token", "post"): (401, 422)}
+OWN_ERRORS = {("/api/v1/auth/token", "post"): (401, 422, 429)}
 
 
 def errors(*codes: int) -> dict[int | str, dict[str, Any]]:

@@ -113,9 +113,10 @@ class Offenders:
 
     Each failed credential (a robot token, an events credential, a password) counts against
     the client's address; `limit` failures within `window_s` block it for `block_s`, doubled
-    each time it is blocked again (at most `max_block_s`). A blocked address's new
-    connections are closed before any HTTP is parsed (backend.connections), so a flood of
-    bad credentials costs the server almost nothing and the fleet keeps its time.
+    each time it is blocked again (at most `max_block_s`); `limit` 0 blocks no one. A
+    blocked address's new connections are closed before any HTTP is parsed
+    (backend.connections), so a flood of bad credentials costs the server almost nothing
+    and the fleet keeps its time.
     """
 
     def __init__(
@@ -140,7 +141,7 @@ class Offenders:
         now = self.clock()
         failures = self._failures.setdefault(address, Failures())
         failures.times = [t for t in failures.times if now - t < self.window_s] + [now]
-        if len(failures.times) >= self.limit:
+        if self.limit and len(failures.times) >= self.limit:
             block = min(self.block_s * 2**failures.lockouts, self.max_block_s)
             self._blocked[address] = now + block
             failures.lockouts += 1

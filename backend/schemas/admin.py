@@ -4,9 +4,11 @@ from __future__ import annotations
 
 from datetime import datetime
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
+from pydantic_core import PydanticCustomError
 
 from backend.schemas import Text
+from backend.security import password_problem
 from backend.states import Role
 
 
@@ -16,11 +18,13 @@ class LoginRequest(BaseModel):
 
 
 class TokenResponse(BaseModel):
-    access_token: str
+    access_token: str = Field(description="for `Authorization: Bearer`; lives minutes")
     token_type: str = "bearer"
     role: Role
     username: str
-    expires_in: int
+    expires_in: int = Field(description="seconds the access token lives")
+    refresh_token: str = Field(description="for `POST /auth/refresh`; works once")
+    refresh_expires_in: int = Field(description="seconds until the login ends")
 
 
 class WsTicket(BaseModel):
@@ -42,10 +46,35 @@ class User(BaseModel):
     created_at: datetime
 
 
+def _policy(password: str, username: str) -> str:
+    """`password` if it keeps the password policy, else a 422 naming the rule it breaks."""
+    problem = password_problem(password, username)
+    if problem is not None:
+        raise PydanticCustomError("password_policy", problem)
+    return password
+
+
 class UserCreate(BaseModel):
     username: str = Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.@-]+$")
-    password: str = Field(min_length=8, max_length=256)
+    password: str = Field(
+        max_length=256,
+        description="at least 12 characters, not a common password, not containing the username",
+    )
     role: Role = Role.viewer
+
+    @field_validator("password")
+    @classmethod
+    def _password_policy(cls, password: str, info: ValidationInfo) -> str:
+        return _policy(password, info.data.get("username", ""))
+
+
+class RefreshRequest(BaseModel):
+    refresh_token: str = Field(max_length=256)
+
+
+class PasswordChange(BaseModel):
+    current_password: str = Field(max_length=256)
+    new_password: str = Field(max_length=256, description="the password policy applies")
 
 
 class ApiKey(BaseModel):

@@ -126,11 +126,25 @@ setInterval(() => {
   }
 }, 1000);
 
+const tickets = new Map();
+const refreshTokens = new Map();
+
+function issue(u) {
+  const token = `t_${Math.random().toString(36).slice(2)}`;
+  const refresh = `lfs_${Math.random().toString(36).slice(2)}`;
+  tokens.set(token, u);
+  refreshTokens.set(refresh, u);
+  return { access_token: token, token_type: "bearer", role: u.role, username: u.username, expires_in: 900, refresh_token: refresh, refresh_expires_in: 43200 };
+}
+
 function auth(req) {
   const url = new URL(req.url, "http://x");
   const h = req.headers.authorization ?? "";
-  const token = h.startsWith("Bearer ") ? h.slice(7) : url.searchParams.get("token");
-  return tokens.get(token) ?? null;
+  if (h.startsWith("Bearer ")) return tokens.get(h.slice(7)) ?? null;
+  const ticket = url.searchParams.get("ticket"); // websockets: single use, as the server
+  const user = tickets.get(ticket) ?? null;
+  tickets.delete(ticket);
+  return user;
 }
 const RANK = { viewer: 0, operator: 1, map_editor: 2, admin: 3 };
 
@@ -152,15 +166,29 @@ async function handleApi(req, res, path) {
     const { username, password } = JSON.parse((await body(req)).toString() || "{}");
     const u = users.get(username);
     if (!u || u.password !== password) return send(res, 401, { detail: "Incorrect username or password" });
-    const token = `t_${Math.random().toString(36).slice(2)}`;
-    tokens.set(token, u);
-    return send(res, 200, { access_token: token, token_type: "bearer", role: u.role, username, expires_in: 3600 });
+    return send(res, 200, issue(u));
+  }
+  if (path === "/auth/refresh" && method === "POST") {
+    const { refresh_token } = JSON.parse((await body(req)).toString() || "{}");
+    const u = refreshTokens.get(refresh_token);
+    refreshTokens.delete(refresh_token);
+    return u ? send(res, 200, issue(u)) : send(res, 401, { detail: "invalid or expired refresh token; log in again" });
   }
   const user = auth(req);
   if (!user) return send(res, 401, { detail: "Not authenticated" });
   const need = (role) => { if (RANK[user.role] < RANK[role]) { send(res, 403, { detail: "Not allowed" }); return false; } return true; };
   const url = new URL(req.url, "http://x");
   let m;
+  if (path === "/auth/ws-ticket" && method === "POST") {
+    const ticket = `lft_${Math.random().toString(36).slice(2)}`;
+    tickets.set(ticket, user);
+    return send(res, 200, { ticket, expires_in: 30 });
+  }
+  if (path === "/auth/logout" && method === "POST") {
+    tokens.delete((req.headers.authorization ?? "").slice(7));
+    res.writeHead(204);
+    return res.end();
+  }
   if (path === "/auth/me") return send(res, 200, { username: user.username, role: user.role });
   if (path === "/robots") return send(res, 200, robots);
   if ((m = path.match(/^\/robots\/([^/]+)\/events$/))) return send(res, 200, robotEvents.filter((e) => e.robot_id === m[1]).slice(-50).reverse());

@@ -1,5 +1,8 @@
 // A small fetch wrapper for /api/v1: adds the bearer token, turns errors into messages.
-// The session (token, username, role) lives in sessionStorage, so it ends with the tab.
+// The session (tokens, username, role) lives in sessionStorage, so it ends with the tab.
+// Access tokens live minutes: a 401 trades the refresh token for new ones (once, shared
+// by every request that got it) and repeats the request; logout ends the login on the
+// server too.
 
 import type { Problem, Role } from "./types.ts";
 
@@ -8,6 +11,7 @@ const SESSION_KEY = "labfleet.session";
 
 export interface Session {
   token: string;
+  refresh: string;
   username: string;
   role: Role;
 }
@@ -77,13 +81,64 @@ export function describeError(status: number, body: unknown): ApiError {
   return new ApiError(status, message, problems, body);
 }
 
+interface Tokens {
+  access_token: string;
+  refresh_token: string;
+  username?: string;
+  role: Role;
+}
+
+function sessionOf(r: Tokens, username: string): Session {
+  return { token: r.access_token, refresh: r.refresh_token, username: r.username ?? username, role: r.role };
+}
+
+let refreshing: Promise<boolean> | null = null;
+
+/** Trades the refresh token for new tokens; false (and logged out) when the login ended. */
+function refreshSession(): Promise<boolean> {
+  refreshing ??= (async () => {
+    const session = getSession();
+    if (!session) return false;
+    try {
+      const r = await call<Tokens>("/auth/refresh", { method: "POST", json: { refresh_token: session.refresh } }, null);
+      setSession(sessionOf(r, session.username));
+      return true;
+    } catch {
+      setSession(null);
+      return false;
+    }
+  })().finally(() => {
+    refreshing = null;
+  });
+  return refreshing;
+}
+
+const NO_REFRESH = new Set(["/auth/token", "/auth/refresh"]);
+
 /** Calls the API; returns parsed JSON (or null for 204). Throws ApiError. */
 export async function api<T = unknown>(
   path: string,
   init: RequestInit & { json?: unknown } = {},
 ): Promise<T> {
-  const headers = new Headers(init.headers);
   const session = getSession();
+  try {
+    return await call<T>(path, init, session);
+  } catch (e) {
+    if (!(e instanceof ApiError) || e.status !== 401 || !session || NO_REFRESH.has(path)) throw e;
+    if (getSession()?.token === session.token && !(await refreshSession())) throw e;
+    const renewed = getSession();
+    if (!renewed) throw e;
+    try {
+      return await call<T>(path, init, renewed);
+    } catch (again) {
+      if (again instanceof ApiError && again.status === 401) setSession(null); // still refused
+      throw again;
+    }
+  }
+}
+
+async function call<T>(path: string, init: RequestInit & { json?: unknown }, session: Session | null): Promise<T> {
+  const headers = new Headers(init.headers);
   if (session) headers.set("Authorization", `Bearer ${session.token}`);
   let body = init.body;
   if (init.json !== undefined) {
@@ -105,24 +160,24 @@ export async function api<T = unknown>(
       data = text;
     }
   }
-  if (!res.ok) {
-    if (res.status === 401 && session && path !== "/auth/token") setSession(null);
-    throw describeError(res.status, data);
-  }
+  if (!res.ok) throw describeError(res.status, data);
   return data as T;
 }
 
 export async function login(username: string, password: string): Promise<Session> {
-  const r = await api<{ access_token: string; username?: string; role: Role }>("/auth/token", {
-    method: "POST",
-    json: { username, password },
-  });
-  const s: Session = { token: r.access_token, username: r.username ?? username, role: r.role };
+  const r = await api<Tokens>("/auth/token", { method: "POST", json: { username, password } });
+  const s = sessionOf(r, username);
   setSession(s);
   return s;
 }
 
-export function logout(): void {
+/** Ends the login on the server (its tokens stop working, its websockets close), then here. */
+export async function logout(): Promise<void> {
+  try {
+    await api("/auth/logout", { method: "POST" });
+  } catch {
+    /* ended already, or the server is away: the tab forgets it either way */
+  }
   setSession(null);
 }
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from tests.conftest import ADMIN_PASSWORD
 from tests.factories import api_key_headers, login, user_headers
 
 
@@ -37,7 +38,7 @@ def test_login_wrong_password_is_401(client) -> None:
 
 def test_login_accepts_form(client) -> None:
     response = client.post(
-        "/api/v1/auth/token", data={"username": "admin", "password": "admin-password-1"}
+        "/api/v1/auth/token", data={"username": "admin", "password": ADMIN_PASSWORD}
     )
     assert response.status_code == 200
     assert response.json()["role"] == "admin"

@@ -30,10 +30,10 @@ def run(tmp_path, monkeypatch):
 
 
 def test_user_create(run, capsys) -> None:
-    assert run("user", "create", "bob", "--role", "operator", "--password", "bob-password") == 0
+    assert run("user", "create", "bob", "--role", "operator", "--password", "harbour-lights-9") == 0
     with run.sessions() as session:
         user = session.scalar(select(UserRow).where(UserRow.username == "bob"))
-        assert user.role == "operator" and verify_password(user.password_hash, "bob-password")
+        assert user.role == "operator" and verify_password(user.password_hash, "harbour-lights-9")
     assert run("user", "create", "bob", "--role", "operator") == 1
 
 

@@ -61,11 +61,23 @@ schema.config.checks.positive_data_acceptance = PositiveDataAcceptanceConfig(
 )
 
 
+# `POST /auth/logout` ends the login it is called with: each call gets one of these
+# (logged in before the run: failed logins the run provokes lock the address out).
+LOGOUT_LOGINS = 8
+LOGOUT_USER = ("contract-logout", "logged-out-many-times-1")
+
+
 @pytest.fixture(scope="module")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
     with Stack(Path(tmp_path_factory.mktemp("contract")) / "run") as stack:
         stack.env["LABFLEET_LIVE_VIEW_ENABLED"] = "false"
+        # Schemathesis tries every operation with bad credentials on purpose; the door must
+        # not close on it (tests/api/test_login_throttle.py tests the door).
+        stack.env["LABFLEET_OFFENDER_FAILURES"] = "0"
         stack.start_server()
+        username, password = LOGOUT_USER
+        stack.api("POST", "/users", {"username": username, "password": password})
+        stack.logout_tokens = [stack.login(username, password) for _ in range(LOGOUT_LOGINS)]
         yield stack
 
 
@@ -77,6 +89,7 @@ def test_the_server_serves_the_schema_under_test(server: Stack) -> None:
 @schema.parametrize()
 @settings(deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
 def test_operation_conforms(case, server: Stack) -> None:
-    case.call_and_validate(
-        base_url=server.base_url, headers={"Authorization": f"Bearer {server.admin_token()}"}
-    )
+    token = server.admin_token()
+    if case.operation.path == "/api/v1/auth/logout":
+        token = server.logout_tokens.pop() if server.logout_tokens else "used-up"
+    case.call_and_validate(base_url=server.base_url, headers={"Authorization": f"Bearer {token}"})

@@ -40,6 +40,7 @@ def delete_user(username: str, request: Request, session: SessionDep, admin: Adm
     user_id = user.id
     session.delete(user)
     session.commit()
-    request.app.state.principals.forget_user(username)
-    request.app.state.sockets.revoke(("user_id", user_id))  # their open streams close now
+    # Their logins went with them (ON DELETE CASCADE); their open streams close now.
+    request.app.state.principals.forget_user(user_id)
+    request.app.state.sockets.revoke(("user_id", user_id))
     return Response(status_code=status.HTTP_204_NO_CONTENT)
