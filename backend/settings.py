@@ -40,6 +40,9 @@ class Settings(BaseSettings):
     frontend_dir: Path = Field(
         default_factory=lambda: Path(__file__).resolve().parents[1] / "frontend" / "dist"
     )
+    # Origins whose pages may open our websockets besides the server's own (a proxy that
+    # rewrites Host), e.g. ["https://labfleet.lab.example"]; JSON list in the environment.
+    allowed_origins: list[str] = Field(default_factory=list)
     host: str = "127.0.0.1"
     port: int = 8000
     # A login: access tokens live minutes (a stolen one soon expires), the session and its

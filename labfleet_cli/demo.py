@@ -113,7 +113,7 @@ def _serve(args: argparse.Namespace, folder: Path, password: str, robots: list[s
         print(
             f"\nLabFleet is running.\n"
             f"  web app:    {stack.base_url}/\n"
-            f"  live view:  {stack.base_url}/live/  (also http://127.0.0.1:{stack.live_view_port}/)\n"
+            f"  live view:  the web app's Live page (behind the login)\n"
             f"  API docs:   {stack.base_url}/docs\n"
             f"  log in as:  admin / {password}\n"
             f"  robots:     {', '.join(robots)} (simulated, time x{args.speed:g})\n"

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 from typing import Annotated
+from urllib.parse import urlsplit
 
 from fastapi import Depends, HTTPException, Request, WebSocket, status
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
@@ -18,6 +19,7 @@ from backend.security import sha256_hex
 from backend.states import Role
 
 _bearer = HTTPBearer(auto_error=False)
+CLOSE_FORBIDDEN = 4403
 
 
 # Plain getters are `async def`: FastAPI runs a sync dependency on a worker thread, a
@@ -54,6 +56,32 @@ def websocket_credential(websocket: WebSocket) -> str | None:
     if scheme.lower() == "bearer" and value:
         return value.strip()
     return None
+
+
+def foreign_origin(websocket: WebSocket) -> str | None:
+    """The `Origin` of a websocket handshake if it is another site's, else None.
+
+    A browser sends the page's origin with every websocket and attaches the site's cookies
+    whatever page opened it; a page of another site must not open ours (cross-site
+    websocket hijacking). Programs send no Origin. Allowed: the host the request was sent
+    to, and `LABFLEET_ALLOWED_ORIGINS` (a proxy that rewrites Host)."""
+    origin = websocket.headers.get("origin")
+    if origin is None:
+        return None
+    allowed = websocket.app.state.settings.allowed_origins
+    host = websocket.headers.get("host", "")
+    if origin in allowed or (urlsplit(origin).netloc == host and host):
+        return None
+    return origin
+
+
+async def refuse_foreign_origin(websocket: WebSocket) -> bool:
+    """Refuse the handshake (HTTP 403; close code 4403 to a test client) of a page of
+    another site; True if it was refused."""
+    if foreign_origin(websocket) is None:
+        return False
+    await websocket.close(CLOSE_FORBIDDEN, "foreign origin")
+    return True
 
 
 async def websocket_principal(websocket: WebSocket) -> Principal | None:

@@ -58,13 +58,18 @@ class Principals:
         self.max_entries = max_entries
         self._known: OrderedDict[Key, tuple[float, Principal]] = OrderedDict()
 
-    async def resolve(self, credential: str | None) -> Principal | None:
-        """The principal of a bearer credential, or None (missing, invalid, revoked)."""
+    async def resolve(
+        self, credential: str | None, audience: str | None = None
+    ) -> Principal | None:
+        """The principal of a bearer credential, or None (missing, invalid, revoked).
+
+        `audience` names a token made for one purpose only (the live view's cookie, "live");
+        API keys are bearer credentials only."""
         if not credential:
             return None
         if credential.startswith(API_KEY_PREFIX):
-            return await self.resolve_key(("key", sha256_hex(credential)))
-        claims = read_token(self.secret_key, credential)
+            return await self.resolve_key(("key", sha256_hex(credential))) if not audience else None
+        claims = read_token(self.secret_key, credential, audience=audience)
         if claims is None or not isinstance(claims.get("sid"), str):
             return None
         principal = await self.resolve_key(("session", claims["sid"]))

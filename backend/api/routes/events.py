@@ -13,7 +13,7 @@ import contextlib
 
 from fastapi import APIRouter, Response, WebSocket, WebSocketDisconnect
 
-from backend.api.deps import CurrentUser, HubDep, websocket_principal
+from backend.api.deps import CurrentUser, HubDep, refuse_foreign_origin, websocket_principal
 from backend.api.sockets import CLOSE_UNAUTHORIZED, OpenSockets, serve_until_revoked
 from backend.fleet.bus import Gap
 from backend.fleet.events import Snapshot
@@ -35,6 +35,8 @@ async def snapshot(hub: HubDep, _: CurrentUser) -> Response:
 async def events(websocket: WebSocket) -> None:
     app = websocket.app
     hub: FleetHub = app.state.hub
+    if await refuse_foreign_origin(websocket):
+        return
     principal = await websocket_principal(websocket)
     await websocket.accept()
     if principal is None:

@@ -18,7 +18,7 @@ import logging
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
-from backend.api.deps import websocket_credential
+from backend.api.deps import CLOSE_FORBIDDEN, refuse_foreign_origin, websocket_credential
 from backend.fleet.hub import Connection, FleetHub
 from backend.security import sha256_hex
 from robot_agent import protocol as p
@@ -28,7 +28,6 @@ log = logging.getLogger(__name__)
 
 HELLO_TIMEOUT_S = 10.0
 CLOSE_UNAUTHORIZED = 4401
-CLOSE_FORBIDDEN = 4403
 MESSAGES_PER_S = 200.0  # non-state messages per robot; more get a `rate_limited` error
 
 
@@ -47,6 +46,8 @@ async def _receive(websocket: WebSocket) -> str | bytes:
 @router.websocket("/ws")
 async def robot_socket(websocket: WebSocket) -> None:
     hub: FleetHub = websocket.app.state.hub
+    if await refuse_foreign_origin(websocket):
+        return
     token = websocket_credential(websocket)
     robot_id = await hub.authenticate_robot(token)
     await websocket.accept()

@@ -1,7 +1,7 @@
 // Live view: viser's 3D view (same origin, /live/) and the 2D plan of a floor with live robots.
 
-import { useState } from "preact/hooks";
-import type { Session } from "../api.ts";
+import { useEffect, useState } from "preact/hooks";
+import { errorMessage, type Session, wsTicket } from "../api.ts";
 import { useLive } from "../live.ts";
 import { Plan, PlanLegend } from "../plan.tsx";
 import { useMap } from "../util.ts";
@@ -13,6 +13,16 @@ export function LivePage(_props: { session: Session }) {
   const building = map.data?.building;
   const floor = building?.floors.find((f) => f.number === floorNo) ?? building?.floors[0];
   const robots = Object.values(live.robots);
+  // The 3D view needs this login too: a single-use ticket, traded by the server for the
+  // view's own cookie (so no token goes into the frame's URL or its later requests).
+  const [viewSrc, setViewSrc] = useState<string | null>(null);
+  const [viewError, setViewError] = useState<string | null>(null);
+  useEffect(() => {
+    wsTicket().then(
+      (ticket) => setViewSrc(`/live/?ticket=${encodeURIComponent(ticket)}`),
+      (e) => setViewError(errorMessage(e)),
+    );
+  }, []);
 
   return (
     <div class="page live-page">
@@ -53,7 +63,8 @@ export function LivePage(_props: { session: Session }) {
               Open in a new tab
             </a>
           </div>
-          <iframe src="/live/" title="Live 3D view" class="viser" data-testid="viser-frame" />
+          {viewError && <p class="error">{viewError}</p>}
+          {viewSrc && <iframe src={viewSrc} title="Live 3D view" class="viser" data-testid="viser-frame" />}
         </section>
       </div>
     </div>
