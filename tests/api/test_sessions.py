@@ -100,10 +100,12 @@ def test_logout_ends_the_login_and_closes_its_websockets(client) -> None:
     assert me(client, other) == 200  # another login of the same user goes on
 
 
-def test_an_api_key_cannot_log_out(client) -> None:
+def test_an_api_key_cannot_log_out_or_change_a_password(client) -> None:
     key = client.post("/api/v1/api-keys", json={"name": "lims"}, headers=login(client)).json()
-    answer = client.post("/api/v1/auth/logout", headers={"Authorization": f"Bearer {key['key']}"})
-    assert answer.status_code == 403
+    headers = {"Authorization": f"Bearer {key['key']}"}
+    assert client.post("/api/v1/auth/logout", headers=headers).status_code == 403
+    change = {"current_password": ADMIN_PASSWORD, "new_password": "new-lab-secret-42"}
+    assert client.post("/api/v1/auth/password", json=change, headers=headers).status_code == 403
 
 
 def test_a_user_created_again_under_a_deleted_name_has_none_of_its_logins(client) -> None:
