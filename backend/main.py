@@ -15,8 +15,11 @@ from fastapi.responses import JSONResponse
 from backend.api.principals import Principals
 from backend.api.responses import document_errors
 from backend.api.routes import ROUTERS, api_router
+from backend.api.sockets import OpenSockets
 from backend.api.throttle import LoginThrottle, Offenders
+from backend.api.tickets import Tickets
 from backend.bootstrap import ensure_admin, ensure_map
+from backend.data_dir import make_private
 from backend.db.migrate import upgrade_head
 from backend.db.session import make_engine, make_session_factory
 from backend.failover import Leadership, StandbyGate
@@ -70,7 +73,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.leadership = Leadership(
         settings.database_url, settings.failover_poll_s, settings.failover_check_s
     )
-    app.state.offenders = Offenders(trusted=frozenset(settings.trusted_proxies))
+    app.state.offenders = Offenders(
+        limit=settings.offender_failures, trusted=frozenset(settings.trusted_proxies)
+    )
+    app.state.tickets = Tickets()
     app.state.login_throttle = LoginThrottle(offenders=app.state.offenders)
     app.add_exception_handler(Overloaded, _unavailable)
     app.add_exception_handler(StoreFailed, _unavailable)
@@ -97,6 +103,7 @@ async def _start_fleet(app: FastAPI, settings: Settings, fleet: contextlib.Async
     """Migrate, bootstrap, load the fleet from the database and run it (and the live view);
     what stops them again goes on `fleet`."""
     await asyncio.to_thread(upgrade_head, settings.database_url)
+    await asyncio.to_thread(make_private, settings.data_dir, settings.database_url)
     engine = make_engine(
         settings.database_url,
         settings.sqlite_synchronous,
@@ -121,6 +128,7 @@ async def _start_fleet(app: FastAPI, settings: Settings, fleet: contextlib.Async
     )
     app.state.sessions = sessions
     app.state.principals = Principals(sessions, app.state.secret_key)
+    app.state.sockets = OpenSockets()
     app.state.bus = bus
     app.state.hub = hub
     await hub.start()

@@ -10,6 +10,7 @@ from typing import Literal
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+from backend.data_dir import write_private
 from maps.io import default_building_path
 from maps.limits import Limits
 
@@ -44,9 +45,15 @@ class Settings(BaseSettings):
     frontend_dir: Path = Field(
         default_factory=lambda: Path(__file__).resolve().parents[1] / "frontend" / "dist"
     )
+    # Origins whose pages may open our websockets besides the server's own (a proxy that
+    # rewrites Host), e.g. ["https://labfleet.lab.example"]; JSON list in the environment.
+    allowed_origins: list[str] = Field(default_factory=list)
     host: str = "127.0.0.1"
     port: int = 8000
-    token_ttl_s: int = 12 * 3600
+    # A login: access tokens live minutes (a stolen one soon expires), the session and its
+    # rotating refresh token hours; logout ends both at once.
+    token_ttl_s: int = Field(15 * 60, gt=0, description="access token lifetime")
+    session_ttl_s: int = Field(12 * 3600, gt=0, description="a login, refreshed or not")
     min_battery_percent: float = 20.0
     robot_disconnect_timeout_s: float = 30.0
     # A lease is never taken from a robot that may be in the car; held this long, it raises
@@ -77,6 +84,9 @@ class Settings(BaseSettings):
         description="proxies speaking for many clients: their X-Forwarded-For is believed and "
         "they are never capped per address or refused at the door",
     )
+    # Failed credentials from one address within a minute before it is refused at the door
+    # for a while (backend.api.throttle.Offenders); 0 = never.
+    offender_failures: int = Field(50, ge=0, description="per address and minute; 0 = off")
     max_body_bytes: int = Field(6 * 1024 * 1024, gt=0, description="413 above")
     max_json_depth: int = Field(64, gt=0, description="nesting of a JSON body; 422 above")
     # Reading an uploaded map file or sheet (maps.limits; the other caps: LABFLEET_MAP_MAX_*).
@@ -107,8 +117,6 @@ class Settings(BaseSettings):
         path = self.data_dir / "secret_key"
         if path.exists():
             return path.read_text().strip()
-        path.parent.mkdir(parents=True, exist_ok=True)
         key = secrets.token_urlsafe(48)
-        path.write_text(key)
-        path.chmod(0o600)
+        write_private(path, key)
         return key

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 from typing import Annotated
+from urllib.parse import urlsplit
 
 from fastapi import Depends, HTTPException, Request, WebSocket, status
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
@@ -11,12 +12,14 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
 from backend.api.principals import Principal, Principals
+from backend.api.tickets import Tickets
 from backend.db.models import RobotRow
 from backend.fleet.hub import FleetHub
 from backend.security import sha256_hex
 from backend.states import Role
 
 _bearer = HTTPBearer(auto_error=False)
+CLOSE_FORBIDDEN = 4403
 
 
 # Plain getters are `async def`: FastAPI runs a sync dependency on a worker thread, a
@@ -46,12 +49,50 @@ def authenticate_robot(session: Session, token: str | None) -> str | None:
 
 
 def websocket_credential(websocket: WebSocket) -> str | None:
-    """`Authorization: Bearer ...` or `?token=` of a websocket handshake."""
+    """The `Authorization: Bearer ...` of a websocket handshake (never a URL's query: URLs
+    are logged)."""
     header = websocket.headers.get("authorization", "")
     scheme, _, value = header.partition(" ")
     if scheme.lower() == "bearer" and value:
         return value.strip()
-    return websocket.query_params.get("token")
+    return None
+
+
+def foreign_origin(websocket: WebSocket) -> str | None:
+    """The `Origin` of a websocket handshake if it is another site's, else None.
+
+    A browser sends the page's origin with every websocket and attaches the site's cookies
+    whatever page opened it; a page of another site must not open ours (cross-site
+    websocket hijacking). Programs send no Origin. Allowed: the host the request was sent
+    to, and `LABFLEET_ALLOWED_ORIGINS` (a proxy that rewrites Host)."""
+    origin = websocket.headers.get("origin")
+    if origin is None:
+        return None
+    allowed = websocket.app.state.settings.allowed_origins
+    host = websocket.headers.get("host", "")
+    if origin in allowed or (urlsplit(origin).netloc == host and host):
+        return None
+    return origin
+
+
+async def refuse_foreign_origin(websocket: WebSocket) -> bool:
+    """Refuse the handshake (HTTP 403; close code 4403 to a test client) of a page of
+    another site; True if it was refused."""
+    if foreign_origin(websocket) is None:
+        return False
+    await websocket.close(CLOSE_FORBIDDEN, "foreign origin")
+    return True
+
+
+async def websocket_principal(websocket: WebSocket) -> Principal | None:
+    """Who opens a websocket: by its `Authorization` header (programs), or by a ticket
+    from `POST /auth/ws-ticket` in `?ticket=` (browsers), which is used up."""
+    principals: Principals = websocket.app.state.principals
+    credential = websocket_credential(websocket)
+    if credential is not None:
+        return await principals.resolve(credential)
+    tickets: Tickets = websocket.app.state.tickets
+    return await principals.resolve_key(tickets.redeem(websocket.query_params.get("ticket")))
 
 
 async def get_principal(

@@ -18,8 +18,9 @@ import logging
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
-from backend.api.deps import websocket_credential
+from backend.api.deps import CLOSE_FORBIDDEN, refuse_foreign_origin, websocket_credential
 from backend.fleet.hub import Connection, FleetHub
+from backend.security import sha256_hex
 from robot_agent import protocol as p
 
 router = APIRouter(prefix="/robots", tags=["robots"])
@@ -27,7 +28,6 @@ log = logging.getLogger(__name__)
 
 HELLO_TIMEOUT_S = 10.0
 CLOSE_UNAUTHORIZED = 4401
-CLOSE_FORBIDDEN = 4403
 MESSAGES_PER_S = 200.0  # non-state messages per robot; more get a `rate_limited` error
 
 
@@ -46,6 +46,8 @@ async def _receive(websocket: WebSocket) -> str | bytes:
 @router.websocket("/ws")
 async def robot_socket(websocket: WebSocket) -> None:
     hub: FleetHub = websocket.app.state.hub
+    if await refuse_foreign_origin(websocket):
+        return
     token = websocket_credential(websocket)
     robot_id = await hub.authenticate_robot(token)
     await websocket.accept()
@@ -60,7 +62,9 @@ async def robot_socket(websocket: WebSocket) -> None:
     if hello is None:
         return
     client = websocket.client
-    conn = Connection(robot_id=robot_id, ip=client.host if client else None)
+    conn = Connection(
+        robot_id=robot_id, ip=client.host if client else None, token_hash=sha256_hex(token or "")
+    )
     writer = asyncio.create_task(_write(websocket, conn))
     try:
         await hub.call(hub.robot_connected, conn, hello)
@@ -140,6 +144,6 @@ async def _write(websocket: WebSocket, conn: Connection) -> None:
         text = await conn.outbox.get()
         if text is None:
             with contextlib.suppress(Exception):
-                await websocket.close(1000)
+                await websocket.close(conn.close_code, conn.close_reason)
             return
         await websocket.send_text(text)
