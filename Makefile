@@ -29,8 +29,11 @@ system-deps:
 demo: install
 	$(BIN)/labfleet demo
 
+# Tests run two at a time (most wait on simulated robots more than they compute); those
+# marked `alone` (behaviour under load or against a deadline) then run one by one.
 test: install system-deps
-	$(BIN)/pytest -q
+	$(BIN)/pytest -q -n 2 -m "not alone"
+	$(BIN)/pytest -q -m alone
 
 bench: install
 	@for b in benchmarks/*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done

@@ -8,7 +8,11 @@ import threading
 import time
 from pathlib import Path
 
+import pytest
+
 from labfleet_cli.stack import LABFLEET, Stack
+
+pytestmark = pytest.mark.alone  # see Makefile: run with nothing beside it
 
 
 def labfleet_db(stack: Stack, *argv: str) -> subprocess.CompletedProcess[str]:

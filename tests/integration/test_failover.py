@@ -22,6 +22,8 @@ from tests.integration.conftest import job_done, robots_ready
 from tests.integration.test_faults import car, phase
 from tests.integration.test_multifloor import UP, max_occupants
 
+pytestmark = pytest.mark.alone  # see Makefile: run with nothing beside it
+
 TAKEOVER_S = 10.0  # the bound, from the kill to the standby serving as active
 
 

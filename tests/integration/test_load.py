@@ -16,12 +16,16 @@ import sqlite3
 import sys
 import time
 
+import pytest
+
 from labfleet_cli.stack import Stack
 from tests.conftest import REPO
 from tests.integration.conftest import job_done, robots_ready
 
 sys.path.insert(0, str(REPO / "benchmarks"))  # the load generator is the benchmark's
 import hostile_load as hostile
+
+pytestmark = pytest.mark.alone  # see Makefile: run with nothing beside it
 
 
 def test_hostile_load_freezes_nothing_and_loses_nothing(stack: Stack) -> None:

@@ -7,9 +7,13 @@ import time
 import urllib.error
 import urllib.request
 
+import pytest
+
 from labfleet_cli.stack import ApiError, Stack
 from tests.bombs import xlsx_far_cell, xlsx_zip_bomb, yaml_anchor_bomb
 from tests.integration.probes import HealthProbe, peak_rss_mb
+
+pytestmark = pytest.mark.alone  # see Makefile: run with nothing beside it
 
 
 def upload(stack: Stack, path: str, body: bytes, content_type: str) -> ApiError:

@@ -18,6 +18,8 @@ from backend.api.throttle import Offenders
 from labfleet_cli.stack import Stack
 from tests.integration.probes import HealthProbe
 
+pytestmark = pytest.mark.alone  # see Makefile: run with nothing beside it
+
 HEADER_TIMEOUT_S = 2.0
 BODY_TIMEOUT_S = 2.0
 PER_ADDRESS = 64

@@ -322,7 +322,9 @@ def test_a_granted_car_with_another_robot_inside_is_not_entered_until_it_is_empt
 def test_a_reconnect_during_the_ride_reclaims_the_lease_and_does_not_stop_the_ride() -> None:
     async def scenario() -> None:
         async with (
-            running_world([RobotSpec("1A")]) as (world, info),
+            # slower than the others: the ride must outlast the agent's reconnect on a busy
+            # machine (at 50x it can be over in a few hundred milliseconds)
+            running_world([RobotSpec("1A")], speed=25.0) as (world, info),
             fake_rrc(small_building()) as rrc,
             running_agent(rrc, info),
         ):
