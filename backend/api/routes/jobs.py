@@ -1,8 +1,9 @@
 """Transport jobs: submit (idempotent), list, read with history, cancel."""
 
-from typing import Annotated
+from typing import Annotated, Any
 
 from fastapi import APIRouter, Header, HTTPException, Query, Request, Response, status
+from pydantic import TypeAdapter
 from sqlalchemy import select
 from sqlalchemy.orm import selectinload
 from starlette.concurrency import run_in_threadpool
@@ -10,13 +11,16 @@ from starlette.concurrency import run_in_threadpool
 from backend.api.deps import CurrentUser, HubDep, Operator, SessionDep
 from backend.api.params import Id, Offset
 from backend.api.responses import errors
-from backend.db.models import JobRow
+from backend.db.models import JobEventRow, JobRow
 from backend.fleet.hub import Conflict, JobRejected, NotFound
 from backend.schemas import Text
 from backend.schemas.job import Job, JobCreate
 from backend.states import JobStatus
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
+JOBS = JobRow.__table__
+EVENTS = JobEventRow.__table__
+JOB_PAGE = TypeAdapter(list[Job])
 
 
 @router.post("", response_model=Job, status_code=status.HTTP_201_CREATED)
@@ -81,8 +85,9 @@ def list_jobs(
     robot_id: str | None = None,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
     offset: Annotated[Offset, Query()] = 0,
-) -> list[Job]:
-    query = select(JobRow).options(selectinload(JobRow.events)).order_by(JobRow.id.desc())
+) -> Response:
+    """Jobs, newest first, each with its history."""
+    query = select(JOBS).order_by(JOBS.c.id.desc())
     if status_filter:
         wanted = [s.strip() for s in status_filter.split(",") if s.strip()]
         unknown = [s for s in wanted if s not in JobStatus.__members__]
@@ -97,11 +102,19 @@ def list_jobs(
                     }
                 ],
             )
-        query = query.where(JobRow.status.in_(wanted))
+        query = query.where(JOBS.c.status.in_(wanted))
     if robot_id:
-        query = query.where(JobRow.robot_id == robot_id)
-    rows = session.scalars(query.limit(limit).offset(offset)).all()
-    return [Job.model_validate(r) for r in rows]
+        query = query.where(JOBS.c.robot_id == robot_id)
+    # Core rows, not ORM objects: a page of 100 jobs and their ~500 events loads in a
+    # quarter of the time, and is serialised once (no second validation by FastAPI).
+    jobs = session.execute(query.limit(limit).offset(offset)).mappings().all()
+    events: dict[int, list[Any]] = {job["id"]: [] for job in jobs}
+    if events:
+        history = select(EVENTS).where(EVENTS.c.job_id.in_(events)).order_by(EVENTS.c.seq)
+        for event in session.execute(history).mappings():
+            events[event["job_id"]].append(event)
+    page = [Job.model_validate({**job, "events": events[job["id"]]}) for job in jobs]
+    return Response(JOB_PAGE.dump_json(page), media_type="application/json")
 
 
 @router.get("/{job_id}", response_model=Job, responses=errors(404))
