@@ -9,7 +9,7 @@ import pytest
 from starlette.websockets import WebSocketDisconnect
 
 from robot_agent import protocol as p
-from tests.factories import FakeRobot, create_robot, eventually, login, post_job
+from tests.factories import FakeRobot, create_robot, events_of, eventually, login, post_job
 
 
 def test_no_token_closes_4401(client) -> None:
@@ -94,6 +94,15 @@ def test_hello_gets_welcome_and_map_and_robot_shows_connected(client) -> None:
         (json.dumps({"type": "teleport", "seq": 3}), "invalid"),
         (json.dumps({"type": "state", "seq": 4, "status": "flying"}), "invalid"),
         ("x" * (p.MAX_MESSAGE_BYTES + 1), "too_large"),
+        # a pose the fleet could not draw or plan from: refused, never served as null
+        (
+            '{"type":"state","seq":5,"status":"idle","pose":{"x":NaN,"y":0,"theta":0,"floor":2}}',
+            "invalid",
+        ),
+        (
+            '{"type":"state","seq":6,"status":"idle","pose":{"x":1e999,"y":0,"theta":0,"floor":2}}',
+            "invalid",
+        ),
     ],
 )
 def test_malformed_message_gets_error_and_connection_stays(client, raw: str, code: str) -> None:
@@ -294,4 +303,25 @@ def test_cancel_running_job_sends_cancel_and_waits_for_robot(client) -> None:
     robot.ack(cancel)
     robot.event(job_id, 2, "cancelled", reason="cancelled")
     assert client.get(f"/api/v1/jobs/{job_id}", headers=headers).json()["status"] == "cancelled"
+    robot.close()
+
+
+def test_a_flooding_robot_is_rate_limited_and_subscribers_stay(client) -> None:
+    headers = login(client)
+    robot = FakeRobot(client, "1A", create_robot(client, "1A"))
+    robot.connect()
+    ticket = client.post("/api/v1/auth/ws-ticket", headers=headers).json()["ticket"]
+    with client.websocket_connect(f"/api/v1/events?ticket={ticket}") as events:
+        assert events.receive_json()["type"] == "snapshot"
+        for n in range(2000):  # states: the newest wins, however many come
+            robot.send(p.State(seq=n, status="idle"))
+        for n in range(400):  # other messages: more than 200/s are refused
+            robot.send(p.MapAck(seq=10_000 + n, map_version=1))
+        reply = robot.recv_until(p.ErrorReply, limit=1000)
+        assert reply.code == "rate_limited" and "messages/s" in reply.message
+        robot.state("idle", battery=42)
+        while True:  # the subscriber was not dropped: it sees the robot's newest state
+            robots = [e["robot"] for e in events_of(events.receive_json()) if e["type"] == "robot"]
+            if any(r["batteries"] and r["batteries"][0]["percent"] == 42 for r in robots):
+                break
     robot.close()
