@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import gc
 import sqlite3
 import sys
 from pathlib import Path
@@ -136,6 +137,11 @@ def cmd_serve(args: argparse.Namespace) -> int:
     private_umask()  # the database, its journal and a generated key: 0600
     settings = Settings(**overrides)
     app = create_app(settings)
+    # What is loaded by now (modules, the app, its routes and schemas) lives as long as the
+    # server: out of the collector's way, a full collection pauses requests for a few
+    # milliseconds instead of ~100 (measured on a page of GET /jobs).
+    gc.collect()
+    gc.freeze()
     uvicorn.run(
         app,
         host=settings.host,

@@ -4,17 +4,17 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import gc
 import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
 from anyio import to_thread
 from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 
 from backend.api.principals import Principals
-from backend.api.responses import document_errors
+from backend.api.responses import document_errors, validation_failed
 from backend.api.routes import ROUTERS, api_router
 from backend.api.sockets import OpenSockets
 from backend.api.throttle import LoginThrottle, Offenders
@@ -79,6 +79,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.tickets = Tickets()
     app.state.login_throttle = LoginThrottle(offenders=app.state.offenders)
+    app.add_exception_handler(RequestValidationError, validation_failed)
     app.add_exception_handler(Overloaded, _unavailable)
     app.add_exception_handler(StoreFailed, _unavailable)
     app.add_middleware(
@@ -144,11 +145,6 @@ async def _start_fleet(app: FastAPI, settings: Settings, fleet: contextlib.Async
         await live_view.start()
         fleet.push_async_callback(live_view.stop)
         app.state.live_view = live_view
-    # What is loaded by now (modules, the map, the jobs and robots the hub holds) lives as
-    # long as the server: out of the collector's way, a full collection pauses requests for
-    # a few milliseconds instead of ~100 (measured on a page of GET /jobs).
-    gc.collect()
-    gc.freeze()
 
 
 async def _unavailable(request: Request, exc: Exception) -> JSONResponse:

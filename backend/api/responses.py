@@ -15,6 +15,8 @@ from typing import Any, get_args
 
 from fastapi import APIRouter, FastAPI, Request, Response
 from fastapi.dependencies.models import Dependant
+from fastapi.encoders import jsonable_encoder
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from fastapi.routing import APIRoute
 from pydantic.json_schema import models_json_schema
@@ -184,3 +186,18 @@ def document_errors(app: FastAPI, routers: Sequence[APIRouter], prefix: str) -> 
 
     app.openapi = openapi  # type: ignore[method-assign]
     app.add_exception_handler(405, method_not_allowed(routers, prefix))
+
+
+SECRET_FIELDS = ("password", "token", "secret")
+
+
+async def validation_failed(request: Request, exc: RequestValidationError) -> JSONResponse:
+    """FastAPI's 422 for a request that does not validate, except that the value of a
+    password or token field is never sent back (a refused password is still a password)."""
+    errors = [
+        {k: v for k, v in error.items() if k != "input"}
+        if any(word in str(part) for part in error.get("loc", ()) for word in SECRET_FIELDS)
+        else error
+        for error in exc.errors()
+    ]
+    return JSONResponse(status_code=422, content={"detail": jsonable_encoder(errors)})

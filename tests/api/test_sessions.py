@@ -173,6 +173,7 @@ def test_the_password_policy_names_the_rule(client, username, password, rule) ->
     answer = add_user(client, username, password=password)
     assert answer.status_code == 422
     assert rule in str(answer.json()["detail"])
+    assert password not in answer.text  # the refused password is not echoed back
 
 
 def test_the_cli_applies_the_password_policy(server_settings, monkeypatch, capsys) -> None:
