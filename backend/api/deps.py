@@ -10,6 +10,7 @@ from fastapi import Depends, HTTPException, Request, WebSocket, status
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
+from starlette.requests import HTTPConnection
 
 from backend.api.principals import Principal, Principals
 from backend.api.tickets import Tickets
@@ -95,6 +96,11 @@ async def websocket_principal(websocket: WebSocket) -> Principal | None:
     return await principals.resolve_key(tickets.redeem(websocket.query_params.get("ticket")))
 
 
+def client_address(connection: HTTPConnection) -> str | None:
+    """The client's IP address (a trusted proxy's X-Forwarded-For applied), if known."""
+    return connection.client.host if connection.client else None
+
+
 async def get_principal(
     request: Request,
     credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)],
@@ -102,7 +108,7 @@ async def get_principal(
     principals: Principals = request.app.state.principals
     principal = await principals.resolve(credentials.credentials if credentials else None)
     if principal is None and credentials is not None:  # a wrong credential, not a missing one
-        request.app.state.offenders.failed(request.client.host if request.client else None)
+        request.app.state.offenders.failed(client_address(request))
     if principal is None:
         raise HTTPException(
             status.HTTP_401_UNAUTHORIZED,

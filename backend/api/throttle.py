@@ -19,13 +19,39 @@ from typing import TypeVar
 from starlette.concurrency import run_in_threadpool
 
 T = TypeVar("T")
+K = TypeVar("K")
 
 
 @dataclass
 class Failures:
+    """The recent failures of one account or address, and how often it was locked out."""
+
     times: list[float] = field(default_factory=list)
     locked_until: float = 0.0
     lockouts: int = 0
+
+    def add(self, now: float, window_s: float) -> int:
+        """Count a failure at `now`; how many there are within the last `window_s`."""
+        self.times = [t for t in self.times if now - t < window_s] + [now]
+        return len(self.times)
+
+    def lock(self, now: float, base_s: float, max_s: float) -> None:
+        """Locked out from `now` for `base_s`, doubled for every earlier lockout (at most
+        `max_s`)."""
+        self.locked_until = now + min(base_s * 2**self.lockouts, max_s)
+        self.lockouts += 1
+
+
+def forget_old(failures: dict[K, Failures], now: float, window_s: float) -> dict[K, Failures]:
+    """`failures` without the entries neither locked nor failing lately, once it holds
+    10,000 (a flood of one-off addresses must not grow it for ever)."""
+    if len(failures) < 10_000:
+        return failures
+    return {
+        key: f
+        for key, f in failures.items()
+        if f.locked_until > now or (f.times and now - f.times[-1] < window_s)
+    }
 
 
 class TooManyLogins(Exception):
@@ -77,12 +103,9 @@ class LoginThrottle:
         now = self.clock()
         for kind, key in (("account", username), ("address", address)):
             failures = self._failures.setdefault((kind, key), Failures())
-            failures.times = [t for t in failures.times if now - t < self.window_s] + [now]
-            if len(failures.times) >= self.limits[kind]:
-                lockout = min(self.lockout_s * 2**failures.lockouts, self.max_lockout_s)
-                failures.locked_until = now + lockout
-                failures.lockouts += 1
-        self._forget_old(now)
+            if failures.add(now, self.window_s) >= self.limits[kind]:
+                failures.lock(now, self.lockout_s, self.max_lockout_s)
+        self._failures = forget_old(self._failures, now, self.window_s)
 
     def succeeded(self, username: str) -> None:
         self._failures.pop(("account", username), None)
@@ -97,15 +120,6 @@ class LoginThrottle:
                 return await run_in_threadpool(check)
         finally:
             self._waiting -= 1
-
-    def _forget_old(self, now: float) -> None:
-        if len(self._failures) < 10_000:
-            return
-        self._failures = {
-            key: f
-            for key, f in self._failures.items()
-            if f.locked_until > now or (f.times and now - f.times[-1] < self.window_s)
-        }
 
 
 class Offenders:
@@ -136,32 +150,20 @@ class Offenders:
         self.max_block_s = max_block_s
         self.clock = clock
         self._failures: dict[str, Failures] = {}
-        self._blocked: dict[str, float] = {}  # address -> until
 
     def failed(self, address: str | None) -> None:
         if not address:
             return
         now = self.clock()
         failures = self._failures.setdefault(address, Failures())
-        failures.times = [t for t in failures.times if now - t < self.window_s] + [now]
-        if self.limit and len(failures.times) >= self.limit:
-            block = min(self.block_s * 2**failures.lockouts, self.max_block_s)
-            self._blocked[address] = now + block
-            failures.lockouts += 1
-            failures.times = []
-        if len(self._failures) > 10_000:
-            self._failures = {
-                a: f
-                for a, f in self._failures.items()
-                if f.times and now - f.times[-1] < self.window_s
-            }
+        if self.limit and failures.add(now, self.window_s) >= self.limit:
+            failures.lock(now, self.block_s, self.max_block_s)
+            failures.times = []  # the next block needs `limit` new failures
+        self._failures = forget_old(self._failures, now, self.window_s)
 
     def is_blocked(self, address: str | None) -> bool:
         """Whether connections from `address` are refused now (a dictionary lookup)."""
-        until = self._blocked.get(address or "")
-        if until is None or address in self.trusted:
+        failures = self._failures.get(address or "")
+        if failures is None or address in self.trusted:
             return False
-        if until > self.clock():
-            return True
-        del self._blocked[address or ""]
-        return False
+        return failures.locked_until > self.clock()

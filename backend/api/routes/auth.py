@@ -10,7 +10,7 @@ from sqlalchemy import delete, select
 from starlette.concurrency import run_in_threadpool
 
 from backend.accounts import RefreshRefused, end_sessions, open_session, rotate_session
-from backend.api.deps import CurrentUser
+from backend.api.deps import CurrentUser, client_address
 from backend.api.principals import Principal
 from backend.api.responses import errors
 from backend.api.throttle import LoginThrottle, TooManyLogins
@@ -74,7 +74,7 @@ async def _throttled_check(request: Request, credentials: LoginRequest) -> UserR
     """The user if the password is theirs, else None (counted as a failed login); 429 while
     the account or the address is locked out."""
     throttle: LoginThrottle = request.app.state.login_throttle
-    address = request.client.host if request.client else "-"
+    address = client_address(request) or "-"
     try:
         throttle.check(credentials.username, address)
         user = await throttle.run_check(lambda: _check_password(request, credentials))
@@ -141,7 +141,7 @@ def refresh(body: RefreshRequest, request: Request) -> TokenResponse:
             session.commit()  # an ended or copied login is deleted
             ended(request, [exc.ended] if exc.ended else [])
             if refresh_session_id(body.refresh_token):  # shaped like ours: a real attempt
-                request.app.state.offenders.failed(request.client.host if request.client else None)
+                request.app.state.offenders.failed(client_address(request))
             raise HTTPException(
                 status.HTTP_401_UNAUTHORIZED,
                 "invalid or expired refresh token; log in again",

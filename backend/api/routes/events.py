@@ -13,7 +13,13 @@ import contextlib
 
 from fastapi import APIRouter, Response, WebSocket, WebSocketDisconnect
 
-from backend.api.deps import CurrentUser, HubDep, refuse_foreign_origin, websocket_principal
+from backend.api.deps import (
+    CurrentUser,
+    HubDep,
+    client_address,
+    refuse_foreign_origin,
+    websocket_principal,
+)
 from backend.api.sockets import CLOSE_UNAUTHORIZED, OpenSockets, serve_until_revoked
 from backend.fleet.bus import Gap
 from backend.fleet.events import Snapshot
@@ -40,7 +46,7 @@ async def events(websocket: WebSocket) -> None:
     principal = await websocket_principal(websocket)
     await websocket.accept()
     if principal is None:
-        websocket.app.state.offenders.failed(websocket.client.host if websocket.client else None)
+        websocket.app.state.offenders.failed(client_address(websocket))
         await websocket.close(CLOSE_UNAUTHORIZED, "missing or invalid credential")
         return
     sockets: OpenSockets = app.state.sockets

@@ -18,7 +18,12 @@ import logging
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
-from backend.api.deps import CLOSE_FORBIDDEN, refuse_foreign_origin, websocket_credential
+from backend.api.deps import (
+    CLOSE_FORBIDDEN,
+    client_address,
+    refuse_foreign_origin,
+    websocket_credential,
+)
 from backend.fleet.hub import Connection, FleetHub
 from backend.security import sha256_hex
 from robot_agent import protocol as p
@@ -52,7 +57,7 @@ async def robot_socket(websocket: WebSocket) -> None:
     robot_id = await hub.authenticate_robot(token)
     await websocket.accept()
     if robot_id is None:
-        websocket.app.state.offenders.failed(websocket.client.host if websocket.client else None)
+        websocket.app.state.offenders.failed(client_address(websocket))
         await websocket.close(CLOSE_UNAUTHORIZED, "missing or invalid robot token")
         return
     try:
@@ -61,9 +66,8 @@ async def robot_socket(websocket: WebSocket) -> None:
         return
     if hello is None:
         return
-    client = websocket.client
     conn = Connection(
-        robot_id=robot_id, ip=client.host if client else None, token_hash=sha256_hex(token or "")
+        robot_id=robot_id, ip=client_address(websocket), token_hash=sha256_hex(token or "")
     )
     writer = asyncio.create_task(_write(websocket, conn))
     try:
