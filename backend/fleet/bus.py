@@ -14,7 +14,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -51,13 +51,22 @@ class EventBus:
         self._new_frame = asyncio.Event()
         self._task: asyncio.Task[None] | None = None
         self.closed = False
-        self.subscribers = 0
+        self.subscribers = 0  # while `subscribed`; spaces frames out (PER_SUBSCRIBER_S)
 
     # ------------------------------------------------------------ publishing
 
     def changed(self, key: Key, render: Render) -> None:
         """Entity `key` changed; `render()` gives its event when the next frame is made."""
         self._pending[key] = render
+
+    @contextlib.contextmanager
+    def subscribed(self) -> Iterator[None]:
+        """Count a subscriber for as long as the block runs."""
+        self.subscribers += 1
+        try:
+            yield
+        finally:
+            self.subscribers -= 1
 
     def start(self) -> None:
         self._task = asyncio.create_task(self._run(), name="events-bus")

@@ -57,11 +57,10 @@ async def events(websocket: WebSocket) -> None:
 async def _subscribe(websocket: WebSocket, hub: FleetHub) -> None:
     """Send the fleet's frames until the client goes away."""
     sender = asyncio.create_task(_send_frames(websocket, hub))
-    hub.bus.subscribers += 1
     try:
-        await _until_closed(websocket)
+        with hub.bus.subscribed():
+            await _until_closed(websocket)
     finally:
-        hub.bus.subscribers -= 1
         sender.cancel()
         with contextlib.suppress(asyncio.CancelledError, Exception):
             await sender
