@@ -24,6 +24,7 @@ from backend.api.deps import (
     refuse_foreign_origin,
     websocket_credential,
 )
+from backend.api.sockets import CLOSE_UNAUTHORIZED
 from backend.fleet.hub import Connection, FleetHub
 from backend.security import sha256_hex
 from robot_agent import protocol as p
@@ -32,7 +33,6 @@ router = APIRouter(prefix="/robots", tags=["robots"])
 log = logging.getLogger(__name__)
 
 HELLO_TIMEOUT_S = 10.0
-CLOSE_UNAUTHORIZED = 4401
 MESSAGES_PER_S = 200.0  # non-state messages per robot; more get a `rate_limited` error
 
 
