@@ -88,13 +88,12 @@ def guarded_protocol(
         _held = False  # a blocked address's connection, waiting for its refusal
 
         def connection_made(self, transport: asyncio.Transport) -> None:  # type: ignore[override]
-            super().connection_made(transport)
-            self._address = self.client[0] if self.client else "?"
-            open_per_address[self._address] += 1
-            if blocked(self._address):
-                # Answered only after a pause (what it sends meanwhile is dropped): a client
-                # retrying at once in a loop then costs one connection a second, not
-                # thousands.
+            peer = transport.get_extra_info("peername")  # asyncio's copy: no system call
+            if peer and blocked(peer[0]):
+                # Answered only after a pause (what it sends meanwhile is dropped), and
+                # without setting up HTTP: a client retrying at once in a loop then costs
+                # one connection a second, not thousands.
+                self.transport = transport
                 self._held = True
                 self.loop.call_later(
                     BLOCKED_DELAY_S,
@@ -102,7 +101,11 @@ def guarded_protocol(
                     "too many failed credentials from your address",
                     _BLOCKED,
                 )
-            elif (
+                return
+            super().connection_made(transport)
+            self._address = self.client[0] if self.client else "?"
+            open_per_address[self._address] += 1
+            if (
                 max_per_address
                 and open_per_address[self._address] > max_per_address
                 and self._address not in trusted
@@ -115,6 +118,8 @@ def guarded_protocol(
                 self._arm_head_timer()
 
         def connection_lost(self, exc: Exception | None) -> None:
+            if self._held:
+                return  # HTTP was never set up
             self._release()
             super().connection_lost(exc)
 

@@ -31,7 +31,7 @@ from backend.fleet.leases import FifoLeaseScheduler
 from backend.fleet.store import StoreFailed
 from backend.frontend import mount_frontend
 from backend.logs import install_redaction, quiet_connections
-from backend.middleware import RequestGuard, SecurityHeaders
+from backend.middleware import RequestGuard, RequestQueue, SecurityHeaders
 from backend.settings import Settings
 
 log = logging.getLogger(__name__)
@@ -89,6 +89,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         max_json_depth=settings.max_json_depth,
     )
     app.add_middleware(StandbyGate, leadership=app.state.leadership)  # before any body
+    app.add_middleware(
+        RequestQueue,
+        limit=settings.max_concurrent_requests,
+        wait_s=settings.request_queue_wait_s,
+        express=frozenset({f"{api_router.prefix}/health"}),
+    )
     app.add_middleware(SecurityHeaders)  # outermost: also on the guard's 408/413/422
     app.include_router(api_router)
     document_errors(app, ROUTERS, api_router.prefix)

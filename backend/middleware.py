@@ -1,4 +1,5 @@
-"""ASGI middleware every HTTP request passes: body limits, JSON depth, security headers.
+"""ASGI middleware every HTTP request passes: a turn in the queue, body limits, JSON depth,
+security headers.
 
 `RequestGuard` reads each request body before the app sees it, with a size cap (413), a
 deadline for the whole body (408: a client that trickles its body holds no task for long)
@@ -73,6 +74,40 @@ async def send_json(
         headers.append((b"connection", b"close"))
     await send({"type": "http.response.start", "status": status, "headers": headers})
     await send({"type": "http.response.body", "body": body})
+
+
+class RequestQueue:
+    """At most `limit` HTTP requests are worked on at once; the others wait their turn.
+
+    Every request in progress adds its steps to each turn of the event loop: with 64
+    clients submitting jobs back to back, a turn took ~200 ms and `/health` answered in
+    seconds. A request waiting here costs nothing per turn, and throughput stays what the
+    CPU allows. Paths in `express` (the health check a load balancer polls) never wait. A
+    request that waits longer than `wait_s` is answered 503 with Retry-After (nothing was
+    done, so nothing is lost). Websockets pass through: they hold a connection for hours.
+    """
+
+    def __init__(self, app: ASGIApp, *, limit: int, wait_s: float, express: frozenset[str]) -> None:
+        self.app = app
+        self.wait_s = wait_s
+        self.express = express
+        self._slots = asyncio.Semaphore(limit) if limit else None
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if self._slots is None or scope["type"] != "http" or scope["path"] in self.express:
+            await self.app(scope, receive, send)
+            return
+        try:
+            async with asyncio.timeout(self.wait_s):
+                await self._slots.acquire()
+        except TimeoutError:
+            message = f"the server is busy: no turn within {self.wait_s:g} s, try again"
+            await send_json(send, 503, message, headers=[(b"retry-after", b"1")])
+            return
+        try:
+            await self.app(scope, receive, send)
+        finally:
+            self._slots.release()
 
 
 class _TooLarge(Exception):

@@ -79,6 +79,10 @@ class Settings(BaseSettings):
     keep_alive_timeout_s: float = Field(5.0, gt=0, description="idle between two requests")
     max_connections_per_address: int = Field(64, ge=0, description="HTTP, per IP; 0 = any")
     max_connections: int = Field(2000, ge=0, description="HTTP in all; 0 = any")
+    max_concurrent_requests: int = Field(
+        8, ge=0, description="HTTP requests worked on at once, the rest queue; 0 = any"
+    )
+    request_queue_wait_s: float = Field(15.0, gt=0, description="a queued request's wait (503)")
     trusted_proxies: list[str] = Field(
         ["127.0.0.1", "::1"],
         description="proxies speaking for many clients: their X-Forwarded-For is believed and "

@@ -21,7 +21,7 @@ from typing import Any
 Key = tuple[str, Any]  # ("robot", "1A"), ("job", 7), ...
 # Sending a frame costs each subscriber's websocket a write: with many subscribers frames
 # come less often (each then carries more), so fan-out stays a bounded share of the loop.
-PER_SUBSCRIBER_S = 0.0002
+PER_SUBSCRIBER_S = 0.0005
 Render = Callable[[], str]  # the event object as JSON, rendered at frame time
 
 
