@@ -1,9 +1,9 @@
 """Hostile load on the real server: it keeps answering and loses nothing.
 
 Every attack of benchmarks/hostile_load.py at once (job clients flat out, password
-guessers, events websockets that never read, robot sockets with bad tokens), each at the
-size that froze version 1 (16 clients, 500 sockets), for 15 s while three simulated robots
-run urgent jobs. Whatever the timing on the machine at hand (the benchmark runs the full
+guessers, events websockets that never read, robot sockets with bad tokens) at its full
+size (64 job clients, 32 guessers, 500 + 500 sockets), for 15 s while three simulated
+robots run urgent jobs. Whatever the timing on the machine at hand (the benchmark runs the full
 mix and reports /health latency against its aim), this must hold: every /health probe is
 answered, nothing fails with a 500, every acknowledged job is stored exactly once, the
 robots' jobs complete, and right after the load the server is as before.
@@ -33,8 +33,7 @@ def test_hostile_load_freezes_nothing_and_loses_nothing(stack: Stack) -> None:
     stack.wait_for(lambda: robots_ready(stack, hostile.ROBOTS), timeout=60)
     urgent = [stack.api("POST", "/jobs", hostile.URGENT) for _ in range(3)]
 
-    mix = hostile.Mix(job_clients=16, guessers=16, events_sockets=500, bad_robots=500)
-    tally = asyncio.run(hostile.hostile_load(stack, stack.admin_token(), mix=mix))
+    tally = asyncio.run(hostile.hostile_load(stack, stack.admin_token(), mix=hostile.FULL))
 
     assert tally.health_ms and tally.health_failures == 0, "the server stopped answering"
     assert tally.events_open >= 450, tally.events_open  # the stream took them all
