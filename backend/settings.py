@@ -56,6 +56,9 @@ class Settings(BaseSettings):
     session_ttl_s: int = Field(12 * 3600, gt=0, description="a login, refreshed or not")
     min_battery_percent: float = 20.0
     robot_disconnect_timeout_s: float = 30.0
+    # Agents report state every 0.5 s; a robot silent this long is taken as gone (a frozen
+    # agent or a cut link closes no TCP connection, and keepalives take ~35 s to notice).
+    robot_heartbeat_timeout_s: float = Field(5.0, gt=0, description="silence = disconnected")
     # A lease is never taken from a robot that may be in the car; held this long, it raises
     # an alert (an operator releases it once the car is empty).
     lease_timeout_s: float = 300.0

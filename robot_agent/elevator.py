@@ -455,7 +455,9 @@ class ElevatorHandler(ElevatorRide):
         except RmcError as exc:
             log.warning("camera %s: %s", camera, exc)
             return False
-        target = find_button(png, depth_npy, label)
+        # Off the loop: reading a panel takes up to a second (the first, loading the OCR
+        # models, several), and the state reports that are the robot's heartbeat go on.
+        target = await asyncio.to_thread(find_button, png, depth_npy, label)
         if target is None:
             return False
         try:

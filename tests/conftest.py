@@ -95,6 +95,7 @@ def server_settings(tmp_path: Path, database_url: str):
         state_flush_interval_s=0.05,
         dispatch_interval_s=0.2,
         robot_disconnect_timeout_s=30.0,
+        robot_heartbeat_timeout_s=60.0,  # the fake robots here send only what a test says
         min_battery_percent=20.0,
         # On PostgreSQL a server waits 3.5 lock checks after taking the lock (failover).
         failover_check_s=0.05,

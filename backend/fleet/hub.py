@@ -35,7 +35,7 @@ from backend.fleet.dispatcher import Candidate, Dispatcher
 from backend.fleet.events import Snapshot
 from backend.fleet.jobs import Conflict, JobBook, JobRecord, NotFound
 from backend.fleet.leases import ElevatorLeases, Grant, LeaseScheduler, Queued
-from backend.fleet.robots import Connection, RobotLive, Roster
+from backend.fleet.robots import CLOSE_SILENT, Connection, RobotLive, Roster
 from backend.fleet.store import Store
 from backend.schemas.admin import Alert, Elevator
 from backend.schemas.job import Job, JobCreate
@@ -122,6 +122,7 @@ class FleetHub:
         self._seq = itertools.count(int(time.time() * 1000))  # increasing across restarts
         self._tasks: list[asyncio.Task[None]] = []
         self._dispatch_due = False
+        self._stopping = False
         self._last_dispatch = 0.0
         self._last_flush = 0.0
         self._snapshot: tuple[float, int, str] | None = None  # when, position, JSON
@@ -146,6 +147,7 @@ class FleetHub:
         await self.call(self.dispatch)
 
     async def stop(self) -> None:
+        self._stopping = True  # robots leave because the server does: no alerts
         for conn in list(self.robots.connections.values()):
             conn.close()
         with contextlib.suppress(Overloaded):
@@ -221,6 +223,7 @@ class FleetHub:
         now = time.monotonic()
         if now - self._last_flush >= self.settings.state_flush_interval_s:
             self._flush_robots()
+        self._drop_silent(now)
         self._fail_disconnected(now)
         for lease in self.leases.overdue(now):
             self.alerts.raise_(
@@ -406,6 +409,9 @@ class FleetHub:
         """A robot said hello: welcome it, send the map, and settle what it missed."""
         robot = self.robots.attach(conn)
         conn.hello = hello
+        offline = self._offline_alert(robot.id)
+        if offline is not None:
+            self.alerts.acknowledge(offline.id, "system (the robot reconnected)")
         if hello.map_version is not None:
             robot.map_version = hello.map_version
         self._take_payload(robot, hello.payload)
@@ -483,8 +489,9 @@ class FleetHub:
                 result = self.leases.claim(elevator_id, robot.id, None, now)
                 self._answer_claim(robot.id, result)
 
-    def robot_disconnected(self, conn: Connection) -> None:
-        """The websocket closed: its queue places end, its leases stay, the clock starts."""
+    def robot_disconnected(self, conn: Connection, why: str = "connection closed") -> None:
+        """The websocket closed (or went silent): its queue places end, its leases stay,
+        the clock starts, and an alert says so whether or not the robot had a job."""
         self._states.pop(conn.robot_id, None)
         robot = self.robots.detach(conn)
         if robot is None:
@@ -495,8 +502,33 @@ class FleetHub:
         if job is not None:
             wait = self.settings.robot_disconnect_timeout_s
             self.jobs.add_event(
-                job, "disconnected", detail=f"robot disconnected; waiting {wait:g} s for it"
+                job, "disconnected", detail=f"{why}; waiting {wait:g} s for the robot"
             )
+        if not self._stopping and not self._offline_alert(robot.id):
+            doing = f" during job {job.id}" if job is not None else " while idle"
+            self.alerts.raise_(
+                "robot_offline", f"robot {robot.id} disconnected{doing}: {why}", robot.id
+            )
+
+    def _offline_alert(self, robot_id: str) -> AlertRecord | None:
+        return next(
+            (
+                a
+                for a in self.alerts.active.values()
+                if a.kind == "robot_offline" and a.robot_id == robot_id
+            ),
+            None,
+        )
+
+    def _drop_silent(self, now: float) -> None:
+        """Robots that sent nothing for the heartbeat timeout are disconnected now (their
+        sockets are closed with CLOSE_SILENT); the state reports every 0.5 s are the beat."""
+        timeout = self.settings.robot_heartbeat_timeout_s
+        for conn in list(self.robots.connections.values()):
+            if now - conn.last_heard > timeout:
+                why = f"no message for {timeout:g} s"
+                conn.close(CLOSE_SILENT, why)
+                self.robot_disconnected(conn, why)
 
     def _fail_disconnected(self, now: float) -> None:
         timeout = self.settings.robot_disconnect_timeout_s

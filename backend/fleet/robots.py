@@ -128,6 +128,9 @@ class RobotLive:
         )
 
 
+CLOSE_SILENT = 4408  # the robot sent nothing for `robot_heartbeat_timeout_s`
+
+
 @dataclass(eq=False)
 class Connection:
     """One robot's websocket: an outbox drained by its writer, unacked hard messages, and
@@ -143,6 +146,7 @@ class Connection:
     states_received: int = 0
     close_code: int = 1000
     close_reason: str = ""
+    last_heard: float = field(default_factory=time.monotonic)  # any message, monotonic s
 
     def close(self, code: int = 1000, reason: str = "") -> None:
         """Close the websocket after what is queued, with `code` (4401: token revoked)."""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import time
 from collections.abc import Iterator
 
 import pytest
@@ -325,3 +326,60 @@ def test_a_flooding_robot_is_rate_limited_and_subscribers_stay(client) -> None:
             if any(r["batteries"] and r["batteries"][0]["percent"] == 42 for r in robots):
                 break
     robot.close()
+
+
+@pytest.fixture
+def quick_heartbeat(server_settings):
+    server_settings.robot_heartbeat_timeout_s = 1.0
+    return server_settings
+
+
+def test_a_silent_robot_is_disconnected_with_an_alert_cleared_on_return(
+    quick_heartbeat, client
+) -> None:
+    # A frozen agent or a cut cable closes no TCP connection: silence is what tells.
+    headers = login(client)
+    token = create_robot(client, "1A")
+    robot = FakeRobot(client, "1A", token)
+    try:
+        robot.connect()
+        assert client.get("/api/v1/robots/1A", headers=headers).json()["connected"] is True
+        # No job, nothing sent: within the timeout and a tick it is shown disconnected.
+        eventually(
+            lambda: not client.get("/api/v1/robots/1A", headers=headers).json()["connected"],
+            timeout=15,
+        )
+        with pytest.raises(WebSocketDisconnect) as exc:
+            for _ in range(10):
+                robot.recv()
+        assert exc.value.code == 4408
+    finally:
+        robot.close()
+    alerts = client.get("/api/v1/alerts?active=true", headers=headers).json()
+    [offline] = [a for a in alerts if a["kind"] == "robot_offline"]
+    assert offline["robot_id"] == "1A"
+    assert "while idle" in offline["message"] and "no message for 1 s" in offline["message"]
+
+    robot = FakeRobot(client, "1A", token)
+    try:
+        robot.connect()
+        alerts = client.get("/api/v1/alerts?active=true", headers=headers).json()
+        assert [a for a in alerts if a["kind"] == "robot_offline"] == []
+    finally:
+        robot.close()
+
+
+def test_a_robot_that_keeps_reporting_stays_connected(server_settings, client) -> None:
+    server_settings.robot_heartbeat_timeout_s = 3.0
+    headers = login(client)
+    robot = FakeRobot(client, "1A", create_robot(client, "1A"))
+    try:
+        robot.connect()
+        for _ in range(28):  # 7 s, more than twice the timeout
+            robot.state("idle")
+            time.sleep(0.25)
+        assert client.get("/api/v1/robots/1A", headers=headers).json()["connected"] is True
+        alerts = client.get("/api/v1/alerts?active=true", headers=headers).json()
+        assert [a for a in alerts if a["kind"] == "robot_offline"] == []
+    finally:
+        robot.close()

@@ -1,9 +1,10 @@
 """The robot websocket: one per robot, authenticated by the robot's own token.
 
 Close codes: 4401 no or bad token; 4403 first message not a `hello` from this token's
-robot; 1009 a frame larger than the server accepts (smaller oversized messages get an
-`error` reply instead). Every message is parsed with `robot_agent.protocol`; a bad one
-gets an `error` reply and the connection stays up.
+robot; 4408 nothing received for `LABFLEET_ROBOT_HEARTBEAT_TIMEOUT_S` (the robot is then
+shown disconnected at once, with an alert); 1009 a frame larger than the server accepts
+(smaller oversized messages get an `error` reply instead). Every message is parsed with
+`robot_agent.protocol`; a bad one gets an `error` reply and the connection stays up.
 
 Tokens are checked against the hub's memory (no database, no thread), so connections with
 bad tokens cost almost nothing. State reports go to the hub's per-robot slot (newest wins);
@@ -121,6 +122,7 @@ async def _read(websocket: WebSocket, hub: FleetHub, conn: Connection) -> None:
     budget, last = MESSAGES_PER_S, loop.time()
     while True:
         raw = await _receive(websocket)
+        conn.last_heard = loop.time()  # the loop's clock is time.monotonic
         try:
             message = p.parse_to_server(raw)
         except p.ProtocolError as exc:
