@@ -98,7 +98,7 @@ function RobotDetail({ robot, lease, onClose }: { robot: Robot; lease: string; o
         <dt>Name</dt>
         <dd>{robot.name ?? "—"}</dd>
         <dt>Status</dt>
-        <dd>{robot.status}</dd>
+        <dd>{robot.connected ? robot.status : `unknown: disconnected (last reported ${robot.status})`}</dd>
         <dt>Phase</dt>
         <dd>{robot.phase ?? "—"}</dd>
         <dt>Pose</dt>
@@ -200,9 +200,19 @@ export function RobotsPage(_props: { session: Session }) {
                         {r.connected ? "connected" : "disconnected"}
                       </span>
                     </td>
-                    <td>
-                      <span class={`status status-${r.status}`}>{r.status}</span>
-                      {r.phase ? <span class="muted"> · {r.phase}</span> : null}
+                    <td data-testid="robot-transport">
+                      {r.connected ? (
+                        <>
+                          <span class={`status status-${r.status}`}>{r.status}</span>
+                          {r.phase ? <span class="muted"> · {r.phase}</span> : null}
+                        </>
+                      ) : (
+                        // What it last said is history, not what it is doing now.
+                        <>
+                          <span class="status status-unknown">unknown</span>
+                          <span class="muted"> · last reported {r.status}{r.phase ? ` · ${r.phase}` : ""}</span>
+                        </>
+                      )}
                     </td>
                     <td>{battery(r.batteries[0])}</td>
                     <td>{battery(r.batteries[1])}</td>
