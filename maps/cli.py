@@ -175,8 +175,11 @@ def cmd_survey(args: argparse.Namespace) -> int:
             f"noise sigma {result.sigma_m * 100:.2f} cm"
         )
         outliers = {id(m) for m in result.outliers}
+        peers = {id(m) for group in result.outlier_peers for m in group}
         for m, residual in result.residuals:
             flag = "  OUTLIER (left out)" if id(m) in outliers else ""
+            if id(m) in peers:
+                flag = "  SUSPECT (as bad as an outlier: one loop, cannot tell which)"
             print(
                 f"  row {row_of.get(id(m), '?')}: {m.from_id} -> {m.to_id} "
                 f"residual {residual * 100:.2f} cm{flag}"

@@ -37,6 +37,9 @@ class SurveyResult:
     positions: dict[int, tuple[float, float]]  # landmark id -> (x, y), floor frame
     residuals: list[tuple[Measurement, float]]  # each measurement, |A p - d| in metres
     outliers: list[Measurement]  # measurements that do not fit, left out of the solution
+    # Per outlier, the measurements that miss by as much: with only one loop through them
+    # (a landmark fixed by two offsets) the data cannot tell which one is wrong.
+    outlier_peers: list[list[Measurement]] = field(default_factory=list)
     orientations: dict[int, float] = field(default_factory=dict)  # eq. 3
     disconnected: list[int] = field(default_factory=list)  # not linked to the origin
     sigma_m: float = 0.0  # robust estimate of the measurement noise
@@ -143,6 +146,7 @@ def solve_survey(
     origin = int(sub[column[origin_id]])
 
     outliers: list[int] = []
+    peers: list[list[int]] = []
     sigma = 0.0
     while True:
         idx = meas_idx[active]
@@ -164,9 +168,16 @@ def solve_survey(
         worst = int(np.argmax(candidates)) if candidates.size else -1
         if worst < 0 or candidates[worst] <= limit:
             break
+        # Measurements missing by the same amount (to rounding) are indistinguishable: leave
+        # out the first (a rule that does not depend on floating-point noise) and name the
+        # others beside it.
+        tolerance = max(1e-9, 1e-6 * float(candidates[worst]))
+        tied = np.flatnonzero(active & (magnitude >= candidates[worst] - tolerance))
+        worst = int(tied[0])
         # Leaving out a bridge would cut landmarks off; a bridge's residual is 0 anyway.
         active[worst] = False
         outliers.append(worst)
+        peers.append([int(k) for k in tied[1:]])
 
     positions = {
         ids[col]: (float(p[sub[col], 0]), float(p[sub[col], 1])) for col in keep_cols.tolist()
@@ -177,6 +188,7 @@ def solve_survey(
         positions=positions,
         residuals=residuals,
         outliers=[usable[int(meas_idx[k])] for k in outliers],
+        outlier_peers=[[usable[int(meas_idx[k])] for k in group] for group in peers],
         orientations={lid: orientations[lid] for lid in positions},
         disconnected=disconnected,
         sigma_m=sigma,

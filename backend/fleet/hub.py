@@ -71,6 +71,14 @@ class JobRejected(ValueError):
         self.message = message
 
 
+class MapUnchanged(Exception):
+    """The building to save is the current version's: nothing saved, no version made."""
+
+    def __init__(self, version: int) -> None:
+        super().__init__(f"the map is unchanged: version {version} is current")
+        self.version = version
+
+
 class Overloaded(RuntimeError):
     """The hub did not take or finish a command in time (REST answers 503)."""
 
@@ -961,7 +969,9 @@ class FleetHub:
 
     def save_map(self, building: Building, note: str, by: str) -> asyncio.Future[MapVersionRow]:
         """Store `building` (already validated) as the next version; robots get it once
-        it is written."""
+        it is written. Raises MapUnchanged when it is the current version's building."""
+        if self.map is not None and building.model_dump(mode="json") == self.map.as_dict:
+            raise MapUnchanged(self.map.version)
         row = MapVersionRow(
             version=(self.map.version if self.map else 0) + 1,
             building=building.model_dump(mode="json"),

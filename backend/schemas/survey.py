@@ -24,6 +24,11 @@ class Residual(BaseModel):
     to_id: int
     residual_m: float
     outlier: bool
+    suspect: bool = Field(
+        False,
+        description="an outlier, or one the survey cannot tell apart from an outlier (one "
+        "loop through both): check every suspect",
+    )
     row: int | None = Field(None, description="sheet row of the measurement (sheets only)")
 
 

@@ -69,6 +69,25 @@ def test_new_version_pushed_to_robots_and_ack_recorded(client) -> None:
     robot.close()
 
 
+def test_saving_the_current_building_again_makes_no_version(client) -> None:
+    admin = login(client)
+    building = current(client, admin)["building"]
+    again = client.put("/api/v1/map", json={"building": building, "note": "same"}, headers=admin)
+    assert again.status_code == 200, again.text
+    assert again.json()["version"] == 1 and again.json()["note"] != "same"
+    yaml = client.get("/api/v1/map/export.yaml", headers=admin)
+    imported = client.post(
+        "/api/v1/map/import",
+        content=yaml.content,
+        headers={**admin, "Content-Type": "application/yaml"},
+    )
+    assert (imported.status_code, imported.json()["version"]) == (200, 1)
+    assert [v["version"] for v in client.get("/api/v1/map/versions", headers=admin).json()] == [1]
+    building["name"] = "renamed"
+    changed = client.put("/api/v1/map", json={"building": building}, headers=admin)
+    assert (changed.status_code, changed.json()["version"]) == (201, 2)
+
+
 def test_schema_is_served(client) -> None:
     schema = client.get("/api/v1/map/schema", headers=login(client)).json()
     assert schema["title"] == "Building" and "floors" in schema["properties"]

@@ -100,16 +100,36 @@ def test_xlsx_is_recognised_by_content_without_a_file_name_suffix(client, editor
 
 
 def test_outlier_is_flagged_in_preview_and_refused_on_apply(client, editor) -> None:
-    sheet = csv_bytes(grid_rows(bad=4))  # sheet row 6: 2203 -> 2206 off by 0.3 m
+    # Sheet row 5: 2202 -> 2205 off by 0.3 m, an edge of two loops: the culprit is known.
+    sheet = csv_bytes(grid_rows(bad=3))
     preview = post_sheet(client, editor, "grid.csv", sheet).json()["floors"]["2"]
     flagged = [(r["row"], r["from_id"], r["to_id"]) for r in preview["residuals"] if r["outlier"]]
-    assert flagged == [(6, 2203, 2206)]
-    assert preview["positions"]["2206"] == pytest.approx([2.0, 1.0])
+    assert flagged == [(5, 2202, 2205)]
+    assert [r["row"] for r in preview["residuals"] if r["suspect"]] == [5]
+    assert preview["positions"]["2205"] == pytest.approx([1.0, 1.0])
 
     response = post_sheet(client, editor, "grid.csv", sheet, apply="true")
     assert response.status_code == 422
     problems = response.json()["detail"]["problems"]
-    assert [p["row"] for p in problems] == [6] and "does not fit" in problems[0]["message"]
+    assert [p["row"] for p in problems] == [5] and "does not fit" in problems[0]["message"]
+    assert versions(client, editor) == [1]
+
+
+def test_an_outlier_on_a_corner_names_both_suspects(client, editor) -> None:
+    # Sheet row 6: 2203 -> 2206 off by 0.3 m. Corner 2203 is fixed by two offsets, both in
+    # one loop only: they miss by the same amount and either may be the wrong one.
+    sheet = csv_bytes(grid_rows(bad=4))
+    preview = post_sheet(client, editor, "grid.csv", sheet).json()["floors"]["2"]
+    suspects = [(r["row"], r["from_id"], r["to_id"]) for r in preview["residuals"] if r["suspect"]]
+    assert suspects == [(4, 2202, 2203), (6, 2203, 2206)]
+    assert len([r for r in preview["residuals"] if r["outlier"]]) == 1
+    assert preview["positions"]["2206"] == pytest.approx([2.0, 1.0])  # off the corner: sure
+
+    response = post_sheet(client, editor, "grid.csv", sheet, apply="true")
+    assert response.status_code == 422
+    [problem] = response.json()["detail"]["problems"]
+    assert "2202 -> 2203 or 2203 -> 2206" in problem["message"]
+    assert "cannot tell which" in problem["message"]
     assert versions(client, editor) == [1]
 
 
@@ -211,7 +231,7 @@ def test_export_unknown_format_is_422(client) -> None:
 def test_survey_preview_solves_loops_and_saves_nothing(client, editor) -> None:
     measurements = [
         {"from_id": f, "to_id": t, "dx": dx, "dy": dy}
-        for _, f, t, dx, dy, _ in grid_rows(floor=3, first_id=3201, bad=4)
+        for _, f, t, dx, dy, _ in grid_rows(floor=3, first_id=3201, bad=3)
     ]
     response = client.post(
         "/api/v1/map/survey", json={"floor": 3, "measurements": measurements}, headers=editor
@@ -219,7 +239,7 @@ def test_survey_preview_solves_loops_and_saves_nothing(client, editor) -> None:
     assert response.status_code == 200, response.text
     body = response.json()
     assert body["origin_id"] == 3201 and body["positions"]["3209"] == pytest.approx([2.0, 2.0])
-    assert [(r["from_id"], r["to_id"]) for r in body["residuals"] if r["outlier"]] == [(3203, 3206)]
+    assert [(r["from_id"], r["to_id"]) for r in body["residuals"] if r["outlier"]] == [(3202, 3205)]
     assert versions(client, editor) == [1]
 
 

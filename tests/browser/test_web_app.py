@@ -319,3 +319,15 @@ def test_csv_import_saves_a_new_version_with_its_measurements(
     stack.wait_for(
         lambda: all(r["map_version"] == version for r in stack.api("GET", "/robots")), timeout=30
     )
+
+
+def test_saving_an_unchanged_map_makes_no_version(stack: Stack, page: Page) -> None:
+    before = [v["version"] for v in stack.api("GET", "/map/versions")]
+    log_in_as(page, stack, "mara", "map")
+    expect(page.get_by_label("Floor", exact=True)).to_be_visible()
+    page.get_by_label("Version note").fill("nothing changed")
+    page.get_by_role("button", name="Save map").click()
+    expect(page.get_by_test_id("save-result")).to_have_text(
+        f"No changes: map version {max(before)} is still current."
+    )
+    assert [v["version"] for v in stack.api("GET", "/map/versions")] == before

@@ -68,16 +68,23 @@ class SolvedFloor:
     def unfit(self) -> list[tuple[int, str]]:
         """(measurement index, message) for each outlier and each landmark cut off the origin."""
         index = {id(m): k for k, m in enumerate(self.measurements)}
-        outliers = {id(m) for m in self.result.outliers}
-        issues = [
-            (
-                index[id(m)],
-                f"measurement {m.from_id} -> {m.to_id} does not fit the others "
-                f"(residual {r:.3f} m); check it, or remove it",
-            )
-            for m, r in self.result.residuals
-            if id(m) in outliers
-        ]
+        residual = {id(m): r for m, r in self.result.residuals}
+        issues = []
+        for m, peers in zip(self.result.outliers, self.result.outlier_peers, strict=True):
+            r = residual[id(m)]
+            if peers:
+                named = " or ".join(f"{x.from_id} -> {x.to_id}" for x in [m, *peers])
+                message = (
+                    f"measurement {named} does not fit the others (residual {r:.3f} m); "
+                    "only one loop runs through them, so the survey cannot tell which: "
+                    "check each"
+                )
+            else:
+                message = (
+                    f"measurement {m.from_id} -> {m.to_id} does not fit the others "
+                    f"(residual {r:.3f} m); check it, or remove it"
+                )
+            issues.append((index[id(m)], message))
         for landmark_id in self.result.disconnected:
             first = next(
                 k for k, m in enumerate(self.measurements) if landmark_id in (m.from_id, m.to_id)
@@ -148,6 +155,7 @@ def apply_survey(floor: Floor, solved: SolvedFloor) -> None:
 def floor_survey(solved: SolvedFloor, rows: Sequence[int] | None = None) -> FloorSurvey:
     """The REST shape of a solved floor; `rows` numbers the measurements by sheet row."""
     outliers = {id(m) for m in solved.result.outliers}
+    suspects = outliers | {id(m) for group in solved.result.outlier_peers for m in group}
     index = {id(m): k for k, m in enumerate(solved.measurements)}
     return FloorSurvey(
         origin_id=solved.origin_id,
@@ -161,6 +169,7 @@ def floor_survey(solved: SolvedFloor, rows: Sequence[int] | None = None) -> Floo
                 to_id=m.to_id,
                 residual_m=round(r, 6),
                 outlier=id(m) in outliers,
+                suspect=id(m) in suspects,
                 row=rows[index[id(m)]] if rows is not None else None,
             )
             for m, r in solved.result.residuals

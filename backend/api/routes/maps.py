@@ -18,7 +18,7 @@ from backend.api.deps import CurrentUser, HubDep, MapEditor, SessionDep
 from backend.api.params import Id
 from backend.api.responses import errors
 from backend.db.models import MapVersionRow
-from backend.fleet.hub import FleetHub
+from backend.fleet.hub import FleetHub, MapUnchanged
 from backend.schemas import Text
 from backend.schemas.map import MapSave, MapVersion, MapVersionInfo, Problem
 from maps import safe_load
@@ -83,14 +83,38 @@ def rejected(problems: Sequence[BaseModel]) -> HTTPException:
 
 
 async def save_change(hub: FleetHub, change: Change, note: str, by: str) -> MapVersion:
-    """Save the current building with `change` applied as a new version; 422/404 saves nothing."""
+    """Save the current building with `change` applied as a new version; 422/404 saves
+    nothing, and a change that changes nothing answers the current version."""
     try:
         row = await hub.call(_apply_and_save, hub, change, note, by)
     except MapRejected as exc:
         raise rejected(exc.problems) from None
     except MapElementMissing as exc:
         raise HTTPException(status.HTTP_404_NOT_FOUND, str(exc)) from None
+    except MapUnchanged as exc:
+        return await _stored_version(hub, exc.version)
     return MapVersion.model_validate(row)
+
+
+async def save_building(
+    hub: FleetHub, building: Building, note: str, by: str, response: Response
+) -> MapVersion:
+    """Save `building` as a new version (201), or answer the current one (200) when it is
+    the same building: saving twice makes no second version."""
+    try:
+        row = await hub.call(hub.save_map, building, note, by)
+    except MapUnchanged as exc:
+        response.status_code = status.HTTP_200_OK
+        return await _stored_version(hub, exc.version)
+    return MapVersion.model_validate(row)
+
+
+async def _stored_version(hub: FleetHub, version: int) -> MapVersion:
+    def read() -> MapVersion:
+        with hub.sessions() as session:
+            return MapVersion.model_validate(session.get(MapVersionRow, version))
+
+    return await run_in_threadpool(read)
 
 
 def current_building(hub: FleetHub) -> tuple[int, Building]:
@@ -107,9 +131,15 @@ def current_map(session: SessionDep, hub: HubDep, _: CurrentUser) -> MapVersion:
     return MapVersion.model_validate(row)
 
 
-@router.put("", response_model=MapVersion, status_code=status.HTTP_201_CREATED)
-async def save_map(request: Request, body: MapSave, hub: HubDep, user: MapEditor) -> MapVersion:
-    """Validate and save a new version; robots are pushed it. A failure saves nothing."""
+UNCHANGED = {200: {"model": MapVersion, "description": "the same building: the current version"}}
+
+
+@router.put("", response_model=MapVersion, status_code=status.HTTP_201_CREATED, responses=UNCHANGED)
+async def save_map(
+    request: Request, response: Response, body: MapSave, hub: HubDep, user: MapEditor
+) -> MapVersion:
+    """Validate and save a new version (201); robots are pushed it. A failure saves
+    nothing; the current building again saves nothing either (200, the current version)."""
     try:
         building, problems = await run_in_threadpool(
             safe_load.check_building_data, body.building, map_limits(request)
@@ -118,8 +148,7 @@ async def save_map(request: Request, body: MapSave, hub: HubDep, user: MapEditor
         raise refused(exc) from None
     if building is None or problems:
         raise rejected([Problem(element=p.element, message=p.message) for p in problems])
-    row = await hub.call(hub.save_map, building, body.note, user.name)
-    return MapVersion.model_validate(row)
+    return await save_building(hub, building, body.note, user.name, response)
 
 
 @router.get("/versions", response_model=list[MapVersionInfo])
@@ -193,7 +222,7 @@ def _too_large() -> HTTPException:
     "/import",
     response_model=MapVersion,
     status_code=status.HTTP_201_CREATED,
-    responses=errors(413),
+    responses={**errors(413), **UNCHANGED},
     openapi_extra={
         "requestBody": {
             "content": {
@@ -209,7 +238,7 @@ def _too_large() -> HTTPException:
     },
 )
 async def import_yaml(
-    request: Request, hub: HubDep, user: MapEditor, note: NoteQuery = ""
+    request: Request, response: Response, hub: HubDep, user: MapEditor, note: NoteQuery = ""
 ) -> MapVersion:
     """Replace the whole building with a map file (YAML body or multipart `file`).
 
@@ -224,5 +253,4 @@ async def import_yaml(
         raise refused(exc) from None
     if building is None or problems:
         raise rejected([Problem(element=p.element, message=p.message) for p in problems])
-    row = await hub.call(hub.save_map, building, note or "YAML import", user.name)
-    return MapVersion.model_validate(row)
+    return await save_building(hub, building, note or "YAML import", user.name, response)

@@ -678,7 +678,12 @@ export function MapEditorPage(_props: { session: Session }) {
     setSaving(true);
     try {
       const v = await api<MapVersion>("/map", { method: "PUT", json: { building: draft, note } });
-      setSaveMessage({ ok: true, text: `Saved map version ${v.version}.` });
+      // The server makes no version for the building it already has (it answers that one).
+      const unchanged = base !== null && v.version === base.version;
+      setSaveMessage({
+        ok: true,
+        text: unchanged ? `No changes: map version ${v.version} is still current.` : `Saved map version ${v.version}.`,
+      });
       setProblems([]);
       setNote("");
       setBase({ ...v, building: v.building ?? draft });
