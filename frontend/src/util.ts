@@ -79,3 +79,20 @@ export function focusLater(selector: string): void {
 export function clone<T>(v: T): T {
   return JSON.parse(JSON.stringify(v)) as T;
 }
+
+// Lab staff read what the robot is doing, not the protocol's phase codes.
+const PHASE_WORDS: Record<string, string> = {
+  to_source: "driving to the source",
+  grasping: "picking up the plate",
+  to_destination: "carrying the plate",
+  placing: "putting the plate down",
+  to_charger: "driving back to its charger",
+  docking: "docking on its charger",
+  elevator_entry: "entering the elevator",
+  elevator_ride: "riding the elevator",
+  charging: "charging",
+};
+
+export function phaseWords(phase: string | null | undefined): string {
+  return phase ? (PHASE_WORDS[phase] ?? phase.replace(/_/g, " ")) : "—";
+}

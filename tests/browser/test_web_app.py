@@ -331,3 +331,31 @@ def test_saving_an_unchanged_map_makes_no_version(stack: Stack, page: Page) -> N
         f"No changes: map version {max(before)} is still current."
     )
     assert [v["version"] for v in stack.api("GET", "/map/versions")] == before
+
+
+def test_cancel_says_at_once_that_the_plate_goes_back(stack: Stack, page: Page) -> None:
+    # Upstairs: the plate is on board for the whole ride, long enough to cancel.
+    job = stack.api("POST", "/jobs", {"source": SOURCE, "destination": "st_archive"})
+    stack.wait_for(
+        lambda: (
+            stack.api("GET", f"/jobs/{job['id']}")["phase"]
+            in ("to_destination", "elevator_entry", "elevator_ride")
+        ),
+        timeout=90,
+    )
+    log_in_as(page, stack, "olga", "jobs")
+    row = page.locator(f"tr[data-job-id='{job['id']}']")
+    row.get_by_role("button", name=f"Cancel job {job['id']}").click()
+    row.get_by_role("button", name="Confirm cancel").click()
+    # At once, before the robot has done anything: what happens now, and no second cancel.
+    expect(row.get_by_test_id("job-cancelling")).to_have_text(
+        re.compile(r"cancelling — returning the plate to .+")
+    )
+    expect(row.get_by_role("button", name=f"Cancel job {job['id']}")).to_have_count(0)
+    expect(row.get_by_test_id("job-phase")).not_to_contain_text("_")  # words, not codes
+    row.get_by_role("button", name=f"Show job {job['id']}").click()
+    timeline = page.get_by_test_id("job-timeline")
+    expect(timeline.get_by_test_id("timeline-status")).to_contain_text("(cancelling)")
+    expect(timeline.locator("li[data-kind=cancel_requested]")).to_be_visible()
+    expect(timeline).to_contain_text("returning the plate to", timeout=60_000)
+    assert wait_idle(stack, job["id"])["status"] == "cancelled"

@@ -7,9 +7,17 @@ import { mergeJobs, useLive } from "../live.ts";
 import { ACTIVE_JOB_STATUSES, JOB_STATUSES, type Job, type JobSummary, type Station } from "../types.ts";
 import { ConfirmButton } from "../confirm.tsx";
 import { EmptyRow } from "../fields.tsx";
-import { floorLabel, focusLater, formatTime, useApi, useEscape, useMap } from "../util.ts";
+import { floorLabel, focusLater, formatTime, phaseWords, useApi, useEscape, useMap } from "../util.ts";
 
 type StationIndex = Map<string, Station>;
+
+/** What a cancelled-but-still-running job is doing: with the plate on board the robot
+ * first takes it back to the source (robot_agent/itms.py), then drives home. */
+function cancellingWords(job: JobSummary, plateOnBoard: boolean, stations: StationIndex): string {
+  return plateOnBoard
+    ? `cancelling — returning the plate to ${stationName(stations, job.source)}`
+    : "cancelling — the robot stops at a safe point and drives back to its charger";
+}
 
 function StationSelect(props: {
   id: string;
@@ -158,7 +166,12 @@ function JobTimeline(props: {
           <dt>Floors</dt>
           <dd data-testid="timeline-floors">{routeFloors(shown, props.floorName)}</dd>
           <dt>Status</dt>
-          <dd data-testid="timeline-status">{liveJob?.status ?? shown.status}</dd>
+          <dd data-testid="timeline-status">
+            {liveJob?.status ?? shown.status}
+            {(liveJob ?? shown).cancel_requested && ACTIVE_JOB_STATUSES.includes(liveJob?.status ?? shown.status)
+              ? " (cancelling)"
+              : ""}
+          </dd>
           <dt>Robot</dt>
           <dd>{shown.robot_id ?? "—"}</dd>
           <dt>Priority</dt>
@@ -185,7 +198,7 @@ function JobTimeline(props: {
         {(job?.events ?? []).map((ev) => (
           <li key={ev.seq} data-kind={ev.kind}>
             <time dateTime={ev.ts}>{formatTime(ev.ts)}</time> <strong>{ev.kind}</strong>
-            {ev.phase ? ` · ${ev.phase}` : ""}
+            {ev.phase ? ` · ${phaseWords(ev.phase)}` : ""}
             {ev.reason ? ` · ${ev.reason}` : ""}
             {typeof ev.detail === "string" && ev.detail ? <span class="muted"> · {ev.detail}</span> : null}
           </li>
@@ -219,6 +232,8 @@ export function JobsPage({ session }: { session: Session }) {
       filter === "all" ? true : filter === "active" ? ACTIVE_JOB_STATUSES.includes(j.status) : j.status === filter,
     )
     .sort((a, b) => b.id - a.id);
+
+  const plateOn = (j: JobSummary) => !!j.robot_id && live.robots[j.robot_id]?.payload?.job_id === j.id;
 
   async function cancel(id: number) {
     try {
@@ -294,13 +309,20 @@ export function JobsPage({ session }: { session: Session }) {
                       <span class={`status status-${j.status}`} data-testid="job-status">
                         {j.status}
                       </span>
+                      {j.cancel_requested && ACTIVE_JOB_STATUSES.includes(j.status) && (
+                        <div class="muted" data-testid="job-cancelling">
+                          {cancellingWords(j, plateOn(j), index)}
+                        </div>
+                      )}
                     </td>
-                    <td data-testid="job-phase">{j.phase ?? "—"}</td>
+                    <td data-testid="job-phase" data-phase={j.phase ?? ""}>
+                      {phaseWords(j.phase)}
+                    </td>
                     <td>{j.robot_id ?? "—"}</td>
                     <td>{formatTime(j.created_at)}</td>
                     {operator && (
                       <td>
-                        {ACTIVE_JOB_STATUSES.includes(j.status) && (
+                        {ACTIVE_JOB_STATUSES.includes(j.status) && !j.cancel_requested && (
                           <ConfirmButton
                             label="Cancel"
                             ariaLabel={`Cancel job ${j.id}`}

@@ -8,7 +8,7 @@ import { api, type Session } from "../api.ts";
 import { mergeElevators, mergeRobots, useLive, type LiveState } from "../live.ts";
 import type { Battery, ElevatorState, Robot, RobotEvent } from "../types.ts";
 import { EmptyRow } from "../fields.tsx";
-import { focusLater, formatTime, useApi, useEscape, useMap } from "../util.ts";
+import { focusLater, formatTime, phaseWords, useApi, useEscape, useMap } from "../util.ts";
 
 /** The robot's elevator lease, else its place in an elevator's queue. */
 function leaseText(r: Robot, elevators: ElevatorState[]): { held: string | null; text: string } {
@@ -100,7 +100,7 @@ function RobotDetail({ robot, lease, onClose }: { robot: Robot; lease: string; o
         <dt>Status</dt>
         <dd>{robot.connected ? robot.status : `unknown: disconnected (last reported ${robot.status})`}</dd>
         <dt>Phase</dt>
-        <dd>{robot.phase ?? "—"}</dd>
+        <dd>{phaseWords(robot.phase)}</dd>
         <dt>Pose</dt>
         <dd>
           {robot.pose
@@ -125,7 +125,7 @@ function RobotDetail({ robot, lease, onClose }: { robot: Robot; lease: string; o
           <li key={`${ev.job_id}-${ev.seq}-${i}`} data-kind={ev.kind}>
             <time dateTime={ev.ts}>{formatTime(ev.ts)}</time> {ev.job_id != null ? `job ${ev.job_id} · ` : ""}
             <strong>{ev.kind}</strong>
-            {ev.phase ? ` · ${ev.phase}` : ""}
+            {ev.phase ? ` · ${phaseWords(ev.phase)}` : ""}
             {ev.reason ? ` · ${ev.reason}` : ""}
             {typeof ev.detail === "string" && ev.detail ? <span class="muted"> · {ev.detail}</span> : null}
           </li>
@@ -204,13 +204,13 @@ export function RobotsPage(_props: { session: Session }) {
                       {r.connected ? (
                         <>
                           <span class={`status status-${r.status}`}>{r.status}</span>
-                          {r.phase ? <span class="muted"> · {r.phase}</span> : null}
+                          {r.phase ? <span class="muted"> · {phaseWords(r.phase)}</span> : null}
                         </>
                       ) : (
                         // What it last said is history, not what it is doing now.
                         <>
                           <span class="status status-unknown">unknown</span>
-                          <span class="muted"> · last reported {r.status}{r.phase ? ` · ${r.phase}` : ""}</span>
+                          <span class="muted"> · last reported {r.status}{r.phase ? ` · ${phaseWords(r.phase)}` : ""}</span>
                         </>
                       )}
                     </td>
