@@ -5,6 +5,7 @@ import { useEffect, useState } from "preact/hooks";
 import { can, getSession, logout, onSessionChange, type Session } from "./api.ts";
 import { startLive, useLive } from "./live.ts";
 import type { Role } from "./types.ts";
+import { mayLeave } from "./util.ts";
 import { AlertsBanner } from "./pages/Alerts.tsx";
 import { LoginPage } from "./pages/Login.tsx";
 import { JobsPage } from "./pages/Jobs.tsx";
@@ -41,7 +42,17 @@ export function navigate(path: string): void {
 function useRoute(): string {
   const [path, setPath] = useState(currentPath());
   useEffect(() => {
-    const on = () => setPath(currentPath());
+    let shown = currentPath();
+    const on = () => {
+      const next = currentPath();
+      if (next === shown) return;
+      if (!mayLeave()) {
+        history.replaceState(null, "", `#${shown}`); // back, without another hashchange
+        return;
+      }
+      shown = next;
+      setPath(next);
+    };
     window.addEventListener("hashchange", on);
     return () => window.removeEventListener("hashchange", on);
   }, []);

@@ -96,3 +96,30 @@ const PHASE_WORDS: Record<string, string> = {
 export function phaseWords(phase: string | null | undefined): string {
   return phase ? (PHASE_WORDS[phase] ?? phase.replace(/_/g, " ")) : "—";
 }
+
+// ------------------------------------------------------------ leaving with unsaved work
+
+let leaveWarning: string | null = null;
+
+/** While `message` is set, leaving the page (another page of the app, reload, tab close)
+ * asks first. */
+export function useLeaveWarning(message: string | null): void {
+  useEffect(() => {
+    leaveWarning = message;
+    if (!message) return;
+    const onUnload = (e: BeforeUnloadEvent) => {
+      e.preventDefault();
+      e.returnValue = message; // older browsers show no dialog without it
+    };
+    window.addEventListener("beforeunload", onUnload);
+    return () => {
+      window.removeEventListener("beforeunload", onUnload);
+      if (leaveWarning === message) leaveWarning = null;
+    };
+  }, [message]);
+}
+
+/** Whether the user may leave the current page now (asked when there is unsaved work). */
+export function mayLeave(): boolean {
+  return leaveWarning === null || window.confirm(leaveWarning);
+}

@@ -359,3 +359,51 @@ def test_cancel_says_at_once_that_the_plate_goes_back(stack: Stack, page: Page) 
     expect(timeline.locator("li[data-kind=cancel_requested]")).to_be_visible()
     expect(timeline).to_contain_text("returning the plate to", timeout=60_000)
     assert wait_idle(stack, job["id"])["status"] == "cancelled"
+
+
+def test_leaving_the_editor_with_unsaved_edits_asks_first(stack: Stack, page: Page) -> None:
+    log_in_as(page, stack, "mara", "map")
+    rows = page.locator("[data-testid=measurements-table] tbody tr")
+    expect(rows.first).to_be_visible()
+    n = rows.count()
+    page.get_by_role("button", name="Add measurement").click()
+    expect(rows).to_have_count(n + 1)
+    expect(page.get_by_test_id("map-base-version")).to_contain_text("unsaved changes")
+
+    asked: list[str] = []
+
+    def answer(accept: bool):
+        def on_dialog(dialog) -> None:
+            asked.append(dialog.message)
+            dialog.accept() if accept else dialog.dismiss()
+
+        return on_dialog
+
+    page.once("dialog", answer(False))
+    page.get_by_test_id("nav-jobs").click()
+    expect(page.get_by_role("heading", name="Map editor")).to_be_visible()  # stayed
+    expect(rows).to_have_count(n + 1)  # and the edit is still there
+    assert asked and "unsaved changes" in asked[0]
+    assert page.url.endswith("#/map")
+
+    page.once("dialog", answer(True))
+    page.get_by_test_id("nav-jobs").click()
+    expect(page.get_by_role("heading", name="Jobs list")).to_be_visible()
+    assert len(asked) == 2
+
+    # With nothing unsaved, leaving asks nothing.
+    page.get_by_test_id("nav-map").click()
+    expect(rows.first).to_be_visible()
+    page.get_by_test_id("nav-jobs").click()
+    expect(page.get_by_role("heading", name="Jobs list")).to_be_visible()
+    assert len(asked) == 2
+
+    # Closing the tab with unsaved edits: the browser asks (beforeunload).
+    page.get_by_test_id("nav-map").click()
+    page.get_by_role("button", name="Add measurement").click()
+    expect(page.get_by_test_id("map-base-version")).to_contain_text("unsaved changes")
+    kinds: list[str] = []
+    page.once("dialog", lambda dialog: (kinds.append(dialog.type), dialog.dismiss()))
+    page.close(run_before_unload=True)
+    expect(page.get_by_role("heading", name="Map editor")).to_be_visible()  # still open
+    assert kinds == ["beforeunload"]

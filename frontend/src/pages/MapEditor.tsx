@@ -12,7 +12,7 @@ import { useLive } from "../live.ts";
 import { Plan, PlanLegend, type PlanKind } from "../plan.tsx";
 import { RESIDUAL_LIMIT, solveSurvey, type Solution } from "../survey.ts";
 import type { Building, Floor, MapVersion, Measurement, Problem } from "../types.ts";
-import { clone, formatTime, useApi } from "../util.ts";
+import { clone, formatTime, useApi, useLeaveWarning } from "../util.ts";
 
 type Tab = "measurements" | "landmarks" | "nodes" | "paths" | "stations" | "doors" | "floor";
 const TABS: { id: Tab; title: string }[] = [
@@ -594,6 +594,7 @@ export function MapEditorPage(_props: { session: Session }) {
   const [problems, setProblems] = useState<Problem[]>([]);
   const [saveMessage, setSaveMessage] = useState<{ ok: boolean; text: string } | null>(null);
   const [dirty, setDirty] = useState(false);
+  useLeaveWarning(dirty ? "The map has unsaved changes. Leave the editor and lose them?" : null);
   const [saving, setSaving] = useState(false);
   const [versionsKey, setVersionsKey] = useState(0);
 
