@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
-FRONTEND_SRC := $(shell find frontend/src docs/openapi.json frontend/index.html frontend/package.json frontend/package-lock.json frontend/vite.config.ts frontend/tsconfig.json 2>/dev/null)
+FRONTEND_SRC := $(shell find frontend/src frontend/public docs/openapi.json frontend/index.html frontend/package.json frontend/package-lock.json frontend/vite.config.ts frontend/tsconfig.json 2>/dev/null)
 
 .PHONY: install demo test bench lint format system-deps clean train-vision
 

@@ -1,6 +1,6 @@
 // Small helpers shared by the pages: time formatting, the current map, async loading.
 
-import { useCallback, useEffect, useState } from "preact/hooks";
+import { useCallback, useEffect, useRef, useState } from "preact/hooks";
 import { api, errorMessage } from "./api.ts";
 import type { Building, MapVersion } from "./types.ts";
 
@@ -51,9 +51,19 @@ export function useApi<T>(path: string | null, deps: unknown[] = []): Loaded<T> 
   return { data, error, loading, reload };
 }
 
+/** A key for reloading what depends on the map: it changes when the server announces a
+ * map version other than the first one it announced (that one is what the page loaded:
+ * the events stream's first snapshot names the version just fetched, and fetching it again
+ * was a second GET of /map and /stations on every page load). */
+export function useMapChanges(mapVersion: number | null): number {
+  const first = useRef<number | null>(null);
+  if (first.current === null && mapVersion !== null) first.current = mapVersion;
+  return mapVersion === null || mapVersion === first.current ? 0 : mapVersion;
+}
+
 /** The current map version (GET /map), reloaded when the server announces a new one. */
 export function useMap(mapVersion: number | null): Loaded<MapVersion> {
-  return useApi<MapVersion>("/map", [mapVersion]);
+  return useApi<MapVersion>("/map", [useMapChanges(mapVersion)]);
 }
 
 /** Calls `onEscape` when Escape is pressed anywhere on the page (while `active`), unless

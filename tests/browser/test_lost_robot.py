@@ -44,6 +44,9 @@ def test_a_frozen_idle_robot_is_shown_lost_with_an_alert_and_comes_back(
         expect(row.get_by_test_id("robot-transport")).to_contain_text("last reported idle")
         alert = page.locator("[data-testid=alerts] li[data-kind=robot_offline]")
         expect(alert).to_contain_text("robot 1A disconnected while idle")
+        page.get_by_test_id("nav-jobs").click()
+        alert.get_by_test_id("alert-robot").click()  # the alert's link opens that robot
+        expect(page.get_by_test_id("robot-detail")).to_have_attribute("data-robot-id", "1A")
     finally:
         os.kill(agent.pid, signal.SIGCONT)
     # Woken, the agent finds its socket closed, reconnects; the alert goes.

@@ -407,3 +407,36 @@ def test_leaving_the_editor_with_unsaved_edits_asks_first(stack: Stack, page: Pa
     page.close(run_before_unload=True)
     expect(page.get_by_role("heading", name="Map editor")).to_be_visible()  # still open
     assert kinds == ["beforeunload"]
+
+
+def test_a_page_load_asks_for_each_thing_once_and_finds_everything(
+    stack: Stack, page: Page
+) -> None:
+    asked: list[str] = []
+    missing: list[str] = []
+    page.on("request", lambda request: asked.append(request.url.split("?")[0]))
+    page.on("response", lambda response: response.status == 404 and missing.append(response.url))
+    log_in_as(page, stack, "olga", "jobs")
+    expect(page.get_by_test_id("jobs-table")).to_be_visible()
+    page.wait_for_timeout(1500)  # the first snapshot has come and gone
+    for path in ("/api/v1/map", "/api/v1/stations"):
+        assert asked.count(stack.base_url + path) == 1, (path, asked)
+    assert missing == []  # the favicon too
+    icon = page.locator("link[rel=icon]").get_attribute("href")
+    assert stack.base_url + icon in asked
+
+
+def test_a_new_api_key_can_be_copied(stack: Stack, browser) -> None:
+    context = browser.new_context(viewport={"width": 1280, "height": 800})
+    context.grant_permissions(["clipboard-read", "clipboard-write"], origin=stack.base_url)
+    page = context.new_page()
+    try:
+        log_in_as(page, stack, "admin", "admin")
+        page.get_by_label("Key name").fill("copy test LIMS")
+        page.get_by_role("button", name="Create key").click()
+        key = page.get_by_test_id("api-key-value").inner_text()
+        page.get_by_test_id("copy-api-key").click()
+        expect(page.get_by_test_id("copy-api-key")).to_have_text("Copied")
+        assert page.evaluate("navigator.clipboard.readText()") == key
+    finally:
+        context.close()

@@ -151,7 +151,8 @@ function ApiKeys() {
           <p>
             Key <strong>{created.name}</strong> — copy it now, it is shown only once:
           </p>
-          <code data-testid="api-key-value">{created.key}</code>
+          <code data-testid="api-key-value" id="api-key-value">{created.key}</code>
+          <CopyButton text={created.key} target="api-key-value" />
           <button type="button" class="secondary small" onClick={() => setCreated(null)}>
             Done
           </button>
@@ -215,5 +216,26 @@ export function AdminPage({ session }: { session: Session }) {
         <ApiKeys />
       </div>
     </div>
+  );
+}
+
+/** Copies `text`; where the clipboard API is missing (plain http on a lab host is not a
+ * secure context) it selects the element `target` and copies the selection. */
+function CopyButton({ text, target }: { text: string; target: string }) {
+  const [state, setState] = useState<"idle" | "copied" | "select">("idle");
+  async function copy() {
+    try {
+      await navigator.clipboard.writeText(text);
+      setState("copied");
+    } catch {
+      const element = document.getElementById(target);
+      if (element) window.getSelection()?.selectAllChildren(element);
+      setState(document.execCommand?.("copy") ? "copied" : "select");
+    }
+  }
+  return (
+    <button type="button" class="small" onClick={copy} data-testid="copy-api-key">
+      {state === "copied" ? "Copied" : state === "select" ? "Selected: press Ctrl+C" : "Copy"}
+    </button>
   );
 }

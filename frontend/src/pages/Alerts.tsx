@@ -42,7 +42,7 @@ export function AlertsBanner({ session }: { session: Session }) {
             </time>
             <span class="alert-kind">{a.kind.replace(/_/g, " ")}</span>
             {a.robot_id ? (
-              <a class="alert-robot" href="#/robots" data-testid="alert-robot" data-robot-id={a.robot_id}>
+              <a class="alert-robot" href={`#/robots/${encodeURIComponent(a.robot_id)}`} data-testid="alert-robot" data-robot-id={a.robot_id}>
                 robot {a.robot_id}
               </a>
             ) : null}

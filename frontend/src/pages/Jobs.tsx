@@ -7,7 +7,7 @@ import { mergeJobs, useLive } from "../live.ts";
 import { ACTIVE_JOB_STATUSES, JOB_STATUSES, type Job, type JobSummary, type Station } from "../types.ts";
 import { ConfirmButton } from "../confirm.tsx";
 import { EmptyRow } from "../fields.tsx";
-import { floorLabel, focusLater, formatTime, phaseWords, useApi, useEscape, useMap } from "../util.ts";
+import { floorLabel, focusLater, formatTime, phaseWords, useApi, useEscape, useMap, useMapChanges } from "../util.ts";
 
 type StationIndex = Map<string, Station>;
 
@@ -211,7 +211,7 @@ function JobTimeline(props: {
 export function JobsPage({ session }: { session: Session }) {
   const live = useLive();
   const map = useMap(live.mapVersion);
-  const stationsLoad = useApi<Station[]>("/stations", [live.mapVersion]);
+  const stationsLoad = useApi<Station[]>("/stations", [useMapChanges(live.mapVersion)]);
   const [filter, setFilter] = useState<string>("all");
   const [selected, setSelected] = useState<number | null>(null);
   const [cancelError, setCancelError] = useState<string | null>(null);

@@ -136,9 +136,23 @@ function RobotDetail({ robot, lease, onClose }: { robot: Robot; lease: string; o
   );
 }
 
+/** The robot a link names (`#/robots/<id>`, e.g. an alert's), or null. */
+function robotInRoute(): string | null {
+  const id = location.hash.match(/^#\/robots\/([^/?]+)/)?.[1];
+  return id ? decodeURIComponent(id) : null;
+}
+
 export function RobotsPage(_props: { session: Session }) {
   const live = useLive();
-  const [selected, setSelected] = useState<string | null>(null);
+  const [selected, setSelected] = useState<string | null>(robotInRoute());
+  useEffect(() => {
+    const follow = () => {
+      const id = robotInRoute();
+      if (id) setSelected(id);
+    };
+    window.addEventListener("hashchange", follow);
+    return () => window.removeEventListener("hashchange", follow);
+  }, []);
 
   useEffect(() => {
     api<Robot[]>("/robots")
