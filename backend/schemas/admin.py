@@ -54,6 +54,10 @@ def _policy(password: str, username: str) -> str:
     return password
 
 
+class UserUpdate(BaseModel):
+    role: Role = Field(description="the user's new role; effective at their next request")
+
+
 class UserCreate(BaseModel):
     username: str = Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.@-]+$")
     password: str = Field(

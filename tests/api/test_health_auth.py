@@ -93,3 +93,32 @@ def test_deleted_user_token_stops_working(client) -> None:
     viewer = user_headers(client, "viewer", "temp")
     assert client.delete("/api/v1/users/temp", headers=login(client)).status_code == 204
     assert client.get("/api/v1/jobs", headers=viewer).status_code == 401
+
+
+def test_an_admin_changes_a_role_and_it_holds_from_the_next_request(client) -> None:
+    viewer = user_headers(client, "viewer", "vik")
+    job = {"source": "st_sample_prep", "destination": "st_centrifuge"}
+    assert client.post("/api/v1/jobs", json=job, headers=viewer).status_code == 403
+    changed = client.patch("/api/v1/users/vik", json={"role": "operator"}, headers=login(client))
+    assert changed.status_code == 200 and changed.json()["role"] == "operator"
+    # The same login, not a new one: the role is read with the session.
+    assert client.post("/api/v1/jobs", json=job, headers=viewer).status_code == 201
+    assert client.get("/api/v1/auth/me", headers=viewer).json()["role"] == "operator"
+
+
+def test_role_changes_refused_for_oneself_unknown_users_and_unknown_roles(client) -> None:
+    admin = login(client)
+    own = client.patch("/api/v1/users/admin", json={"role": "viewer"}, headers=admin)
+    assert own.status_code == 409 and "your own role" in own.json()["detail"]
+    assert (
+        client.patch("/api/v1/users/nobody", json={"role": "viewer"}, headers=admin).status_code
+        == 404
+    )
+    user_headers(client, "viewer", "vik")
+    bad = client.patch("/api/v1/users/vik", json={"role": "root"}, headers=admin)
+    assert bad.status_code == 422 and bad.json()["detail"][0]["loc"] == ["body", "role"]
+    operator = user_headers(client, "operator", "olli")
+    assert (
+        client.patch("/api/v1/users/vik", json={"role": "admin"}, headers=operator).status_code
+        == 403
+    )

@@ -440,3 +440,14 @@ def test_a_new_api_key_can_be_copied(stack: Stack, browser) -> None:
         assert page.evaluate("navigator.clipboard.readText()") == key
     finally:
         context.close()
+
+
+def test_an_admin_changes_a_users_role(stack: Stack, page: Page) -> None:
+    ulla = {"username": "ulla", "password": "role-change-pass-7", "role": "viewer"}
+    stack.api("POST", "/users", ulla)
+    log_in_as(page, stack, "admin", "admin")
+    page.get_by_label("Role of ulla").select_option("map_editor")
+    expect(page.get_by_role("status").filter(has_text="ulla is now map_editor")).to_be_visible()
+    users = {u["username"]: u["role"] for u in stack.api("GET", "/users")}
+    assert users["ulla"] == "map_editor"
+    expect(page.get_by_label("Role of admin")).to_have_count(0)  # not one's own

@@ -8,7 +8,7 @@ from backend.accounts import create_user
 from backend.api.deps import Admin, SessionDep
 from backend.api.responses import errors
 from backend.db.models import UserRow
-from backend.schemas.admin import User, UserCreate
+from backend.schemas.admin import User, UserCreate, UserUpdate
 
 router = APIRouter(prefix="/users", tags=["users"])
 
@@ -27,6 +27,23 @@ def add_user(body: UserCreate, session: SessionDep, _: Admin) -> User:
         session.commit()
     except IntegrityError:
         raise HTTPException(status.HTTP_409_CONFLICT, f"user {body.username!r} exists") from None
+    return User.model_validate(user)
+
+
+@router.patch("/{username}", response_model=User, responses=errors(404, 409))
+def change_role(
+    username: str, body: UserUpdate, request: Request, session: SessionDep, admin: Admin
+) -> User:
+    """Give a user another role. Their logins stay and carry the new role from their next
+    request on; an admin cannot change their own role (so one admin always remains)."""
+    if username == admin.name:
+        raise HTTPException(status.HTTP_409_CONFLICT, "you cannot change your own role")
+    user = session.scalar(select(UserRow).where(UserRow.username == username))
+    if user is None:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, f"no user {username!r}")
+    user.role = body.role.value
+    session.commit()
+    request.app.state.principals.forget_user(user.id)  # cached with the old role
     return User.model_validate(user)
 
 

@@ -29,6 +29,16 @@ function Users({ session }: { session: Session }) {
     }
   }
 
+  async function changeRole(name: string, newRole: Role) {
+    try {
+      await api(`/users/${encodeURIComponent(name)}`, { method: "PATCH", json: { role: newRole } });
+      setMessage({ ok: true, text: `${name} is now ${newRole}.` });
+      users.reload();
+    } catch (err) {
+      setMessage({ ok: false, text: errorMessage(err) });
+    }
+  }
+
   async function remove(name: string) {
     try {
       await api(`/users/${encodeURIComponent(name)}`, { method: "DELETE" });
@@ -56,7 +66,23 @@ function Users({ session }: { session: Session }) {
           {(users.data ?? []).map((u) => (
             <tr key={u.username} data-username={u.username}>
               <td>{u.username}</td>
-              <td>{u.role}</td>
+              <td>
+                {u.username === session.username ? (
+                  u.role
+                ) : (
+                  <select
+                    aria-label={`Role of ${u.username}`}
+                    value={u.role}
+                    onChange={(e) => changeRole(u.username, e.currentTarget.value as Role)}
+                  >
+                    {ROLES.map((r) => (
+                      <option value={r} key={r}>
+                        {r}
+                      </option>
+                    ))}
+                  </select>
+                )}
+              </td>
               <td>{formatTime(u.created_at)}</td>
               <td>
                 {u.username !== session.username && (
