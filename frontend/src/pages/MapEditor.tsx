@@ -307,7 +307,7 @@ function MeasurementsTable(props: {
         )}
       </p>
       <div class="table-wrap">
-        <table class="edit-table" data-testid="measurements-table">
+        <table class="edit-table measurements-table" data-testid="measurements-table">
           <thead>
             <tr>
               <th scope="col">Row</th>
@@ -339,7 +339,9 @@ function MeasurementsTable(props: {
                   {field(i, "to_id", "To ID")}
                   {field(i, "dx", "dX")}
                   {field(i, "dy", "dY")}
-                  <td data-testid="computed-to">{to ? `${fmt(to.x)}, ${fmt(to.y)}` : "—"}</td>
+                  <td data-testid="computed-to" class="computed-to">
+                    {to ? `${fmt(to.x)}, ${fmt(to.y)}` : "—"}
+                  </td>
                   <td data-testid="residual" class={r?.bad ? "error" : ""}>
                     {r?.problem ? <span class="error">{r.problem}</span> : fmt(r?.residual)}
                     {r?.bad && <strong> bad</strong>}
@@ -350,9 +352,10 @@ function MeasurementsTable(props: {
                       type="button"
                       class="secondary small"
                       aria-label={`Delete measurement row ${i + 1}`}
+                      title="Delete this measurement"
                       onClick={() => update((f) => void f.measurements.splice(i, 1))}
                     >
-                      Delete
+                      ✕
                     </button>
                   </td>
                 </tr>
