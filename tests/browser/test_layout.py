@@ -62,9 +62,12 @@ def test_the_job_timeline_opens_in_view_on_a_tablet(stack: Stack, tablet: Page) 
     tablet.goto(f"{stack.base_url}/#/jobs")
     rows = tablet.locator("[data-testid=jobs-table] tbody tr[data-job-id]")
     expect(rows.nth(39)).to_be_attached()
-    rows.nth(39).get_by_role("button", name=re.compile(r"Show job \d+")).click()
+    row = rows.nth(2)  # near the top of a list longer than the screen
+    row.get_by_role("button", name=re.compile(r"Show job \d+")).click()
     timeline = tablet.get_by_test_id("job-timeline")
+    # Beside the row that opened it: both in view at once, not the timeline far below.
     expect(timeline).to_be_in_viewport()
+    expect(row).to_be_in_viewport()
     screenshot(tablet, "jobs-tablet")
     for job in stack.api("GET", "/jobs?status=queued"):
         stack.api("POST", f"/jobs/{job['id']}/cancel")
