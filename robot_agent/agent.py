@@ -28,14 +28,13 @@ from websockets.exceptions import ConnectionClosed, InvalidHandshake, InvalidSta
 from maps.index import BuildingIndex
 from maps.io import building_from_dict
 from maps.model import Elevator
-from maps.routing import Router
 from robot_agent import protocol as p
 from robot_agent.elevator import CarWatch, ElevatorHandler, open_controller
 from robot_agent.itms import EmitEvent, JobContext, MapContext, PlateReturn, Problem, Transport
 from robot_agent.leases import Leases
 from robot_agent.localization import Localizer
 from robot_agent.navigation import NavigationError, Navigator
-from robot_agent.rmc import DoorControllerClient, RmcClient, RmcConnectionError, RmcError
+from robot_agent.rmc import RmcClient, RmcConnectionError, RmcError
 from robot_agent.settings import AgentSettings, controller_address
 from robot_agent.stargazer import StarGazerLineError, parse_line
 
@@ -49,6 +48,7 @@ class RobotAgent:
         self.settings = settings
         self.rmc = RmcClient()
         self.maps: dict[int, MapContext] = {}
+        self.localizers: dict[int, Localizer] = {}  # map version -> its localizer
         self.current_map: MapContext | None = None
         self.nav: Navigator | None = None
         self.charger: str | None = settings.charger
@@ -63,7 +63,7 @@ class RobotAgent:
         self.connected = asyncio.Event()
         self.welcomed = False  # the RRC welcomed this session (an active server)
         self.leases = Leases(self.send, self.next_seq, self.connected)
-        self.elevator = ElevatorHandler(self.leases)
+        self.elevator = ElevatorHandler()
         self.cars = CarWatch()
         self.localized = asyncio.Event()  # the first map is loaded and a fix was tried
         # Errands of the robot's own: getting out of a car, putting down an ended job's plate.
@@ -323,16 +323,21 @@ class RobotAgent:
             )
             return
         index = BuildingIndex(building)
-        ctx = MapContext(message.map_version, index, Router(building))
+        ctx = MapContext.of(message.map_version, index)
         self.maps[message.map_version] = ctx
+        self.localizers[message.map_version] = Localizer(index)
         self.current_map = ctx
         car: tuple[Elevator, int] | None = None
         if self.nav is None:
-            self.nav = Navigator(self.rmc, Localizer(index), self.settings)
-            self.nav.open_door = self._open_door
+            self.nav = Navigator(
+                self.rmc,
+                self.localizers[ctx.version],
+                self.settings,
+                on_unknown_landmark=self._unknown_landmark,
+            )
             car = await self._first_fix(ctx)
         elif self.busy_with() is None:
-            self.nav.localizer = Localizer(index)
+            self.nav.use_map(self.localizers[ctx.version])
         if self.charger is None:
             self.charger = self._nearest_charger(ctx)
         await self.send(p.MapAck(seq=self.next_seq(), map_version=message.map_version))
@@ -352,7 +357,8 @@ class RobotAgent:
         with contextlib.suppress(StarGazerLineError, RmcError, RmcConnectionError):
             readings = parse_line(await self.rmc.stargazer_line())
             if readings:
-                car = ctx.index.cabin_elevator(readings[0].landmark_id)
+                nearest = min(readings, key=lambda r: r.x * r.x + r.y * r.y)
+                car = ctx.index.cabin_elevator(nearest.landmark_id)
         if car is None:
             car_id = await self.cars.car_of(self.settings.robot_id, self._elevator_controllers())
             car = ctx.index.elevators.get(car_id) if car_id else None
@@ -389,37 +395,6 @@ class RobotAgent:
             return home[0]
         return min(car.entries)
 
-    async def _open_door(self, door_id: str) -> bool:
-        """Open an automatic door on the path through its controller; True once it is open."""
-        ctx = self.current_map
-        door = (
-            next((d for f in ctx.index.building.floors for d in f.doors if d.id == door_id), None)
-            if ctx
-            else None
-        )
-        if door is None:
-            return False
-        address = controller_address(self.settings, door.id, door.controller)
-        if address is None:
-            log.info("door %s has no controller; waiting for it to open by itself", door_id)
-            await asyncio.sleep(0.2)
-            return True
-        client = DoorControllerClient()
-        try:
-            await client.connect(*address)
-            await client.open()
-            started = await self.rmc.clock()
-            while await self.rmc.clock() - started < 30.0:
-                if await client.status() == "open":
-                    log.info("door %s is open", door_id)
-                    return True
-                await asyncio.sleep(0.02)
-        except (OSError, RmcError, RmcConnectionError) as exc:
-            log.warning("door %s: %s", door_id, exc)
-        finally:
-            await client.close()
-        return False
-
     def _nearest_charger(self, ctx: MapContext) -> str | None:
         pose = self.nav.pose if self.nav else None
         best: tuple[float, str] | None = None
@@ -447,7 +422,10 @@ class RobotAgent:
         return None
 
     def _context(self, job_id: int | None, ctx: MapContext, emit: EmitEvent) -> JobContext:
+        """One job's context: its map version (the navigator localizes on it), the RMC,
+        the navigator, the elevator handler and leases, its own stop token."""
         assert self.nav is not None
+        self.nav.use_map(self.localizers[ctx.version])
         return JobContext(
             job_id=job_id,
             map=ctx,
@@ -455,9 +433,25 @@ class RobotAgent:
             rmc=self.rmc,
             settings=self.settings,
             elevator=self.elevator,
+            leases=self.leases,
             charger=self.charger,
             emit=emit,
             battery_percent=self._battery_percent,
+        )
+
+    async def _unknown_landmark(self, landmark_id: int, pose: p.Pose) -> None:
+        """A landmark the map lacks was read (3.2): the running job's event tells the RRC,
+        which alerts the map editors once per landmark and map version."""
+        task = self._task_on_board()
+        version = (
+            task.ctx.version if task else (self.current_map.version if self.current_map else None)
+        )
+        detail = f"landmark {landmark_id} seen but not in the map version {version}"
+        if task is None or task.job_id is None:
+            log.warning("%s (no job to report it with)", detail)
+            return
+        await task.job.emit(
+            kind="landmark_unknown", phase=task.phase, detail=detail, landmark=landmark_id
         )
 
     async def _refuse(self, message: p.Message, reason: str) -> None:
@@ -514,6 +508,8 @@ class RobotAgent:
             self.done_jobs.add(transport.job_id)
             self.transport = None
             self.job_task = None
+            if self.nav is not None and self.current_map is not None:
+                self.nav.use_map(self.localizers[self.current_map.version])
             self._leave_car_if_inside()
 
     # ------------------------------------------------------------- errands
@@ -597,7 +593,7 @@ class RobotAgent:
 
     async def _on_cancel(self, message: p.CancelJob) -> None:
         if self.transport and self.transport.job_id == message.job_id:
-            self.transport.cancel_requested = True
+            self.transport.job.stop.request()
         await self.send(p.Ack(seq=self.next_seq(), ack_seq=message.seq))
 
     async def _on_ack(self, message: p.Ack) -> None:
@@ -618,6 +614,7 @@ class RobotAgent:
             phase: p.Phase | None = None,
             reason: p.ProblemReason | None = None,
             detail: str = "",
+            landmark: int | None = None,
         ) -> None:
             n = self.event_seq.get(job_id, 0) + 1
             self.event_seq[job_id] = n
@@ -630,6 +627,7 @@ class RobotAgent:
                 reason=reason,
                 detail=detail,
                 map_version=map_version,
+                landmark=landmark,
             )
             self.outbox[event.seq] = event
             await self.send(event)
@@ -642,7 +640,11 @@ class RobotAgent:
 
 
 async def _log_only(
-    kind: str, phase: str | None = None, reason: str | None = None, detail: str = ""
+    kind: str,
+    phase: str | None = None,
+    reason: str | None = None,
+    detail: str = "",
+    **_more: object,
 ) -> None:
     """Events of work that belongs to no job are logged, not sent."""
     log.info("%s %s %s", kind, phase or "", detail)

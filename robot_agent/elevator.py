@@ -11,6 +11,11 @@ that fails the ITMS is told `elevator_failure` and the robot returns to its char
 A cancel never stops the robot inside the cabin: it takes effect once the robot is out. The
 lease ends only once the robot is out of the car; an agent that (re)starts inside a car
 gets out first (`leave`), holding the lease while it does.
+
+Everything a ride needs comes with its `JobContext` (the job's map, RMC, navigator, lease
+port, stop token); the handler keeps only its own settings and the button finder. A button
+seen nearer than `depth_min_m` (paper 4, Fig. 18c: depth works from 50 cm) is not pressed:
+the robot backs off and looks again.
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ import io
 import logging
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,7 +34,7 @@ import numpy as np
 from maps.model import Elevator
 from maps.routing import RideLeg
 from robot_agent.itms import ElevatorRide, JobContext, Problem, Report
-from robot_agent.leases import Claim, Leases, LeaseTimeout
+from robot_agent.leases import Claim, LeaseTimeout
 from robot_agent.localization import normalize_angle
 from robot_agent.navigation import NavigationError
 from robot_agent.rmc import ElevatorControllerClient, RmcConnectionError, RmcError
@@ -37,6 +43,9 @@ from robot_agent.settings import AgentSettings, controller_address
 log = logging.getLogger("labfleet.elevator")
 
 Point = tuple[float, float]
+XYZ = tuple[float, float, float]
+# (PNG bytes, .npy depth bytes, floor label or None for the entry button) -> arm-frame XYZ
+ButtonFinder = Callable[[bytes, bytes, str | None], XYZ | None]
 
 
 @dataclass(frozen=True)
@@ -51,6 +60,9 @@ class ElevatorSettings:
     arrival_wait_s: float = 120.0
     occupied_wait_s: float = 600.0  # world seconds to wait for an occupied car to empty
     occupied_poll_s: float = 1.0  # world seconds between OCCUPANTS questions
+    depth_min_m: float = 0.5  # paper 4, Fig. 18c: the depth sensor works from 50 cm
+    depth_backoff_margin_m: float = 0.15  # backed off to this much beyond the minimum
+    depth_backoffs: int = 2  # looks again after backing off, per press
 
 
 def heading(a: Point, b: Point) -> float:
@@ -129,21 +141,44 @@ class CarWatch:
             await client.close()
 
 
+class DepthTooClose(Exception):
+    """The button was seen nearer than the depth sensor works; `depth_m` is how near."""
+
+    def __init__(self, depth_m: float, minimum_m: float) -> None:
+        super().__init__(
+            f"depth {depth_m:.2f} m is below the {minimum_m:.2f} m the depth sensor needs"
+        )
+        self.depth_m = depth_m
+
+
+def camera_depth(target: XYZ, camera_to_arm: np.ndarray) -> float:
+    """The depth (camera z, metres) of an arm-frame point: the inverse of the calibration."""
+    point = np.linalg.inv(camera_to_arm) @ np.array([*target, 1.0])
+    return float(point[2])
+
+
+def _default_camera_to_arm() -> np.ndarray:
+    from robot_agent.vision.settings import default_settings
+
+    return default_settings().camera_to_arm_matrix()
+
+
 class ElevatorHandler(ElevatorRide):
-    """Rides elevator legs (and gets out of a car) with the leases of `leases`."""
+    """Rides elevator legs (and gets out of a car) for the job it is handed."""
 
-    def __init__(self, leases: Leases, settings: ElevatorSettings | None = None) -> None:
-        self.leases = leases
+    def __init__(
+        self,
+        settings: ElevatorSettings | None = None,
+        find: ButtonFinder | None = None,
+        camera_to_arm: Callable[[], np.ndarray] = _default_camera_to_arm,
+    ) -> None:
         self.settings = settings or ElevatorSettings()
+        self.find = find or find_button
+        self.camera_to_arm = camera_to_arm
 
-    @property
-    def held(self) -> str | None:
-        """The car whose lease the robot holds now."""
-        return self.leases.held
-
-    async def _acquire(self, claim: Claim) -> None:
+    async def _acquire(self, job: JobContext, claim: Claim) -> None:
         try:
-            await self.leases.acquire(claim, self.settings.lease_wait_s)
+            await job.leases.acquire(claim, self.settings.lease_wait_s)
         except LeaseTimeout as exc:
             raise Problem("elevator_failure", str(exc)) from None
 
@@ -162,8 +197,7 @@ class ElevatorHandler(ElevatorRide):
         elevator = job.map.index.elevators[leg.elevator_id]
         nav = job.nav
         await report("elevator_entry")
-        await self._acquire(Claim(leg.elevator_id, job.job_id, leg.from_floor, leg.to_floor))
-        stop = nav.should_stop
+        await self._acquire(job, Claim(leg.elevator_id, job.job_id, leg.from_floor, leg.to_floor))
         aec: ElevatorControllerClient | None = None
         out = False
         try:
@@ -171,7 +205,7 @@ class ElevatorHandler(ElevatorRide):
             aec = await open_controller(job.settings, elevator)
             await self._wait_until_empty(job, elevator, aec, report)
             await self._open_door(job, elevator, leg.from_floor, aec, report)
-            nav.should_stop = lambda: False  # 3.4: never stop inside the cabin
+            job.stop.check()  # the last point a cancel stops the ride: 3.4, never in the cabin
             await self._hold_door(elevator, aec)
             await self._enter(job, cabin)
             await report("elevator_ride")
@@ -185,11 +219,10 @@ class ElevatorHandler(ElevatorRide):
             await nav.drive_to(*exit_point, job.settings.waypoint_tolerance_m)
             out = True
         finally:
-            nav.should_stop = stop
             if aec is not None:
                 await aec.close()
             if out or not await self._inside(job, elevator):
-                await self.leases.release(leg.elevator_id)
+                await job.leases.release(leg.elevator_id)
             else:
                 log.error("still inside the car of %s: keeping its lease until out", elevator.id)
 
@@ -207,9 +240,8 @@ class ElevatorHandler(ElevatorRide):
             if aec is not None:
                 with contextlib.suppress(RmcError, RmcConnectionError):
                     floor = (await aec.status()).floor
-            await self._acquire(Claim(elevator.id, job.job_id, floor, floor))
+            await self._acquire(job, Claim(elevator.id, job.job_id, floor, floor))
             nav.floor_hint = floor
-            nav.should_stop = lambda: False
             entry = job.map.index.node(floor, elevator.entries.get(floor, ""))
             if entry is None:
                 raise Problem("wrong_points", f"{elevator.id} has no entry point on floor {floor}")
@@ -222,7 +254,7 @@ class ElevatorHandler(ElevatorRide):
         finally:
             if aec is not None:
                 await aec.close()
-        await self.leases.release(elevator.id)
+        await job.leases.release(elevator.id)
         return floor
 
     async def _hold_door(self, elevator: Elevator, aec: ElevatorControllerClient | None) -> None:
@@ -269,7 +301,7 @@ class ElevatorHandler(ElevatorRide):
                     await nav.drive_to(*cabin, job.settings.waypoint_tolerance_m)
                     pose = await nav.fix()
                     await nav.rotate(normalize_angle(heading(entry, cabin) - pose.theta))
-                    if not await self._press(job, "panel", label):
+                    if not await self._press(job, "panel", label, report=None):
                         continue
                 await self._wait_arrival(
                     job, elevator, floor, aec, entry, cabin, wait_s=self.settings.door_wait_s
@@ -328,7 +360,9 @@ class ElevatorHandler(ElevatorRide):
         facing = heading(entry, cabin)
         for _ in range(self.settings.pose_corrections):
             try:
-                pose = await nav.drive_to(*entry, self.settings.entry_tolerance_m, readings=3)
+                pose = await nav.drive_to(
+                    *entry, self.settings.entry_tolerance_m, readings=3, stop=job.stop
+                )
             except NavigationError as exc:
                 log.warning("pose correction at the entry point failed: %s", exc)
                 continue
@@ -368,7 +402,7 @@ class ElevatorHandler(ElevatorRide):
         if await self._door_open(job):
             return
         for attempt in range(self.settings.presses):
-            pressed = await self._press(job, "entry", None)
+            pressed = await self._press(job, "entry", None, report)
             log.info("entry button press %d: %s", attempt + 1, pressed)
             if pressed and await self._watch_door(job, self.settings.door_wait_s):
                 return
@@ -404,7 +438,7 @@ class ElevatorHandler(ElevatorRide):
     ) -> None:
         label = elevator.button_labels.get(floor, str(floor))
         for _ in range(self.settings.presses):
-            if await self._press(job, "panel", label):
+            if await self._press(job, "panel", label, report):
                 return
         if aec is not None:
             await report(
@@ -447,23 +481,56 @@ class ElevatorHandler(ElevatorRide):
             await asyncio.sleep(0.02)
         raise Problem("elevator_failure", f"{elevator.id} did not arrive at floor {floor}")
 
-    async def _press(self, job: JobContext, camera: str, label: str | None) -> bool:
-        """Find a button in a camera frame and press it; False when not found or missed."""
+    async def _press(
+        self, job: JobContext, camera: str, label: str | None, report: Report | None
+    ) -> bool:
+        """Find a button in a camera frame and press it; False when not found or missed.
+
+        A button nearer than `depth_min_m` is not pressed on that XYZ: the robot backs off
+        to `depth_min_m + depth_backoff_margin_m` and looks again (`depth_backoffs` times).
+        """
         rmc = job.rmc
+        for _ in range(self.settings.depth_backoffs + 1):
+            try:
+                png, depth_npy = await rmc.camera(camera)
+            except RmcError as exc:
+                log.warning("camera %s: %s", camera, exc)
+                return False
+            target = self.find(png, depth_npy, label)
+            if target is None:
+                return False
+            try:
+                self._check_depth(target)
+            except DepthTooClose as exc:
+                await self._back_off(job, exc, camera, report)
+                continue
+            try:
+                await rmc.arm_press(*target)
+            except RmcError as exc:
+                log.info("press missed: %s", exc.message)
+                return False
+            return True
+        return False
+
+    def _check_depth(self, target: XYZ) -> None:
+        depth = camera_depth(target, self.camera_to_arm())
+        if depth < self.settings.depth_min_m:
+            raise DepthTooClose(depth, self.settings.depth_min_m)
+
+    async def _back_off(
+        self, job: JobContext, too_close: DepthTooClose, camera: str, report: Report | None
+    ) -> None:
+        s = self.settings
+        metres = s.depth_min_m + s.depth_backoff_margin_m - too_close.depth_m
+        detail = f"{camera} button: {too_close}; backing off {metres:.2f} m and looking again"
+        log.warning(detail)
+        if report is not None:
+            phase = "elevator_entry" if camera == "entry" else "elevator_ride"
+            await report(phase, detail=detail)
         try:
-            png, depth_npy = await rmc.camera(camera)
-        except RmcError as exc:
-            log.warning("camera %s: %s", camera, exc)
-            return False
-        target = find_button(png, depth_npy, label)
-        if target is None:
-            return False
-        try:
-            await rmc.arm_press(*target)
-        except RmcError as exc:
-            log.info("press missed: %s", exc.message)
-            return False
-        return True
+            await job.nav.move(-metres)
+        except NavigationError as exc:
+            log.warning("backing off failed: %s", exc)
 
 
 def find_button(

@@ -7,22 +7,32 @@ back to its charger. A plate left on the robot after its job ended is put down a
 `PlateReturn` when the RRC sends `return_payload`.
 
 Each task gets one `JobContext` from the agent (the job's map version, the robot's RMC and
-navigator, the settings, the elevator handler and the event emitter) and passes it down;
-nothing here reaches back into the agent.
+navigator, the settings, the elevator handler, the lease port, the stop token and the event
+emitter) and passes it down; nothing here reaches back into the agent.
+
+Doors on a leg are opened before the robot reaches them (robot_agent.doors); the way home
+ends with the paper's docking: approach point, rotate, reverse onto the charger with
+StarGazer corrections, confirm the charging current (paper 4, Fig. 12 n-o).
 """
 
 from __future__ import annotations
 
 import contextlib
+import math
 from collections.abc import Awaitable, Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Protocol
 
 from maps.index import BuildingIndex
 from maps.routing import DriveLeg, NoRoute, RideLeg, Route, Router, nearest_node
-from robot_agent.navigation import NavigationError, Navigator, Stopped
+from robot_agent.doors import DoorOnRoute, DoorOpener, DoorShut, approach_point, doors_by_stretch
+from robot_agent.leases import Claim
+from robot_agent.navigation import NEVER_STOP, NavigationError, Navigator, Stopped, StopToken
 from robot_agent.protocol import JobEventKind, Payload, Phase, ProblemReason
 from robot_agent.rmc import RmcClient, RmcConnectionError, RmcError
 from robot_agent.settings import AgentSettings
+
+Point = tuple[float, float]
 
 EmitEvent = Callable[..., Awaitable[None]]
 Report = Callable[..., Awaitable[None]]  # report(phase, detail="") from inside a leg
@@ -44,6 +54,23 @@ class MapContext:
     version: int
     index: BuildingIndex
     router: Router
+    doors: dict[tuple[int, frozenset[str]], DoorOnRoute] = field(default_factory=dict)
+
+    @classmethod
+    def of(cls, version: int, index: BuildingIndex) -> MapContext:
+        """The context of map `version`: its index, router and door stretches."""
+        return cls(version, index, Router(index.building), doors_by_stretch(index))
+
+
+class LeasePort(Protocol):
+    """The RRC's elevator leases as a ride sees them (robot_agent.leases.Leases)."""
+
+    @property
+    def held(self) -> str | None: ...
+
+    async def acquire(self, claim: Claim, wait_s: float) -> None: ...
+
+    async def release(self, elevator_id: str) -> None: ...
 
 
 class ElevatorRide:
@@ -67,7 +94,11 @@ async def no_events(**_event: object) -> None:
 
 @dataclass
 class JobContext:
-    """What one job (or errand of the robot) runs with, handed down from the agent."""
+    """What one job (or errand of the robot) runs with, handed down from the agent.
+
+    `map` is the job's own map version for its whole run (a newer map the RRC pushes
+    meanwhile is for the next job); `stop` is its cancel.
+    """
 
     job_id: int | None
     map: MapContext
@@ -75,9 +106,11 @@ class JobContext:
     rmc: RmcClient
     settings: AgentSettings
     elevator: ElevatorRide
+    leases: LeasePort
     charger: str | None
     emit: EmitEvent = no_events
     battery_percent: Callable[[], Awaitable[float]] | None = None
+    stop: StopToken = field(default_factory=StopToken)
 
 
 class Errand:
@@ -107,6 +140,7 @@ class Errand:
     # ------------------------------------------------------------- sub-tasks
 
     def _route_to_station(self, station_id: str) -> Route:
+        """The route from where the robot is to `station_id`; Problem(wrong_points) if none."""
         node = self.ctx.index.station_node(station_id)
         if node is None:
             raise Problem(
@@ -121,19 +155,20 @@ class Errand:
         except NoRoute as exc:
             raise Problem("wrong_points", str(exc)) from None
 
-    async def _drive_to_station(self, station_id: str) -> None:
+    async def _drive_to_station(self, station_id: str, stop: StopToken) -> None:
         route = self._route_to_station(station_id)
-        await self._drive(route)
+        await self._drive(route, stop)
         found = self.ctx.index.station(station_id)
         assert found is not None
         await self.nav.turn_to(found[1].heading)
 
-    async def _drive(self, route: Route) -> None:
+    async def _drive(self, route: Route, stop: StopToken, dock: bool = False) -> None:
         """Follow a route; around each ride the elevator handler drives entry <-> cabin.
 
         A leg into an elevator ends `..., entry, cabin`; the leg out of it starts
         `cabin, entry, ...` (maps.routing). The ITMS drives up to the entry point and from
-        the exit point on; the handler does the rest (3.4).
+        the exit point on; the handler does the rest (3.4). With `dock` the last point (the
+        charger) is left to `_dock`.
         """
         legs = route.legs
         for k, leg in enumerate(legs):
@@ -149,23 +184,107 @@ class Errand:
                     cabin=before.points[-1],
                     exit_point=after.points[1],
                 )
-                self.nav.check_stop()  # a cancel during the ride takes effect here
+                stop.check()  # a cancel during the ride takes effect here
                 if travel is not None:
                     await self._phase(travel)
                 continue
-            points = leg.points
+            nodes, points = leg.nodes, leg.points
             if k > 0 and isinstance(legs[k - 1], RideLeg):
-                points = points[2:]  # out of the cabin already
+                nodes, points = nodes[2:], points[2:]  # out of the cabin already
             if k + 1 < len(legs) and isinstance(legs[k + 1], RideLeg):
-                points = points[:-2]  # the handler aligns at the entry point itself
+                nodes, points = nodes[:-2], points[:-2]  # the handler aligns at the entry
+            last = k == len(legs) - 1
+            if last and dock:
+                nodes, points = nodes[:-1], points[:-1]
             if not points:
                 continue
-            last = k == len(legs) - 1
             tol = self.settings.station_tolerance_m if last else self.settings.waypoint_tolerance_m
+            await self._drive_leg(leg.floor, nodes, points, tol, stop)
+
+    async def _drive_leg(
+        self, floor: int, nodes: list[str], points: list[Point], tol: float, stop: StopToken
+    ) -> None:
+        """Follow one floor's points; stop before each door on them and open it first."""
+        stretch: list[Point] = []
+        for k, point in enumerate(points):
+            stretch.append(point)
+            ahead = None
+            if k + 1 < len(points):
+                ahead = self.ctx.doors.get((floor, frozenset((nodes[k], nodes[k + 1]))))
+            if ahead is None:
+                continue
+            wait_at = approach_point(point, ahead.centre, self.settings.door_lookahead_m)
+            if wait_at != point:
+                stretch.append(wait_at)
+            await self._follow(stretch, self.settings.waypoint_tolerance_m, stop)
+            await self._open_door(ahead)
+            stretch = []
+        if stretch:
+            await self._follow(stretch, tol, stop)
+
+    async def _follow(self, points: list[Point], tol: float, stop: StopToken) -> None:
+        try:
+            await self.nav.follow(points, tol, stop)
+        except NavigationError as exc:
+            raise Problem("wrong_points", str(exc)) from None
+
+    async def _open_door(self, ahead: DoorOnRoute) -> None:
+        try:
+            await DoorOpener(self.rmc, self.nav, self.settings).open(ahead)
+        except DoorShut as exc:
+            raise Problem("door_failure", str(exc)) from None
+
+    async def _go_charge(self, stop: StopToken) -> None:
+        """Drive to the home charger and dock on it (charging current confirmed)."""
+        if self.charger is None:
+            raise Problem("wrong_points", "the robot has no home charger")
+        await self._drive(self._route_to_station(self.charger), stop, dock=True)
+        await self._phase("docking")
+        await self._dock(self.charger)
+
+    async def _dock(self, charger: str) -> None:
+        """Paper 4 (Fig. 12 n-o): approach point, rotate, reverse onto the charger.
+
+        The approach point lies `dock_approach_m` in front of the charger along its heading
+        (the heading the robot faces when docked); the robot turns to that heading and
+        reverses, correcting by StarGazer at every step, until it is within
+        `dock_tolerance_m`; then waits `dock_current_wait_s` for charging current. Tried
+        `dock_tries` times; Problem(docking_failure) when no current comes.
+        """
+        found = self.ctx.index.station(charger)
+        node = self.ctx.index.station_node(charger)
+        assert found is not None and node is not None
+        heading = found[1].heading
+        s = self.settings
+        h = math.radians(heading)
+        approach = (
+            node.x + s.dock_approach_m * math.cos(h),
+            node.y + s.dock_approach_m * math.sin(h),
+        )
+        for _ in range(s.dock_tries):
             try:
-                await self.nav.follow(points, tol)
+                await self.nav.drive_to(*approach, s.waypoint_tolerance_m / 2)
+                await self.nav.turn_to(heading)
+                await self.nav.reverse_to(node.x, node.y, s.dock_tolerance_m)
             except NavigationError as exc:
-                raise Problem("wrong_points", str(exc)) from None
+                raise Problem("docking_failure", f"could not reach {charger}: {exc}") from None
+            if await self._charging_current(s.dock_current_wait_s):
+                return
+        raise Problem(
+            "docking_failure",
+            f"no charging current on {charger} after {s.dock_tries} dockings "
+            f"({s.dock_current_wait_s:.0f} s each)",
+        )
+
+    async def _charging_current(self, wait_s: float) -> bool:
+        started = await self.rmc.clock()
+        while True:
+            with contextlib.suppress(RmcError, RmcConnectionError):
+                if (await self.rmc.power()).charging:
+                    return True
+            if await self.rmc.clock() - started >= wait_s:
+                return False
+            await self.rmc.sleep(0.2)
 
     async def _arm(self, op: Callable[[], Awaitable[object]]) -> None:
         try:
@@ -174,16 +293,13 @@ class Errand:
             raise Problem("arm_failure", f"{exc.code}: {exc.message}") from None
 
     async def _return_home(self, after: str) -> None:
-        """3.3.2 (e)-(f): back to the charger whatever happened before."""
-        self.nav.should_stop = lambda: False  # the way home is never cancelled
+        """3.3.2 (e)-(f): back to the charger whatever happened before; never cancelled."""
         try:
-            if self.charger is None:
-                raise Problem("wrong_points", "the robot has no home charger")
             await self._phase("to_charger")
-            await self._drive_to_station(self.charger)
-            await self._phase("docking")
-        except (Problem, Stopped) as exc:
-            await self._event("problem", reason="lost", detail=f"could not return home: {exc}")
+            await self._go_charge(NEVER_STOP)
+        except Problem as exc:
+            reason = exc.reason if exc.reason in ("docking_failure", "door_failure") else "lost"
+            await self._event("problem", reason=reason, detail=f"could not return home: {exc}")
 
 
 class Transport(Errand):
@@ -196,9 +312,7 @@ class Transport(Errand):
         self.charger: str = job.charger
         self.source = source
         self.destination = destination
-        self.cancel_requested = False
         self.ended = False  # the final event is being sent: the robot is free
-        self.nav.should_stop = lambda: self.cancel_requested
 
     @property
     def payload(self) -> Payload | None:
@@ -215,7 +329,7 @@ class Transport(Errand):
             ):
                 await self._ensure_battery(station)
                 await self._phase(travel)
-                await self._drive_to_station(station)
+                await self._drive_to_station(station, self.job.stop)
                 await self._phase(op_phase)
                 await self._arm(op)
                 self.holding = op_phase == "grasping"
@@ -268,10 +382,10 @@ class Transport(Errand):
         )
         travel = self.phase
         await self._phase("to_charger")
-        await self._drive_to_station(self.charger)
+        await self._go_charge(self.job.stop)
         await self._phase("charging")
         while have < needed:
-            self.nav.check_stop()
+            self.job.stop.check()
             await self.rmc.sleep(self.settings.charge_check_s)
             have = await self.battery_percent()
         if travel is not None:
@@ -281,10 +395,10 @@ class Transport(Errand):
         """A plate must not ride home on the robot: put it back where it was grasped."""
         if not self.holding:
             return
-        self.cancel_requested = False
+        self.job.stop.clear()  # a second cancel stops the way back
         try:
             await self._phase("to_source", detail=f"returning the plate to {self.source}: {why}")
-            await self._drive_to_station(self.source)
+            await self._drive_to_station(self.source, self.job.stop)
             await self._phase("placing", detail=f"putting the plate back at {self.source}")
             await self._arm(self.rmc.place)
             self.holding = False
@@ -306,7 +420,6 @@ class PlateReturn(Errand):
         self.station = station
         self.holding = True
         self.placed = False
-        self.nav.should_stop = lambda: False  # nothing cancels putting a plate down
 
     @property
     def payload(self) -> Payload | None:
@@ -316,7 +429,7 @@ class PlateReturn(Errand):
         """Drive to the station, place, report `returned`, go home; never raises for failures."""
         try:
             await self._phase("to_source", detail=f"returning the plate to {self.station}")
-            await self._drive_to_station(self.station)
+            await self._drive_to_station(self.station, NEVER_STOP)  # nothing cancels this
             await self._phase("placing", detail=f"putting the plate down at {self.station}")
             await self._arm(self.rmc.place)
         except (Problem, Stopped) as exc:

@@ -112,17 +112,22 @@ class Localizer:
         line: str | None,
         floor_hint: int | None = None,
         planned_next_landmark: int | None = None,
+        expected: Pose | None = None,
+        gate_m: float = 0.6,
     ) -> LocalizationResult:
         """Localize from one raw serial line; never raises.
 
-        - several landmarks in view (multi-ID line): the nearest one known to the map is used;
+        - several landmarks in view (multi-ID line): the one nearest the robot (smallest
+          x^2 + y^2 in the sensor frame, the most accurate reading) among those the map knows;
         - a cabin landmark is placed on `floor_hint` (else on the last known floor);
         - `~*DeadZone`` or a missing line (None or empty): counted; the last pose is returned,
           marked inferred;
         - a line that is not StarGazer output: counted, pose None;
-        - only unknown IDs: the reading is taken relative to `planned_next_landmark` (the
-          landmark coming into view), or without a plan to the last landmark seen (3.2); the
-          pose is marked inferred.
+        - only unknown IDs: resolved as the landmark coming into view (`planned_next_landmark`)
+          or the last landmark seen (3.2). With `expected` (the pose dead-reckoned from the
+          last fix) a candidate counts only when the pose it gives lies within `gate_m` of it,
+          so a landmark that is missing from the map is not taken for its neighbour; status
+          "unknown" when none fits. The pose is marked inferred.
         """
         if not line or not line.strip():
             readings: list[Reading] = []
@@ -149,28 +154,40 @@ class Localizer:
             pose = pose_from_reading(placed, reading)
             self.last_pose = pose
             return LocalizationResult("ok", pose, readings)
-        return self._infer(readings, floor_hint, planned_next_landmark)
+        return self._infer(readings, floor_hint, planned_next_landmark, expected, gate_m)
 
     def _infer(
-        self, readings: list[Reading], floor_hint: int | None, planned_next: int | None
+        self,
+        readings: list[Reading],
+        floor_hint: int | None,
+        planned_next: int | None,
+        expected: Pose | None = None,
+        gate_m: float = 0.6,
     ) -> LocalizationResult:
-        """3.2: a landmark not recognised is the last one seen or the next planned one."""
+        """3.2: a landmark not recognised is the next planned one or the last one seen."""
         last = self.last_pose
         candidates = []
         for landmark_id in (planned_next, None if last is None else last.landmark):
             if landmark_id is None:
                 continue
             placed = self._placed(landmark_id, floor_hint)
-            if placed is not None:
+            if placed is not None and placed not in candidates:
                 candidates.append(placed)
         reading = min(readings, key=lambda r: r.x * r.x + r.y * r.y)
-        if not candidates:
-            ids = ", ".join(str(r.landmark_id) for r in readings)
+        ids = ", ".join(str(r.landmark_id) for r in readings)
+        poses = [pose_from_reading(placed, reading) for placed in candidates]
+        if expected is not None:
+            # Only a candidate that agrees with where the robot must be (dead reckoning).
+            fits = [
+                (math.hypot(p.x - expected.x, p.y - expected.y), k) for k, p in enumerate(poses)
+            ]
+            fits = [(d, k) for d, k in fits if d <= gate_m and poses[k].floor == expected.floor]
+            poses = [poses[min(fits)[1]]] if fits else []
+        if not poses:
             return LocalizationResult("unknown", None, readings, f"landmark {ids} not in the map")
         # The last landmark was read correctly, so an ID that is not in the map is most
         # likely the next planned landmark coming into view; without a plan, the last one.
-        pose = pose_from_reading(candidates[0], reading)
-        pose = pose.model_copy(update={"inferred": True})
+        pose = poses[0].model_copy(update={"inferred": True})
         self.inferred += 1
         self.last_pose = pose
         return LocalizationResult(

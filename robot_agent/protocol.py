@@ -49,9 +49,17 @@ JobEventKind = Literal[
     "failed",  # the job ended without success (reason in `reason`)
     "cancelled",  # the job was cancelled at a safe point
     "returned",  # after the job ended: its plate was put down again (`return_payload`)
+    "landmark_unknown",  # a landmark was read that the job's map does not have (`landmark`)
 ]
 ProblemReason = Literal[
-    "wrong_points", "arm_failure", "elevator_failure", "battery_low", "cancelled", "lost"
+    "wrong_points",
+    "arm_failure",
+    "elevator_failure",
+    "door_failure",  # an automatic door on the route stayed shut
+    "docking_failure",  # no charging current after docking on the charger
+    "battery_low",
+    "cancelled",
+    "lost",
 ]
 
 
@@ -77,6 +85,9 @@ class Pose(BaseModel):
     floor: int
     landmark: int | None = None
     inferred: bool = False
+    # A StarGazer ID read here that the job's map does not have: the fix was inferred from
+    # the last and next landmarks of the route, or dead-reckoned from the last fix (3.2).
+    unknown_landmark: int | None = None
 
 
 class Payload(BaseModel):
@@ -143,6 +154,7 @@ class JobEvent(Message):
     reason: ProblemReason | None = None
     detail: str = ""
     map_version: int | None = None
+    landmark: int | None = None  # the StarGazer ID of a `landmark_unknown` event
 
 
 class MapAck(Message):

@@ -39,6 +39,23 @@ class AgentSettings(BaseSettings):
     battery_per_metre: float = Field(0.05, ge=0)
     battery_reserve_percent: float = Field(10.0, ge=0)
     charge_check_s: float = Field(30.0, gt=0, description="robot-clock seconds between checks")
+    # Unknown landmark IDs (paper 3.2): the landmarks within this of the route are the plan
+    # an unknown ID is resolved by; a candidate must give a pose this close to dead reckoning.
+    landmark_view_m: float = Field(1.25, gt=0, description="StarGazer view radius, metres")
+    inference_gate_m: float = Field(0.6, gt=0)
+    # Automatic doors on the route (paper 2: the MFS controls them): opened from this far
+    # ahead, waited for `door_open_timeout_s` robot-clock seconds per try, `door_tries` times.
+    door_lookahead_m: float = Field(1.5, gt=0, description="metres before the door")
+    door_open_timeout_s: float = Field(10.0, gt=0)
+    door_tries: int = Field(3, ge=1)
+    # Docking on the charger (paper 4, Fig. 12 n-o): approach point in front of the charger,
+    # rotate, reverse onto it with StarGazer corrections, then wait for charging current.
+    dock_approach_m: float = Field(0.6, gt=0, description="approach point before the charger")
+    dock_tolerance_m: float = Field(0.02, gt=0)
+    dock_current_wait_s: float = Field(5.0, gt=0, description="robot-clock seconds")
+    dock_tries: int = Field(2, ge=1)
+    # Depth (paper 4, Fig. 18c: depth works from 50 cm): nearer XYZ are refused.
+    depth_min_m: float = Field(0.5, gt=0)
 
     @field_validator("server_url")
     @classmethod

@@ -5,7 +5,8 @@ controller's `OPEN` (the MFS controls automated doors, paper 2) and stays open f
 `door_hold` world seconds, longer while a robot stands in it. A door without a controller
 opens by itself when a robot on its floor comes within `auto_door_range` of it (a motion
 sensor) and closes when none has been near for a moment. Opening and closing take
-`door_motion_time`; a robot can pass only a fully open door.
+`door_motion_time`; a robot can pass only a fully open door. Faults for tests: a controlled
+door may start opening only `door_open_delay` after OPEN, and `stuck_doors` never open.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ class SimDoor:
         self._state: DoorState = "closed"
         self._moving_until = 0.0
         self.open_until = 0.0
+        self.open_from = 0.0
         self._wake = asyncio.Event()
 
     @property
@@ -60,16 +62,28 @@ class SimDoor:
     def controlled(self) -> bool:
         return self.place.door.controller is not None
 
+    @property
+    def stuck(self) -> bool:
+        """A door that never opens (`SimSettings.stuck_doors`: a broken drive)."""
+        return self.id in self.settings.stuck_doors
+
     def open(self) -> None:
-        """A controller's OPEN: open now and stay open for `door_hold`."""
-        self.open_until = max(self.open_until, self.clock.now() + self.settings.door_hold)
+        """A controller's OPEN: open after `door_open_delay`, then stay open for `door_hold`."""
+        now = self.clock.now()
+        if now >= self.open_until:
+            self.open_from = now + self.settings.door_open_delay
+        self.open_until = max(
+            self.open_until, now + self.settings.door_open_delay + self.settings.door_hold
+        )
         self._wake.set()
 
     def _wanted_open(self) -> bool:
+        if self.stuck:
+            return False
         if self.robot_near(self, self.settings.robot_radius):  # someone in the doorway
             return True
         if self.controlled:
-            return self.clock.now() < self.open_until
+            return self.open_from <= self.clock.now() < self.open_until
         return self.robot_near(self, self.settings.auto_door_range)
 
     async def run(self) -> None:
@@ -78,6 +92,9 @@ class SimDoor:
         while True:
             if not self._wanted_open():
                 if self.controlled and self.state == "closed":
+                    if self.clock.now() < self.open_until:  # opening after its delay
+                        await self.clock.sleep(s.poll)
+                        continue
                     self._wake.clear()
                     await self._wake.wait()
                     continue

@@ -77,6 +77,7 @@ class SimRobot:
     sensor_rng: random.Random = field(init=False)
     arm_rng: random.Random = field(init=False)
     sensor_cache: tuple[int, str] | None = None
+    bumps: int = 0  # moves a wall or a shut door stopped (a real robot would have hit it)
 
     def __post_init__(self) -> None:
         # Separate streams: a test that reads the sensor more often must not change the motion.
@@ -162,6 +163,7 @@ class SimRobot:
                 env.moved(self)
                 if wall is not None:
                     name = next(n for w, n in named if w is wall)
+                    self.bumps += 1
                     raise MotionError("blocked", f"by {name}", done / scale)
                 if self.stop_requested or finished:
                     return done / scale

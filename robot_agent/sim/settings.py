@@ -66,3 +66,8 @@ class SimSettings(BaseModel):
     auto_door_range: float = Field(3.0, gt=0, description="m; an auto door opens within it")
     door_hold: float = Field(10.0, gt=0, description="world s a controlled door stays open")
     poll: float = Field(0.1, gt=0, description="world s between door/car state checks")
+    door_open_delay: float = Field(0.0, ge=0, description="world s from OPEN to the door moving")
+    stuck_doors: list[str] = Field(default_factory=list, description="door ids that never open")
+    dead_chargers: list[str] = Field(
+        default_factory=list, description="charger station ids that give no charging current"
+    )

@@ -214,7 +214,10 @@ class World:
         robot.batteries.charging = self._docked(robot)
 
     def _docked(self, robot: SimRobot) -> bool:
+        """On a charger that gives current (within `dock_tolerance` of its node)."""
         for floor, station in self.chargers():
+            if station.id in self.settings.dead_chargers:
+                continue
             node = self.index.node(floor, station.node)
             near = node is not None and floor == robot.floor
             if (
