@@ -14,8 +14,8 @@ gets out first (`leave`), holding the lease while it does.
 
 Everything a ride needs comes with its `JobContext` (the job's map, RMC, navigator, lease
 port, stop token); the handler keeps only its own settings and the button finder. A button
-seen nearer than `depth_min_m` (paper 4, Fig. 18c: depth works from 50 cm) is not pressed:
-the robot backs off and looks again.
+seen nearer than the agent's `depth_min_m` (paper 4, Fig. 18c: depth works from 50 cm) is
+not pressed: the robot backs off and looks again.
 """
 
 from __future__ import annotations
@@ -60,8 +60,9 @@ class ElevatorSettings:
     arrival_wait_s: float = 120.0
     occupied_wait_s: float = 600.0  # world seconds to wait for an occupied car to empty
     occupied_poll_s: float = 1.0  # world seconds between OCCUPANTS questions
-    depth_min_m: float = 0.5  # paper 4, Fig. 18c: the depth sensor works from 50 cm
-    depth_backoff_margin_m: float = 0.15  # backed off to this much beyond the minimum
+    # Backed off to this much beyond the minimum: small, since the entry point keeps the
+    # button within the arm's reach (about 1 m) only a few centimetres further back.
+    depth_backoff_margin_m: float = 0.04
     depth_backoffs: int = 2  # looks again after backing off, per press
 
 
@@ -216,7 +217,10 @@ class ElevatorHandler(ElevatorRide):
                 raise
             await self._wait_arrival(job, elevator, leg.to_floor, aec, exit_point, cabin)
             await self._hold_door(elevator, aec)
-            await nav.drive_to(*exit_point, job.settings.waypoint_tolerance_m)
+            try:
+                await nav.drive_to(*exit_point, job.settings.waypoint_tolerance_m)
+            except NavigationError as exc:
+                raise Problem("elevator_failure", f"could not leave the cabin: {exc}") from None
             out = True
         finally:
             if aec is not None:
@@ -476,10 +480,23 @@ class ElevatorHandler(ElevatorRide):
                         await aec.hold(elevator.door_time * 3)
             if (car_floor is None or car_floor == floor) and await self._door_open(job):
                 nav.floor_hint = floor
-                await nav.fix()
+                await self._fix_on_cabin(job, elevator, floor)
                 return
             await asyncio.sleep(0.02)
         raise Problem("elevator_failure", f"{elevator.id} did not arrive at floor {floor}")
+
+    async def _fix_on_cabin(self, job: JobContext, elevator: Elevator, floor: int) -> None:
+        """Localize on the cabin landmark on `floor` (3.4). The sensor's line may still be of
+        the moment before the car arrived (a dead zone): ask again for a few tenths of a
+        second rather than drive out on the other floor's pose."""
+        nav = job.nav
+        for _ in range(10):
+            with contextlib.suppress(NavigationError):
+                pose = await nav.fix()
+                if nav.landmark_id == elevator.cabin_landmark and pose.floor == floor:
+                    return
+            await job.rmc.sleep(0.1)
+        log.warning("no cabin landmark reading on floor %d in %s", floor, elevator.id)
 
     async def _press(
         self, job: JobContext, camera: str, label: str | None, report: Report | None
@@ -500,7 +517,7 @@ class ElevatorHandler(ElevatorRide):
             if target is None:
                 return False
             try:
-                self._check_depth(target)
+                self._check_depth(target, job.settings.depth_min_m)
             except DepthTooClose as exc:
                 await self._back_off(job, exc, camera, report)
                 continue
@@ -512,16 +529,15 @@ class ElevatorHandler(ElevatorRide):
             return True
         return False
 
-    def _check_depth(self, target: XYZ) -> None:
+    def _check_depth(self, target: XYZ, minimum_m: float) -> None:
         depth = camera_depth(target, self.camera_to_arm())
-        if depth < self.settings.depth_min_m:
-            raise DepthTooClose(depth, self.settings.depth_min_m)
+        if depth < minimum_m:
+            raise DepthTooClose(depth, minimum_m)
 
     async def _back_off(
         self, job: JobContext, too_close: DepthTooClose, camera: str, report: Report | None
     ) -> None:
-        s = self.settings
-        metres = s.depth_min_m + s.depth_backoff_margin_m - too_close.depth_m
+        metres = job.settings.depth_min_m + self.settings.depth_backoff_margin_m - too_close.depth_m
         detail = f"{camera} button: {too_close}; backing off {metres:.2f} m and looking again"
         log.warning(detail)
         if report is not None:

@@ -266,6 +266,7 @@ class Errand:
                 await self.nav.drive_to(*approach, s.waypoint_tolerance_m / 2)
                 await self.nav.turn_to(heading)
                 await self.nav.reverse_to(node.x, node.y, s.dock_tolerance_m)
+                await self.nav.turn_to(heading)  # in place: square on the contacts
             except NavigationError as exc:
                 raise Problem("docking_failure", f"could not reach {charger}: {exc}") from None
             if await self._charging_current(s.dock_current_wait_s):
@@ -297,8 +298,9 @@ class Errand:
         try:
             await self._phase("to_charger")
             await self._go_charge(NEVER_STOP)
-        except Problem as exc:
-            reason = exc.reason if exc.reason in ("docking_failure", "door_failure") else "lost"
+        except (Problem, NavigationError) as exc:
+            named = isinstance(exc, Problem) and exc.reason in ("docking_failure", "door_failure")
+            reason = exc.reason if isinstance(exc, Problem) and named else "lost"
             await self._event("problem", reason=reason, detail=f"could not return home: {exc}")
 
 

@@ -75,7 +75,10 @@ class StopToken:
             raise Stopped()
 
 
-NEVER_STOP = StopToken()  # for drives nothing may stop (never requested)
+NEVER_STOP = StopToken()
+MAX_REVERSE_CORRECTION_DEG = (
+    20.0  # steering while backing onto a charger  # for drives nothing may stop (never requested)
+)
 
 
 @dataclass
@@ -300,6 +303,8 @@ class Navigator:
                 step = min(distance, self.settings.max_step_m)
             else:
                 step = -min(distance, self.settings.max_step_m)
+            # Small corrections only: the robot keeps (about) the heading it docks with.
+            turn = max(-MAX_REVERSE_CORRECTION_DEG, min(MAX_REVERSE_CORRECTION_DEG, turn))
             if abs(turn) > self.settings.heading_tolerance_deg and distance > tolerance * 2:
                 await self.rotate(turn)
             await self.move(step)

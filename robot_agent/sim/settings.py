@@ -35,6 +35,9 @@ class SimSettings(BaseModel):
     theta_sigma: float = Field(1.0, ge=0, description="deg")
     min_clearance: float = Field(1.1, gt=0, description="m; closer landmarks read badly (3.1)")
     multi_id: bool = False
+    multi_id_far_first: bool = Field(
+        False, description="multi-ID lines list the farther landmark first (a firmware quirk)"
+    )
     garbage_rate: float = Field(0.0, ge=0, le=1, description="share of garbage lines")
     misread_rate: float = Field(0.0, ge=0, le=1, description="share of lines with a wrong ID")
 

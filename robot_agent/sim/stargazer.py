@@ -84,6 +84,8 @@ class StarGazerModel:
         if not visible:
             return DEAD_ZONE
         visible = visible[: 2 if s.multi_id else 1]
+        if s.multi_id_far_first:
+            visible.reverse()
         readings = [self._reading(placed, x, y, theta, rng) for placed in visible]
         if rng.random() < s.misread_rate:
             first = readings[0]
