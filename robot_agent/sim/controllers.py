@@ -8,11 +8,14 @@ with `ERR offline ...`.
 from __future__ import annotations
 
 import asyncio
+from typing import TYPE_CHECKING
 
 from robot_agent.sim.doors import SimDoor
 from robot_agent.sim.elevator import SimElevator
 from robot_agent.sim.lines import BadRequest, arity, number, serve_lines
-from robot_agent.sim.world import World
+
+if TYPE_CHECKING:  # the world starts these servers: no import back at run time
+    from robot_agent.sim.world import World
 
 
 def _floor(word: str) -> int:

@@ -7,10 +7,14 @@ ends a `MOVE`/`ROTATE` in flight on another (the client keeps a second connectio
 from __future__ import annotations
 
 import asyncio
+from typing import TYPE_CHECKING
 
+from robot_agent.sim.errors import ArmError, Unavailable
 from robot_agent.sim.lines import BadRequest, Connections, arity, number, serve_lines
 from robot_agent.sim.robot import MotionError, SimRobot
-from robot_agent.sim.world import ArmError, Unavailable, World
+
+if TYPE_CHECKING:  # the world starts these servers: no import back at run time
+    from robot_agent.sim.world import World
 
 USAGE = {
     "PING": "PING",

@@ -30,20 +30,13 @@ from robot_agent.sim.battery import Batteries
 from robot_agent.sim.clock import WorldClock
 from robot_agent.sim.doors import SimDoor
 from robot_agent.sim.elevator import SimElevator
+from robot_agent.sim.errors import ArmError, Unavailable
 from robot_agent.sim.geometry import Wall, ray_distance
 from robot_agent.sim.layout import Button, cabin_landmark_on, doors_of, shafts_of
 from robot_agent.sim.lines import Connections
 from robot_agent.sim.robot import SimRobot
 from robot_agent.sim.settings import SimSettings
 from robot_agent.sim.stargazer import StarGazerModel
-
-
-class ArmError(Exception):
-    """An arm operation that failed (protocol code `arm_failure`)."""
-
-
-class Unavailable(Exception):
-    """A request the simulator cannot serve here (protocol code `unavailable`)."""
 
 
 @dataclass(frozen=True, slots=True)
