@@ -147,7 +147,7 @@ class DepthTooClose(Exception):
 
     def __init__(self, depth_m: float, minimum_m: float) -> None:
         super().__init__(
-            f"depth {depth_m:.2f} m is below the {minimum_m:.2f} m the depth sensor needs"
+            f"depth {depth_m:.3f} m is below the {minimum_m:.3f} m the depth sensor needs"
         )
         self.depth_m = depth_m
 

@@ -99,6 +99,17 @@ class AlertBook:
         self.on_change(alert)
         return alert
 
+    def raise_once(
+        self, kind: str, message: str, robot_id: str | None = None, job_id: int | None = None
+    ) -> AlertRecord:
+        """Raise an alert unless one of the same kind and message is still unacknowledged
+        (e.g. `landmark 2117 seen but not in the map version 3`, reported by every robot
+        driving under it); returns the alert that stands."""
+        for alert in self.active.values():
+            if alert.kind == kind and alert.message == message:
+                return alert
+        return self.raise_(kind, message, robot_id, job_id)
+
     def job_failed(self, job_id: int, kind: str, message: str, robot_id: str | None) -> AlertRecord:
         """The one alert of a job's failure.
 

@@ -644,6 +644,10 @@ class FleetHub:
             job.assign_acked = True
         if message.phase is not None and not job.ended:
             job.phase = message.phase
+        if message.kind == "landmark_unknown":  # issue 21: for the map editors, once
+            self.alerts.raise_once("landmark_unknown", message.detail, robot_id, job.id)
+            self.jobs.changed(job)
+            return
         if message.kind == "problem":
             job.reason = message.reason or job.reason
             self.jobs.changed(job)

@@ -86,7 +86,7 @@ def test_a_button_seen_nearer_than_0_5_m_is_not_pressed_the_robot_backs_off_and_
         assert reports == [
             {
                 "phase": "elevator_entry",
-                "detail": "entry button: depth 0.35 m is below the 0.50 m the depth sensor "
+                "detail": "entry button: depth 0.350 m is below the 0.500 m the depth sensor "
                 "needs; backing off 0.19 m and looking again",
             }
         ]

@@ -278,9 +278,11 @@ def test_a_button_seen_at_0_35_m_is_not_pressed_the_robot_backs_off_and_presses_
             await rrc.send(assign(rrc, "st2", "st3"))
             done = await rrc.wait_for(ended(), timeout=90)
             assert done.kind == "finished", events(rrc)
+            # (The sample geometry puts the camera 0.50 m from the button at the right entry
+            # point, so a back-off of a few millimetres may come on floor 3 as well.)
             backed = [e.detail for e in events(rrc) if "backing off" in e.detail]
-            assert backed, events(rrc)
-            assert backed[0].startswith("entry button: depth 0.3")
-            assert "below the 0.50 m the depth sensor needs" in backed[0]
+            near = [d for d in backed if d.startswith("entry button: depth 0.3")]
+            assert near, backed
+            assert "below the 0.500 m the depth sensor needs; backing off 0.1" in near[0]
 
     run(scenario())

@@ -1,0 +1,53 @@
+"""A ceiling landmark the server's map lacks (issue 21 item 1), through the real processes:
+the simulator has landmark 2108, the server's map does not. Jobs under it complete, the
+robot reports it, and the map editors get one alert for it, however often it is driven."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from labfleet_cli.stack import Stack
+from maps.io import default_building_path, load_building, save_building
+from tests.integration.conftest import job_done, robots_ready
+
+MISSING = 2108  # floor 2, (22, 5): on the backbone between st_sample_prep and st_centrifuge
+
+
+def map_without(landmark_id: int, path: Path) -> Path:
+    building = load_building(default_building_path())
+    for floor in building.floors:
+        floor.landmarks = [lm for lm in floor.landmarks if lm.id != landmark_id]
+        floor.measurements = [
+            m for m in floor.measurements if landmark_id not in (m.from_id, m.to_id)
+        ]
+    save_building(building, path)
+    return path
+
+
+def test_a_landmark_missing_from_the_map_raises_one_alert_and_jobs_complete(
+    stack: Stack, tmp_path: Path
+) -> None:
+    stack.map_file = map_without(MISSING, tmp_path / "server-map.yaml")
+    robots = ["1A", "2B"]
+    stack.start_fleet(
+        robots, speed=25, batteries=[90, 80], sim_extra=["--map", str(default_building_path())]
+    )
+    stack.wait_for(lambda: robots_ready(stack, robots), timeout=60)
+
+    # Two jobs at once: one for each robot, both drive under the missing landmark.
+    jobs = [
+        stack.api("POST", "/jobs", {"source": "st_sample_prep", "destination": "st_centrifuge"})
+        for _ in robots
+    ]
+    message = f"landmark {MISSING} seen but not in the map version 1"
+    ran_by = set()
+    for job in jobs:
+        done = stack.wait_for(lambda job=job: job_done(stack, job["id"]), timeout=180)
+        assert done["status"] == "completed", done
+        seen = [e for e in done["events"] if e["kind"] == "landmark_unknown"]
+        assert [e["detail"] for e in seen] == [message]  # once per robot and map version
+        ran_by.add(done["robot_id"])
+    assert ran_by == set(robots)
+
+    alerts = [a for a in stack.api("GET", "/alerts?active=true") if a["kind"] == "landmark_unknown"]
+    assert [a["message"] for a in alerts] == [message]  # one alert for the map editors
