@@ -124,7 +124,7 @@ def test_a_landmark_missing_from_the_map_is_inferred_reported_once_and_the_job_c
         async with scene(truth, without_landmark(truth, 202)) as (world, rrc):
             await rrc.send(assign(rrc, "st2", "st3"))
             done = await rrc.wait_for(ended(), timeout=60)
-            assert done.kind == "finished", events(rrc)
+            assert done.kind == "finished", (done, events(rrc)[-3:])
             inferred = [
                 m for m in rrc.of(p.State) if m.pose is not None and m.pose.unknown_landmark == 202
             ]
@@ -190,7 +190,7 @@ def test_a_door_the_controller_opens_late_is_waited_for_before_it_never_bumped()
         async with scene(building, door_open_delay=6.0) as (world, rrc):
             await rrc.send(assign(rrc, "st2", "far2"))
             done = await rrc.wait_for(ended(), timeout=60)
-            assert done.kind == "finished", events(rrc)
+            assert done.kind == "finished", (done, events(rrc)[-3:])
             robot = world.robots["1A"]
             assert robot.bumps == 0  # it waited before the door
             await home_and_charging(world)
@@ -221,7 +221,7 @@ def test_a_door_without_controller_is_watched_with_the_sonar_until_it_opens():
         async with scene(with_far_station(door_controller=False)) as (world, rrc):
             await rrc.send(assign(rrc, "st2", "far2"))
             done = await rrc.wait_for(ended(), timeout=60)
-            assert done.kind == "finished", events(rrc)
+            assert done.kind == "finished", (done, events(rrc)[-3:])
             assert world.robots["1A"].bumps == 0
 
     run(scenario())
@@ -277,7 +277,7 @@ def test_a_button_seen_at_0_35_m_is_not_pressed_the_robot_backs_off_and_presses_
         async with scene(truth, wrong) as (_world, rrc):
             await rrc.send(assign(rrc, "st2", "st3"))
             done = await rrc.wait_for(ended(), timeout=90)
-            assert done.kind == "finished", events(rrc)
+            assert done.kind == "finished", (done, events(rrc)[-3:])
             # (The sample geometry puts the camera 0.50 m from the button at the right entry
             # point, so a back-off of a few millimetres may come on floor 3 as well.)
             backed = [e.detail for e in events(rrc) if "backing off" in e.detail]
