@@ -4,7 +4,15 @@ Layout: one header row, then one row per measurement, with the columns `floor, f
 dy, orientation` in any order and any letter case. `dx, dy` are the offset from the `from`
 landmark to the `to` landmark in floor axes, metres (eq. 2); `orientation` is the installed
 orientation of the `to` landmark, degrees (eq. 3; may be empty when not known). Row numbers
-in errors are the sheet's own (the header is row 1). Reading is all or nothing: any bad cell
+in errors are the sheet's own (the header is row 1).
+
+Two optional columns take the paper's raw readings (eq. 2: "dX, dY ... based on SGM
+reading"): `frame` is `floor` (the default, also when the column is missing or the cell
+empty) or `raw`; a raw row's `dx, dy` are as the StarGazer reads them in the axes of the
+`from` landmark, and are turned into floor axes here by eq. 5 with that landmark's installed
+orientation (`maps.frames.floor_offset`). That orientation is the `from_orientation` cell of the
+row, else the `orientation` of a row whose `to` is that landmark. Every reader (the CLI,
+the API) gets floor-axis measurements. Reading is all or nothing: any bad cell
 raises SheetError listing every problem, and no rows are returned. A sheet over the caps of
 `maps.limits` (size, rows, columns, the XLSX's unpacked size) raises FileRefused unread.
 """
@@ -12,6 +20,7 @@ raises SheetError listing every problem, and no rows are returned. A sheet over 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import math
 import pathlib
@@ -19,10 +28,13 @@ import zipfile
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
+from maps.frames import floor_offset
 from maps.limits import MB, FileRefused, Limits
 from maps.model import Building, Measurement
 
 COLUMNS = ("floor", "from", "to", "dx", "dy", "orientation")
+OPTIONAL_COLUMNS = ("frame", "from_orientation")
+FRAMES = ("floor", "raw")
 
 
 @dataclass(frozen=True, slots=True)
@@ -51,8 +63,9 @@ class SheetError(ValueError):
 class SheetRow:
     row: int
     floor: int
-    measurement: Measurement
+    measurement: Measurement  # in floor axes (a raw reading is rotated when read)
     orientation: float | None  # installed orientation of the `to` landmark
+    frame: str = "floor"  # what the sheet gave: "floor" axes or a "raw" StarGazer reading
 
 
 def _header(cells: list[object]) -> tuple[dict[str, int], list[SheetProblem]]:
@@ -95,13 +108,14 @@ def rows_from_cells(table: list[list[object]]) -> list[SheetRow]:
     if problems:
         raise SheetError(problems)
     rows: list[SheetRow] = []
+    raw_orientation: dict[int, float | None] = {}
     for number, cells in enumerate(table[1:], start=2):
         if all(_blank(c) for c in cells):
             continue
 
         def cell(name: str, cells: list[object] = cells) -> object:
-            k = position[name]
-            return cells[k] if k < len(cells) else None
+            k = position.get(name)
+            return cells[k] if k is not None and k < len(cells) else None
 
         values: dict[str, object] = {}
         for name, parse, kind in (
@@ -123,6 +137,16 @@ def rows_from_cells(table: list[list[object]]) -> list[SheetRow]:
                 values[name] = parse(raw)
             except (TypeError, ValueError):
                 problems.append(SheetProblem(number, name, f"{raw!r} is not {kind}"))
+        frame = "floor" if _blank(cell("frame")) else str(cell("frame")).strip().lower()
+        if frame not in FRAMES:
+            problems.append(SheetProblem(number, "frame", f"{cell('frame')!r} is not floor or raw"))
+        from_orientation: float | None = None
+        if not _blank(cell("from_orientation")):
+            try:
+                from_orientation = _number(cell("from_orientation"))
+            except (TypeError, ValueError):
+                problems.append(SheetProblem(number, "from_orientation", "not a number (degrees)"))
+        values["frame"], values["from_orientation"] = frame, from_orientation
         if any(p.row == number for p in problems):
             continue
         for name in ("from", "to"):
@@ -143,11 +167,47 @@ def rows_from_cells(table: list[list[object]]) -> list[SheetRow]:
                     dy=values["dy"],  # type: ignore[arg-type]
                 ),
                 orientation=values["orientation"],  # type: ignore[arg-type]
+                frame=frame,
             )
         )
+        raw_orientation[number] = from_orientation  # type: ignore[assignment]
+    if not problems:
+        rows = _in_floor_axes(rows, raw_orientation, problems)
     if problems:
         raise SheetError(problems)
     return rows
+
+
+def _in_floor_axes(
+    rows: list[SheetRow], from_orientation: dict[int, float | None], problems: list[SheetProblem]
+) -> list[SheetRow]:
+    """Raw rows turned into floor axes (eq. 5 with the `from` landmark's orientation)."""
+    installed = {
+        (r.floor, r.measurement.to_id): r.orientation for r in rows if r.orientation is not None
+    }
+    out: list[SheetRow] = []
+    for r in rows:
+        if r.frame != "raw":
+            out.append(r)
+            continue
+        m = r.measurement
+        theta = from_orientation.get(r.row)
+        if theta is None:
+            theta = installed.get((r.floor, m.from_id))
+        if theta is None:
+            problems.append(
+                SheetProblem(
+                    r.row,
+                    "from_orientation",
+                    f"a raw reading needs the installed orientation of landmark {m.from_id}: "
+                    "give it here or in a row whose `to` is that landmark",
+                )
+            )
+            continue
+        dx, dy = floor_offset(m.dx, m.dy, theta)
+        moved = m.model_copy(update={"dx": round(dx, 6), "dy": round(dy, 6)})
+        out.append(dataclasses.replace(r, measurement=moved))
+    return out
 
 
 def _too_big(title: str, rows: int | str, columns: int | str, limits: Limits) -> FileRefused:

@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal
 
+from maps.frames import floor_offset
 from maps.index import BuildingIndex, PlacedLandmark
 from robot_agent.protocol import Pose
 from robot_agent.stargazer import Reading, StarGazerLineError, parse_line
@@ -44,10 +45,7 @@ def normalize_angle(degrees: float) -> float:
 
 def pose_from_reading(placed: PlacedLandmark, reading: Reading) -> Pose:
     """Building-frame pose from one alone-mode reading under a known landmark."""
-    theta_r = math.radians(placed.landmark.orientation)
-    c, s = math.cos(theta_r), math.sin(theta_r)
-    x_sgo = reading.x * c + reading.y * s  # eq. 5, a rotation by -theta_R
-    y_sgo = -reading.x * s + reading.y * c
+    x_sgo, y_sgo = floor_offset(reading.x, reading.y, placed.landmark.orientation)  # eq. 5
     theta_g = normalize_angle(reading.theta - placed.landmark.orientation)
     return Pose(
         x=x_sgo + placed.x,  # eq. 6: x_SGO + x_R + x_FR

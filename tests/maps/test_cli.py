@@ -46,7 +46,7 @@ def test_locate_prints_the_pose(capsys: pytest.CaptureFixture[str]) -> None:
     # landmark 2106 at floor-2 (8, 0), orientation 90, floor reference (10, 5)
     assert main(["map", "locate", "--map", SAMPLE, "~^I2106|+90.00|+10.00|-5.00|240.00`"]) == 0
     pose = json.loads(capsys.readouterr().out)
-    assert set(pose) == {"x", "y", "theta", "floor", "landmark", "inferred"}
+    assert set(pose) == {"x", "y", "theta", "floor", "landmark", "inferred", "unknown_landmark"}
     assert pose["x"] == pytest.approx(10 + 8 - 0.05)
     assert pose["y"] == pytest.approx(5 + 0 - 0.10)
     assert (pose["theta"], pose["floor"], pose["landmark"], pose["inferred"]) == (0, 2, 2106, False)

@@ -99,12 +99,14 @@ async def home_and_charging(world: World, robot: str = "1A", timeout: float = 20
 
 
 def with_far_station(door_controller: bool) -> Building:
-    """The small building with a station `far2` past door D2 (x = 10 on floor 2)."""
+    """The small building with a station `far2` past door D2 (x = 10 on floor 2), under a
+    landmark of its own (208)."""
     building = small_building(door_controller=door_controller)
     floor = building.floors[0]
     node = next(n for n in floor.nodes if n.id == "k2c")
     node.kind = "station"
     floor.stations.append(Station(id="far2", name="Far bench", node="k2c", heading=0.0))
+    floor.landmarks.append(Landmark(id=208, x=10.0, y=0.0, orientation=0))  # over the bench
     return building
 
 
