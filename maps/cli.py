@@ -1,4 +1,4 @@
-"""`labfleet map ...`: validate, locate, survey, stats, export and schema for map files.
+"""`labfleet map ...`: validate, locate, survey, refine, stats, export and schema for map files.
 
 Exit codes: 0 success; 1 the map, sheet or line has problems (each printed); 2 usage, or a
 file refused unread (over a cap of `maps.limits`, e.g. YAML aliases; the message names it).
@@ -215,6 +215,35 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+@refusing
+def cmd_refine(args: argparse.Namespace) -> int:
+    """Suggestions from robots' survey readings; exit 1 when there is any (0: none)."""
+    from maps.refine import PairStats, format_suggestions, suggest
+
+    building = _load(args.map)
+    if building is None:
+        return 1
+    try:
+        data = json.loads(pathlib.Path(args.readings).read_text())
+        stats = [PairStats.from_dict(row) for row in data["pairs"]]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        print(f"{args.readings}: not survey readings ({exc})", file=sys.stderr)
+        return 2
+    found = suggest(
+        BuildingIndex(building),
+        stats,
+        threshold_m=args.threshold,
+        min_readings=args.min_readings,
+        min_robots=args.min_robots,
+    )
+    version = data.get("map_version")
+    readings = sum(s.n for s in stats)
+    print(f"{len(stats)} pair statistics, {readings} readings (map version {version})")
+    for line in format_suggestions(found, args.threshold):
+        print(line)
+    return 1 if found.moved or found.offsets else 0
+
+
 def cmd_schema(args: argparse.Namespace) -> int:
     write_building_json_schema(args.out)
     print(f"wrote {args.out}")
@@ -248,6 +277,25 @@ def add_map_commands(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, help="map file to write")
     p.add_argument("--map", default=None, help="base map whose floors get the new positions")
     p.set_defaults(func=cmd_survey)
+
+    p = commands.add_parser(
+        "refine",
+        help="suggest offset corrections and moved landmarks from robots' readings",
+        description="Compare the offsets robots read between landmarks while driving "
+        "(GET /api/v1/map/survey/readings, saved as JSON) with the map: print each landmark "
+        "that has moved and each offset that disagrees, with the evidence (n, mean, SD). "
+        "Nothing is changed; exit 1 when there is a suggestion.",
+    )
+    p.add_argument("map", help="building map file (the version the readings were taken on)")
+    p.add_argument("readings", help="JSON of GET /api/v1/map/survey/readings")
+    p.add_argument("--threshold", type=float, default=0.05, help="metres (default %(default)s)")
+    p.add_argument(
+        "--min-readings", type=int, default=10, help="readings needed (default %(default)s)"
+    )
+    p.add_argument(
+        "--min-robots", type=int, default=2, help="robots needed for a move (default %(default)s)"
+    )
+    p.set_defaults(func=cmd_refine)
 
     p = commands.add_parser("stats", help="paths to author: backbone method vs static (Table 1)")
     p.add_argument("file")

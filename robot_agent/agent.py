@@ -49,6 +49,7 @@ class RobotAgent:
         self.rmc = RmcClient()
         self.maps: dict[int, MapContext] = {}
         self.localizers: dict[int, Localizer] = {}  # map version -> its localizer
+        self.nav_version: int | None = None  # the map version the navigator localizes on
         self.current_map: MapContext | None = None
         self.nav: Navigator | None = None
         self.charger: str | None = settings.charger
@@ -302,6 +303,7 @@ class RobotAgent:
                     elevator=await self.car_now(),
                 )
             )
+            await self._send_survey()
 
     # ------------------------------------------------------------- messages
 
@@ -335,9 +337,10 @@ class RobotAgent:
                 self.settings,
                 on_unknown_landmark=self._unknown_landmark,
             )
+            self.nav_version = ctx.version
             car = await self._first_fix(ctx)
         elif self.busy_with() is None:
-            self.nav.use_map(self.localizers[ctx.version])
+            self._use_map(ctx.version)
         if self.charger is None:
             self.charger = self._nearest_charger(ctx)
         await self.send(p.MapAck(seq=self.next_seq(), map_version=message.map_version))
@@ -425,7 +428,7 @@ class RobotAgent:
         """One job's context: its map version (the navigator localizes on it), the RMC,
         the navigator, the elevator handler and leases, its own stop token."""
         assert self.nav is not None
-        self.nav.use_map(self.localizers[ctx.version])
+        self._use_map(ctx.version)
         return JobContext(
             job_id=job_id,
             map=ctx,
@@ -437,6 +440,26 @@ class RobotAgent:
             charger=self.charger,
             emit=emit,
             battery_percent=self._battery_percent,
+        )
+
+    def _use_map(self, version: int) -> None:
+        """Localize on map `version` from now on."""
+        if self.nav is not None:
+            self.nav.use_map(self.localizers[version])
+            self.nav_version = version
+
+    async def _send_survey(self) -> None:
+        """Offsets read between landmarks since the last report (soft: lost if not sent)."""
+        nav = self.nav
+        if nav is None or not nav.survey or self.nav_version is None or self.ws is None:
+            return
+        batch = [nav.survey.popleft() for _ in range(min(len(nav.survey), 500))]
+        pairs = [
+            p.SurveyPair(floor=r.floor, from_id=r.from_id, to_id=r.to_id, dx=r.dx, dy=r.dy)
+            for r in batch
+        ]
+        await self.send(
+            p.SurveyReadings(seq=self.next_seq(), map_version=self.nav_version, readings=pairs)
         )
 
     async def _unknown_landmark(self, landmark_id: int, pose: p.Pose) -> None:
@@ -508,8 +531,8 @@ class RobotAgent:
             self.done_jobs.add(transport.job_id)
             self.transport = None
             self.job_task = None
-            if self.nav is not None and self.current_map is not None:
-                self.nav.use_map(self.localizers[self.current_map.version])
+            if self.current_map is not None:
+                self._use_map(self.current_map.version)
             self._leave_car_if_inside()
 
     # ------------------------------------------------------------- errands

@@ -16,6 +16,7 @@ navigator owns no policy about it.
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import itertools
 import logging
@@ -23,6 +24,7 @@ import math
 from collections.abc import Awaitable, Callable, Iterator
 from dataclasses import dataclass
 
+from maps.refine import PairReading
 from robot_agent.localization import Localizer, normalize_angle
 from robot_agent.protocol import Pose
 from robot_agent.rmc import RmcClient, RmcError
@@ -153,12 +155,19 @@ class Navigator:
         self.last_landmark: int | None = None  # the last landmark of the map read
         self.on_unknown_landmark = on_unknown_landmark
         self._reported: set[tuple[int, int]] = set()  # (id(index), landmark id)
+        # Robot-assisted survey (maps.refine): the last fix's landmark and robot - landmark
+        # vector (floor axes), the odometry since, and the offsets read between landmarks.
+        self._anchor: tuple[int, int, float, float] | None = None  # floor, id, dx, dy
+        self._odometry = (0.0, 0.0, 0.0)  # dx, dy, metres driven since the last fix
+        self.survey: collections.deque[PairReading] = collections.deque(maxlen=10_000)
 
     def use_map(self, localizer: Localizer) -> None:
         """Localize on another map version from now on (a job's own map)."""
         if localizer.index is not self.localizer.index:
             self.localizer = localizer
             self.planned = []
+            self._anchor = None
+            self.survey.clear()  # read on the other version's landmarks
 
     def planned_next(self) -> int | None:
         """The landmark after the last one read on the planned route (or the first one)."""
@@ -211,6 +220,8 @@ class Navigator:
         if poses:
             self.pose = _mean_pose(poses)
             self.floor_hint = self.pose.floor
+            if not self.pose.inferred and len({p.landmark for p in poses}) == 1:
+                self._survey_fix(self.pose)
         elif self.pose is not None:
             self.pose = self.pose.model_copy(update={"inferred": True, "unknown_landmark": unknown})
         else:
@@ -218,6 +229,31 @@ class Navigator:
         if unknown is not None:
             await self._unknown(unknown, self.pose)
         return self.pose
+
+    def _survey_fix(self, pose: Pose) -> None:
+        """Keep the offset from the last fix's landmark to this one (maps.refine): both
+        robot - landmark vectors come from readings, the step between them from odometry."""
+        placed = self.localizer.index.landmark(pose.landmark) if pose.landmark else None
+        odo_x, odo_y, driven = self._odometry
+        self._odometry = (0.0, 0.0, 0.0)
+        if placed is None or placed.floor != pose.floor:  # a cabin landmark moves
+            self._anchor = None
+            return
+        here = (pose.floor, placed.landmark.id, pose.x - placed.x, pose.y - placed.y)
+        last, self._anchor = self._anchor, here
+        if last is None or last[0] != here[0] or last[1] == here[1]:
+            return
+        if driven > self.settings.survey_max_odometry_m:
+            return
+        self.survey.append(
+            PairReading(
+                floor=here[0],
+                from_id=last[1],
+                to_id=here[1],
+                dx=last[2] + odo_x - here[2],
+                dy=last[3] + odo_y - here[3],
+            )
+        )
 
     async def _unknown(self, landmark_id: int, pose: Pose) -> None:
         key = (id(self.localizer.index), landmark_id)
@@ -245,12 +281,12 @@ class Navigator:
             raise NavigationError(f"{exc.code}: {exc.message}") from None
         if self.pose is not None:
             t = math.radians(self.pose.theta)
+            step = (moved * math.cos(t), moved * math.sin(t))
             self.pose = self.pose.model_copy(
-                update={
-                    "x": self.pose.x + moved * math.cos(t),
-                    "y": self.pose.y + moved * math.sin(t),
-                }
+                update={"x": self.pose.x + step[0], "y": self.pose.y + step[1]}
             )
+            odo_x, odo_y, driven = self._odometry
+            self._odometry = (odo_x + step[0], odo_y + step[1], driven + abs(moved))
 
     async def drive_to(
         self,
@@ -291,12 +327,15 @@ class Navigator:
         The robot's back points at the target after each correction (docking, paper 4).
         NavigationError after 30 steps.
         """
+        readings = 1
         for _ in range(30):
-            pose = await self.fix()
+            pose = await self.fix(readings)
             dx, dy = x - pose.x, y - pose.y
             distance = math.hypot(dx, dy)
             if distance <= tolerance:
                 return pose
+            if distance < 0.2:  # the last steps: averaged fixes, as at a station
+                readings = self.settings.readings_per_fix
             turn = normalize_angle(math.degrees(math.atan2(dy, dx)) - 180.0 - pose.theta)
             if abs(turn) > 90:  # the target is ahead (overshot): drive forward to it
                 turn = normalize_angle(turn - 180.0)

@@ -181,6 +181,27 @@ class LeaseRelease(Message):
     elevator_id: str
 
 
+class SurveyPair(BaseModel):
+    """One offset read between two landmarks of `floor` (floor axes, metres; maps.refine)."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    floor: int
+    from_id: Annotated[int, Field(ge=0, le=65535)]
+    to_id: Annotated[int, Field(ge=0, le=65535)]
+    dx: Annotated[float, Field(ge=-100, le=100)]
+    dy: Annotated[float, Field(ge=-100, le=100)]
+
+
+class SurveyReadings(Message):
+    """Soft: offsets the robot read between landmarks while it drove (robot-assisted survey,
+    issue 21), on map version `map_version`; the RRC aggregates them per landmark pair."""
+
+    type: Literal["survey_readings"] = "survey_readings"
+    map_version: int
+    readings: list[SurveyPair] = Field(max_length=1000)
+
+
 class Ack(Message):
     """Acknowledges the peer's hard message with sequence number `ack_seq`."""
 
@@ -198,7 +219,15 @@ class ErrorReply(Message):
 
 
 ToServer = Annotated[
-    Hello | State | JobEvent | MapAck | LeaseRequest | LeaseRelease | Ack | ErrorReply,
+    Hello
+    | State
+    | JobEvent
+    | MapAck
+    | LeaseRequest
+    | LeaseRelease
+    | SurveyReadings
+    | Ack
+    | ErrorReply,
     Field(discriminator="type"),
 ]
 

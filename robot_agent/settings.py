@@ -54,6 +54,9 @@ class AgentSettings(BaseSettings):
     dock_tolerance_m: float = Field(0.02, gt=0)
     dock_current_wait_s: float = Field(5.0, gt=0, description="robot-clock seconds")
     dock_tries: int = Field(2, ge=1)
+    # Robot-assisted survey (maps.refine): an offset between two landmarks is kept when the
+    # robot drove at most this far between their fixes (odometry drifts with distance).
+    survey_max_odometry_m: float = Field(1.2, ge=0)
     # Depth (paper 4, Fig. 18c: depth works from 50 cm): nearer XYZ are refused.
     depth_min_m: float = Field(0.5, gt=0)
 

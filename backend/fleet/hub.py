@@ -37,6 +37,7 @@ from backend.fleet.jobs import Conflict, JobBook, JobRecord, NotFound
 from backend.fleet.leases import ElevatorLeases, Grant, LeaseScheduler, Queued
 from backend.fleet.robots import Connection, RobotLive, Roster
 from backend.fleet.store import Store
+from backend.fleet.survey import SurveyBook
 from backend.schemas.admin import Alert, Elevator
 from backend.schemas.job import Job, JobCreate
 from backend.schemas.robot import Robot
@@ -116,6 +117,7 @@ class FleetHub:
         self.robots = Roster(self.store)
         self.alerts = AlertBook(self.store)
         self.leases = ElevatorLeases(self.store, scheduler, settings.lease_timeout_s)
+        self.survey = SurveyBook()  # offsets robots read between landmarks (issue 21)
         self.map: CurrentMap | None = None
         self._inbox: asyncio.Queue[Command] = asyncio.Queue(settings.hub_inbox_size)
         self._states: dict[str, Connection] = {}  # robots with a report not applied yet
@@ -736,6 +738,16 @@ class FleetHub:
     def _on_lease_release(self, message: p.LeaseRelease, conn: Connection) -> None:
         grants = self.leases.release(message.elevator_id, conn.robot_id, time.monotonic())
         self._send_grants(grants)
+
+    @on_message.register
+    def _on_survey_readings(self, message: p.SurveyReadings, conn: Connection) -> None:
+        self.survey.add(conn.robot_id, message)
+
+    def survey_rows(self, version: int | None) -> tuple[int | None, list[dict[str, Any]]]:
+        """(map version, its pair statistics); the current version when None."""
+        if version is None:
+            version = self.map.version if self.map is not None else None
+        return version, self.survey.rows(version) if version is not None else []
 
     @on_message.register
     def _on_error(self, message: p.ErrorReply, conn: Connection) -> None:

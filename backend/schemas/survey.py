@@ -63,3 +63,24 @@ class SheetProblem(BaseModel):
     column: str
     message: str
     element: str = Field(description="`row 3, column dx`: where, for display")
+
+
+class PairStatistics(BaseModel):
+    """One robot's readings of the offset between two landmarks (robot-assisted survey)."""
+
+    floor: int
+    from_id: int
+    to_id: int
+    robot_id: str
+    n: int
+    mean_dx: float
+    mean_dy: float
+    sd_dx: float
+    sd_dy: float
+
+
+class SurveyReadingsView(BaseModel):
+    """Offsets robots read between landmarks on one map version (`labfleet map refine`)."""
+
+    map_version: int | None
+    pairs: list[PairStatistics]

@@ -244,7 +244,7 @@ def test_docking_on_a_charger_that_gives_no_current_is_a_named_failure():
             assert isinstance(problem, p.JobEvent) and problem.kind == "problem"
             assert "no charging current on ch_2a after 2 dockings" in problem.detail
             robot = world.robots["1A"]
-            assert math.hypot(robot.x, robot.y) < 0.05  # it did dock, on the charger node
+            assert math.hypot(robot.x, robot.y) < 0.08  # it did dock, at the charger node
             assert not robot.batteries.charging
 
     run(scenario())

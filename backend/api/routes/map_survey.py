@@ -37,6 +37,7 @@ from backend.schemas.survey import (
     SheetMeasurement,
     SheetPreview,
     SheetProblem,
+    SurveyReadingsView,
     SurveyRequest,
 )
 from maps import safe_load, sheets
@@ -310,6 +311,17 @@ async def import_sheet(
     saved = await save_change(hub, change, note or f"sheet {filename}".strip(), user.name)
     response.status_code = status.HTTP_201_CREATED
     return previews[-1].model_copy(update={"version": saved.version})
+
+
+@router.get("/survey/readings", response_model=SurveyReadingsView)
+async def survey_readings(
+    hub: HubDep, _: MapEditor, version: Annotated[int | None, Query(ge=1)] = None
+) -> SurveyReadingsView:
+    """Offsets robots read between landmarks while they drove, per landmark pair and robot
+    (n, mean, SD), on map `version` (default the current one); kept in memory since the
+    server started. `labfleet map refine MAP THIS.json` turns them into suggestions."""
+    map_version, rows = await hub.call(hub.survey_rows, version)
+    return SurveyReadingsView.model_validate({"map_version": map_version, "pairs": rows})
 
 
 @router.get(
