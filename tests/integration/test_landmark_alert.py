@@ -1,9 +1,14 @@
 """A ceiling landmark the server's map lacks (issue 21 item 1), through the real processes:
 the simulator has landmark 2108, the server's map does not. Jobs under it complete, the
-robot reports it, and the map editors get one alert for it, however often it is driven."""
+robot reports it, and the map editors get one alert for it, however often it is driven.
+The same run checks the robot-assisted survey's path (item 8): the offsets the robots read
+reach the server and `labfleet map refine` reads what it serves."""
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
 from pathlib import Path
 
 from labfleet_cli.stack import Stack
@@ -51,3 +56,31 @@ def test_a_landmark_missing_from_the_map_raises_one_alert_and_jobs_complete(
 
     alerts = [a for a in stack.api("GET", "/alerts?active=true") if a["kind"] == "landmark_unknown"]
     assert [a["message"] for a in alerts] == [message]  # one alert for the map editors
+
+    def readings() -> dict | None:
+        served = stack.api("GET", "/map/survey/readings")
+        return served if {p["robot_id"] for p in served["pairs"]} == set(robots) else None
+
+    served = stack.wait_for(readings, timeout=10)
+    assert served["map_version"] == 1
+    pairs = {(p["from_id"], p["to_id"]) for p in served["pairs"]}
+    assert (2106, 2107) in pairs  # neighbours on the backbone both robots drove
+    assert all(MISSING not in pair for pair in pairs)  # not in the map: not counted
+    saved = tmp_path / "readings.json"
+    saved.write_text(json.dumps(served))
+    refine = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "labfleet_cli.main",
+            "map",
+            "refine",
+            str(stack.map_file),
+            str(saved),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert refine.returncode in (0, 1), refine.stderr
+    assert refine.stdout.splitlines()[0].endswith("readings (map version 1)")
