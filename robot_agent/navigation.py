@@ -233,7 +233,8 @@ class Navigator:
     def _survey_fix(self, pose: Pose) -> None:
         """Keep the offset from the last fix's landmark to this one (maps.refine): both
         robot - landmark vectors come from readings, the step between them from odometry."""
-        placed = self.localizer.index.landmark(pose.landmark) if pose.landmark else None
+        landmark = pose.landmark
+        placed = self.localizer.index.landmark(landmark) if landmark is not None else None
         odo_x, odo_y, driven = self._odometry
         self._odometry = (0.0, 0.0, 0.0)
         if placed is None or placed.floor != pose.floor:  # a cabin landmark moves

@@ -177,3 +177,16 @@ def test_a_cancel_on_the_way_stops_at_the_next_step_and_the_robot_goes_home() ->
         assert rmc.charging
 
     run(scenario())
+
+
+def test_doors_by_stretch_and_the_approach_point_are_hand_worked_values() -> None:
+    from robot_agent.doors import approach_point, doors_by_stretch
+
+    doors = doors_by_stretch(BuildingIndex(with_far_station()))
+    d2 = doors[(2, frozenset(("k2b", "k2c")))]
+    d3 = doors[(3, frozenset(("k3b", "k3c")))]
+    assert (d2.door.id, d2.centre) == ("D2", (8.0, 0.0))  # halfway from (6, 0) to (10, 0)
+    assert (d3.door.id, d3.centre) == ("D3", (108.0, 0.0))  # floor 3's reference is (100, 0)
+    assert approach_point((6.0, 0.0), (8.0, 0.0), 1.5) == (6.5, 0.0)
+    assert approach_point((8.0, 6.0), (8.0, 0.0), 1.5) == (8.0, 1.5)
+    assert approach_point((7.0, 0.0), (8.0, 0.0), 1.5) == (7.0, 0.0)  # nearer: wait there

@@ -136,3 +136,23 @@ def test_reverse_to_backs_onto_the_point_keeping_the_heading() -> None:
         assert abs(rmc.theta) <= 20.0  # small corrections only
 
     run(scenario())
+
+
+def test_consecutive_fixes_on_two_landmarks_read_their_true_offset_whatever_the_map() -> None:
+    async def scenario() -> None:
+        ceiling = small_building()
+        moved = next(lm for lm in ceiling.floors[0].landmarks if lm.id == 202)
+        moved.y = 0.25  # the ceiling's 202 is 25 cm off the robot's map
+        rmc = FakeRmc(BuildingIndex(ceiling), x=0.9, y=0.1, theta=0.0)
+        nav = Navigator(rmc, Localizer(BuildingIndex(small_building())), settings())  # type: ignore[arg-type]
+        await nav.fix()  # under 201 (0.9 m away; 202 is 1.1 m)
+        await nav.move(0.3)  # odometry (0.3, 0): now 202 is the nearest
+        await nav.fix()
+        (reading,) = nav.survey
+        assert (reading.floor, reading.from_id, reading.to_id) == (2, 201, 202)
+        assert (reading.dx, reading.dy) == (pytest.approx(2.0), pytest.approx(0.25))
+        await nav.move(-1.5)  # back under 201, but 1.5 m driven: too far to trust
+        await nav.fix()
+        assert len(nav.survey) == 1
+
+    run(scenario())
