@@ -11,7 +11,10 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import math
+import re
 from collections.abc import AsyncIterator
+
+import pytest
 
 from maps.model import Building, Landmark, Station
 from robot_agent import protocol as p
@@ -285,6 +288,13 @@ def test_a_button_seen_at_0_35_m_is_not_pressed_the_robot_backs_off_and_presses_
             backed = [e.detail for e in events(rrc) if "backing off" in e.detail]
             near = [d for d in backed if d.startswith("entry button: depth 0.3")]
             assert near, backed
-            assert "below the 0.500 m the depth sensor needs; backing off 0.1" in near[0]
+            found = re.fullmatch(
+                r"entry button: depth (0\.\d+) m is below the 0\.500 m the depth sensor "
+                r"needs; backing off (0\.\d+) m and looking again",
+                near[0],
+            )
+            assert found, near[0]
+            depth, back = float(found[1]), float(found[2])
+            assert back == pytest.approx(0.5 + 0.04 - depth, abs=0.006)  # to 4 cm past 0.5 m
 
     run(scenario())
