@@ -11,8 +11,10 @@ from __future__ import annotations
 import argparse
 import functools
 import json
+import os
 import pathlib
 import sys
+import urllib.request
 from collections import defaultdict
 from collections.abc import Callable
 
@@ -223,11 +225,20 @@ def cmd_refine(args: argparse.Namespace) -> int:
     building = _load(args.map)
     if building is None:
         return 1
+    if (args.readings is None) == (args.server is None):
+        print("give a readings file or --server URL (one of them)", file=sys.stderr)
+        return 2
+    source = args.readings or args.server
     try:
-        data = json.loads(pathlib.Path(args.readings).read_text())
+        text = (
+            pathlib.Path(args.readings).read_text()
+            if args.readings
+            else _fetch_readings(args.server, args.version)
+        )
+        data = json.loads(text)
         stats = [PairStats.from_dict(row) for row in data["pairs"]]
     except (OSError, ValueError, KeyError, TypeError) as exc:
-        print(f"{args.readings}: not survey readings ({exc})", file=sys.stderr)
+        print(f"{source}: no survey readings ({exc})", file=sys.stderr)
         return 2
     found = suggest(
         BuildingIndex(building),
@@ -242,6 +253,19 @@ def cmd_refine(args: argparse.Namespace) -> int:
     for line in format_suggestions(found, args.threshold):
         print(line)
     return 1 if found.moved or found.offsets else 0
+
+
+def _fetch_readings(server: str, version: int | None) -> str:
+    """GET /api/v1/map/survey/readings from `server` with the bearer `LABFLEET_TOKEN`."""
+    url = server.rstrip("/") + "/api/v1/map/survey/readings"
+    if version is not None:
+        url += f"?version={version}"
+    token = os.environ.get("LABFLEET_TOKEN", "")
+    if not token:
+        raise ValueError("set LABFLEET_TOKEN to a map editor's access token")
+    request = urllib.request.Request(url, headers={"Authorization": f"Bearer {token}"})
+    with urllib.request.urlopen(request, timeout=30) as answer:
+        return answer.read().decode()
 
 
 def cmd_schema(args: argparse.Namespace) -> int:
@@ -287,7 +311,12 @@ def add_map_commands(subparsers: argparse._SubParsersAction) -> None:
         "Nothing is changed; exit 1 when there is a suggestion.",
     )
     p.add_argument("map", help="building map file (the version the readings were taken on)")
-    p.add_argument("readings", help="JSON of GET /api/v1/map/survey/readings")
+    p.add_argument("readings", nargs="?", help="JSON of GET /api/v1/map/survey/readings")
+    p.add_argument(
+        "--server",
+        help="or read them from this server (http://host:8000), token in LABFLEET_TOKEN",
+    )
+    p.add_argument("--version", type=int, default=None, help="map version (default current)")
     p.add_argument("--threshold", type=float, default=0.05, help="metres (default %(default)s)")
     p.add_argument(
         "--min-readings", type=int, default=10, help="readings needed (default %(default)s)"

@@ -7,6 +7,7 @@ reach the server and `labfleet map refine` reads what it serves."""
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -68,19 +69,16 @@ def test_a_landmark_missing_from_the_map_raises_one_alert_and_jobs_complete(
     assert all(MISSING not in pair for pair in pairs)  # not in the map: not counted
     saved = tmp_path / "readings.json"
     saved.write_text(json.dumps(served))
-    refine = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "labfleet_cli.main",
-            "map",
-            "refine",
-            str(stack.map_file),
-            str(saved),
-        ],
+    command = [sys.executable, "-m", "labfleet_cli.main", "map", "refine", str(stack.map_file)]
+    from_file = subprocess.run([*command, str(saved)], capture_output=True, text=True, timeout=60)
+    assert from_file.returncode in (0, 1), from_file.stderr
+    assert from_file.stdout.splitlines()[0].endswith("readings (map version 1)")
+    from_server = subprocess.run(
+        [*command, "--server", stack.base_url],
         capture_output=True,
         text=True,
         timeout=60,
+        env={**os.environ, "LABFLEET_TOKEN": stack.admin_token()},
     )
-    assert refine.returncode in (0, 1), refine.stderr
-    assert refine.stdout.splitlines()[0].endswith("readings (map version 1)")
+    assert from_server.returncode in (0, 1), from_server.stderr
+    assert from_server.stdout == from_file.stdout  # the same readings, the same suggestions

@@ -122,3 +122,15 @@ def test_cli_refine_prints_the_moved_landmark_and_exits_1(
     unmoved.write_text(json.dumps({"pairs": readings_of(mapped(), ["1A", "2B"], 6).rows()}))
     assert main(["map", "refine", str(tmp_path / "map.yaml"), str(unmoved)]) == 0
     assert "no suggestion" in capsys.readouterr().out
+
+
+def test_cli_refine_needs_one_source_of_readings(
+    tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    save_building(line_of_landmarks(), tmp_path / "map.yaml")
+    assert main(["map", "refine", str(tmp_path / "map.yaml")]) == 2
+    assert "give a readings file or --server URL" in capsys.readouterr().err
+    monkeypatch.delenv("LABFLEET_TOKEN", raising=False)
+    server = ["--server", "http://127.0.0.1:9"]
+    assert main(["map", "refine", str(tmp_path / "map.yaml"), *server]) == 2
+    assert "set LABFLEET_TOKEN" in capsys.readouterr().err
