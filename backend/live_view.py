@@ -42,6 +42,41 @@ def yaw(theta_deg: float) -> tuple[float, float, float, float]:
     return (math.cos(half), 0.0, 0.0, math.sin(half))
 
 
+XYZ = tuple[float, float, float]
+VIEW_FOV_DEG = 70.0  # viser's default vertical field of view is 75 degrees: framing holds
+
+
+def framing(
+    building: Building, floor: int | None = None, fov_deg: float = VIEW_FOV_DEG
+) -> tuple[XYZ, XYZ]:
+    """(camera position, look-at point) that shows a whole floor (or the whole building):
+    every landmark and node inside the view cone of `fov_deg`.
+
+    A floor is seen from 50 degrees above the horizontal; the building from 20 degrees,
+    so that its floors (and their labels) stand apart on screen instead of piling up. The
+    view opened on an empty patch before: the building appeared only after zooming out.
+    """
+    points = [
+        (f.reference.x + x, f.reference.y + y, f.elevation + z)
+        for f in building.floors
+        if floor is None or f.number == floor
+        for x, y, z in [
+            *((lm.x, lm.y, lm.height) for lm in f.landmarks),
+            *((n.x, n.y, 0.0) for n in f.nodes),
+        ]
+    ]
+    if not points:
+        return (10.0, -10.0, 10.0), (0.0, 0.0, 0.0)
+    cloud = np.array(points)
+    centre = (cloud.min(axis=0) + cloud.max(axis=0)) / 2
+    radius = max(float(np.linalg.norm(cloud - centre, axis=1).max()), 2.0)
+    distance = radius / math.sin(math.radians(fov_deg) / 2)
+    tilt = math.radians(50.0 if floor is not None else 20.0)  # above the horizontal
+    direction = np.array([0.0, -math.cos(tilt), math.sin(tilt)])
+    position = centre + distance * direction
+    return tuple(float(v) for v in position), tuple(float(v) for v in centre)  # type: ignore[return-value]
+
+
 @dataclass(frozen=True)
 class RobotMark:
     """What the view shows of one robot."""
@@ -94,6 +129,7 @@ class LiveView:
         self._map_version: int | None = None
         self._drawn: dict[str, RobotMark] = {}
         self._handles: dict[str, tuple[Any, Any, Any]] = {}  # robot -> frame, body, label
+        self._building: Building | None = None
         self._elevation: dict[int, float] = {}
         self._floor_frames: dict[int, tuple[float, float, float]] = {}
         self._shadows: dict[int, dict[int, Any]] = {}  # client id -> floor -> handle
@@ -163,6 +199,11 @@ class LiveView:
             self._elevation = {f.number: f.elevation for f in building.floors}
             for floor in building.floors:
                 self._draw_floor(floor, building)
+            self._building = building
+            # New browsers (and "Reset view") start with the whole building in view.
+            position, look_at = framing(building)
+            self.server.initial_camera.position = position
+            self.server.initial_camera.look_at = look_at
 
     def _draw_floor(self, floor: Floor, building: Building) -> None:
         assert self.server is not None
@@ -263,6 +304,18 @@ class LiveView:
         @dropdown.on_update
         def _(_event: Any) -> None:
             self._show_floor(client, dropdown.value)
+            self._frame(client, None if dropdown.value == ALL_FLOORS else int(dropdown.value))
+
+        self._frame(client, None)
+
+    def _frame(self, client: viser.ClientHandle, floor: int | None) -> None:
+        """Point this browser's camera at the floor it chose (or the whole building)."""
+        if self._building is None:
+            return
+        position, look_at = framing(self._building, floor)
+        with client.atomic():
+            client.camera.position = position
+            client.camera.look_at = look_at
 
     def _show_floor(self, client: viser.ClientHandle, choice: str) -> None:
         shadows = self._shadows.setdefault(client.client_id, {})

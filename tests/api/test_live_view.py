@@ -122,3 +122,39 @@ def test_websockets_refuse_pages_of_other_sites(live_client) -> None:
         assert events.receive_json()["type"] == "snapshot"
     with client.websocket_connect("/live", subprotocols=[PROTOCOL], headers=own) as ws:
         assert ws.receive_bytes()
+
+
+def _in_view(position, look_at, point, fov_deg: float) -> bool:
+    """Whether `point` is inside the camera's view cone (half-angle fov/2)."""
+    import numpy as np
+
+    axis = np.subtract(look_at, position)
+    ray = np.subtract(point, position)
+    cos = float(np.dot(axis, ray) / (np.linalg.norm(axis) * np.linalg.norm(ray)))
+    return cos >= np.cos(np.radians(fov_deg / 2))
+
+
+@pytest.mark.parametrize("floor", [None, 2, 3])
+def test_the_view_opens_framing_the_floor_or_the_building(floor) -> None:
+    # It opened on an empty patch: the building appeared only after zooming out four steps.
+    from backend.live_view import VIEW_FOV_DEG, framing
+    from maps.io import load_building
+    from tests.conftest import SAMPLE_MAP
+
+    building = load_building(SAMPLE_MAP)
+    position, look_at = framing(building, floor)
+    shown = [f for f in building.floors if floor is None or f.number == floor]
+    points = [
+        (f.reference.x + p.x, f.reference.y + p.y, f.elevation)
+        for f in shown
+        for p in [*f.nodes, *f.landmarks]
+    ]
+    assert points and all(_in_view(position, look_at, p, VIEW_FOV_DEG) for p in points)
+    # From above and at an angle, so stacked floors (and their labels) come apart.
+    assert position[2] > look_at[2] and position[1] < look_at[1]
+    others = [f for f in building.floors if f not in shown]
+    if others:  # a floor is framed closer than the whole building
+        whole, centre = framing(building)
+        assert sum((a - b) ** 2 for a, b in zip(position, look_at, strict=True)) < sum(
+            (a - b) ** 2 for a, b in zip(whole, centre, strict=True)
+        )
