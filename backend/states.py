@@ -84,3 +84,32 @@ class Role(StrEnum):
 
     def includes(self, other: Role) -> bool:
         return self.rank >= other.rank
+
+
+class Severity(StrEnum):
+    """How much an alert asks of the people watching: critical (a job failed, a plate is
+    unaccounted for, the car may be blocked), warning (act soon), info (for the record)."""
+
+    critical = "critical"
+    warning = "warning"
+    info = "info"
+
+
+ALERT_SEVERITY = {
+    "job_failed": Severity.critical,
+    "robot_disconnected": Severity.critical,  # its job failed
+    "lease_overdue": Severity.critical,
+    "payload_unknown": Severity.critical,
+    "door_failure": Severity.critical,
+    "job_problem": Severity.warning,
+    "robot_offline": Severity.warning,
+    "battery_low": Severity.warning,
+    "landmark_unknown": Severity.warning,
+    "webhook_failing": Severity.warning,
+    "lease_released": Severity.info,
+}
+
+
+def alert_severity(kind: str) -> Severity:
+    """The severity of alerts of `kind` (warning for a kind not listed)."""
+    return ALERT_SEVERITY.get(kind, Severity.warning)

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 from datetime import datetime
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, computed_field, field_validator
 from pydantic_core import PydanticCustomError
 
 from backend.schemas import Text
 from backend.security import password_problem
-from backend.states import Role
+from backend.states import Role, Severity, alert_severity
 
 
 class LoginRequest(BaseModel):
@@ -115,6 +115,11 @@ class Alert(BaseModel):
     created_at: datetime
     acknowledged_at: datetime | None = None
     acknowledged_by: str | None = None
+
+    @computed_field  # type: ignore[prop-decorator]
+    @property
+    def severity(self) -> Severity:
+        return alert_severity(self.kind)
 
 
 class Elevator(BaseModel):

@@ -7,6 +7,7 @@ import { startLive, useLive } from "./live.ts";
 import type { Role } from "./types.ts";
 import { mayLeave } from "./util.ts";
 import { AlertsBanner } from "./pages/Alerts.tsx";
+import { AlertHistoryPage } from "./pages/AlertHistory.tsx";
 import { LoginPage } from "./pages/Login.tsx";
 import { JobsPage } from "./pages/Jobs.tsx";
 import { RobotsPage } from "./pages/Robots.tsx";
@@ -26,6 +27,7 @@ const ROUTES: Route[] = [
   { path: "/jobs", title: "Jobs", role: "viewer", page: JobsPage },
   { path: "/robots", title: "Robots", role: "viewer", page: RobotsPage },
   { path: "/live", title: "Live view", role: "viewer", page: LivePage },
+  { path: "/alerts", title: "Alerts", role: "viewer", page: AlertHistoryPage },
   { path: "/map", title: "Map editor", role: "map_editor", page: MapEditorPage },
   { path: "/admin", title: "Admin", role: "admin", page: AdminPage },
 ];

@@ -1,6 +1,8 @@
 """Alerts staff must see until acknowledged."""
 
-from fastapi import APIRouter, HTTPException, Request, status
+from typing import Annotated
+
+from fastapi import APIRouter, HTTPException, Query, Request, status
 from sqlalchemy import select
 from starlette.concurrency import run_in_threadpool
 
@@ -10,15 +12,57 @@ from backend.api.responses import errors
 from backend.db.models import AlertRow
 from backend.fleet.hub import NotFound
 from backend.schemas.admin import Alert
+from backend.states import ALERT_SEVERITY, Severity
 
 router = APIRouter(prefix="/alerts", tags=["alerts"])
 
 
 @router.get("", response_model=list[Alert])
-def list_alerts(session: SessionDep, _: CurrentUser, active: bool = False) -> list[Alert]:
-    query = select(AlertRow).order_by(AlertRow.id.desc()).limit(500)
+def list_alerts(
+    session: SessionDep,
+    _: CurrentUser,
+    active: bool = False,
+    severity: Annotated[
+        str | None, Query(description="comma-separated: critical,warning,info")
+    ] = None,
+    kind: Annotated[str | None, Query(max_length=64)] = None,
+    robot_id: Annotated[str | None, Query(max_length=64)] = None,
+    before_id: Annotated[
+        Id | None, Query(description="older than this alert (the next page)")
+    ] = None,
+    limit: Annotated[int, Query(ge=1, le=500)] = 100,
+) -> list[Alert]:
+    """Alerts, newest first, acknowledged ones too (the history) unless `active`."""
+    query = select(AlertRow).order_by(AlertRow.id.desc()).limit(limit)
     if active:
         query = query.where(AlertRow.acknowledged_at.is_(None))
+    if severity:
+        wanted = {s.strip() for s in severity.split(",") if s.strip()}
+        unknown = sorted(wanted - set(Severity))
+        if unknown:
+            raise HTTPException(
+                422,
+                [
+                    {
+                        "loc": ["query", "severity"],
+                        "msg": f"unknown severity {unknown[0]!r}",
+                        "type": "value_error",
+                    }
+                ],
+            )
+        kinds = [k for k, s in ALERT_SEVERITY.items() if s in wanted]
+        if Severity.warning in wanted:  # kinds not listed count as warnings
+            query = query.where(
+                AlertRow.kind.in_(kinds) | AlertRow.kind.not_in(list(ALERT_SEVERITY))
+            )
+        else:
+            query = query.where(AlertRow.kind.in_(kinds))
+    if kind:
+        query = query.where(AlertRow.kind == kind)
+    if robot_id:
+        query = query.where(AlertRow.robot_id == robot_id)
+    if before_id is not None:
+        query = query.where(AlertRow.id < before_id)
     return [Alert.model_validate(a) for a in session.scalars(query)]
 
 
