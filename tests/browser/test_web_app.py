@@ -451,3 +451,36 @@ def test_an_admin_changes_a_users_role(stack: Stack, page: Page) -> None:
     users = {u["username"]: u["role"] for u in stack.api("GET", "/users")}
     assert users["ulla"] == "map_editor"
     expect(page.get_by_label("Role of admin")).to_have_count(0)  # not one's own
+
+
+def test_a_template_fills_the_form_and_repeat_last_resubmits(stack: Stack, page: Page) -> None:
+    log_in_as(page, stack, "olga", "jobs")
+    page.get_by_label("Source", exact=True).select_option(SOURCE)
+    page.get_by_label("Destination", exact=True).select_option(DESTINATION)
+    page.get_by_role("spinbutton", name="Priority").fill("7")
+    page.get_by_role("button", name="Save as template").click()
+    templates = page.get_by_test_id("job-templates")
+    expect(templates).to_contain_text("priority 7")
+    page.get_by_role("button", name="Submit job").click()
+    expect(page.get_by_test_id("submit-result")).to_contain_text("submitted")
+    first = int(page.get_by_test_id("submit-result").inner_text().split()[1])
+
+    page.reload()  # kept in this browser
+    expect(page.get_by_test_id("repeat-last")).to_contain_text("priority 7")
+    page.get_by_test_id("repeat-last").click()
+    expect(page.get_by_test_id("submit-result")).not_to_contain_text(f"Job {first} ")
+    again = int(page.get_by_test_id("submit-result").inner_text().split()[1])
+    repeated = stack.api("GET", f"/jobs/{again}")
+    assert again != first
+    assert (repeated["source"], repeated["destination"], repeated["priority"]) == (
+        SOURCE,
+        DESTINATION,
+        7,
+    )
+    page.get_by_role("spinbutton", name="Priority").fill("1")
+    # A template fills the form.
+    templates.get_by_role("button", name=re.compile("^Sample prep.*priority 7$")).click()
+    expect(page.get_by_role("spinbutton", name="Priority")).to_have_value("7")
+    expect(page.get_by_label("Source", exact=True)).to_have_value(SOURCE)
+    for job_id in (first, again):
+        stack.wait_for(lambda j=job_id: job_done(stack, j), timeout=120)

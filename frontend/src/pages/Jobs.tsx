@@ -49,6 +49,25 @@ function StationSelect(props: {
   );
 }
 
+/** A job as the form fills it: what templates and "repeat last" remember. */
+interface JobSpec {
+  source: string;
+  destination: string;
+  priority: number;
+}
+
+// Templates and the last job live in this browser (per user): a bench's usual runs.
+const TEMPLATES_KEY = "labfleet.jobTemplates";
+const LAST_KEY = "labfleet.lastJob";
+
+function stored<T>(key: string, fallback: T): T {
+  try {
+    return (JSON.parse(localStorage.getItem(key) ?? "null") as T) ?? fallback;
+  } catch {
+    return fallback;
+  }
+}
+
 function SubmitJobForm({ stations, floorName }: { stations: Station[]; floorName: (n: number) => string }) {
   const [source, setSource] = useState("");
   const [destination, setDestination] = useState("");
@@ -56,25 +75,47 @@ function SubmitJobForm({ stations, floorName }: { stations: Station[]; floorName
   const [note, setNote] = useState("");
   const [message, setMessage] = useState<{ ok: boolean; text: string } | null>(null);
   const [busy, setBusy] = useState(false);
+  const [templates, setTemplates] = useState<JobSpec[]>(() => stored(TEMPLATES_KEY, []));
+  const [last, setLast] = useState<JobSpec | null>(() => stored(LAST_KEY, null));
   const usable = stations.filter((s) => s.kind !== "charger");
+  const known = (spec: JobSpec) => usable.some((s) => s.id === spec.source) && usable.some((s) => s.id === spec.destination);
+  const name = (id: string) => stations.find((s) => s.id === id)?.name ?? id;
+  const label = (spec: JobSpec) => `${name(spec.source)} → ${name(spec.destination)}, priority ${spec.priority}`;
 
-  async function submit(e: Event) {
-    e.preventDefault();
+  async function send(spec: JobSpec) {
     setBusy(true);
     try {
       const job = await api<Job>("/jobs", {
         method: "POST",
-        json: { source, destination, priority, ...(note.trim() ? { note: note.trim() } : {}) },
+        json: { ...spec, ...(note.trim() ? { note: note.trim() } : {}) },
         headers: { "Idempotency-Key": crypto.randomUUID?.() ?? `${Date.now()}-${Math.random()}` },
       });
       mergeJobs([job]);
       setMessage({ ok: true, text: `Job ${job.id} submitted.` });
       setNote("");
+      localStorage.setItem(LAST_KEY, JSON.stringify(spec));
+      setLast(spec);
     } catch (err) {
       setMessage({ ok: false, text: errorMessage(err) });
     } finally {
       setBusy(false);
     }
+  }
+
+  function submit(e: Event) {
+    e.preventDefault();
+    void send({ source, destination, priority });
+  }
+
+  function use(spec: JobSpec) {
+    setSource(spec.source);
+    setDestination(spec.destination);
+    setPriority(spec.priority);
+  }
+
+  function keep(next: JobSpec[]) {
+    localStorage.setItem(TEMPLATES_KEY, JSON.stringify(next));
+    setTemplates(next);
   }
 
   return (
@@ -110,12 +151,47 @@ function SubmitJobForm({ stations, floorName }: { stations: Station[]; floorName
         <button type="submit" disabled={busy || !source || !destination}>
           Submit job
         </button>
+        <button
+          type="button"
+          class="secondary"
+          disabled={!source || !destination}
+          onClick={() => {
+            const spec = { source, destination, priority };
+            if (!templates.some((t) => label(t) === label(spec))) keep([...templates, spec]);
+          }}
+        >
+          Save as template
+        </button>
+        {last && known(last) && (
+          <button type="button" class="secondary" disabled={busy} onClick={() => void send(last)} data-testid="repeat-last">
+            Repeat last: {label(last)}
+          </button>
+        )}
         {message && (
           <span role="status" class={message.ok ? "ok" : "error"} data-testid="submit-result">
             {message.text}
           </span>
         )}
       </div>
+      {templates.length > 0 && (
+        <ul class="templates" aria-label="Job templates" data-testid="job-templates">
+          {templates.map((t) => (
+            <li key={label(t)}>
+              <button type="button" class="link" disabled={!known(t)} onClick={() => use(t)}>
+                {label(t)}
+              </button>{" "}
+              <button
+                type="button"
+                class="secondary small"
+                aria-label={`Remove template ${label(t)}`}
+                onClick={() => keep(templates.filter((x) => label(x) !== label(t)))}
+              >
+                ✕
+              </button>
+            </li>
+          ))}
+        </ul>
+      )}
     </form>
   );
 }
