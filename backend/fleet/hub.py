@@ -45,6 +45,7 @@ from backend.settings import Settings
 from backend.states import JobStatus, RobotStatus
 from maps.index import BuildingIndex
 from maps.model import Building
+from maps.routing import Router
 from robot_agent import protocol as p
 
 __all__ = ["Conflict", "Connection", "FleetHub", "JobRejected", "NotFound", "Overloaded"]
@@ -91,9 +92,17 @@ class CurrentMap:
     index: BuildingIndex
     as_dict: dict[str, Any]
 
+    router: Router | None = None  # built on first use
+
     @classmethod
     def of(cls, version: int, building: Building) -> CurrentMap:
         return cls(version, building, BuildingIndex(building), building.model_dump(mode="json"))
+
+    def routes(self) -> Router:
+        """The backbone router of this version (3.3.2), built once."""
+        if self.router is None:
+            self.router = Router(self.building)
+        return self.router
 
 
 TOKEN_RELOAD_S = 1.0  # unknown robot tokens reload the tokens at most this often

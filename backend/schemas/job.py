@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from datetime import datetime
+from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -68,3 +69,25 @@ class Job(JobSummary):
     """A job with its whole history."""
 
     events: list[JobEvent] = Field(default_factory=list)
+
+
+class RouteLeg(BaseModel):
+    """One leg of a route: a drive on one floor (its nodes, and their points in the
+    building frame, metres) or an elevator ride between two floors."""
+
+    kind: Literal["drive", "ride"]
+    floor: int | None = None
+    nodes: list[str] = Field(default_factory=list)
+    points: list[tuple[float, float]] = Field(default_factory=list)
+    elevator_id: str | None = None
+    from_floor: int | None = None
+    to_floor: int | None = None
+
+
+class JobRoute(BaseModel):
+    """The backbone route (3.3.2) from a job's source to its destination on the current map."""
+
+    map_version: int
+    legs: list[RouteLeg]
+    length_m: float
+    cost_s: float = Field(description="estimated seconds, rides and waits included")

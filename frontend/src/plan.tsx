@@ -16,6 +16,10 @@ export interface PlanProps {
   onSelect?: (kind: PlanKind, id: string) => void;
   /** positions to show for landmarks (e.g. computed by the survey solver) */
   landmarkPositions?: Map<number, { x: number; y: number }>;
+  /** a job's planned route on this floor: polylines in the building frame */
+  route?: [number, number][][];
+  /** a robot's recent poses on this floor, building frame, oldest first */
+  trail?: [number, number][];
   title?: string;
 }
 
@@ -166,6 +170,24 @@ export function Plan(props: PlanProps) {
           );
         })}
       </g>
+      {/* Building frame -> floor frame: subtract the floor reference, as for robots. */}
+      {(props.route ?? []).map((line, i) => (
+        <polyline
+          key={`route-${i}`}
+          class="plan-route"
+          data-testid="plan-route"
+          points={line.map(([x, y]) => `${x - floor.reference.x},${-(y - floor.reference.y)}`).join(" ")}
+          style={{ strokeWidth: 1.4 * u }}
+        />
+      ))}
+      {props.trail && props.trail.length > 1 && (
+        <polyline
+          class="plan-trail"
+          data-testid="plan-trail"
+          points={props.trail.map(([x, y]) => `${x - floor.reference.x},${-(y - floor.reference.y)}`).join(" ")}
+          style={{ strokeWidth: 0.5 * u }}
+        />
+      )}
       <g class="plan-robots">
         {robots.map((r) => {
           const p = robotXY(r);

@@ -90,3 +90,20 @@ def test_stations_list(client) -> None:
     stations = client.get("/api/v1/stations?floor=3", headers=login(client)).json()
     assert {s["floor"] for s in stations} == {3}
     assert "st_plate_reader" in {s["id"] for s in stations}
+
+
+def test_a_jobs_route_follows_the_backbone_and_rides_the_elevator(client) -> None:
+    headers = login(client)
+    body = {"source": "st_sample_prep", "destination": "st_archive"}
+    job = client.post("/api/v1/jobs", json=body, headers=headers).json()
+    route = client.get(f"/api/v1/jobs/{job['id']}/route", headers=headers)
+    assert route.status_code == 200, route.text
+    body = route.json()
+    kinds = [leg["kind"] for leg in body["legs"]]
+    assert kinds == ["drive", "ride", "drive"]  # floor 2, the car, floor 3
+    first, ride, last = body["legs"]
+    assert (first["floor"], ride["from_floor"], ride["to_floor"], last["floor"]) == (2, 2, 3, 3)
+    assert len(first["points"]) == len(first["nodes"]) >= 2
+    assert body["length_m"] > 0 and body["cost_s"] > body["length_m"] / 2  # a ride costs time
+    missing = client.get("/api/v1/jobs/999999/route", headers=headers)
+    assert missing.status_code == 404

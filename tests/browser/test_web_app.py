@@ -484,3 +484,26 @@ def test_a_template_fills_the_form_and_repeat_last_resubmits(stack: Stack, page:
     expect(page.get_by_label("Source", exact=True)).to_have_value(SOURCE)
     for job_id in (first, again):
         stack.wait_for(lambda j=job_id: job_done(stack, j), timeout=120)
+
+
+def test_the_plan_shows_a_jobs_route_and_its_robots_trail(stack: Stack, page: Page) -> None:
+    job = stack.api("POST", "/jobs", {"source": SOURCE, "destination": DESTINATION})
+    log_in_as(page, stack, "olga", "live")
+    page.get_by_label("Route of job").select_option(str(job["id"]))
+    plan = page.locator("svg[data-testid=floor-plan]")
+    route = plan.get_by_test_id("plan-route")
+    expect(route.first).to_be_attached()
+    planned = stack.api("GET", f"/jobs/{job['id']}/route")
+    [leg] = [leg for leg in planned["legs"] if leg["kind"] == "drive" and leg["floor"] == 2]
+    assert len(route.first.get_attribute("points").split()) == len(leg["points"])
+    # The robot drives: its trail grows behind it.
+    expect(plan.get_by_test_id("plan-trail")).to_be_attached(timeout=60_000)
+    page.wait_for_function(
+        """() => {
+            const t = document.querySelector("[data-testid=plan-trail]");
+            return t && t.getAttribute("points").split(" ").length >= 5;
+        }""",
+        timeout=60_000,
+    )
+    screenshot(page, "live-route")
+    assert wait_idle(stack, job["id"])["status"] == "completed"

@@ -14,8 +14,9 @@ from backend.api.responses import errors
 from backend.db.models import JobEventRow, JobRow
 from backend.fleet.hub import Conflict, JobRejected, NotFound
 from backend.schemas import Text
-from backend.schemas.job import Job, JobCreate
+from backend.schemas.job import Job, JobCreate, JobRoute, RouteLeg
 from backend.states import JobStatus
+from maps.routing import DriveLeg, NoRoute
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
 JOBS = JobRow.__table__
@@ -120,6 +121,36 @@ def list_jobs(
 @router.get("/{job_id}", response_model=Job, responses=errors(404))
 async def get_job(job_id: Id, request: Request, hub: HubDep, _: CurrentUser) -> Job:
     return await _job(request, hub, job_id)
+
+
+@router.get("/{job_id}/route", response_model=JobRoute, responses=errors(404, 409))
+async def job_route(job_id: Id, request: Request, hub: HubDep, _: CurrentUser) -> JobRoute:
+    """The job's route from source to destination on the current map (drive legs with
+    their points, elevator rides), for drawing it on the plan."""
+    job = await _job(request, hub, job_id)
+    current = hub.map
+    if current is None:
+        raise HTTPException(status.HTTP_409_CONFLICT, "no map is loaded")
+    try:
+        route = current.routes().station_route(job.source, job.destination)
+    except NoRoute as exc:
+        raise HTTPException(
+            status.HTTP_409_CONFLICT, f"no route on the current map: {exc}"
+        ) from None
+    legs = [
+        RouteLeg(kind="drive", floor=leg.floor, nodes=leg.nodes, points=leg.points)
+        if isinstance(leg, DriveLeg)
+        else RouteLeg(
+            kind="ride",
+            elevator_id=leg.elevator_id,
+            from_floor=leg.from_floor,
+            to_floor=leg.to_floor,
+        )
+        for leg in route.legs
+    ]
+    return JobRoute(
+        map_version=current.version, legs=legs, length_m=route.length_m, cost_s=route.cost_s
+    )
 
 
 @router.post("/{job_id}/cancel", response_model=Job, responses=errors(404, 409))
