@@ -52,7 +52,7 @@ class JobRow(Base):
     destination_floor: Mapped[int | None]
     floors: Mapped[list[int]] = mapped_column(JSON, default=list)
     priority: Mapped[int] = mapped_column(default=0)
-    external_ref: Mapped[str | None] = mapped_column(String(256))
+    external_ref: Mapped[str | None] = mapped_column(String(256), index=True)
     note: Mapped[str] = mapped_column(Text, default="")
     idempotency_key: Mapped[str | None] = mapped_column(String(256), unique=True)
     status: Mapped[str] = mapped_column(String(16), default="queued", index=True)
@@ -67,6 +67,12 @@ class JobRow(Base):
     created_by: Mapped[str] = mapped_column(String(128), default="")
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
     updated_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow, onupdate=utcnow)
+    # Milestones (backend.fleet.milestones): the plate left its source, reached its
+    # destination; `completed` comes later, when the robot is back on its charger.
+    picked_up_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    picked_up_station: Mapped[str | None] = mapped_column(String(64))
+    delivered_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    delivered_station: Mapped[str | None] = mapped_column(String(64))
 
     events: Mapped[list[JobEventRow]] = relationship(
         back_populates="job", order_by="JobEventRow.seq", cascade="all, delete-orphan"

@@ -29,6 +29,7 @@ from sqlalchemy import Engine, select
 from sqlalchemy.orm import Session, sessionmaker
 
 from backend.db.models import MapVersionRow
+from backend.fleet import milestones
 from backend.fleet.alerts import AlertBook, AlertRecord, job_alert_message
 from backend.fleet.bus import EventBus
 from backend.fleet.dispatcher import Candidate, Dispatcher
@@ -624,6 +625,9 @@ class FleetHub:
             self._send_durable(conn.robot_id, ack)  # a retransmission
             return
         was_ended = job.ended
+        milestone = milestones.reached(job, message.kind, message.phase, message.reason)
+        if milestone is not None:
+            self.jobs.reach(job, milestone)
         self.jobs.add_event(
             job,
             message.kind,

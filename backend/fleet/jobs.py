@@ -21,6 +21,7 @@ from sqlalchemy.orm import Session, selectinload
 
 from backend.db.models import JobEventRow, JobRow
 from backend.fleet.dispatcher import WaitingJob
+from backend.fleet.milestones import Milestone
 from backend.fleet.store import Store
 from backend.schemas.job import Job, JobSummary
 from backend.states import ACTIVE_ON_ROBOT, JobStatus
@@ -79,6 +80,10 @@ class JobRecord:
     reason: str | None = None
     assign_acked: bool = False
     cancel_requested: bool = False
+    picked_up_at: datetime | None = None
+    picked_up_station: str | None = None
+    delivered_at: datetime | None = None
+    delivered_station: str | None = None
     events: list[JobEventRecord] = field(default_factory=list)
     robot_seqs: set[int] = field(default_factory=set)  # robot event seqs already applied
 
@@ -91,6 +96,10 @@ class JobRecord:
         "assign_acked",
         "cancel_requested",
         "updated_at",
+        "picked_up_at",
+        "picked_up_station",
+        "delivered_at",
+        "delivered_station",
     )
 
     @property
@@ -167,6 +176,10 @@ class JobRecord:
             reason=row.reason,
             assign_acked=row.assign_acked,
             cancel_requested=row.cancel_requested,
+            picked_up_at=row.picked_up_at,
+            picked_up_station=row.picked_up_station,
+            delivered_at=row.delivered_at,
+            delivered_station=row.delivered_station,
             events=events,
             robot_seqs={e.robot_event_seq for e in events if e.robot_event_seq is not None},
         )
@@ -186,6 +199,9 @@ class JobBook:
         self._by_robot: dict[str, int] = {}
         self._ids = itertools.count(1)
         self.on_change: Callable[[JobRecord], None] = lambda job: None
+        # A step of the job's life a LIMS hears of (webhooks): created, assigned,
+        # picked_up, delivered, completed, failed, cancelled.
+        self.on_step: Callable[[JobRecord, str], None] = lambda job, step: None
 
     # ------------------------------------------------------------ loading
 
@@ -307,6 +323,7 @@ class JobBook:
         self.store.insert(JOBS, job.row())
         self._index(job)
         self.add_event(job, "created", detail=f"by {created_by}")
+        self.on_step(job, "created")
         return job
 
     def transition(self, job: JobRecord, new: JobStatus, reason: str | None = None) -> None:
@@ -331,12 +348,27 @@ class JobBook:
             del self.open[job.id]
             self._remember_ended(job)
         self.changed(job)
+        if new == JobStatus.assigned or new.ended:
+            self.on_step(job, new.value)
 
     def assign(self, job: JobRecord, robot_id: str, map_version: int) -> None:
         job.robot_id = robot_id
         job.map_version = map_version
         job.assign_acked = False
         self.transition(job, JobStatus.assigned)
+
+    def reach(self, job: JobRecord, milestone: Milestone) -> None:
+        """Record that the plate was picked up at the source or delivered at the destination
+        (now), as a `picked_up` / `delivered` entry of the job's history."""
+        now = datetime.now(UTC)
+        if milestone == "picked_up":
+            job.picked_up_at, job.picked_up_station = now, job.source
+            station = job.source
+        else:
+            job.delivered_at, job.delivered_station = now, job.destination
+            station = job.destination
+        self.add_event(job, milestone, detail=f"at {station}")
+        self.on_step(job, milestone)
 
     def changed(self, job: JobRecord) -> None:
         """Record the job's changed fields (status, robot, phase, flags) and publish it."""

@@ -61,6 +61,16 @@ class JobSummary(BaseModel):
     created_at: datetime
     updated_at: datetime
     created_by: str = ""
+    picked_up_at: datetime | None = Field(
+        None, description="when the robot had the plate from `picked_up_station` on board"
+    )
+    picked_up_station: str | None = None
+    delivered_at: datetime | None = Field(
+        None,
+        description="when the plate was placed at `delivered_station` (the job is "
+        "`completed` later, once the robot is back on its charger)",
+    )
+    delivered_station: str | None = None
     last_event: JobEvent | None = None
 
 
