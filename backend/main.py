@@ -33,6 +33,7 @@ from backend.frontend import mount_frontend
 from backend.logs import install_redaction, quiet_connections
 from backend.middleware import RequestGuard, RequestQueue, SecurityHeaders
 from backend.settings import Settings
+from backend.webhooks.sender import WebhookSender
 
 log = logging.getLogger(__name__)
 
@@ -141,6 +142,17 @@ async def _start_fleet(app: FastAPI, settings: Settings, fleet: contextlib.Async
     app.state.hub = hub
     await hub.start()
     fleet.push_async_callback(hub.stop)
+    sender = WebhookSender(
+        settings,
+        sessions,
+        hub.store,
+        hub.outbox,
+        lambda text: hub.submit(hub.alerts.raise_, "webhook_failing", text),
+    )
+    hub.outbox.on_recorded = lambda: hub.store.then(sender.wake)
+    await sender.start()
+    fleet.push_async_callback(sender.stop)  # before the hub and its store stop
+    app.state.webhooks = sender
     app.state.live_view = None
     if settings.live_view_enabled:
         from backend.live_view import LiveView

@@ -93,6 +93,25 @@ class Settings(BaseSettings):
     offender_failures: int = Field(50, ge=0, description="per address and minute; 0 = off")
     max_body_bytes: int = Field(6 * 1024 * 1024, gt=0, description="413 above")
     max_json_depth: int = Field(64, gt=0, description="nesting of a JSON body; 422 above")
+    # Webhooks to LIMS (backend.webhooks): receivers on private networks are refused unless
+    # allowed (a LIMS inside the lab's network; tests run receivers on 127.0.0.1).
+    webhook_allow_private: bool = Field(
+        False, description="allow webhook URLs on loopback, private and link-local addresses"
+    )
+    webhook_timeout_s: float = Field(10.0, gt=0, description="one delivery attempt, in all")
+    webhook_max_response_bytes: int = Field(
+        64 * 1024, gt=0, description="a receiver's answer is read up to this; more fails"
+    )
+    webhook_retry_base_s: float = Field(5.0, gt=0, description="first retry delay, doubling")
+    webhook_retry_max_s: float = Field(3600.0, gt=0, description="longest retry delay")
+    webhook_retry_window_s: float = Field(
+        25 * 3600.0, gt=0, description="a message is retried this long before it is given up"
+    )
+    webhook_failing_after: int = Field(
+        10, ge=1, description="failed attempts in a row that mark a subscription failing"
+    )
+    webhook_concurrency: int = Field(16, ge=1, description="deliveries in flight at once")
+    webhook_poll_s: float = Field(1.0, gt=0, description="the outbox is read this often")
     # Reading an uploaded map file or sheet (maps.limits; the other caps: LABFLEET_MAP_MAX_*).
     map_time_limit_s: float = Limits.time_limit_s
     map_memory_limit_mb: int = Limits.memory_limit_mb

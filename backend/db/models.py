@@ -186,3 +186,57 @@ class LeaseRow(Base):
     since: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
     # Robots inside the car as they report it (their agents ask the car's controller).
     occupants: Mapped[list[str]] = mapped_column(JSON, default=list)
+
+
+class WebhookRow(Base):
+    """A LIMS's webhook subscription: where to send which events, signed with its secret.
+
+    Ids are never reused (AUTOINCREMENT on SQLite): deliveries name their subscription.
+    """
+
+    __tablename__ = "webhooks"
+    __table_args__: ClassVar[dict[str, Any]] = {"sqlite_autoincrement": True}
+
+    id: Mapped[int] = mapped_column(BigInt, primary_key=True, autoincrement=True)
+    url: Mapped[str] = mapped_column(String(2048))
+    events: Mapped[list[str]] = mapped_column(JSON, default=list)
+    external_ref_prefix: Mapped[str | None] = mapped_column(String(256))
+    description: Mapped[str] = mapped_column(String(256), default="")
+    # The signing key must be at hand to sign (HMAC): kept as it was shown, once, at creation.
+    secret: Mapped[str] = mapped_column(String(128))
+    enabled: Mapped[bool] = mapped_column(default=True)
+    failing: Mapped[bool] = mapped_column(default=False)
+    consecutive_failures: Mapped[int] = mapped_column(default=0)
+    created_by: Mapped[str] = mapped_column(String(128), default="")
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+
+
+class WebhookDeliveryRow(Base):
+    """The webhook outbox: one message to one subscription, written in the same transaction
+    as the job change it reports, and its delivery state (the subscription's delivery log).
+
+    No foreign key to `webhooks`: a deleted subscription must never make the fleet's batch
+    fail; the sender drops deliveries of subscriptions that are gone.
+    """
+
+    __tablename__ = "webhook_deliveries"
+    __table_args__ = (
+        Index("ix_webhook_deliveries_status_id", "status", "id"),
+        Index("ix_webhook_deliveries_webhook_id_id", "webhook_id", "id"),
+    )
+
+    id: Mapped[int] = mapped_column(BigInt, primary_key=True, autoincrement=True)
+    webhook_id: Mapped[int]
+    message_id: Mapped[str] = mapped_column(String(64))  # the `webhook-id` header
+    event_type: Mapped[str] = mapped_column(String(64))
+    job_id: Mapped[int | None]
+    body: Mapped[str] = mapped_column(Text)  # exactly the bytes signed and sent
+    status: Mapped[str] = mapped_column(String(16), default="pending")  # delivered, failed
+    attempts: Mapped[int] = mapped_column(default=0)
+    next_attempt_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+    retry_until: Mapped[datetime] = mapped_column(UTCDateTime)
+    last_attempt_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    last_status_code: Mapped[int | None]
+    last_error: Mapped[str] = mapped_column(Text, default="")
+    delivered_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)

@@ -43,6 +43,7 @@ from backend.schemas.job import Job, JobCreate
 from backend.schemas.robot import Robot
 from backend.settings import Settings
 from backend.states import JobStatus, RobotStatus
+from backend.webhooks.outbox import Outbox
 from maps.index import BuildingIndex
 from maps.model import Building
 from robot_agent import protocol as p
@@ -117,6 +118,7 @@ class FleetHub:
         self.robots = Roster(self.store)
         self.alerts = AlertBook(self.store)
         self.leases = ElevatorLeases(self.store, scheduler, settings.lease_timeout_s)
+        self.outbox = Outbox(self.store, settings.webhook_retry_window_s)  # webhooks
         self.map: CurrentMap | None = None
         self._inbox: asyncio.Queue[Command] = asyncio.Queue(settings.hub_inbox_size)
         self._states: dict[str, Connection] = {}  # robots with a report not applied yet
@@ -129,6 +131,7 @@ class FleetHub:
         self._token_reload: tuple[float, asyncio.Future[None]] | None = None
         self._returning: dict[str, int] = {}  # robot -> job whose plate it was told to return
         self.jobs.on_change = self._job_changed
+        self.jobs.on_step = self.outbox.job_step
         self.robots.on_change = self._robot_changed
         self.alerts.on_change = self._alert_changed
         self.leases.on_change = self._elevator_changed
@@ -193,23 +196,32 @@ class FleetHub:
     async def _run(self) -> None:
         while True:
             fn, args, future = await self._inbox.get()
-            try:
-                result = fn(*args)
-            except Exception as exc:
-                if future is None:
-                    log.exception("fleet command %s failed", getattr(fn, "__name__", fn))
-                elif not future.done():
-                    future.set_exception(exc)
-            else:
-                if future is not None and not future.done():
-                    future.set_result(result)
-            if self._states:
-                self._apply_states()
-            # Many commands in a row share one dispatch pass, but none waits long for it.
-            if self._dispatch_due and (
-                self._inbox.empty() or time.monotonic() - self._last_dispatch > 0.005
-            ):
-                self.dispatch()
+            # A command's changes, and the dispatch pass it causes, are committed together
+            # (a job event and its webhook outbox rows are durable at once).
+            with self.store.atomic():
+                self._run_command(fn, args, future)
+                if self._states:
+                    self._apply_states()
+                # Many commands in a row share one dispatch pass, but none waits long for it.
+                if self._dispatch_due and (
+                    self._inbox.empty() or time.monotonic() - self._last_dispatch > 0.005
+                ):
+                    self.dispatch()
+
+    @staticmethod
+    def _run_command(
+        fn: Callable[..., Any], args: tuple[Any, ...], future: asyncio.Future[Any] | None
+    ) -> None:
+        try:
+            result = fn(*args)
+        except Exception as exc:
+            if future is None:
+                log.exception("fleet command %s failed", getattr(fn, "__name__", fn))
+            elif not future.done():
+                future.set_exception(exc)
+        else:
+            if future is not None and not future.done():
+                future.set_result(result)
 
     async def _tick_loop(self) -> None:
         while True:
@@ -268,6 +280,7 @@ class FleetHub:
             self.jobs.load(session)
             self.alerts.load(session)
             self.leases.load(session, time.monotonic())
+            self.outbox.load(session)
             for robot in self.robots.live.values():
                 if robot.payload is not None and robot.payload.job_id is not None:
                     self.jobs.load_one(session, robot.payload.job_id)

@@ -20,14 +20,23 @@ import contextlib
 import logging
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
 from sqlalchemy import Connection, Engine, Table, bindparam, delete, insert, update
 from sqlalchemy.exc import OperationalError
 
-from backend.db.models import AlertRow, JobEventRow, JobRow, LeaseRow, MapVersionRow, RobotRow
+from backend.db.models import (
+    AlertRow,
+    JobEventRow,
+    JobRow,
+    LeaseRow,
+    MapVersionRow,
+    RobotRow,
+    WebhookDeliveryRow,
+    WebhookRow,
+)
 
 log = logging.getLogger(__name__)
 
@@ -36,7 +45,16 @@ Row = dict[str, Any]
 # Tables in the order a batch writes them (parents before children).
 TABLE_ORDER: tuple[Table, ...] = tuple(
     model.__table__  # type: ignore[misc]
-    for model in (RobotRow, MapVersionRow, JobRow, JobEventRow, AlertRow, LeaseRow)
+    for model in (
+        RobotRow,
+        MapVersionRow,
+        JobRow,
+        JobEventRow,
+        AlertRow,
+        LeaseRow,
+        WebhookRow,
+        WebhookDeliveryRow,  # the webhook outbox: in the batch of the job change it reports
+    )
 )
 _PRIMARY_KEY = {table.name: next(iter(table.primary_key.columns)).name for table in TABLE_ORDER}
 
@@ -72,7 +90,7 @@ class Store:
         self.engine = engine
         self.retry_s = retry_s
         self._batch = Batch()
-        self._lock = threading.Lock()
+        self._lock = threading.RLock()  # reentrant: `atomic()` holds it around records
         self._wake = threading.Event()
         self._stopping = False
         self._thread: threading.Thread | None = None
@@ -97,6 +115,17 @@ class Store:
         self._wake.set()
         await asyncio.to_thread(self._thread.join, 10.0)
         self._thread = None
+
+    @contextlib.contextmanager
+    def atomic(self) -> Iterator[None]:
+        """Everything recorded inside the block is committed in one transaction.
+
+        The writer cannot take the batch meanwhile, so a change and what follows from it
+        (a job event and its webhook outbox rows) are durable together or not at all. Keep
+        the block short and free of waiting: the writer waits for it.
+        """
+        with self._lock:
+            yield
 
     def insert(self, table: Table, row: Row) -> None:
         with self._lock:

@@ -17,6 +17,7 @@ from backend.api.routes import (
     robots,
     stations,
     users,
+    webhooks,
 )
 
 api_router = APIRouter(prefix="/api/v1")
@@ -38,6 +39,7 @@ ROUTERS = [
         map_elements,
         users,
         api_keys,
+        webhooks,
     )
 ]
 for router in ROUTERS:
