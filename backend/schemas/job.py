@@ -10,13 +10,18 @@ from backend.schemas import Text
 from backend.states import JobStatus
 from maps.model import Int
 
+# The priority of a job that names none, over REST as in the web app's form.
+DEFAULT_PRIORITY = 5
+
 
 class JobCreate(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     source: str = Field(min_length=1, description="station id where the robot grasps")
     destination: str = Field(min_length=1, description="station id where the robot places")
-    priority: Int = Field(0, ge=0, le=10, description="higher runs first")
+    priority: Int = Field(
+        DEFAULT_PRIORITY, ge=0, le=10, description="higher runs first; the web app's default too"
+    )
     external_ref: Text | None = Field(None, max_length=256, description="e.g. a LIMS order id")
     note: Text = Field("", max_length=2000)
 

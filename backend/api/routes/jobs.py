@@ -2,7 +2,7 @@
 
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Header, HTTPException, Query, Request, Response, status
+from fastapi import APIRouter, Header, HTTPException, Path, Query, Request, Response, status
 from pydantic import TypeAdapter
 from sqlalchemy import select
 from sqlalchemy.orm import selectinload
@@ -41,7 +41,7 @@ async def create_job(
         known = await run_in_threadpool(_job_id_by_key, request, idempotency_key)
         if known is not None:
             response.status_code = status.HTTP_200_OK
-            return await _job(request, hub, known)
+            return _same_request(await _job(request, hub, known), body, idempotency_key)
     try:
         job_id, created = await hub.call(hub.create_job, body, user.name, idempotency_key)
     except JobRejected as exc:
@@ -49,9 +49,29 @@ async def create_job(
             422,
             [{"loc": ["body", exc.field], "msg": exc.message, "type": "value_error"}],
         ) from None
+    job = await _job(request, hub, job_id)
     if not created:
         response.status_code = status.HTTP_200_OK
-    return await _job(request, hub, job_id)
+        return _same_request(job, body, idempotency_key or "")
+    return job
+
+
+def _same_request(job: Job, body: JobCreate, key: str) -> Job:
+    """The job made with `key`, if `body` asks for that same job; else 422 naming the key."""
+    differ = [name for name in JobCreate.model_fields if getattr(job, name) != getattr(body, name)]
+    if differ:
+        raise HTTPException(
+            422,
+            [
+                {
+                    "loc": ["header", "Idempotency-Key"],
+                    "msg": f"Idempotency-Key {key!r} was used for job {job.id} with another "
+                    f"body (different {', '.join(differ)}); use a new key for a new job",
+                    "type": "value_error",
+                }
+            ],
+        )
+    return job
 
 
 def _job_id_by_key(request: Request, key: str) -> int | None:
@@ -83,6 +103,9 @@ def list_jobs(
         str | None, Query(alias="status", description="comma-separated, e.g. queued,running")
     ] = None,
     robot_id: str | None = None,
+    external_ref: Annotated[
+        Text | None, Query(max_length=256, description="only jobs with this external_ref")
+    ] = None,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
     offset: Annotated[Offset, Query()] = 0,
 ) -> Response:
@@ -105,6 +128,8 @@ def list_jobs(
         query = query.where(JOBS.c.status.in_(wanted))
     if robot_id:
         query = query.where(JOBS.c.robot_id == robot_id)
+    if external_ref is not None:
+        query = query.where(JOBS.c.external_ref == external_ref)
     # Core rows, not ORM objects: a page of 100 jobs and their ~500 events loads in a
     # quarter of the time, and is serialised once (no second validation by FastAPI).
     jobs = session.execute(query.limit(limit).offset(offset)).mappings().all()
@@ -115,6 +140,30 @@ def list_jobs(
             events[event["job_id"]].append(event)
     page = [Job.model_validate({**job, "events": events[job["id"]]}) for job in jobs]
     return Response(JOB_PAGE.dump_json(page), media_type="application/json")
+
+
+@router.get("/by-ref/{external_ref:path}", response_model=Job, responses=errors(404))
+async def get_job_by_ref(
+    external_ref: Annotated[Text, Path(max_length=256)],
+    request: Request,
+    hub: HubDep,
+    _: CurrentUser,
+) -> Job:
+    """The newest job with this `external_ref` (e.g. a LIMS order id), with its history."""
+    job_id = await run_in_threadpool(_job_id_by_ref, request, external_ref)
+    if job_id is None:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, f"no job with external_ref {external_ref!r}")
+    return await _job(request, hub, job_id)
+
+
+def _job_id_by_ref(request: Request, external_ref: str) -> int | None:
+    with request.app.state.sessions() as session:
+        return session.scalar(
+            select(JobRow.id)
+            .where(JobRow.external_ref == external_ref)
+            .order_by(JobRow.id.desc())
+            .limit(1)
+        )
 
 
 @router.get("/{job_id}", response_model=Job, responses=errors(404))
