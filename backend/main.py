@@ -142,13 +142,14 @@ async def _start_fleet(app: FastAPI, settings: Settings, fleet: contextlib.Async
     app.state.hub = hub
     await hub.start()
     fleet.push_async_callback(hub.stop)
-    sender = WebhookSender(
-        settings,
-        sessions,
-        hub.store,
-        hub.outbox,
-        lambda text: hub.submit(hub.alerts.raise_, "webhook_failing", text),
-    )
+    loop = asyncio.get_running_loop()
+
+    def webhook_failing(text: str) -> None:  # called on the sender's thread
+        asyncio.run_coroutine_threadsafe(
+            hub.submit(hub.alerts.raise_, "webhook_failing", text), loop
+        )
+
+    sender = WebhookSender(settings, sessions, hub.store, hub.outbox, webhook_failing)
     hub.outbox.on_recorded = lambda: hub.store.then(sender.wake)
     await sender.start()
     fleet.push_async_callback(sender.stop)  # before the hub and its store stop

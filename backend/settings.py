@@ -111,6 +111,9 @@ class Settings(BaseSettings):
         10, ge=1, description="failed attempts in a row that mark a subscription failing"
     )
     webhook_concurrency: int = Field(16, ge=1, description="deliveries in flight at once")
+    webhook_max_attempts_per_s: float = Field(
+        50.0, gt=0, description="delivery attempts a second at most (the fleet's loop comes first)"
+    )
     webhook_poll_s: float = Field(1.0, gt=0, description="the outbox is read this often")
     # Reading an uploaded map file or sheet (maps.limits; the other caps: LABFLEET_MAP_MAX_*).
     map_time_limit_s: float = Limits.time_limit_s

@@ -52,7 +52,10 @@ class Receiver:
                 body = self.rfile.read(int(self.headers.get("content-length", 0)))
                 behaviour = receiver.behaviour
                 verified = False
-                payload: dict[str, Any] = json.loads(body)
+                try:
+                    payload: dict[str, Any] = json.loads(body)
+                except ValueError:  # cut off: the sender gave up mid-request
+                    return
                 if receiver.secret:
                     try:
                         Webhook(receiver.secret).verify(body, dict(self.headers.items()))

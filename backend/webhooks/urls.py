@@ -74,9 +74,21 @@ def check(url: str, allow_private: bool) -> None:
     check_addresses(host, _addresses(infos), allow_private)  # type: ignore[arg-type]
 
 
+def _literal(host: str) -> list[str] | None:
+    """[host] if it is an IP address (nothing to resolve), else None."""
+    try:
+        return [str(ipaddress.ip_address(host))]
+    except ValueError:
+        return None
+
+
 async def check_async(url: str, allow_private: bool) -> None:
     """As `check`, resolving on the event loop's resolver (for the sender)."""
     host = check_form(url)
+    literal = _literal(host)
+    if literal is not None:
+        check_addresses(host, literal, allow_private)
+        return
     try:
         infos = await asyncio.get_running_loop().getaddrinfo(host, None, type=socket.SOCK_STREAM)
     except OSError as exc:

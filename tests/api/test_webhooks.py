@@ -6,6 +6,8 @@ A real HTTP receiver (tests/webhook_receiver.py) verifies each delivery with the
 
 from __future__ import annotations
 
+import statistics
+import time
 from collections.abc import Iterator
 
 import pytest
@@ -276,3 +278,65 @@ def test_pending_deliveries_survive_a_restart(server_settings, receiver: Receive
         done = eventually(lambda: deliveries(client, hook["id"])[0]["status"] == "delivered")
         assert done
     assert receiver.types() == ["job.created"]
+
+
+@pytest.mark.alone
+def test_dispatch_is_not_slowed_while_1000_deliveries_retry(server_settings) -> None:
+    """The receiver is down (nothing listens on its port) and 1,000 deliveries keep
+    retrying; jobs are dispatched as fast as before (median from submit to assignment)."""
+    from datetime import UTC, datetime, timedelta
+
+    from backend.db.models import WebhookDeliveryRow
+    from robot_agent import protocol as p
+
+    with make_client(server_settings, webhook_retry_base_s=1.0, webhook_retry_max_s=5.0) as client:
+        headers = login(client)
+        robot = FakeRobot(client, "1A", create_robot(client, "1A"))
+        robot.connect()
+        hook = subscribe(client, "http://127.0.0.1:9/hook", ["job.failed"])
+
+        def dispatch_ms(count: int) -> float:
+            times = []
+            for _ in range(count):
+                start = time.perf_counter()
+                client.post("/api/v1/jobs", json=JOB, headers=headers)
+                assign = robot.recv_until(p.AssignJob)
+                times.append((time.perf_counter() - start) * 1000)
+                robot.ack(assign)
+                robot.event(assign.job_id, 1, "accepted")
+                robot.event(assign.job_id, 2, "finished")
+                robot.state("idle")
+            return statistics.median(times)
+
+        dispatch_ms(5)
+        before = dispatch_ms(40)
+        now = datetime.now(UTC)
+        with client.app.state.sessions() as session:
+            session.execute(
+                WebhookDeliveryRow.__table__.insert(),
+                [
+                    {
+                        "webhook_id": hook["id"],
+                        "message_id": f"msg_load_{n}",
+                        "event_type": "job.failed",
+                        "job_id": 10_000 + n,
+                        "body": "{}",
+                        "status": "pending",
+                        "attempts": 0,
+                        "next_attempt_at": now,
+                        "retry_until": now + timedelta(hours=25),
+                        "last_error": "",
+                        "created_at": now,
+                    }
+                    for n in range(1000)
+                ],
+            )
+            session.commit()
+        sender = client.app.state.webhooks
+        eventually(lambda: sender.pending() == 1000 and sender.attempts_made > 100, timeout=20)
+        attempts = sender.attempts_made
+        during = dispatch_ms(40)
+        assert sender.attempts_made - attempts >= 40, "the deliveries were not retrying"
+        assert sender.pending() == 1000
+        robot.close()
+    assert during <= before * 1.5 + 10, (before, during)
