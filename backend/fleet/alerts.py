@@ -70,6 +70,7 @@ class AlertBook:
         self.active: dict[int, AlertRecord] = {}
         self._ids = itertools.count(1)
         self.on_change: Callable[[AlertRecord], None] = lambda alert: None
+        self.on_raised: Callable[[AlertRecord], None] = lambda alert: None  # a new one
 
     def load(self, session: Session) -> None:
         self._ids = itertools.count((session.scalar(select(func.max(AlertRow.id))) or 0) + 1)
@@ -97,6 +98,7 @@ class AlertBook:
         self.active[alert.id] = alert
         self.store.insert(ALERTS, alert.row())
         self.on_change(alert)
+        self.on_raised(alert)
         return alert
 
     def job_failed(self, job_id: int, kind: str, message: str, robot_id: str | None) -> AlertRecord:

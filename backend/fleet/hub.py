@@ -132,6 +132,7 @@ class FleetHub:
         self._returning: dict[str, int] = {}  # robot -> job whose plate it was told to return
         self.jobs.on_change = self._job_changed
         self.jobs.on_step = self.outbox.job_step
+        self.alerts.on_raised = self._alert_raised
         self.robots.on_change = self._robot_changed
         self.alerts.on_change = self._alert_changed
         self.leases.on_change = self._elevator_changed
@@ -370,6 +371,10 @@ class FleetHub:
             lambda: '{"type":"alert","alert":' + alert.view().model_dump_json() + "}",
         )
 
+    def _alert_raised(self, alert: AlertRecord) -> None:
+        job = self.jobs.get(alert.job_id) if alert.job_id is not None else None
+        self.outbox.alert_raised(alert.view(), job.external_ref if job else None)
+
     def _elevator_changed(self, elevator_id: str) -> None:
         self.bus.changed(
             ("elevator", elevator_id),
@@ -505,6 +510,7 @@ class FleetHub:
             return  # replaced by a newer connection
         self.leases.scheduler.leave_queues(robot.id)
         self._elevator_views_changed()
+        self.outbox.robot_disconnected(self.robot_view(robot.id))
         job = self.jobs.active_of(robot.id)
         if job is not None:
             wait = self.settings.robot_disconnect_timeout_s

@@ -23,6 +23,8 @@ from backend.webhooks.signing import new_message_id
 
 if TYPE_CHECKING:
     from backend.fleet.jobs import JobRecord
+    from backend.schemas.admin import Alert
+    from backend.schemas.robot import Robot
 
 DELIVERIES = WebhookDeliveryRow.__table__
 WEBHOOKS = WebhookRow.__table__
@@ -35,6 +37,8 @@ EventType = Literal[
     "job.completed",
     "job.failed",
     "job.cancelled",
+    "robot.disconnected",
+    "alert.raised",
 ]
 EVENT_TYPES: tuple[str, ...] = get_args(EventType)
 TEST_EVENT = "webhook.test"  # sent by "send test event" only; nobody subscribes to it
@@ -53,12 +57,14 @@ class Subscription:
     failing: bool = False
     consecutive_failures: int = 0
 
-    def wants(self, event_type: str, external_ref: str | None) -> bool:
-        """True if this subscription is sent `event_type` of a job with `external_ref`."""
+    def wants(self, event_type: str, external_ref: str | None, of_a_job: bool = True) -> bool:
+        """True if this subscription is sent `event_type`; the `external_ref_prefix` filter
+        applies to what is about a job (the job's `external_ref`), not to robot events or
+        alerts of no job."""
         if not self.enabled or event_type not in self.events:
             return False
         prefix = self.external_ref_prefix
-        return not prefix or (external_ref or "").startswith(prefix)
+        return not prefix or not of_a_job or (external_ref or "").startswith(prefix)
 
     @classmethod
     def of(cls, row: WebhookRow) -> Subscription:
@@ -107,13 +113,44 @@ class Outbox:
     def job_step(self, job: JobRecord, step: str) -> None:
         """Record a `job.<step>` message for every subscription that wants it."""
         event_type = f"job.{step}"
-        wanted = [s for s in self.subscriptions.values() if s.wants(event_type, job.external_ref)]
+        if not any(s.wants(event_type, job.external_ref) for s in self.subscriptions.values()):
+            return  # nobody listens: no rendering
+        self._fan_out(
+            event_type, job.summary().model_dump_json(), job.id, job.external_ref, of_a_job=True
+        )
+
+    def robot_disconnected(self, robot: Robot) -> None:
+        """Record a `robot.disconnected` message (data: the Robot) for those who want it."""
+        self._fan_out("robot.disconnected", robot.model_dump_json(), None, None, of_a_job=False)
+
+    def alert_raised(self, alert: Alert, external_ref: str | None) -> None:
+        """Record an `alert.raised` message (data: the Alert); one of a job goes in that
+        job's order and through the job's `external_ref` filter."""
+        self._fan_out(
+            "alert.raised",
+            alert.model_dump_json(),
+            alert.job_id,
+            external_ref,
+            of_a_job=alert.job_id is not None,
+        )
+
+    def _fan_out(
+        self,
+        event_type: str,
+        data_json: str,
+        job_id: int | None,
+        external_ref: str | None,
+        of_a_job: bool,
+    ) -> None:
+        wanted = [
+            s for s in self.subscriptions.values() if s.wants(event_type, external_ref, of_a_job)
+        ]
         if not wanted:
             return
         now = datetime.now(UTC)
-        body = message_body(event_type, job.summary().model_dump_json(), now)
+        body = message_body(event_type, data_json, now)
         for subscription in wanted:
-            self.record(subscription.id, event_type, job.id, body, now)
+            self.record(subscription.id, event_type, job_id, body, now)
 
     def record(
         self, webhook_id: int, event_type: str, job_id: int | None, body: str, now: datetime

@@ -340,3 +340,23 @@ def test_dispatch_is_not_slowed_while_1000_deliveries_retry(server_settings) -> 
         assert sender.pending() == 1000
         robot.close()
     assert during <= before * 1.5 + 10, (before, during)
+
+
+def test_robot_disconnects_and_alerts_are_sent_too(hooks_client, receiver: Receiver) -> None:
+    client = hooks_client
+    hook = subscribe(
+        client, receiver.url, ["robot.disconnected", "alert.raised"], external_ref_prefix="X/"
+    )
+    receiver.secret = hook["secret"]
+    robot = FakeRobot(client, "1A", create_robot(client, "1A"))
+    robot.connect()
+    robot.state("idle", battery=10)  # below the minimum: a battery_low alert
+    eventually(lambda: "alert.raised" in receiver.types())
+    robot.close()
+    eventually(lambda: "robot.disconnected" in receiver.types())
+    by_type = {item.payload["type"]: item.payload["data"] for item in receiver.unique()}
+    assert by_type["alert.raised"]["kind"] == "battery_low"
+    assert by_type["alert.raised"]["robot_id"] == "1A"
+    assert by_type["robot.disconnected"]["id"] == "1A"
+    assert by_type["robot.disconnected"]["connected"] is False
+    assert all(item.verified for item in receiver.received)

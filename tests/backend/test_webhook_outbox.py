@@ -36,6 +36,14 @@ def test_records_inside_atomic_commit_in_one_transaction(database) -> None:
 
     async def scenario() -> None:
         store = Store(engine)
+        batches: list[set[str]] = []
+        apply = store._apply
+
+        def recording(connection, batch) -> None:
+            batches.append(set(batch.inserts))
+            apply(connection, batch)
+
+        store._apply = recording  # type: ignore[method-assign]
         store.start()
         outbox = Outbox(store)
         outbox.subscriptions = {
@@ -47,7 +55,8 @@ def test_records_inside_atomic_commit_in_one_transaction(database) -> None:
             before = store.committed_batches
             outbox.record(1, "job.created", 1, "{}", datetime.now(UTC))
         await store.durable()
-        assert before == 0 and store.committed_batches == 1
+        assert before == 0
+        assert next(b for b in batches if b) == {"jobs", "webhook_deliveries"}
         await store.stop()
 
     asyncio.run(scenario())
