@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import statistics
 import time
+from datetime import UTC, datetime, timedelta
 from urllib.parse import quote
 
 import pytest
 
+from backend.db.models import JobRow
 from tests.conftest import REPO
 from tests.factories import api_key_headers, login
 
@@ -77,31 +79,80 @@ def test_a_key_reused_after_the_hub_forgot_it_is_checked_too(client) -> None:
     assert other.status_code == 422 and "priority" in other.json()["detail"][0]["msg"]
 
 
-@pytest.mark.alone
-def test_lookup_by_ref_among_10000_jobs_is_fast(client) -> None:
-    from datetime import UTC, datetime
-
-    from backend.db.models import JobRow
-
-    now = datetime.now(UTC)
+def insert_jobs(client, count: int) -> datetime:
+    """`count` ended jobs straight into the database, one a second from a day ago (the
+    n-th: ref `LIMS/n`, created by `lims-a` or, each tenth, `lims-b`; every third from
+    `st_incubator`); the time of the first."""
+    start = datetime.now(UTC) - timedelta(days=1)
     rows = [
         {
-            "source": "st_sample_prep",
+            "source": "st_incubator" if n % 3 == 0 else "st_sample_prep",
             "destination": "st_centrifuge",
             "floors": [2],
             "priority": 0,
             "external_ref": f"LIMS/{n}",
             "note": "",
-            "status": "completed",
-            "created_by": "lims",
-            "created_at": now,
-            "updated_at": now,
+            "status": "failed" if n % 7 == 0 else "completed",
+            "created_by": "lims-b" if n % 10 == 0 else "lims-a",
+            "created_at": start + timedelta(seconds=n),
+            "updated_at": start + timedelta(seconds=n),
         }
-        for n in range(10_000)
+        for n in range(count)
     ]
     with client.app.state.sessions() as session:
         session.execute(JobRow.__table__.insert(), rows)
         session.commit()
+    return start
+
+
+def pages(client, headers, **params) -> list[list[dict]]:
+    """Every page of GET /jobs with `params`, following X-Next-Cursor."""
+    out = []
+    while True:
+        answer = client.get("/api/v1/jobs", params=params, headers=headers)
+        assert answer.status_code == 200, answer.text
+        out.append(answer.json())
+        cursor = answer.headers.get("x-next-cursor")
+        if cursor is None:
+            return out
+        params = {**params, "cursor": cursor}
+
+
+def test_cursor_pages_with_filters_cover_each_job_once(client) -> None:
+    start = insert_jobs(client, 400)
+    headers = login(client)
+    walked = pages(client, headers, created_by="lims-b", limit=7)
+    ids = [job["id"] for page in walked for job in page]
+    assert len(ids) == 40 == len(set(ids)) and ids == sorted(ids, reverse=True)
+    assert all(len(page) == 7 for page in walked[:-1]) and len(walked) == 6
+    assert {job["created_by"] for page in walked for job in page} == {"lims-b"}
+    failed_from = pages(client, headers, status="failed", station="st_incubator", limit=5)
+    jobs = [job for page in failed_from for job in page]
+    assert len(jobs) == len([n for n in range(400) if n % 7 == 0 and n % 3 == 0])
+    assert all(j["status"] == "failed" and j["source"] == "st_incubator" for j in jobs)
+    window = client.get(
+        "/api/v1/jobs",
+        params={
+            "created_after": (start + timedelta(seconds=100)).isoformat(),
+            "created_before": (start + timedelta(seconds=110)).isoformat(),
+            "limit": 1000,
+        },
+        headers=headers,
+    ).json()
+    assert sorted(j["external_ref"] for j in window) == sorted(f"LIMS/{n}" for n in range(100, 110))
+    assert (
+        "x-next-cursor"
+        not in client.get("/api/v1/jobs", params={"limit": 1000}, headers=headers).headers
+    )
+    bad = client.get("/api/v1/jobs", params={"cursor": "abc"}, headers=headers)
+    assert bad.status_code == 422 and bad.json()["detail"][0]["loc"] == ["query", "cursor"]
+    bad = client.get("/api/v1/jobs", params={"created_after": "yesterday"}, headers=headers)
+    assert bad.status_code == 422 and bad.json()["detail"][0]["loc"] == ["query", "created_after"]
+
+
+@pytest.mark.alone
+def test_lookup_and_pages_among_10000_jobs_are_fast(client) -> None:
+    insert_jobs(client, 10_000)
     headers = login(client)
 
     def median_ms(url: str) -> float:
@@ -115,6 +166,9 @@ def test_lookup_by_ref_among_10000_jobs_is_fast(client) -> None:
 
     assert median_ms("/api/v1/jobs?external_ref=LIMS%2F4321") < 50
     assert median_ms("/api/v1/jobs/by-ref/LIMS%2F4321") < 50
+    assert median_ms("/api/v1/jobs?limit=100") < 50
+    assert median_ms("/api/v1/jobs?limit=100&cursor=200") < 50  # the last page
+    assert median_ms("/api/v1/jobs?limit=100&status=failed&created_by=lims-b") < 50
     assert client.get("/api/v1/jobs/by-ref/LIMS/4321", headers=headers).json()["external_ref"] == (
         "LIMS/4321"
     )

@@ -1,10 +1,11 @@
 """Transport jobs: submit (idempotent), list, read with history, cancel."""
 
+from datetime import datetime
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Header, HTTPException, Path, Query, Request, Response, status
 from pydantic import TypeAdapter
-from sqlalchemy import select
+from sqlalchemy import or_, select
 from sqlalchemy.orm import selectinload
 from starlette.concurrency import run_in_threadpool
 
@@ -95,7 +96,20 @@ async def _job(request: Request, hub: HubDep, job_id: int) -> Job:
     return job
 
 
-@router.get("", response_model=list[Job])
+@router.get(
+    "",
+    response_model=list[Job],
+    responses={
+        200: {
+            "headers": {
+                "X-Next-Cursor": {
+                    "description": "on a full page: the `cursor` of the next page",
+                    "schema": {"type": "string"},
+                }
+            }
+        }
+    },
+)
 def list_jobs(
     session: SessionDep,
     _: CurrentUser,
@@ -106,10 +120,24 @@ def list_jobs(
     external_ref: Annotated[
         Text | None, Query(max_length=256, description="only jobs with this external_ref")
     ] = None,
+    station: Annotated[
+        Text | None, Query(max_length=64, description="jobs from or to this station")
+    ] = None,
+    created_by: Annotated[Text | None, Query(max_length=128)] = None,
+    created_after: Annotated[datetime | None, Query(description="created at or after")] = None,
+    created_before: Annotated[datetime | None, Query(description="created before")] = None,
+    cursor: Annotated[
+        Id | None,
+        Query(description="the `X-Next-Cursor` of the page before: the page after it"),
+    ] = None,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
     offset: Annotated[Offset, Query()] = 0,
 ) -> Response:
-    """Jobs, newest first, each with its history."""
+    """Jobs, newest first, each with its history.
+
+    A full page carries `X-Next-Cursor`; pass it as `cursor` (with the same filters) for
+    the next page: stable while new jobs arrive, and as fast on page 100 as on page 1.
+    """
     query = select(JOBS).order_by(JOBS.c.id.desc())
     if status_filter:
         wanted = [s.strip() for s in status_filter.split(",") if s.strip()]
@@ -130,16 +158,29 @@ def list_jobs(
         query = query.where(JOBS.c.robot_id == robot_id)
     if external_ref is not None:
         query = query.where(JOBS.c.external_ref == external_ref)
+    if station is not None:
+        query = query.where(or_(JOBS.c.source == station, JOBS.c.destination == station))
+    if created_by is not None:
+        query = query.where(JOBS.c.created_by == created_by)
+    if created_after is not None:
+        query = query.where(JOBS.c.created_at >= created_after)  # no zone: UTC
+    if created_before is not None:
+        query = query.where(JOBS.c.created_at < created_before)
+    if cursor is not None:
+        query = query.where(JOBS.c.id < cursor)
     # Core rows, not ORM objects: a page of 100 jobs and their ~500 events loads in a
     # quarter of the time, and is serialised once (no second validation by FastAPI).
-    jobs = session.execute(query.limit(limit).offset(offset)).mappings().all()
+    jobs = session.execute(query.limit(limit + 1).offset(offset)).mappings().all()
+    more = len(jobs) > limit
+    jobs = jobs[:limit]
     events: dict[int, list[Any]] = {job["id"]: [] for job in jobs}
     if events:
         history = select(EVENTS).where(EVENTS.c.job_id.in_(events)).order_by(EVENTS.c.seq)
         for event in session.execute(history).mappings():
             events[event["job_id"]].append(event)
     page = [Job.model_validate({**job, "events": events[job["id"]]}) for job in jobs]
-    return Response(JOB_PAGE.dump_json(page), media_type="application/json")
+    headers = {"X-Next-Cursor": str(jobs[-1]["id"])} if more else {}
+    return Response(JOB_PAGE.dump_json(page), media_type="application/json", headers=headers)
 
 
 @router.get("/by-ref/{external_ref:path}", response_model=Job, responses=errors(404))
