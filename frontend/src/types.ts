@@ -12,6 +12,9 @@ export type Job = Schemas["Job"];
 /** A job as the events stream carries it: without its history (GET /jobs/{id} has it). */
 export type JobSummary = Schemas["JobSummary"];
 export type Alert = Schemas["Alert"];
+export type Webhook = Schemas["Webhook"];
+export type WebhookCreated = Schemas["WebhookCreated"];
+export type WebhookDelivery = Schemas["WebhookDelivery"];
 export type ElevatorState = Schemas["Elevator"];
 /** A frame of the events websocket: the snapshot, or a batch of changes. */
 export type EventFrame = Schemas["EventFrame"];

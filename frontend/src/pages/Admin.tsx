@@ -1,11 +1,12 @@
-// Admin: users (list, create, delete) and API keys for LIMS clients (create shows the key
-// once, revoke).
+// Admin: users (list, create, delete), API keys for LIMS clients (create shows the key
+// once, revoke) and webhooks (Webhooks.tsx).
 
 import { useState } from "preact/hooks";
 import { api, errorMessage, type Session } from "../api.ts";
 import type { ApiKey, Role, User } from "../types.ts";
 import { ConfirmButton } from "../confirm.tsx";
 import { formatTime, useApi } from "../util.ts";
+import { Webhooks } from "./Webhooks.tsx";
 
 const ROLES: Role[] = ["viewer", "operator", "map_editor", "admin"];
 
@@ -214,6 +215,7 @@ export function AdminPage({ session }: { session: Session }) {
         <Users session={session} />
         <ApiKeys />
       </div>
+      <Webhooks />
     </div>
   );
 }

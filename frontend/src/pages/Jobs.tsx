@@ -179,6 +179,14 @@ function JobTimeline(props: {
           <dd>
             {formatTime(shown.created_at)} {shown.created_by ? `by ${shown.created_by}` : ""}
           </dd>
+          <dt>Picked up</dt>
+          <dd data-testid="job-picked-up">
+            {shown.picked_up_at ? `${formatTime(shown.picked_up_at)} at ${shown.picked_up_station}` : "—"}
+          </dd>
+          <dt>Delivered</dt>
+          <dd data-testid="job-delivered">
+            {shown.delivered_at ? `${formatTime(shown.delivered_at)} at ${shown.delivered_station}` : "—"}
+          </dd>
         </dl>
       )}
       <ol class="events" aria-label="Events">
@@ -269,6 +277,7 @@ export function JobsPage({ session }: { session: Session }) {
                   <th scope="col">Phase</th>
                   <th scope="col">Robot</th>
                   <th scope="col">Created</th>
+                  <th scope="col">Delivered</th>
                   {operator && <th scope="col">Actions</th>}
                 </tr>
               </thead>
@@ -298,6 +307,7 @@ export function JobsPage({ session }: { session: Session }) {
                     <td data-testid="job-phase">{j.phase ?? "—"}</td>
                     <td>{j.robot_id ?? "—"}</td>
                     <td>{formatTime(j.created_at)}</td>
+                    <td data-testid="job-delivered-at">{j.delivered_at ? formatTime(j.delivered_at) : "—"}</td>
                     {operator && (
                       <td>
                         {ACTIVE_JOB_STATUSES.includes(j.status) && (
