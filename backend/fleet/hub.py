@@ -644,8 +644,7 @@ class FleetHub:
             self._send_durable(conn.robot_id, ack)  # a retransmission
             return
         was_ended = job.ended
-        milestone = milestones.reached(job, message.kind, message.phase, message.reason)
-        if milestone is not None:
+        for milestone in milestones.reached(job, message.kind, message.phase, message.reason):
             self.jobs.reach(job, milestone)
         self.jobs.add_event(
             job,

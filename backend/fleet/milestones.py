@@ -10,8 +10,8 @@ report those moments as events of their own, but its phases tell them:
   after `grasping` (`arm_failure`) means the grasp failed: no milestone.
 - **delivered**: the robot reported phase `placing` after travelling `to_destination`
   (not the `to_source` of a plate being put back), then moved on to a new phase
-  (`to_charger`). `finished` ("placed; transportation finished") also means delivered,
-  if the phases did not already say so.
+  (`to_charger`). `finished` ("placed; transportation finished") also means picked up
+  and delivered, where the phases did not already say so.
 
 Only events of a job that has not ended count (a plate returned after the end is not a
 delivery), and each milestone is reached once.
@@ -27,13 +27,21 @@ if TYPE_CHECKING:
 Milestone = Literal["picked_up", "delivered"]
 
 
-def reached(job: JobRecord, kind: str, phase: str | None, reason: str | None) -> Milestone | None:
-    """The milestone a new robot event (`kind`, `phase`, `reason`) of `job` marks, if any.
+def reached(job: JobRecord, kind: str, phase: str | None, reason: str | None) -> list[Milestone]:
+    """The milestones a new robot event (`kind`, `phase`, `reason`) of `job` marks, in order.
 
-    Call it before the event is added to the job's history.
+    Call it before the event is added to the job's history. `finished` marks whatever the
+    phases did not (a delivered plate was picked up).
     """
     if job.ended:
-        return None
+        return []
+    if kind == "finished":
+        missing: list[Milestone] = []
+        if job.picked_up_at is None:
+            missing.append("picked_up")
+        if job.delivered_at is None:
+            missing.append("delivered")
+        return missing
     robot_events = [e for e in job.events if e.robot_event_seq is not None]
     last = robot_events[-1] if robot_events else None
     moved_on = kind == "phase" and last is not None and phase != last.phase
@@ -42,14 +50,11 @@ def reached(job: JobRecord, kind: str, phase: str | None, reason: str | None) ->
         and _in_phase(last, "grasping")
         and (moved_on or (kind == "problem" and reason == "battery_low"))
     ):
-        return "picked_up"
-    if job.delivered_at is None:
-        if kind == "finished":
-            return "delivered"
-        travel = _travel_before(robot_events) if _in_phase(last, "placing") else None
-        if moved_on and travel == "to_destination":
-            return "delivered"
-    return None
+        return ["picked_up"]
+    travel = _travel_before(robot_events) if _in_phase(last, "placing") else None
+    if job.delivered_at is None and moved_on and travel == "to_destination":
+        return ["delivered"]
+    return []
 
 
 def _in_phase(event: JobEventRecord | None, phase: str) -> bool:

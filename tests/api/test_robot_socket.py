@@ -135,8 +135,18 @@ def test_job_events_drive_status_and_are_idempotent(client) -> None:
     job = client.get(f"/api/v1/jobs/{job_id}", headers=headers).json()
     assert job["status"] == "completed"
     kinds = [e["kind"] for e in job["events"]]
-    assert kinds == ["created", "assigned", "accepted", "started", "phase", "finished"]
-    assert [e["seq"] for e in job["events"]] == list(range(1, 7))
+    # `finished` also marks the milestones the phases did not (backend/fleet/milestones.py).
+    assert kinds == [
+        "created",
+        "assigned",
+        "accepted",
+        "started",
+        "phase",
+        "picked_up",
+        "delivered",
+        "finished",
+    ]
+    assert [e["seq"] for e in job["events"]] == list(range(1, 9))
     robot.close()
 
 
