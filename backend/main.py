@@ -33,6 +33,7 @@ from backend.frontend import mount_frontend
 from backend.logs import install_redaction, quiet_connections
 from backend.middleware import RequestGuard, RequestQueue, SecurityHeaders
 from backend.settings import Settings
+from backend.webhooks.sender import WebhookSender
 
 log = logging.getLogger(__name__)
 
@@ -141,6 +142,18 @@ async def _start_fleet(app: FastAPI, settings: Settings, fleet: contextlib.Async
     app.state.hub = hub
     await hub.start()
     fleet.push_async_callback(hub.stop)
+    loop = asyncio.get_running_loop()
+
+    def webhook_failing(text: str) -> None:  # called on the sender's thread
+        asyncio.run_coroutine_threadsafe(
+            hub.submit(hub.alerts.raise_, "webhook_failing", text), loop
+        )
+
+    sender = WebhookSender(settings, sessions, hub.store, hub.outbox, webhook_failing)
+    hub.outbox.on_recorded = lambda: hub.store.then(sender.wake)
+    await sender.start()
+    fleet.push_async_callback(sender.stop)  # before the hub and its store stop
+    app.state.webhooks = sender
     app.state.live_view = None
     if settings.live_view_enabled:
         from backend.live_view import LiveView

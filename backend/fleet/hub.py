@@ -29,6 +29,7 @@ from sqlalchemy import Engine, select
 from sqlalchemy.orm import Session, sessionmaker
 
 from backend.db.models import MapVersionRow
+from backend.fleet import milestones
 from backend.fleet.alerts import AlertBook, AlertRecord, job_alert_message
 from backend.fleet.bus import EventBus
 from backend.fleet.dispatcher import Candidate, Dispatcher
@@ -43,6 +44,7 @@ from backend.schemas.job import Job, JobCreate
 from backend.schemas.robot import Robot
 from backend.settings import Settings
 from backend.states import JobStatus, RobotStatus
+from backend.webhooks.outbox import Outbox
 from maps.index import BuildingIndex
 from maps.model import Building
 from maps.routing import Router
@@ -135,6 +137,7 @@ class FleetHub:
         self.alerts = AlertBook(self.store)
         self.leases = ElevatorLeases(self.store, scheduler, settings.lease_timeout_s)
         self.survey = SurveyBook()  # offsets robots read between landmarks (issue 21)
+        self.outbox = Outbox(self.store, settings.webhook_retry_window_s)  # webhooks
         self.map: CurrentMap | None = None
         self._inbox: asyncio.Queue[Command] = asyncio.Queue(settings.hub_inbox_size)
         self._states: dict[str, Connection] = {}  # robots with a report not applied yet
@@ -148,6 +151,8 @@ class FleetHub:
         self._token_reload: tuple[float, asyncio.Future[None]] | None = None
         self._returning: dict[str, int] = {}  # robot -> job whose plate it was told to return
         self.jobs.on_change = self._job_changed
+        self.jobs.on_step = self.outbox.job_step
+        self.alerts.on_raised = self._alert_raised
         self.robots.on_change = self._robot_changed
         self.alerts.on_change = self._alert_changed
         self.leases.on_change = self._elevator_changed
@@ -213,23 +218,32 @@ class FleetHub:
     async def _run(self) -> None:
         while True:
             fn, args, future = await self._inbox.get()
-            try:
-                result = fn(*args)
-            except Exception as exc:
-                if future is None:
-                    log.exception("fleet command %s failed", getattr(fn, "__name__", fn))
-                elif not future.done():
-                    future.set_exception(exc)
-            else:
-                if future is not None and not future.done():
-                    future.set_result(result)
-            if self._states:
-                self._apply_states()
-            # Many commands in a row share one dispatch pass, but none waits long for it.
-            if self._dispatch_due and (
-                self._inbox.empty() or time.monotonic() - self._last_dispatch > 0.005
-            ):
-                self.dispatch()
+            # A command's changes, and the dispatch pass it causes, are committed together
+            # (a job event and its webhook outbox rows are durable at once).
+            with self.store.atomic():
+                self._run_command(fn, args, future)
+                if self._states:
+                    self._apply_states()
+                # Many commands in a row share one dispatch pass, but none waits long for it.
+                if self._dispatch_due and (
+                    self._inbox.empty() or time.monotonic() - self._last_dispatch > 0.005
+                ):
+                    self.dispatch()
+
+    @staticmethod
+    def _run_command(
+        fn: Callable[..., Any], args: tuple[Any, ...], future: asyncio.Future[Any] | None
+    ) -> None:
+        try:
+            result = fn(*args)
+        except Exception as exc:
+            if future is None:
+                log.exception("fleet command %s failed", getattr(fn, "__name__", fn))
+            elif not future.done():
+                future.set_exception(exc)
+        else:
+            if future is not None and not future.done():
+                future.set_result(result)
 
     async def _tick_loop(self) -> None:
         while True:
@@ -289,6 +303,7 @@ class FleetHub:
             self.jobs.load(session)
             self.alerts.load(session)
             self.leases.load(session, time.monotonic())
+            self.outbox.load(session)
             for robot in self.robots.live.values():
                 if robot.payload is not None and robot.payload.job_id is not None:
                     self.jobs.load_one(session, robot.payload.job_id)
@@ -377,6 +392,10 @@ class FleetHub:
             ("alert", alert.id),
             lambda: '{"type":"alert","alert":' + alert.view().model_dump_json() + "}",
         )
+
+    def _alert_raised(self, alert: AlertRecord) -> None:
+        job = self.jobs.get(alert.job_id) if alert.job_id is not None else None
+        self.outbox.alert_raised(alert.view(), job.external_ref if job else None)
 
     def _elevator_changed(self, elevator_id: str) -> None:
         self.bus.changed(
@@ -517,6 +536,7 @@ class FleetHub:
             return  # replaced by a newer connection
         self.leases.scheduler.leave_queues(robot.id)
         self._elevator_views_changed()
+        self.outbox.robot_disconnected(self.robot_view(robot.id))
         job = self.jobs.active_of(robot.id)
         if job is not None:
             wait = self.settings.robot_disconnect_timeout_s
@@ -675,6 +695,8 @@ class FleetHub:
             self._send_durable(conn.robot_id, ack)  # a retransmission
             return
         was_ended = job.ended
+        for milestone in milestones.reached(job, message.kind, message.phase, message.reason):
+            self.jobs.reach(job, milestone)
         self.jobs.add_event(
             job,
             message.kind,
