@@ -355,8 +355,15 @@ def test_robot_disconnects_and_alerts_are_sent_too(hooks_client, receiver: Recei
     robot.close()
     eventually(lambda: "robot.disconnected" in receiver.types())
     by_type = {item.payload["type"]: item.payload["data"] for item in receiver.unique()}
-    assert by_type["alert.raised"]["kind"] == "battery_low"
-    assert by_type["alert.raised"]["robot_id"] == "1A"
+
+    def raised() -> list[dict]:
+        return [i.payload["data"] for i in receiver.unique() if i.payload["type"] == "alert.raised"]
+
+    # The low battery, then (after the close) the robot going offline.
+    eventually(lambda: len(raised()) >= 2)
+    alerts = raised()
+    assert [a["kind"] for a in alerts][:2] == ["battery_low", "robot_offline"]
+    assert {a["robot_id"] for a in alerts} == {"1A"}
     assert by_type["robot.disconnected"]["id"] == "1A"
     assert by_type["robot.disconnected"]["connected"] is False
     assert all(item.verified for item in receiver.received)
