@@ -7,9 +7,10 @@ a 422 that names the parameter, and documents the range in the OpenAPI.
 
 from __future__ import annotations
 
+from datetime import datetime
 from typing import Annotated
 
-from pydantic import Field
+from pydantic import BeforeValidator, Field
 
 INT64_MAX = 2**63 - 1
 
@@ -19,3 +20,18 @@ Id = Annotated[int, Field(ge=0, le=INT64_MAX)]
 Offset = Annotated[int, Field(ge=0, le=INT64_MAX)]
 # A floor number or a landmark's StarGazer ID inside the map: any signed 64-bit integer.
 MapNumber = Annotated[int, Field(ge=-INT64_MAX - 1, le=INT64_MAX)]
+
+
+def _iso_text(value: object) -> object:
+    """A timestamp parameter is ISO 8601 text (as its OpenAPI format says), not a number of
+    seconds, which pydantic would otherwise take."""
+    if isinstance(value, str):
+        try:
+            float(value)
+        except ValueError:
+            return value
+        raise ValueError("expected an ISO 8601 date-time, e.g. 2026-12-22T08:00:00Z")
+    return value
+
+
+Timestamp = Annotated[datetime, BeforeValidator(_iso_text)]

@@ -1,6 +1,5 @@
 """Transport jobs: submit (idempotent), list, read with history, cancel."""
 
-from datetime import datetime
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Header, HTTPException, Path, Query, Request, Response, status
@@ -10,7 +9,7 @@ from sqlalchemy.orm import selectinload
 from starlette.concurrency import run_in_threadpool
 
 from backend.api.deps import CurrentUser, HubDep, Operator, SessionDep
-from backend.api.params import Id, Offset
+from backend.api.params import Id, Offset, Timestamp
 from backend.api.responses import errors
 from backend.db.models import JobEventRow, JobRow
 from backend.fleet.hub import Conflict, JobRejected, NotFound
@@ -125,8 +124,8 @@ def list_jobs(
         Text | None, Query(max_length=64, description="jobs from or to this station")
     ] = None,
     created_by: Annotated[Text | None, Query(max_length=128)] = None,
-    created_after: Annotated[datetime | None, Query(description="created at or after")] = None,
-    created_before: Annotated[datetime | None, Query(description="created before")] = None,
+    created_after: Annotated[Timestamp | None, Query(description="created at or after")] = None,
+    created_before: Annotated[Timestamp | None, Query(description="created before")] = None,
     cursor: Annotated[
         Id | None,
         Query(description="the `X-Next-Cursor` of the page before: the page after it"),
