@@ -23,6 +23,7 @@ from maps.model import (
     Measurement,
     Node,
     NodeKind,
+    PanelProfile,
     Path,
     PathKind,
     Reference,
@@ -166,6 +167,8 @@ def celisca_building() -> Building:
         cabin_landmark_clearance=1.3,
         controller="127.0.0.1:0",
         button_labels={2: "2", 3: "3"},
+        # The simulator's cabin panel: round buttons, each label left of its button (ADA).
+        panel=PanelProfile(labels={2: "2", 3: "3"}, label_side="left", button_shape="round"),
         door_time=6.0,  # long enough for a robot to drive in; the light curtain does the rest
     )
     return Building(name="CELISCA (sample)", floors=[f2.floor, f3.floor], elevators=[elevator])

@@ -109,6 +109,30 @@ class Floor(MapModel):
     doors: list[Door] = Field(default_factory=list)
 
 
+LabelSide = Literal["left", "right", "on"]
+ButtonShape = Literal["round", "square", "rounded"]
+
+
+class PanelProfile(MapModel):
+    """How an elevator's cabin panel looks, so the robot reads it with what it knows (3.4.2).
+
+    `labels` are the floors' labels as they appear on the panel (`-1`, `EG`, `B1`, `L`,
+    ...); the robot asks for the label of its floor from here, never a guess, and reads only
+    these labels (a closed vocabulary). `label_side` says where a label sits as seen by a
+    person facing the panel (left of its button as ADA panels, right of it, or on it);
+    None: not known. `reference_photo` is a photograph of the panel, relative to the map file.
+    """
+
+    labels: dict[int, Annotated[str, Field(min_length=1, max_length=8)]] = Field(
+        min_length=1, description="floor number -> its label on the panel, e.g. 0 -> 'EG'"
+    )
+    label_side: LabelSide | None = Field(None, description="where a label sits: left, right, on")
+    button_shape: ButtonShape | None = Field(None, description="round, square or rounded")
+    reference_photo: str | None = Field(
+        None, max_length=500, description="a photograph of the panel, relative to the map file"
+    )
+
+
 class Elevator(MapModel):
     """An elevator: an entry node per served floor and a landmark on the cabin ceiling.
 
@@ -138,6 +162,16 @@ class Elevator(MapModel):
     button_labels: dict[int, str] = Field(
         default_factory=dict, description="floor number -> label on the panel, e.g. 0 -> 'G'"
     )
+    panel: PanelProfile | None = Field(
+        None, description="the cabin panel's profile: labels as they appear, their side, shape"
+    )
+
+    def panel_label(self, floor: int) -> str:
+        """The label of `floor` on the cabin panel: the panel profile's, else
+        `button_labels`', else the number."""
+        if self.panel is not None and floor in self.panel.labels:
+            return self.panel.labels[floor]
+        return self.button_labels.get(floor, str(floor))
 
 
 class Building(MapModel):

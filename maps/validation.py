@@ -191,6 +191,42 @@ def _served_floors(elevator: Elevator) -> set[int]:
     return set(elevator.entries) | set(elevator.cabins) | set(elevator.button_labels)
 
 
+def _panel_profile(elevator: Elevator, served: set[int]) -> list[Problem]:
+    """The panel profile names only served floors, each label once, as `button_labels` do."""
+    if elevator.panel is None:
+        return []
+    element = f"elevator {elevator.id}"
+    out: list[Problem] = []
+    labels = elevator.panel.labels
+    for number, label in sorted(labels.items()):
+        if number not in served:
+            out.append(
+                Problem(
+                    element,
+                    f"panel label {label!r} is for floor {number}, which the elevator does not "
+                    f"serve (it serves {', '.join(str(f) for f in sorted(served))})",
+                )
+            )
+        other = elevator.button_labels.get(number)
+        if other is not None and other != label:
+            out.append(
+                Problem(
+                    element,
+                    f"floor {number}: panel label {label!r} and button label {other!r} differ",
+                )
+            )
+    seen = Counter(normalise_panel_label(label) for label in labels.values())
+    for label, count in sorted(seen.items()):
+        if count > 1:
+            out.append(Problem(element, f"panel label {label!r} is given to {count} floors"))
+    return out
+
+
+def normalise_panel_label(label: str) -> str:
+    """A panel label as the robot compares them: upper case, no spaces or dots."""
+    return "".join(ch for ch in label.upper() if not ch.isspace() and ch not in "._:")
+
+
 def _elevators(building: Building) -> list[Problem]:
     out: list[Problem] = []
     floors = {f.number: f for f in building.floors}
@@ -206,6 +242,7 @@ def _elevators(building: Building) -> list[Problem]:
                 )
             )
         served = _served_floors(elevator)
+        out.extend(_panel_profile(elevator, served))
         if len(served) < 2:
             out.append(Problem(element, "an elevator must serve at least 2 floors"))
         for number in sorted(served):

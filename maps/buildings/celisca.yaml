@@ -176,3 +176,10 @@ elevators:
   button_labels:
     2: '2'
     3: '3'
+  panel:
+    labels:
+      2: '2'
+      3: '3'
+    label_side: left
+    button_shape: round
+    reference_photo: null

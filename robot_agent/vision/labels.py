@@ -5,11 +5,13 @@ from __future__ import annotations
 import re
 from collections.abc import Mapping, Sequence
 
-_NOISE = re.compile(r"[\s._:·'\"`|()\[\]]+")
+# Punctuation OCR adds around a label, and the marks panels print beside one: the star of
+# the main entrance floor, arrows; never the minus of a floor under the ground.
+_NOISE = re.compile(r"[\s._:·'\"`|()\[\]*★☆✱✶⭑<>←→↑↓▲▼△▽◀▶►◄]+")
 
 
 def normalise_label(text: str) -> str:
-    """Upper case without spaces and punctuation OCR adds around a label ("b 1." -> "B1")."""
+    """Upper case without spaces, punctuation and marks ("b 1." -> "B1", "★EG" -> "EG")."""
     return _NOISE.sub("", text).upper()
 
 

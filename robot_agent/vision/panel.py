@@ -32,8 +32,8 @@ from robot_agent.vision.panel_layout import implied_floors
 from robot_agent.vision.settings import VisionSettings, default_settings
 
 Box = tuple[int, int, int, int]  # x, y, w, h
-Layout = Literal["auto", "left", "on", "faces"]
-Place = Literal["left", "on"]
+Layout = Literal["auto", "left", "right", "on", "faces"]
+Place = Literal["left", "right", "on"]
 
 # Proposals run on a copy about this many pixels high (0.75x of a 640x480 frame).
 PROPOSAL_HEIGHT = 360
@@ -215,7 +215,9 @@ def _window(button: ButtonCircle, place: Place, mirrored: bool) -> tuple[int, in
         half = ON_WINDOW * r
         return round(x - half), round(y - half), round(x + half) + 1, round(y + half) + 1
     near, far, half_h = LEFT_WINDOW[1], LEFT_WINDOW[0], LEFT_WINDOW[2]
-    if mirrored:  # the label left of the button appears right of it in a mirror image
+    # A label left of its button appears right of it in a mirror image; a label right of
+    # its button is the mirror case of a label left of it.
+    if mirrored != (place == "right"):
         x0, x1 = x - near * r, x - far * r
     else:
         x0, x1 = x + far * r, x + near * r
@@ -294,7 +296,8 @@ def label_candidates(
     mirrored: bool,
     ink: np.ndarray | None = None,
 ) -> list[LabelCandidate]:
-    """Tight ink boxes at each button's label places ("left" of it and/or "on" it).
+    """Tight ink boxes at each button's label places ("left" of it and/or "on" it; "right"
+    of it only when `layout` says so).
 
     Pass a zero image as `ink` to receive the ink masks of the kept places (pictures).
     """
@@ -427,7 +430,11 @@ class PanelReader:
             stages.append(PanelStages(stretched, ink, buttons, candidates, reads))
         return stretched, list(zip(candidates, reads, strict=True))
 
-    def _second_reads(
+    def crop(self, stretched: np.ndarray, candidate: LabelCandidate, mirrored: bool) -> np.ndarray:
+        """The crop the recogniser reads for a label candidate (dark text, left to right)."""
+        return _crop(stretched, candidate, mirrored)
+
+    def second_reads(
         self, stretched: np.ndarray, candidates: list[LabelCandidate], mirrored: bool
     ) -> list[tuple[LabelCandidate, TextRead]]:
         """Re-read every candidate in both polarities with a wider, equalised crop."""
@@ -568,7 +575,7 @@ class PanelReader:
         score, (x, y, w, h), read = found
         button = ButtonCircle(x + w / 2.0, y + h / 2.0, max(w, h) / 2.0)
         candidate = LabelCandidate((x, y, w, h), False, button, "on")
-        match = self._result(candidate, read.text, score, depth, mirrored)
+        match = self.result(candidate, read.text, score, depth, mirrored)
         return replace(match, bbox=(x, y, w, h))
 
     def find_floor_button(
@@ -599,13 +606,13 @@ class PanelReader:
         if not matches:
             # A second look only when the first found nothing: other crop, both polarities.
             candidates = [c for c, _ in reads]
-            matches = self._matches(label, self._second_reads(stretched, candidates, mirrored))
+            matches = self._matches(label, self.second_reads(stretched, candidates, mirrored))
         if not matches:
             return None
         score, candidate, read = max(matches, key=lambda m: m[0])
-        return self._result(candidate, read.text, score, depth, mirrored)
+        return self.result(candidate, read.text, score, depth, mirrored)
 
-    def _result(
+    def result(
         self,
         candidate: LabelCandidate,
         text: str,

@@ -79,6 +79,18 @@ class VisionSettings(BaseSettings):
     # Photographs: a floor still unanswered goes to the one button whose crop most likely
     # shows its label (likeliest_button.py), where that button stands out.
     photo_label_probability: bool = True
+    # The default reading (`panel_answer.py`, layout "auto"): the score each pipeline's
+    # answer needs, without and with the elevator's panel profile (a posterior over its
+    # labels), and how close a second button's read of the same label may come to the
+    # best (cabin pipeline) before the panel counts as ambiguous. Chosen by
+    # benchmarks/vision_calibrate.py on the held-out tenth of the photographs' train/
+    # split and on tuning seeds of the rendered panels: the lowest cuts with at most
+    # 0.8 % wrong buttons on the photographs (docs/vision.md).
+    auto_faces_min: float = Field(0.9, ge=0.0, le=1.0)
+    auto_faces_vocab_min: float = Field(0.9, ge=0.0, le=1.0)
+    auto_cabin_min: float = Field(0.9, ge=0.0, le=1.0)
+    auto_cabin_vocab_min: float = Field(0.9, ge=0.0, le=1.0)
+    auto_ambiguity: float = Field(0.8, gt=0.0, le=1.0)
     max_image_pixels: int = Field(40_000_000, ge=1, description="refuse larger images")
     max_file_bytes: int = Field(50_000_000, ge=1)
 

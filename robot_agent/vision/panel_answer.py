@@ -1,0 +1,361 @@
+"""The default panel reading (`layout="auto"`): every pipeline, and an answer only when safe.
+
+A wrong button is worse than none: the robot rides to a wrong floor, where a missed button
+only makes it look again and then call the car through the controller (3.4.2, 3.4.3). So
+the reader runs both pipelines it has on the frame,
+
+- "faces": the button detector and the recogniser fine-tuned on panel photographs
+  (labels on the buttons; `PanelReader.face_answers`), and
+- "cabin": the paper's candidate search (Hough circles, the label's places beside or on
+  each button, rapidocr's recogniser; `PanelReader.read_labels`),
+
+and answers only when one is confident by a score calibrated on training data
+(`VisionSettings.auto_*`, chosen by `benchmarks/vision_calibrate.py` on the held-out
+tenth of the photographs' train/ split and on tuning seeds of both renderers), and the
+other does not point at a different button. Otherwise the answer is `found: false` with
+a reason. With the elevator's panel profile the reads are scored over its labels only
+(closed vocabulary, `vocabulary.py`), the floor's label comes from the profile, and the
+label's side tells where the button is.
+
+Every answer is a button's centre: where the label sits beside its button (ADA, the
+paper's assumption), a label read by the faces pipeline is moved to the button found next
+to it, and a label with no button beside it is no answer.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Literal
+
+import numpy as np
+
+from robot_agent.vision.button_detector import Box as FloatBox
+from robot_agent.vision.labels import normalise_label
+from robot_agent.vision.ocr import TextRead
+from robot_agent.vision.panel import (
+    ButtonCircle,
+    LabelCandidate,
+    Layout,
+    PanelMatch,
+    PanelReader,
+    find_button_circles,
+    label_candidates,
+    stretch_contrast,
+)
+from robot_agent.vision.panel_profile import ProfileError, ReadingProfile
+from robot_agent.vision.vocabulary import score_reads
+
+Pipeline = Literal["faces", "cabin", "both"]
+Box = tuple[int, int, int, int]  # x, y, w, h in pixels
+
+# Frames the reader refuses with a reason instead of reading: too small to hold a panel,
+# or so large that reading them would take seconds (a robot's camera gives 640x480).
+MIN_SIDE_PX = 32
+MAX_PIXELS = 16_000_000
+# Where, in label heights, a button beside a label read by the faces pipeline may be:
+# horizontally (ADA: the button's centre about 2 label heights from the label's).
+BESIDE_DX = (0.8, 5.0)
+BESIDE_DY = 0.8
+# Two answers name the same button when the one's centre lies within this share of the
+# other's button size (half the side) of its centre.
+SAME_BUTTON = 1.25
+
+
+@dataclass(frozen=True)
+class PanelAnswer:
+    """The button to press for one floor, or why there is none.
+
+    `pipeline` says which pipeline(s) found it; `reason` is empty when found.
+    """
+
+    found: bool
+    match: PanelMatch | None = None
+    reason: str = ""
+    pipeline: Pipeline | None = None
+
+
+@dataclass(frozen=True)
+class _Candidate:
+    """One pipeline's answer: score, the button to press, the box of what was read."""
+
+    score: float
+    button: ButtonCircle
+    bbox: Box
+    text: str
+    label_bbox: Box
+
+
+@dataclass
+class PanelLook:
+    """One frame's reads by both pipelines; it answers any number of floors."""
+
+    bgr: np.ndarray
+    mirrored: bool
+    profile: ReadingProfile | None
+    faces: list[tuple[FloatBox, TextRead]]
+    circles: list[ButtonCircle]
+    cabin: list[tuple[LabelCandidate, TextRead]]
+    stretched: np.ndarray
+
+
+def check_frame(bgr: np.ndarray) -> str | None:
+    """Why a frame cannot be read (None: it can)."""
+    if not isinstance(bgr, np.ndarray) or bgr.ndim != 3 or bgr.shape[2] != 3:
+        shape = getattr(bgr, "shape", None)
+        return f"expected a colour image (height, width, 3), got shape {shape}"
+    if bgr.dtype != np.uint8:
+        return f"expected 8-bit pixels, got {bgr.dtype}"
+    height, width = bgr.shape[:2]
+    if min(height, width) < MIN_SIDE_PX:
+        return f"image is {width}x{height} pixels, too small to show a panel"
+    if height * width > MAX_PIXELS:
+        return (
+            f"image is {width}x{height} pixels, more than the reader's limit of {MAX_PIXELS}"
+            " (scale it down)"
+        )
+    if int(bgr.max()) - int(bgr.min()) < 8:
+        return "image is blank (one colour)"
+    return None
+
+
+def _layout(profile: ReadingProfile | None) -> Layout:
+    if profile is None or profile.label_side is None:
+        return "auto"
+    return profile.label_side
+
+
+def _vocabulary_reads(reads: list[TextRead], profile: ReadingProfile) -> list[TextRead]:
+    """Each read as the profile label it most likely shows, its posterior as the score."""
+    scores = score_reads(reads, profile.labels)
+    out = []
+    for i, read in enumerate(reads):
+        best = scores.best(i)
+        label, posterior = best if best is not None else ("", 0.0)
+        out.append(replace(read, text=label, score=posterior))
+    return out
+
+
+def look(
+    reader: PanelReader,
+    bgr: np.ndarray,
+    profile: ReadingProfile | None = None,
+    mirrored: bool = False,
+) -> PanelLook:
+    """Read a frame with both pipelines (`check_frame` must have passed)."""
+    faces = reader.read_buttons(bgr, mirrored)
+    import cv2
+
+    stretched = stretch_contrast(cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY))
+    circles = find_button_circles(stretched, reader.radius_range)
+    candidates = label_candidates(stretched, circles, _layout(profile), mirrored)
+    crops = [reader.crop(stretched, c, mirrored) for c in candidates]
+    cabin = list(zip(candidates, reader.engine.read(crops), strict=True))
+    if profile is not None:
+        faces = [
+            (box, read)
+            for (box, _), read in zip(
+                faces, _vocabulary_reads([r for _, r in faces], profile), strict=True
+            )
+        ]
+        cabin = [
+            (c, read)
+            for (c, _), read in zip(
+                cabin, _vocabulary_reads([r for _, r in cabin], profile), strict=True
+            )
+        ]
+    return PanelLook(bgr, mirrored, profile, faces, circles, cabin, stretched)
+
+
+def _faces_candidate(
+    reader: PanelReader, seen: PanelLook, label: str
+) -> tuple[_Candidate | None, str]:
+    """The faces pipeline's answer for `label` at its calibrated cut, or why none."""
+    settings = reader.settings
+    profile = seen.profile
+    cut = settings.auto_faces_vocab_min if profile else settings.auto_faces_min
+    labels = list(profile.labels) if profile else [label]
+    answers = reader.face_answers(seen.bgr, labels, seen.mirrored, cut, seen.faces)
+    found = answers.get(label)
+    if found is None:
+        return None, "faces: no button read it confidently"
+    score, (x, y, w, h), read = found
+    box = (round(x), round(y), round(w), round(h))
+    side = profile.label_side if profile else None
+    if side in ("left", "right"):
+        button = _button_beside(seen, box, side)
+        if button is None:
+            return None, f"faces: label {read.text!r} read, but no button beside it"
+        return _Candidate(score, button, button.bbox, read.text, box), ""
+    if side is None:
+        # Unknown panel: a "button" the detector found may be a label plate beside a
+        # round button (ADA); press that button instead.
+        button = _circle_label_owner(seen, box)
+        if button is not None:
+            return _Candidate(score, button, button.bbox, read.text, box), ""
+    circle = ButtonCircle(x + w / 2.0, y + h / 2.0, max(w, h) / 2.0)
+    return _Candidate(score, circle, box, read.text, box), ""
+
+
+def _button_beside(seen: PanelLook, label_box: Box, side: str) -> ButtonCircle | None:
+    """The button next to a label on the profile's side: a detector box or a Hough circle
+    of about the label's size whose centre lies beside the label's, the nearest one."""
+    x, y, w, h = label_box
+    lx, ly = x + w / 2.0, y + h / 2.0
+    size = max(h, 1)
+    # A label left of its button: the button lies to the right in the scene, to the left
+    # in a mirrored stream.
+    direction = 1.0 if (side == "left") != seen.mirrored else -1.0
+    options = [
+        ButtonCircle(bx + bw / 2.0, by + bh / 2.0, max(bw, bh) / 2.0)
+        for (bx, by, bw, bh), _ in seen.faces
+    ]
+    options += seen.circles
+    best: ButtonCircle | None = None
+    for button in options:
+        dx = direction * (button.x - lx) / size
+        dy = abs(button.y - ly) / size
+        if not (BESIDE_DX[0] <= dx <= BESIDE_DX[1] and dy <= BESIDE_DY):
+            continue
+        if not 0.3 <= button.r / size <= 3.0:
+            continue
+        if best is None or abs(button.x - lx) < abs(best.x - lx):
+            best = button
+    return best
+
+
+def _circle_label_owner(seen: PanelLook, box: Box) -> ButtonCircle | None:
+    """The Hough circle whose label window holds `box`, when `box` overlaps no circle
+    (a label plate beside its button), else None."""
+    x, y, w, h = box
+    cx, cy = x + w / 2.0, y + h / 2.0
+    for circle in seen.circles:
+        if np.hypot(circle.x - cx, circle.y - cy) < circle.r + max(w, h) / 2.0:
+            return None  # the box is on (or over) a round button: it is the button
+    for candidate, _ in seen.cabin:
+        if candidate.place == "on":
+            continue
+        lx, ly, lw, lh = candidate.bbox
+        if lx <= cx <= lx + lw and ly <= cy <= ly + lh:
+            return candidate.button
+    return None
+
+
+def _cabin_candidate(
+    reader: PanelReader, seen: PanelLook, label: str
+) -> tuple[_Candidate | None, str]:
+    """The cabin pipeline's answer for `label` at its calibrated cut, or why none.
+
+    None too when two buttons read the label about as well (an ambiguous panel).
+    """
+    settings = reader.settings
+    profile = seen.profile
+    cut = settings.auto_cabin_vocab_min if profile else settings.auto_cabin_min
+    wanted = normalise_label(label)
+
+    def scored(
+        reads: list[tuple[LabelCandidate, TextRead]],
+    ) -> list[tuple[float, LabelCandidate, TextRead]]:
+        out = []
+        for candidate, read in reads:
+            if profile is not None:
+                quality = 1.0 if normalise_label(read.text) == wanted else 0.0
+            else:
+                quality = reader.matcher.match_quality(label, read.text)
+            if quality > 0:
+                out.append((quality * read.score, candidate, read))
+        return sorted(out, key=lambda m: -m[0])
+
+    matches = scored(seen.cabin)
+    if not matches and seen.cabin:
+        # A second look only when the first found nothing: other crop, both polarities.
+        second = reader.second_reads(seen.stretched, [c for c, _ in seen.cabin], seen.mirrored)
+        if profile is not None:
+            rescored = _vocabulary_reads([r for _, r in second], profile)
+            second = [(c, r) for (c, _), r in zip(second, rescored, strict=True)]
+        matches = scored(second)
+    if not matches:
+        return None, "cabin: no label read it"
+    score, candidate, read = matches[0]
+    if score < cut:
+        return None, f"cabin: best read {read.text!r} at {score:.2f}, below {cut:.2f}"
+    others = [m for m in matches[1:] if m[1].button != candidate.button]
+    if others and others[0][0] >= settings.auto_ambiguity * score:
+        return None, "cabin: two buttons read it"
+    button = candidate.button
+    return _Candidate(score, button, button.bbox, read.text, candidate.bbox), ""
+
+
+def _same_button(a: _Candidate, b: _Candidate) -> bool:
+    distance = float(np.hypot(a.button.x - b.button.x, a.button.y - b.button.y))
+    return distance <= SAME_BUTTON * max(a.button.r, b.button.r)
+
+
+def _contradicted(seen: PanelLook, candidate: _Candidate, label: str, min_score: float) -> bool:
+    """Whether the cabin answer's button is a detected button that reads another label."""
+    wanted = normalise_label(label)
+    for (x, y, w, h), read in seen.faces:
+        if not (x <= candidate.button.x <= x + w and y <= candidate.button.y <= y + h):
+            continue
+        text = normalise_label(read.text)
+        if text and text != wanted and read.score >= min_score:
+            return True
+    return False
+
+
+def answer(
+    reader: PanelReader, seen: PanelLook, label: str, depth: np.ndarray | None = None
+) -> PanelAnswer:
+    """The button of floor `label` in a looked-at frame, or `found: false` with a reason.
+
+    With a profile `label` must be one of its labels (or floors); the answer is for the
+    profile's spelling of it.
+    """
+    if not normalise_label(label):
+        return PanelAnswer(False, reason=f"floor label {label!r} has no letter or digit")
+    if seen.profile is not None:
+        try:
+            label = seen.profile.label_for(label)
+        except ProfileError as error:
+            return PanelAnswer(False, reason=str(error))
+    settings = reader.settings
+    faces, faces_why = _faces_candidate(reader, seen, label)
+    cabin, cabin_why = _cabin_candidate(reader, seen, label)
+    if cabin is not None and faces is None:
+        cut = settings.auto_faces_vocab_min if seen.profile else settings.auto_faces_min
+        if _contradicted(seen, cabin, label, cut):
+            cabin, cabin_why = None, "cabin: its button reads another label"
+    if faces is not None and cabin is not None:
+        if not _same_button(faces, cabin):
+            return PanelAnswer(False, reason="the two pipelines point at different buttons")
+        best, pipeline = max(faces, cabin, key=lambda c: c.score), "both"
+    elif faces is not None:
+        best, pipeline = faces, "faces"
+    elif cabin is not None:
+        best, pipeline = cabin, "cabin"
+    else:
+        return PanelAnswer(
+            False, reason=f"no confident read of {label!r} ({faces_why}; {cabin_why})"
+        )
+    candidate = LabelCandidate(best.label_bbox, False, best.button, "on")
+    match = reader.result(candidate, best.text, best.score, depth, seen.mirrored)
+    return PanelAnswer(True, replace(match, bbox=best.bbox), pipeline=pipeline)
+
+
+def read_panel(
+    reader: PanelReader,
+    bgr: np.ndarray,
+    label: str,
+    profile: ReadingProfile | None = None,
+    mirrored: bool = False,
+    depth: np.ndarray | None = None,
+) -> PanelAnswer:
+    """Look at a frame and answer one floor; a bad frame is `found: false` with its reason."""
+    problem = check_frame(bgr)
+    if problem is not None:
+        return PanelAnswer(False, reason=problem)
+    if profile is not None:
+        try:
+            profile.label_for(label)
+        except ProfileError as error:
+            return PanelAnswer(False, reason=str(error))
+    return answer(reader, look(reader, bgr, profile, mirrored), label, depth)
