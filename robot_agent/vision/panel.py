@@ -208,7 +208,7 @@ def suppress_overlapping(
     return kept
 
 
-def _window(button: ButtonCircle, place: Place, mirrored: bool) -> tuple[int, int, int, int]:
+def label_window(button: ButtonCircle, place: Place, mirrored: bool) -> tuple[int, int, int, int]:
     """(x0, y0, x1, y1) of where `button`'s label may be, in input pixels (unclipped)."""
     x, y, r = button.x, button.y, button.r
     if place == "on":
@@ -311,7 +311,7 @@ def label_candidates(
     found: list[LabelCandidate] = []
     for button in buttons:
         for place in places:
-            x0, y0, x1, y1 = _window(button, place, mirrored)
+            x0, y0, x1, y1 = label_window(button, place, mirrored)
             x0, y0, x1, y1 = max(0, x0), max(0, y0), min(width, x1), min(height, y1)
             if x1 - x0 < 6 or y1 - y0 < 6:
                 continue

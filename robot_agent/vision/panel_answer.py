@@ -27,9 +27,11 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from typing import Literal
 
+import cv2
 import numpy as np
 
 from robot_agent.vision.button_detector import Box as FloatBox
+from robot_agent.vision.button_squares import find_button_squares, panel_buttons
 from robot_agent.vision.labels import normalise_label
 from robot_agent.vision.ocr import TextRead
 from robot_agent.vision.panel import (
@@ -40,9 +42,10 @@ from robot_agent.vision.panel import (
     PanelReader,
     find_button_circles,
     label_candidates,
+    label_window,
     stretch_contrast,
 )
-from robot_agent.vision.panel_profile import ProfileError, ReadingProfile
+from robot_agent.vision.panel_profile import LabelSide, ProfileError, ReadingProfile
 from robot_agent.vision.vocabulary import score_reads
 
 Pipeline = Literal["faces", "cabin", "both"]
@@ -59,6 +62,9 @@ BESIDE_DY = 0.8
 # Two answers name the same button when the one's centre lies within this share of the
 # other's button size (half the side) of its centre.
 SAME_BUTTON = 1.25
+# A lit display: its ground darker than this (HSV value), its digits more saturated.
+DISPLAY_MAX_GROUND = 90
+DISPLAY_MIN_SATURATION = 70
 
 
 @dataclass(frozen=True)
@@ -96,6 +102,7 @@ class PanelLook:
     circles: list[ButtonCircle]
     cabin: list[tuple[LabelCandidate, TextRead]]
     stretched: np.ndarray
+    side: LabelSide | None = None  # where labels sit, from the profile or the frame
 
 
 def check_frame(bgr: np.ndarray) -> str | None:
@@ -143,11 +150,17 @@ def look(
 ) -> PanelLook:
     """Read a frame with both pipelines (`check_frame` must have passed)."""
     faces = reader.read_buttons(bgr, mirrored)
-    import cv2
-
     stretched = stretch_contrast(cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY))
-    circles = find_button_circles(stretched, reader.radius_range)
-    candidates = label_candidates(stretched, circles, _layout(profile), mirrored)
+    circles = panel_buttons(
+        find_button_circles(stretched, reader.radius_range),
+        find_button_squares(stretched, reader.radius_range),
+        profile.button_shape if profile else None,
+    )
+    if profile is not None and profile.label_side is not None:
+        side: LabelSide | None = profile.label_side
+        candidates = label_candidates(stretched, circles, profile.label_side, mirrored)
+    else:
+        side, candidates = _sided_candidates(stretched, circles, mirrored)
     crops = [reader.crop(stretched, c, mirrored) for c in candidates]
     cabin = list(zip(candidates, reader.engine.read(crops), strict=True))
     if profile is not None:
@@ -163,7 +176,29 @@ def look(
                 cabin, _vocabulary_reads([r for _, r in cabin], profile), strict=True
             )
         ]
-    return PanelLook(bgr, mirrored, profile, faces, circles, cabin, stretched)
+    return PanelLook(bgr, mirrored, profile, faces, circles, cabin, stretched, side)
+
+
+def _sided_candidates(
+    stretched: np.ndarray, buttons: list[ButtonCircle], mirrored: bool
+) -> tuple[LabelSide | None, list[LabelCandidate]]:
+    """The label side of a panel nobody described, and its label candidates.
+
+    A label between two buttons may be the left one's or the right one's; the panel's
+    labels all sit on one side, so the side where more buttons have ink decides (ADA, the
+    paper's assumption, is left). When as many buttons have ink left as right of them, no
+    place beside a button is read: only labels on the buttons.
+    """
+    beside = label_candidates(stretched, buttons, "left", mirrored)
+    beside += label_candidates(stretched, buttons, "right", mirrored)
+    on = label_candidates(stretched, buttons, "on", mirrored)
+    left = [c for c in beside if c.place == "left"]
+    right = [c for c in beside if c.place == "right"]
+    if len(left) > len(right):
+        return ("left" if len(left) >= len(on) else None), left + on
+    if len(right) > len(left):
+        return ("right" if len(right) >= len(on) else None), right + on
+    return None, on
 
 
 def _faces_candidate(
@@ -180,6 +215,12 @@ def _faces_candidate(
         return None, "faces: no button read it confidently"
     score, (x, y, w, h), read = found
     box = (round(x), round(y), round(w), round(h))
+    if score < cut:
+        # The layout and label-probability steps answer below the cut; the default
+        # reading takes only answers that clear it.
+        return None, f"faces: best answer at {score:.2f}, below {cut:.2f}"
+    if is_display(seen.bgr, box):
+        return None, f"faces: {read.text!r} is on a lit display, not a button"
     side = profile.label_side if profile else None
     if side in ("left", "right"):
         button = _button_beside(seen, box, side)
@@ -187,13 +228,31 @@ def _faces_candidate(
             return None, f"faces: label {read.text!r} read, but no button beside it"
         return _Candidate(score, button, button.bbox, read.text, box), ""
     if side is None:
-        # Unknown panel: a "button" the detector found may be a label plate beside a
-        # round button (ADA); press that button instead.
+        # Side unknown: a "button" the detector found may be a label plate beside a
+        # button, on the side the frame's labels show (`_sided_candidates`); press that
+        # button instead.
         button = _circle_label_owner(seen, box)
         if button is not None:
             return _Candidate(score, button, button.bbox, read.text, box), ""
     circle = ButtonCircle(x + w / 2.0, y + h / 2.0, max(w, h) / 2.0)
     return _Candidate(score, circle, box, read.text, box), ""
+
+
+def is_display(bgr: np.ndarray, box: Box) -> bool:
+    """Whether a box shows a lit floor display (LED or LCD digits on a dark ground): most
+    of its bright pixels strongly coloured, on a dark median. Pressing it does nothing;
+    reading it as the floor it shows would send the arm to the wrong place."""
+    x, y, w, h = box
+    crop = bgr[max(0, y) : max(0, y) + max(h, 1), max(0, x) : max(0, x) + max(w, 1)]
+    if crop.size == 0:
+        return False
+    hsv = cv2.cvtColor(crop, cv2.COLOR_BGR2HSV)
+    value, saturation = hsv[:, :, 2], hsv[:, :, 1]
+    ground = float(np.median(value))
+    bright = value >= max(float(np.percentile(value, 90)), 3.0 * ground, 40.0)
+    if ground > DISPLAY_MAX_GROUND or bright.sum() < 4:
+        return False
+    return float((saturation[bright] > DISPLAY_MIN_SATURATION).mean()) > 0.5
 
 
 def _button_beside(seen: PanelLook, label_box: Box, side: str) -> ButtonCircle | None:
@@ -224,20 +283,29 @@ def _button_beside(seen: PanelLook, label_box: Box, side: str) -> ButtonCircle |
 
 
 def _circle_label_owner(seen: PanelLook, box: Box) -> ButtonCircle | None:
-    """The Hough circle whose label window holds `box`, when `box` overlaps no circle
-    (a label plate beside its button), else None."""
+    """The button whose ADA label place (left of it, 3.4.2) holds the centre of `box`, when
+    `box` overlaps no button proposal (a label plate beside its button); else None."""
     x, y, w, h = box
     cx, cy = x + w / 2.0, y + h / 2.0
-    for circle in seen.circles:
-        if np.hypot(circle.x - cx, circle.y - cy) < circle.r + max(w, h) / 2.0:
-            return None  # the box is on (or over) a round button: it is the button
-    for candidate, _ in seen.cabin:
-        if candidate.place == "on":
-            continue
-        lx, ly, lw, lh = candidate.bbox
-        if lx <= cx <= lx + lw and ly <= cy <= ly + lh:
-            return candidate.button
-    return None
+    # A proposal inside another's label place is a fit through its label, not a button.
+    buttons = [
+        c
+        for c in seen.circles
+        if not any(_in_label_place(c.x, c.y, o, seen) for o in seen.circles if o is not c)
+    ]
+    for circle in buttons:
+        if np.hypot(circle.x - cx, circle.y - cy) < circle.r + 0.35 * max(w, h):
+            return None  # the box is on (or over) a button: it is the button
+    owners = [c for c in buttons if _in_label_place(cx, cy, c, seen)]
+    return min(owners, key=lambda c: abs(c.x - cx), default=None)
+
+
+def _in_label_place(x: float, y: float, button: ButtonCircle, seen: PanelLook) -> bool:
+    """Whether (x, y) lies where `button`'s label would be on this panel's side."""
+    if seen.side not in ("left", "right"):
+        return False
+    x0, y0, x1, y1 = label_window(button, seen.side, seen.mirrored)
+    return x0 <= x <= x1 and y0 <= y <= y1
 
 
 def _cabin_candidate(
@@ -282,12 +350,22 @@ def _cabin_candidate(
     if others and others[0][0] >= settings.auto_ambiguity * score:
         return None, "cabin: two buttons read it"
     button = candidate.button
+    if is_display(seen.bgr, button.bbox):
+        return None, f"cabin: {read.text!r} is on a lit display, not a button"
     return _Candidate(score, button, button.bbox, read.text, candidate.bbox), ""
 
 
 def _same_button(a: _Candidate, b: _Candidate) -> bool:
     distance = float(np.hypot(a.button.x - b.button.x, a.button.y - b.button.y))
     return distance <= SAME_BUTTON * max(a.button.r, b.button.r)
+
+
+def _reads_label_of(faces: _Candidate, cabin: _Candidate) -> bool:
+    """Whether the faces answer's box is the cabin answer's label (beside its button)."""
+    x, y, w, h = cabin.label_bbox
+    fx, fy, fw, fh = faces.label_bbox
+    cx, cy = fx + fw / 2.0, fy + fh / 2.0
+    return x - 0.5 * w <= cx <= x + 1.5 * w and y - 0.5 * h <= cy <= y + 1.5 * h
 
 
 def _contradicted(seen: PanelLook, candidate: _Candidate, label: str, min_score: float) -> bool:
@@ -325,9 +403,12 @@ def answer(
         if _contradicted(seen, cabin, label, cut):
             cabin, cabin_why = None, "cabin: its button reads another label"
     if faces is not None and cabin is not None:
-        if not _same_button(faces, cabin):
+        if _same_button(faces, cabin):
+            best, pipeline = max(faces, cabin, key=lambda c: c.score), "both"
+        elif _reads_label_of(faces, cabin):
+            best, pipeline = cabin, "both"  # the faces read the label beside the button
+        else:
             return PanelAnswer(False, reason="the two pipelines point at different buttons")
-        best, pipeline = max(faces, cabin, key=lambda c: c.score), "both"
     elif faces is not None:
         best, pipeline = faces, "faces"
     elif cabin is not None:

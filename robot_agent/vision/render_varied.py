@@ -51,6 +51,8 @@ PANEL_LABELS: tuple[tuple[str, ...], ...] = (
     ("1", "2", "3", "4", "5", "6", "7", "8", "9", "10"),
 )
 RES = 0.0008  # metres per texture pixel
+# The truth's `label_boxes` key of the LED display's box (pressing there is a wrong press).
+DISPLAY = "<display>"
 _FONTS = (
     cv2.FONT_HERSHEY_SIMPLEX,
     cv2.FONT_HERSHEY_DUPLEX,
@@ -99,7 +101,8 @@ def render_varied_panel(
 
     Unset arguments are drawn from the seed: `floors` from `PANEL_LABELS`, the label
     `side` (as a person facing the panel sees it), the button `shape`, the distance
-    (0.45-0.6 m). The truth holds the floor buttons (the display is no button).
+    (0.45-0.6 m). The truth holds the floor buttons; the display's box is
+    `truth.label_boxes[DISPLAY]`.
     """
     rng = np.random.default_rng(seed)
     labels = list(floors or PANEL_LABELS[int(rng.integers(len(PANEL_LABELS)))])
@@ -203,6 +206,7 @@ def render_varied_panel(
         cv2.FONT_HERSHEY_SIMPLEX,
         led,
     )
+    label_boxes[DISPLAY] = (d0[0], d0[1], d1[0] - d0[0], d1[1] - d0[1])
     # Door open / close and alarm buttons in a row under the floors.
     t = top + display_h + 0.035 + rows * pitch_t + 0.02
     for k, colour in enumerate((face, face, (40, 190, 230))):

@@ -1,0 +1,130 @@
+"""Choose the default reader's cuts (`VisionSettings.auto_*`) on training data (issue 18).
+
+Measured on the held-out tenth of the photographs' train/ split (images 1270 on: the
+networks never trained on them) and on the tuning seeds of both renderers
+(`vision_cases.TUNING_SEEDS`); never on valid/ or the held-out seeds. For each cut of the
+faces pipeline and of the cabin pipeline it prints hit / wrong without a profile and with
+one, and names the lowest cuts whose wrong-button rate stays within the budget on the
+photographs and on the rendered panels.
+
+    cd benchmarks && python vision_calibrate.py [--photo-limit N] [--seeds N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+from collections import Counter
+
+from vision_cases import TUNING_SEEDS, Case, photo_cases, rendered_cases
+
+from robot_agent.vision.panel import PanelReader
+from robot_agent.vision.panel_answer import (
+    _cabin_candidate,
+    _contradicted,
+    _faces_candidate,
+    _same_button,
+    look,
+)
+from robot_agent.vision.settings import VisionSettings
+
+FACES_CUTS = (0.75, 0.8, 0.85, 0.9, 0.95)
+CABIN_CUTS = (0.7, 0.8, 0.9, 0.95, 0.98, 1.01)  # 1.01: the cabin pipeline off
+WRONG_BUDGET = 0.8  # % of queries, on each kind of frame: margin under the 1 % aim
+
+
+def records(reader: PanelReader, cases: list[Case], with_profile: bool) -> list[dict]:
+    """Per query: the faces answer's outcome at each cut, the cabin answer's score and
+    outcome, and whether they agree / the faces reads contradict the cabin's button."""
+    readers = {
+        cut: PanelReader(
+            reader.settings.model_copy(update={"auto_faces_min": cut, "auto_faces_vocab_min": cut}),
+            engine=reader.engine,
+        )
+        for cut in FACES_CUTS
+    }
+    open_cabin = PanelReader(
+        reader.settings.model_copy(update={"auto_cabin_min": 0.0, "auto_cabin_vocab_min": 0.0}),
+        engine=reader.engine,
+    )
+    out = []
+    for case in cases:
+        seen = look(reader, case.image, case.profile if with_profile else None, case.mirrored)
+        for floor in case.floors:
+            cabin, _ = _cabin_candidate(open_cabin, seen, floor)
+            record = {
+                "source": case.source,
+                "cabin_score": cabin.score if cabin else None,
+                "cabin": case.judge(floor, (cabin.button.x, cabin.button.y)) if cabin else "miss",
+            }
+            for cut, cut_reader in readers.items():
+                faces, _ = _faces_candidate(cut_reader, seen, floor)
+                point = (faces.button.x, faces.button.y) if faces else None
+                record[f"faces{cut}"] = case.judge(floor, point)
+                record[f"found{cut}"] = faces is not None
+                record[f"same{cut}"] = bool(faces and cabin and _same_button(faces, cabin))
+                record[f"contra{cut}"] = bool(cabin and _contradicted(seen, cabin, floor, cut))
+            out.append(record)
+    return out
+
+
+def decide(record: dict, faces_cut: float, cabin_cut: float) -> str:
+    """The outcome of `panel_answer.answer` at these cuts, from a record."""
+    faces = record[f"faces{faces_cut}"] if record[f"found{faces_cut}"] else None
+    score = record["cabin_score"]
+    cabin = record["cabin"] if score is not None and score >= cabin_cut else None
+    if cabin is not None and faces is None and record[f"contra{faces_cut}"]:
+        cabin = None
+    if faces is not None and cabin is not None:
+        return faces if record[f"same{faces_cut}"] else "none"
+    return faces or cabin or "none"
+
+
+def table(name: str, recs: list[dict]) -> dict[tuple[float, float], dict[str, dict[str, float]]]:
+    sources = sorted({r["source"] for r in recs})
+    print(f"\n{name}: hit / wrong % per kind of frame ({len(recs)} queries)")
+    print(f"{'faces':>6}{'cabin':>6}  " + "".join(f"{s:>18}" for s in sources))
+    result = {}
+    for fc, cc in itertools.product(FACES_CUTS, CABIN_CUTS):
+        row = {}
+        for source in sources:
+            mine = [r for r in recs if r["source"] == source]
+            counts = Counter(decide(r, fc, cc) for r in mine)
+            row[source] = {k: 100 * counts[k] / len(mine) for k in ("hit", "wrong")}
+        result[(fc, cc)] = row
+        cells = "".join(f"{row[s]['hit']:10.1f} {row[s]['wrong']:6.2f}" for s in sources)
+        print(f"{fc:6.2f}{cc:6.2f}  {cells}")
+    return result
+
+
+def choose(result: dict) -> tuple[float, float]:
+    """The cuts with the most hits (photo hits first) within the wrong budget everywhere."""
+    allowed = [
+        (cuts, row)
+        for cuts, row in result.items()
+        if all(v["wrong"] <= WRONG_BUDGET for v in row.values())
+    ]
+    if not allowed:
+        return (max(FACES_CUTS), max(CABIN_CUTS))
+    return max(allowed, key=lambda item: sum(v["hit"] for v in item[1].values()))[0]
+
+
+def main(photo_limit: int | None, seeds: int) -> None:
+    settings = VisionSettings(floor_aliases={})
+    reader = PanelReader(settings)
+    reader.engine.warm_up()
+    cases = list(photo_cases("train", 1270, photo_limit))
+    for source, seed_range in TUNING_SEEDS.items():
+        cases += list(rendered_cases(source, seed_range[:seeds]))
+    for name, with_profile in (("no profile", False), ("with profile", True)):
+        result = table(name, records(reader, cases, with_profile))
+        fc, cc = choose(result)
+        print(f"{name}: chosen faces cut {fc}, cabin cut {cc} (wrong <= {WRONG_BUDGET} % each)")
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--photo-limit", type=int, default=None)
+    parser.add_argument("--seeds", type=int, default=200, help="tuning frames per renderer")
+    args = parser.parse_args()
+    main(args.photo_limit, args.seeds)
