@@ -14,7 +14,9 @@ from __future__ import annotations
 
 import argparse
 import itertools
+import json
 from collections import Counter
+from pathlib import Path
 
 from vision_cases import TUNING_SEEDS, Case, photo_cases, rendered_cases
 
@@ -109,7 +111,7 @@ def choose(result: dict) -> tuple[float, float]:
     return max(allowed, key=lambda item: sum(v["hit"] for v in item[1].values()))[0]
 
 
-def main(photo_limit: int | None, seeds: int) -> None:
+def main(photo_limit: int | None, seeds: int, save: str | None = None) -> None:
     settings = VisionSettings(floor_aliases={})
     reader = PanelReader(settings)
     reader.engine.warm_up()
@@ -117,7 +119,12 @@ def main(photo_limit: int | None, seeds: int) -> None:
     for source, seed_range in TUNING_SEEDS.items():
         cases += list(rendered_cases(source, seed_range[:seeds]))
     for name, with_profile in (("no profile", False), ("with profile", True)):
-        result = table(name, records(reader, cases, with_profile))
+        recs = records(reader, cases, with_profile)
+        if save:
+            Path(f"{save}.{'profile' if with_profile else 'none'}.json").write_text(
+                json.dumps(recs)
+            )
+        result = table(name, recs)
         fc, cc = choose(result)
         print(f"{name}: chosen faces cut {fc}, cabin cut {cc} (wrong <= {WRONG_BUDGET} % each)")
 
@@ -126,5 +133,6 @@ if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--photo-limit", type=int, default=None)
     parser.add_argument("--seeds", type=int, default=200, help="tuning frames per renderer")
+    parser.add_argument("--save", help="also write the records to SAVE.none.json / .profile.json")
     args = parser.parse_args()
-    main(args.photo_limit, args.seeds)
+    main(args.photo_limit, args.seeds, args.save)

@@ -402,7 +402,14 @@ class ElevatorHandler(ElevatorRide):
         aec: ElevatorControllerClient | None,
         report: Report,
     ) -> None:
-        label = elevator.button_labels.get(floor, str(floor))
+        label = elevator.panel_label(floor)  # issue 18: the label from the panel profile
+        # issue 18 (vision): look again from closer / aside before the paper's retries
+        from robot_agent.vision.look_again import press_floor_button
+
+        if await press_floor_button(
+            job.rmc, job.nav, elevator, floor, errors=(RmcError, NavigationError)
+        ):
+            return
         for _ in range(self.settings.presses):
             if await self._press(job, "panel", label):
                 return

@@ -81,8 +81,8 @@ class SimElevator:
         return self.shafts[self.car_floor]
 
     def label(self, floor: int) -> str:
-        """The panel label of a floor (map's button_labels, else the number)."""
-        return self.elevator.button_labels.get(floor, str(floor))
+        """The panel label of a floor (the map's panel profile, button_labels, or the number)."""
+        return self.elevator.panel_label(floor)
 
     def door_passable(self, floor: int) -> bool:
         """Whether a robot may drive through the door on `floor` now."""

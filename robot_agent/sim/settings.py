@@ -56,6 +56,10 @@ class SimSettings(BaseModel):
     fail_arm: float = Field(0.0, ge=0, le=1, description="GRASP/PLACE failure rate")
     fail_press: float = Field(0.0, ge=0, le=1, description="rate of presses that miss")
 
+    # Arm camera: the first cabin-panel frame of each ride is taken past a passenger's
+    # shoulder that covers most of the panel, until the robot moves (issue 18: look again).
+    panel_occluded_first: bool = False
+
     # Ultrasonic.
     sonar_max: float = Field(4.0, gt=0, description="m")
 

@@ -100,6 +100,8 @@ class World:
         self._tasks: list[asyncio.Task[None]] = []
         self._servers: list[asyncio.Server] = []
         self._frame_seq = 0
+        # robot id -> ((elevator, car floor) of the ride, x, y) of its first panel frame
+        self._occluded_spots: dict[str, tuple[tuple[str, int], float, float]] = {}
         self.connections = Connections()
 
     # ------------------------------------------------------------------ placement
@@ -413,6 +415,8 @@ class World:
             if elevator is None:
                 raise Unavailable("not in a cabin")
             labels = [elevator.label(f) for f in elevator.floors]
+            panel = elevator.elevator.panel
+            side = "on" if panel is not None and panel.label_side == "on" else "left"
             pose = sim_camera.camera_from_wall(
                 robot.x,
                 robot.y,
@@ -421,8 +425,10 @@ class World:
             )
             if sim_camera.sees(pose):
                 bgr, depth, _truth = render.render_panel_frame(
-                    seed, labels, mirrored=True, camera_from_wall=pose
+                    seed, labels, mirrored=True, label_position=side, camera_from_wall=pose
                 )
+                if self._panel_occluded(robot, elevator):
+                    bgr = _occlude(bgr)
             else:
                 bgr, depth = _blank_frame(seed)
                 bgr, depth = bgr[:, ::-1], depth[:, ::-1]
@@ -434,6 +440,18 @@ class World:
         buffer = io.BytesIO()
         np.save(buffer, np.ascontiguousarray(depth, dtype=np.float32))
         return png.tobytes(), buffer.getvalue()
+
+    def _panel_occluded(self, robot: SimRobot, elevator: SimElevator) -> bool:
+        """Whether a passenger stands between the camera and the panel: from where the
+        robot took its first panel frame of this ride, while it has not moved 3 cm."""
+        if not self.settings.panel_occluded_first:
+            return False
+        spot = self._occluded_spots.get(robot.id)
+        ride = (elevator.id, elevator.car_floor)
+        if spot is None or spot[0] != ride:
+            spot = (ride, robot.x, robot.y)
+            self._occluded_spots[robot.id] = spot
+        return math.hypot(robot.x - spot[1], robot.y - spot[2]) < 0.03
 
     # ------------------------------------------------------------------ lifecycle
 
@@ -512,3 +530,15 @@ def _blank_frame(seed: int) -> tuple[np.ndarray, np.ndarray]:
 
 def _port_of(server: asyncio.Server) -> int:
     return server.sockets[0].getsockname()[1]
+
+
+def _occlude(bgr: np.ndarray) -> np.ndarray:
+    """A passenger's dark, out-of-focus shoulder over most of the frame's middle."""
+    out = bgr.copy()
+    height, width = out.shape[:2]
+    mask = np.zeros((height, width), np.float32)
+    import cv2
+
+    cv2.ellipse(mask, (width // 2, height), (int(0.45 * width), height), 0, 0, 360, 1.0, -1)
+    mask = cv2.GaussianBlur(mask, (0, 0), 25)[:, :, None]
+    return (out * (1 - mask) + 40 * mask).astype(np.uint8)

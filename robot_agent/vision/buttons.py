@@ -6,7 +6,9 @@ import numpy as np
 
 from robot_agent.vision.entry import detect_entry_button
 from robot_agent.vision.geometry import locate
-from robot_agent.vision.panel import find_floor_button
+from robot_agent.vision.panel import reader_for
+from robot_agent.vision.panel_answer import read_panel
+from robot_agent.vision.panel_profile import ReadingProfile
 from robot_agent.vision.settings import VisionSettings, default_settings
 
 
@@ -28,12 +30,15 @@ def floor_button_xyz(
     label: str,
     mirrored: bool = True,
     settings: VisionSettings | None = None,
+    profile: ReadingProfile | None = None,
 ) -> np.ndarray | None:
     """Arm-frame position of the `label` floor button on the cabin panel, or None (3.4.2).
 
-    The arm camera streams mirror images, as the Kinect of the paper does.
+    The default reading (`panel_answer.read_panel`): an answer only when it is confident,
+    with the elevator's panel `profile` where there is one. The arm camera streams mirror
+    images, as the Kinect of the paper does.
     """
-    match = find_floor_button(bgr, label, mirrored=mirrored, depth=depth, settings=settings)
-    if match is None or match.xyz_arm_m is None:
+    answer = read_panel(reader_for(settings), bgr, label, profile, mirrored, depth)
+    if answer.match is None or answer.match.xyz_arm_m is None:
         return None
-    return np.asarray(match.xyz_arm_m, dtype=float)
+    return np.asarray(answer.match.xyz_arm_m, dtype=float)

@@ -12,6 +12,7 @@ from pydantic import ValidationError
 from robot_agent.vision.entry import detect_entry_button
 from robot_agent.vision.geometry import locate
 from robot_agent.vision.image_io import VisionInputError, load_depth, load_image
+from robot_agent.vision.panel_profile import ProfileError, ReadingProfile, load_profile
 from robot_agent.vision.settings import VisionSettings
 
 EXIT_OK = 0
@@ -73,12 +74,39 @@ def run_entry_button(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _panel_profile(args: argparse.Namespace) -> ReadingProfile | None:
+    """The profile `--profile FILE` or `--labels A,B,...` give (ProfileError if unusable)."""
+    if args.profile and args.labels:
+        raise ProfileError("give --profile or --labels, not both")
+    if args.profile:
+        return load_profile(args.profile)
+    if args.labels is not None:
+        return ReadingProfile.from_labels(args.labels)
+    return None
+
+
 def run_panel(args: argparse.Namespace) -> int:
-    """Find the button of `--floor` on a cabin panel (3.4.2) and print JSON; 2 on bad input."""
+    """Find the button of `--floor` on a cabin panel (3.4.2) and print JSON; 2 on bad input.
+
+    `--layout auto` (the default) is the safe reading of `panel_answer.py`: it answers
+    only when confident, else prints `found: false` with a `reason`. The other layouts run
+    one pipeline as it is, for experts.
+    """
     from robot_agent.vision.panel import PanelReader  # loads OCR only for this command
+    from robot_agent.vision.panel_answer import check_frame, read_panel
 
     settings = _settings()
     if settings is None:
+        return EXIT_BAD_INPUT
+    if not args.floor.strip():
+        print("error: --floor must not be empty", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    try:
+        profile = _panel_profile(args)
+        if profile is not None:
+            profile.label_for(args.floor)
+    except ProfileError as error:
+        print(f"error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
     try:
         image = load_image(args.image, settings)
@@ -86,13 +114,19 @@ def run_panel(args: argparse.Namespace) -> int:
     except VisionInputError as error:
         print(f"error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    if not args.floor.strip():
-        print("error: --floor must not be empty", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    match = PanelReader(settings).find_floor_button(
-        image, args.floor, mirrored=args.mirrored, layout=args.layout, depth=depth
-    )
-    result = _not_found()
+    reader = PanelReader(settings)
+    result = _not_found() | {"reason": None}
+    if args.layout == "auto":
+        answer = read_panel(reader, image, args.floor, profile, args.mirrored, depth)
+        match, result["reason"] = answer.match, (answer.reason or None)
+    else:
+        match = None
+        problem = check_frame(image)
+        if problem is None:
+            match = reader.find_floor_button(
+                image, args.floor, mirrored=args.mirrored, layout=args.layout, depth=depth
+            )
+        result["reason"] = problem or (None if match else f"layout {args.layout}: no match")
     if match is not None:
         result.update(
             found=True,
@@ -110,7 +144,8 @@ def add_vision_commands(subparsers: argparse._SubParsersAction) -> None:
     """Register `vision entry-button` and `vision panel`; each parser sets `func`.
 
     Both print `{"found", "center_px", "bbox", "text", "score", "xyz_m"}` (xyz in the arm
-    frame, metres, when a depth frame is given) and exit 0 when they ran, 2 for a bad file.
+    frame, metres, when a depth frame is given; `panel` adds `reason`, why nothing was
+    found) and exit 0 when they ran, 2 for a bad file or profile.
     """
     vision = subparsers.add_parser("vision", help="elevator button vision (paper 3.4.1-3.4.2)")
     commands = vision.add_subparsers(dest="vision_command", required=True)
@@ -131,10 +166,18 @@ def add_vision_commands(subparsers: argparse._SubParsersAction) -> None:
         "--mirrored", action="store_true", help="the frame is mirrored (Kinect stream)"
     )
     panel.add_argument(
+        "--profile",
+        help="the elevator's panel profile (YAML/JSON: labels per floor, label_side, ...)",
+    )
+    panel.add_argument(
+        "--labels", help="the panel's labels as they appear, comma-separated, e.g. -1,0,1,2"
+    )
+    panel.add_argument(
         "--layout",
-        choices=("auto", "left", "on", "faces"),
+        choices=("auto", "left", "right", "on", "faces"),
         default="auto",
-        help="label left of or on the button; faces: a photograph of a real panel",
+        help="auto (default, what a robot uses): every pipeline, an answer only when"
+        " confident; experts: left/right/on the button, faces (photographs), one pipeline",
     )
     panel.set_defaults(func=run_panel)
 

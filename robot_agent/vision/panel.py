@@ -238,6 +238,21 @@ def _ink_box(mask: np.ndarray, min_h: float, max_h: float) -> Box | None:
         x0, y0, x1, y1 = min(x0, x), min(y0, y), max(x1, x + w), max(y1, y + h)
     if x1 < 0:
         return None
+    # A minus sign ("-1", "-2": floors under the ground) is too flat to pass as a
+    # character; take it in where it sits next to the characters, level with them (left
+    # of them, or right in a mirrored stream).
+    left, right = x0, x1
+    for x, y, w, h, _ in stats[1:count]:
+        if x == 0 or y == 0 or x + w >= ww or y + h >= wh:
+            continue
+        flat = h < min_h and 0.25 * min_h <= w <= 1.5 * max_h and w >= 1.5 * h
+        level = y0 + 0.2 * (y1 - y0) <= y + h / 2 <= y0 + 0.8 * (y1 - y0)
+        if not (flat and level):
+            continue
+        if x < left and left - (x + w) <= 0.6 * max_h:
+            x0 = min(x0, x)
+        elif x + w > right and x - right <= 0.6 * max_h:
+            x1 = max(x1, x + w)
     return int(x0), int(y0), int(x1 - x0), int(y1 - y0)
 
 
@@ -651,14 +666,15 @@ def find_floor_button(
     settings: VisionSettings | None = None,
 ) -> PanelMatch | None:
     """`PanelReader.find_floor_button` with a process-wide reader for these settings."""
-    return _reader_for(settings).find_floor_button(bgr, label, mirrored, layout, depth)
+    return reader_for(settings).find_floor_button(bgr, label, mirrored, layout, depth)
 
 
 _readers: dict[int, PanelReader] = {}
 _readers_lock = threading.Lock()
 
 
-def _reader_for(settings: VisionSettings | None) -> PanelReader:
+def reader_for(settings: VisionSettings | None) -> PanelReader:
+    """The process-wide reader for these settings (None: the environment's), made once."""
     key = id(settings) if settings is not None else 0
     with _readers_lock:
         if key not in _readers:
