@@ -38,9 +38,11 @@ def find_button_squares(
     found: list[tuple[float, float, float]] = []
     # Edges closed into outlines: a face's edge against its bezel or the plate, whatever
     # the polarity and the light gradient across the panel.
-    edges = cv2.Canny(small, 40, 120)
-    edges = cv2.dilate(edges, np.ones((3, 3), np.uint8))
-    for mask in (255 - edges,):
+    masks = []
+    for low, high in ((40, 120), (20, 60)):  # a strong and a faint edge set
+        edges = cv2.dilate(cv2.Canny(small, low, high), np.ones((3, 3), np.uint8))
+        masks.append(255 - edges)
+    for mask in masks:
         contours, _ = cv2.findContours(mask, cv2.RETR_LIST, cv2.CHAIN_APPROX_SIMPLE)
         for contour in contours:
             x, y, w, hh = cv2.boundingRect(contour)
@@ -68,10 +70,13 @@ def panel_buttons(
     """The buttons to look for labels at: circles, and squares where the panel has them.
 
     With `shape` "round" only circles; "square" (or "rounded") squares and the circles that
-    overlap none; unknown: squares only where they outnumber the circles (a label plaque
-    is square too, and a round-button panel has more circles than plaques).
+    overlap none; unknown: squares only where they outnumber the circles outside them (a
+    label plaque is square too, and a round-button panel has more circles than plaques).
     """
-    if shape == "round" or (shape is None and len(squares) <= len(circles)):
+    if shape == "round":
         return circles
+    # A circle the Hough search fits inside a square button is no button of its own.
     free = [c for c in circles if all(np.hypot(c.x - s.x, c.y - s.y) >= c.r + s.r for s in squares)]
+    if shape is None and len(squares) <= len(free):
+        return circles
     return squares + free

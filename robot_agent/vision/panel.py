@@ -57,6 +57,8 @@ RIM_PERCENTILE = 25
 RIM_KEEP_RATIO = 0.3
 # Ink and ground must differ by this much (stretched levels) for a place to hold a label.
 MIN_INK_CONTRAST = 40
+# A button face darker than this (stretched level, median) carries light text.
+DARK_FACE = 90
 
 
 @dataclass(frozen=True)
@@ -228,16 +230,23 @@ def _ink_box(mask: np.ndarray, min_h: float, max_h: float) -> Box | None:
     """The box around character-sized ink components that do not touch the window edge."""
     count, _, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
     wh, ww = mask.shape
-    x0 = y0 = 1 << 30
-    x1 = y1 = -1
-    for x, y, w, h, area in stats[1:count]:
-        if x == 0 or y == 0 or x + w >= ww or y + h >= wh:
-            continue
-        if not (min_h <= h <= max_h) or w > 2.5 * max_h or area < 0.08 * h * h:
-            continue
-        x0, y0, x1, y1 = min(x0, x), min(y0, y), max(x1, x + w), max(y1, y + h)
-    if x1 < 0:
+    chars = [
+        (x, y, w, h)
+        for x, y, w, h, area in stats[1:count]
+        if not (x == 0 or y == 0 or x + w >= ww or y + h >= wh)
+        and min_h <= h <= max_h
+        and w <= 2.5 * max_h
+        and area >= 0.08 * h * h
+    ]
+    if not chars:
         return None
+    # A label's characters are about as tall as each other and side by side; braille
+    # cells under it, or a star beside it, are shorter, or off the tallest one's line.
+    tallest = max(chars, key=lambda c: c[3])
+    middle = tallest[1] + tallest[3] / 2
+    line = [c for c in chars if c[3] >= 0.6 * tallest[3] and c[1] <= middle <= c[1] + c[3]]
+    x0, y0 = min(c[0] for c in line), min(c[1] for c in line)
+    x1, y1 = max(c[0] + c[2] for c in line), max(c[1] + c[3] for c in line)
     # A minus sign ("-1", "-2": floors under the ground) is too flat to pass as a
     # character; take it in where it sits next to the characters, level with them (left
     # of them, or right in a mirrored stream).
@@ -276,6 +285,7 @@ def _window_ink(
     place: Place,
     button: ButtonCircle,
     origin: tuple[int, int],
+    dark_face: bool = False,
 ) -> tuple[Box, bool, np.ndarray] | None:
     """(ink box in the window, bright text?, ink mask) of one label place, or None.
 
@@ -288,8 +298,8 @@ def _window_ink(
     best: tuple[Box, bool, np.ndarray] | None = None
     for response, bright_text in ((inks[0], False), (inks[1], True)):
         if place == "on":
-            if bright_text:
-                continue  # a face is lit or light; its engraving is dark
+            if bright_text != dark_face:
+                continue  # a light face has dark engraving, a dark face light text
             disc = _disc(response.shape, button.x - origin[0], button.y - origin[1], button.r)
             response = response & disc  # only the face inside the ring
         peak = float(np.percentile(response, 99))
@@ -331,7 +341,8 @@ def label_candidates(
             if x1 - x0 < 6 or y1 - y0 < 6:
                 continue
             windows = (inks[0][y0:y1, x0:x1], inks[1][y0:y1, x0:x1])
-            got = _window_ink(windows, place, button, (x0, y0))
+            dark_face = place == "on" and float(np.median(stretched[y0:y1, x0:x1])) < DARK_FACE
+            got = _window_ink(windows, place, button, (x0, y0), dark_face)
             if got is None:
                 continue
             (bx, by, bw, bh), bright_text, mask = got

@@ -182,23 +182,25 @@ def look(
 def _sided_candidates(
     stretched: np.ndarray, buttons: list[ButtonCircle], mirrored: bool
 ) -> tuple[LabelSide | None, list[LabelCandidate]]:
-    """The label side of a panel nobody described, and its label candidates.
+    """The label side of a panel nobody described, and its label candidates there.
 
-    A label between two buttons may be the left one's or the right one's; the panel's
-    labels all sit on one side, so the side where more buttons have ink decides (ADA, the
-    paper's assumption, is left). When as many buttons have ink left as right of them, no
-    place beside a button is read: only labels on the buttons.
+    A label between two buttons may be the left one's or the right one's, and a label on
+    a button lies in its neighbour's place beside it; but a panel's labels all sit one
+    way, so the place (left, right or on) where most buttons have ink decides (ADA, the
+    paper's assumption, is left). When two places tie, only labels on the buttons are
+    read, or none beside them: a guess between sides could press the neighbour.
     """
-    beside = label_candidates(stretched, buttons, "left", mirrored)
-    beside += label_candidates(stretched, buttons, "right", mirrored)
-    on = label_candidates(stretched, buttons, "on", mirrored)
-    left = [c for c in beside if c.place == "left"]
-    right = [c for c in beside if c.place == "right"]
-    if len(left) > len(right):
-        return ("left" if len(left) >= len(on) else None), left + on
-    if len(right) > len(left):
-        return ("right" if len(right) >= len(on) else None), right + on
-    return None, on
+    found = {
+        place: label_candidates(stretched, buttons, place, mirrored)
+        for place in ("left", "right", "on")
+    }
+    counts = sorted(((len(c), place) for place, c in found.items()), reverse=True)
+    (top, place), (second, _) = counts[0], counts[1]
+    if top == 0:
+        return None, []
+    if top == second:
+        return None, found["on"]
+    return place, found[place]  # type: ignore[return-value]
 
 
 def _faces_candidate(
@@ -243,7 +245,9 @@ def is_display(bgr: np.ndarray, box: Box) -> bool:
     of its bright pixels strongly coloured, on a dark median. Pressing it does nothing;
     reading it as the floor it shows would send the arm to the wrong place."""
     x, y, w, h = box
-    crop = bgr[max(0, y) : max(0, y) + max(h, 1), max(0, x) : max(0, x) + max(w, 1)]
+    # The middle of the box: a detector's box may reach past the display's dark frame.
+    x, y, w, h = x + w // 5, y + h // 5, max(1, w - 2 * (w // 5)), max(1, h - 2 * (h // 5))
+    crop = bgr[max(0, y) : max(0, y) + h, max(0, x) : max(0, x) + w]
     if crop.size == 0:
         return False
     hsv = cv2.cvtColor(crop, cv2.COLOR_BGR2HSV)
