@@ -62,6 +62,8 @@ BESIDE_DY = 0.8
 # Two answers name the same button when the one's centre lies within this share of the
 # other's button size (half the side) of its centre.
 SAME_BUTTON = 1.25
+# A detected button whose read is at least this confident shows its own label.
+OWN_LABEL_SCORE = 0.5
 # A lit display: its ground darker than this (HSV value), its digits more saturated.
 DISPLAY_MAX_GROUND = 90
 DISPLAY_MIN_SATURATION = 70
@@ -190,6 +192,26 @@ def _sided_candidates(
     paper's assumption, is left). When two places tie, only labels on the buttons are
     read, or none beside them: a guess between sides could press the neighbour.
     """
+    # The Hough search also fits circles on round labels ("0", "6", "8"): a circle with
+    # ink on it in the place beside a blank one is that blank button's label. Where several
+    # are, that is the side, and those circles are labels, not buttons.
+    on = label_candidates(stretched, buttons, "on", mirrored)
+    inked = {id(c.button) for c in on}
+    fits: dict[str, list[ButtonCircle]] = {}
+    for place in ("left", "right"):
+        fits[place] = [
+            o
+            for o in buttons
+            if id(o) in inked
+            and any(
+                id(b) not in inked and b is not o and _in_window(o.x, o.y, b, place, mirrored)
+                for b in buttons
+            )
+        ]
+    for place, other in (("left", "right"), ("right", "left")):
+        if len(fits[place]) >= 2 and len(fits[place]) > 2 * len(fits[other]):
+            kept = [b for b in buttons if all(b is not f for f in fits[place])]
+            return place, label_candidates(stretched, kept, place, mirrored)  # type: ignore[return-value]
     found = {
         place: label_candidates(stretched, buttons, place, mirrored)
         for place in ("left", "right", "on")
@@ -300,8 +322,27 @@ def _circle_label_owner(seen: PanelLook, box: Box) -> ButtonCircle | None:
     for circle in buttons:
         if np.hypot(circle.x - cx, circle.y - cy) < circle.r + 0.35 * max(w, h):
             return None  # the box is on (or over) a button: it is the button
-    owners = [c for c in buttons if _in_label_place(cx, cy, c, seen)]
+    owners = [c for c in buttons if _in_label_place(cx, cy, c, seen) and blank_button(seen, c)]
     return min(owners, key=lambda c: abs(c.x - cx), default=None)
+
+
+def blank_button(seen: PanelLook, button: ButtonCircle) -> bool:
+    """Whether no detected button at `button` reads a label of its own: then a label
+    beside it can be its label (ADA); a button that shows a label is its own."""
+    side = 2.0 * button.r
+    for (x, y, w, h), read in seen.faces:
+        on_it = x <= button.x <= x + w and y <= button.y <= y + h
+        # A box much wider than the button spans its label beside it too.
+        its_size = max(w, h) <= 1.8 * side
+        if on_it and its_size and normalise_label(read.text) and read.score >= OWN_LABEL_SCORE:
+            return False
+    return True
+
+
+def _in_window(x: float, y: float, button: ButtonCircle, place: str, mirrored: bool) -> bool:
+    """Whether (x, y) lies in `button`'s label place `place` ("left" or "right")."""
+    x0, y0, x1, y1 = label_window(button, place, mirrored)  # type: ignore[arg-type]
+    return x0 <= x <= x1 and y0 <= y <= y1
 
 
 def _in_label_place(x: float, y: float, button: ButtonCircle, seen: PanelLook) -> bool:
@@ -409,7 +450,7 @@ def answer(
     if faces is not None and cabin is not None:
         if _same_button(faces, cabin):
             best, pipeline = max(faces, cabin, key=lambda c: c.score), "both"
-        elif _reads_label_of(faces, cabin):
+        elif _reads_label_of(faces, cabin) and blank_button(seen, cabin.button):
             best, pipeline = cabin, "both"  # the faces read the label beside the button
         else:
             return PanelAnswer(False, reason="the two pipelines point at different buttons")
