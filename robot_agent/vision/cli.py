@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 from typing import Any
 
@@ -140,6 +141,15 @@ def run_panel(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+class _LabelParser(argparse.ArgumentParser):
+    """A parser that takes floor labels under the ground as values: `--floor -1`,
+    `--labels -1,0,1,2` (argparse would read "-1,0,1,2" as an unknown option)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"^-\d[\w,.\-]*$")
+
+
 def add_vision_commands(subparsers: argparse._SubParsersAction) -> None:
     """Register `vision entry-button` and `vision panel`; each parser sets `func`.
 
@@ -148,7 +158,9 @@ def add_vision_commands(subparsers: argparse._SubParsersAction) -> None:
     found) and exit 0 when they ran, 2 for a bad file or profile.
     """
     vision = subparsers.add_parser("vision", help="elevator button vision (paper 3.4.1-3.4.2)")
-    commands = vision.add_subparsers(dest="vision_command", required=True)
+    commands = vision.add_subparsers(
+        dest="vision_command", required=True, parser_class=_LabelParser
+    )
 
     entry = commands.add_parser("entry-button", help="find the entry button's landmark")
     entry.add_argument("image", help="camera frame (PNG/JPEG)")
