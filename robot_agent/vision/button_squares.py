@@ -61,7 +61,16 @@ def find_button_squares(
     for x, y, r in sorted(found, key=lambda c: -c[2]):  # outer squares first
         if all(np.hypot(x - kx, y - ky) >= kr for kx, ky, kr in kept):
             kept.append((x, y, r))
-    return [ButtonCircle(x / scale, y / scale, r / scale) for x, y, r in kept]
+    if not kept:
+        return []
+    # A panel's buttons are one size; where only a face (not its bezel) closed into an
+    # outline, its half side is too small for the label places: take the panel's largest
+    # common size, the upper quartile.
+    common = float(np.percentile([r for _, _, r in kept], 75))
+    return [
+        ButtonCircle(x / scale, y / scale, (common if 0.5 * common <= r <= common else r) / scale)
+        for x, y, r in kept
+    ]
 
 
 def panel_buttons(

@@ -67,6 +67,7 @@ OWN_LABEL_SCORE = 0.5
 # A lit display: its ground darker than this (HSV value), its digits more saturated.
 DISPLAY_MAX_GROUND = 90
 DISPLAY_MIN_SATURATION = 70
+DISPLAY_MIN_ASPECT = 1.4  # width over height
 
 
 @dataclass(frozen=True)
@@ -105,6 +106,10 @@ class PanelLook:
     cabin: list[tuple[LabelCandidate, TextRead]]
     stretched: np.ndarray
     side: LabelSide | None = None  # where labels sit, from the profile or the frame
+    # Whether that side is known well enough to move a read label to its button: from the
+    # profile, or from label-shaped circles beside blank buttons (not from ink alone: on
+    # a panel with labels on the buttons, each neighbour's label is ink beside a button).
+    side_sure: bool = False
 
 
 def check_frame(bgr: np.ndarray) -> str | None:
@@ -161,8 +166,9 @@ def look(
     if profile is not None and profile.label_side is not None:
         side: LabelSide | None = profile.label_side
         candidates = label_candidates(stretched, circles, profile.label_side, mirrored)
+        sure = True
     else:
-        side, candidates = _sided_candidates(stretched, circles, mirrored)
+        side, candidates, sure = _sided_candidates(stretched, circles, mirrored)
     crops = [reader.crop(stretched, c, mirrored) for c in candidates]
     cabin = list(zip(candidates, reader.engine.read(crops), strict=True))
     if profile is not None:
@@ -178,13 +184,14 @@ def look(
                 cabin, _vocabulary_reads([r for _, r in cabin], profile), strict=True
             )
         ]
-    return PanelLook(bgr, mirrored, profile, faces, circles, cabin, stretched, side)
+    return PanelLook(bgr, mirrored, profile, faces, circles, cabin, stretched, side, sure)
 
 
 def _sided_candidates(
     stretched: np.ndarray, buttons: list[ButtonCircle], mirrored: bool
-) -> tuple[LabelSide | None, list[LabelCandidate]]:
-    """The label side of a panel nobody described, and its label candidates there.
+) -> tuple[LabelSide | None, list[LabelCandidate], bool]:
+    """The label side of a panel nobody described, its label candidates there, and
+    whether label-shaped circles showed the side (see `PanelLook.side_sure`).
 
     A label between two buttons may be the left one's or the right one's, and a label on
     a button lies in its neighbour's place beside it; but a panel's labels all sit one
@@ -211,7 +218,7 @@ def _sided_candidates(
     for place, other in (("left", "right"), ("right", "left")):
         if len(fits[place]) >= 2 and len(fits[place]) > 2 * len(fits[other]):
             kept = [b for b in buttons if all(b is not f for f in fits[place])]
-            return place, label_candidates(stretched, kept, place, mirrored)  # type: ignore[return-value]
+            return place, label_candidates(stretched, kept, place, mirrored), True  # type: ignore[return-value]
     found = {
         place: label_candidates(stretched, buttons, place, mirrored)
         for place in ("left", "right", "on")
@@ -219,10 +226,10 @@ def _sided_candidates(
     counts = sorted(((len(c), place) for place, c in found.items()), reverse=True)
     (top, place), (second, _) = counts[0], counts[1]
     if top == 0:
-        return None, []
+        return None, [], False
     if top == second:
-        return None, found["on"]
-    return place, found[place]  # type: ignore[return-value]
+        return None, found["on"], False
+    return place, found[place], False  # type: ignore[return-value]
 
 
 def _faces_candidate(
@@ -267,6 +274,8 @@ def is_display(bgr: np.ndarray, box: Box) -> bool:
     of its bright pixels strongly coloured, on a dark median. Pressing it does nothing;
     reading it as the floor it shows would send the arm to the wrong place."""
     x, y, w, h = box
+    if w < DISPLAY_MIN_ASPECT * h:
+        return False  # a display is wider than high; a lit ring around a button is not
     # The middle of the box: a detector's box may reach past the display's dark frame.
     x, y, w, h = x + w // 5, y + h // 5, max(1, w - 2 * (w // 5)), max(1, h - 2 * (h // 5))
     crop = bgr[max(0, y) : max(0, y) + h, max(0, x) : max(0, x) + w]
@@ -347,7 +356,7 @@ def _in_window(x: float, y: float, button: ButtonCircle, place: str, mirrored: b
 
 def _in_label_place(x: float, y: float, button: ButtonCircle, seen: PanelLook) -> bool:
     """Whether (x, y) lies where `button`'s label would be on this panel's side."""
-    if seen.side not in ("left", "right"):
+    if seen.side not in ("left", "right") or not seen.side_sure:
         return False
     x0, y0, x1, y1 = label_window(button, seen.side, seen.mirrored)
     return x0 <= x <= x1 and y0 <= y <= y1
