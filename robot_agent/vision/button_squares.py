@@ -76,16 +76,14 @@ def find_button_squares(
 def panel_buttons(
     circles: list[ButtonCircle], squares: list[ButtonCircle], shape: str | None
 ) -> list[ButtonCircle]:
-    """The buttons to look for labels at: circles, and squares where the panel has them.
+    """The proposals to look for labels at: circles, and squares unless the panel's
+    buttons are known to be round.
 
-    With `shape` "round" only circles; "square" (or "rounded") squares and the circles that
-    overlap none; unknown: squares only where they outnumber the circles outside them (a
-    label plaque is square too, and a round-button panel has more circles than plaques).
+    A circle the Hough search fits inside a square button is no button of its own. A
+    square label plaque beside a round button is a proposal too; the reader drops it as
+    a label (`panel_answer.label_fits`).
     """
     if shape == "round":
         return circles
-    # A circle the Hough search fits inside a square button is no button of its own.
-    free = [c for c in circles if all(np.hypot(c.x - s.x, c.y - s.y) >= c.r + s.r for s in squares)]
-    if shape is None and len(squares) <= len(free):
-        return circles
+    free = [c for c in circles if all(np.hypot(c.x - s.x, c.y - s.y) >= s.r for s in squares)]
     return squares + free

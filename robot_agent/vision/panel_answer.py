@@ -165,10 +165,14 @@ def look(
     )
     if profile is not None and profile.label_side is not None:
         side: LabelSide | None = profile.label_side
-        candidates = label_candidates(stretched, circles, profile.label_side, mirrored)
+        if side != "on":
+            inked = labelled(reader, stretched, circles, mirrored)
+            fits = label_fits(circles, inked, side, mirrored)
+            circles = [b for b in circles if all(b is not f for f in fits)]
+        candidates = label_candidates(stretched, circles, side, mirrored)
         sure = True
     else:
-        side, candidates, sure = _sided_candidates(stretched, circles, mirrored)
+        side, candidates, sure = _sided_candidates(reader, stretched, circles, mirrored)
     crops = [reader.crop(stretched, c, mirrored) for c in candidates]
     cabin = list(zip(candidates, reader.engine.read(crops), strict=True))
     if profile is not None:
@@ -187,8 +191,47 @@ def look(
     return PanelLook(bgr, mirrored, profile, faces, circles, cabin, stretched, side, sure)
 
 
+def labelled(
+    reader: PanelReader, stretched: np.ndarray, buttons: list[ButtonCircle], mirrored: bool
+) -> set[int]:
+    """Ids of the proposals that carry a label on them: ink that reads as text."""
+    on = label_candidates(stretched, buttons, "on", mirrored)
+    reads = reader.engine.read([reader.crop(stretched, c, mirrored) for c in on])
+    return {
+        id(c.button)
+        for c, read in zip(on, reads, strict=True)
+        if normalise_label(read.text) and read.score >= OWN_LABEL_SCORE
+    }
+
+
+def label_fits(
+    buttons: list[ButtonCircle], inked: set[int], place: str, mirrored: bool
+) -> list[ButtonCircle]:
+    """Proposals that are labels, not buttons: a circle the Hough search fits on a round
+    label ("0", "6", "8"), or a square label plaque, labelled (`inked`, see `labelled`),
+    whose nearest blank proposal (a button without a label on it) has it in its place
+    `place` beside it: it is that button's label."""
+    blank = [b for b in buttons if id(b) not in inked]
+    fits = []
+    for o in buttons:
+        if id(o) not in inked:
+            continue
+        owners = [
+            b
+            for b in blank
+            if _in_window(o.x, o.y, b, "left", mirrored)
+            or _in_window(o.x, o.y, b, "right", mirrored)
+        ]
+        if not owners:
+            continue
+        nearest = min(owners, key=lambda b: np.hypot(b.x - o.x, b.y - o.y))
+        if _in_window(o.x, o.y, nearest, place, mirrored):
+            fits.append(o)
+    return fits
+
+
 def _sided_candidates(
-    stretched: np.ndarray, buttons: list[ButtonCircle], mirrored: bool
+    reader: PanelReader, stretched: np.ndarray, buttons: list[ButtonCircle], mirrored: bool
 ) -> tuple[LabelSide | None, list[LabelCandidate], bool]:
     """The label side of a panel nobody described, its label candidates there, and
     whether label-shaped circles showed the side (see `PanelLook.side_sure`).
@@ -202,21 +245,10 @@ def _sided_candidates(
     # The Hough search also fits circles on round labels ("0", "6", "8"): a circle with
     # ink on it in the place beside a blank one is that blank button's label. Where several
     # are, that is the side, and those circles are labels, not buttons.
-    on = label_candidates(stretched, buttons, "on", mirrored)
-    inked = {id(c.button) for c in on}
-    fits: dict[str, list[ButtonCircle]] = {}
-    for place in ("left", "right"):
-        fits[place] = [
-            o
-            for o in buttons
-            if id(o) in inked
-            and any(
-                id(b) not in inked and b is not o and _in_window(o.x, o.y, b, place, mirrored)
-                for b in buttons
-            )
-        ]
+    inked = labelled(reader, stretched, buttons, mirrored)
+    fits = {place: label_fits(buttons, inked, place, mirrored) for place in ("left", "right")}
     for place, other in (("left", "right"), ("right", "left")):
-        if len(fits[place]) >= 2 and len(fits[place]) > 2 * len(fits[other]):
+        if len(fits[place]) >= 2 and len(fits[place]) > 2 * len(fits[other]):  # clear
             kept = [b for b in buttons if all(b is not f for f in fits[place])]
             return place, label_candidates(stretched, kept, place, mirrored), True  # type: ignore[return-value]
     found = {
