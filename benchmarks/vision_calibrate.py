@@ -21,13 +21,7 @@ from pathlib import Path
 from vision_cases import TUNING_SEEDS, Case, photo_cases, rendered_cases
 
 from robot_agent.vision.panel import PanelReader
-from robot_agent.vision.panel_answer import (
-    _cabin_candidate,
-    _contradicted,
-    _faces_candidate,
-    _same_button,
-    look,
-)
+from robot_agent.vision.panel_answer import _cabin_candidate, _faces_candidate, decide, look
 from robot_agent.vision.settings import VisionSettings
 
 FACES_CUTS = (0.75, 0.8, 0.85, 0.9, 0.95)
@@ -36,8 +30,7 @@ WRONG_BUDGET = 0.8  # % of queries, on each kind of frame: margin under the 1 % 
 
 
 def records(reader: PanelReader, cases: list[Case], with_profile: bool) -> list[dict]:
-    """Per query: the faces answer's outcome at each cut, the cabin answer's score and
-    outcome, and whether they agree / the faces reads contradict the cabin's button."""
+    """Per query: the outcome of `panel_answer.decide` at every pair of cuts."""
     readers = {
         cut: PanelReader(
             reader.settings.model_copy(update={"auto_faces_min": cut, "auto_faces_vocab_min": cut}),
@@ -45,41 +38,25 @@ def records(reader: PanelReader, cases: list[Case], with_profile: bool) -> list[
         )
         for cut in FACES_CUTS
     }
-    open_cabin = PanelReader(
-        reader.settings.model_copy(update={"auto_cabin_min": 0.0, "auto_cabin_vocab_min": 0.0}),
-        engine=reader.engine,
-    )
     out = []
     for case in cases:
         seen = look(reader, case.image, case.profile if with_profile else None, case.mirrored)
         for floor in case.floors:
-            cabin, _ = _cabin_candidate(open_cabin, seen, floor)
-            record = {
-                "source": case.source,
-                "cabin_score": cabin.score if cabin else None,
-                "cabin": case.judge(floor, (cabin.button.x, cabin.button.y)) if cabin else "miss",
-            }
-            for cut, cut_reader in readers.items():
-                faces, _ = _faces_candidate(cut_reader, seen, floor)
-                point = (faces.button.x, faces.button.y) if faces else None
-                record[f"faces{cut}"] = case.judge(floor, point)
-                record[f"found{cut}"] = faces is not None
-                record[f"same{cut}"] = bool(faces and cabin and _same_button(faces, cabin))
-                record[f"contra{cut}"] = bool(cabin and _contradicted(seen, cabin, floor, cut))
+            label = seen.profile.label_for(floor) if seen.profile else floor
+            cabin = _cabin_candidate(reader, seen, label, cut=0.0)
+            record: dict = {"source": case.source}
+            for fc, cut_reader in readers.items():
+                faces = _faces_candidate(cut_reader, seen, label)
+                for cc in CABIN_CUTS:
+                    best, _, _ = decide(seen, label, faces, cabin, fc, cc)
+                    point = (best.button.x, best.button.y) if best else None
+                    record[f"{fc}/{cc}"] = case.judge(floor, point) if best else "none"
             out.append(record)
     return out
 
 
-def decide(record: dict, faces_cut: float, cabin_cut: float) -> str:
-    """The outcome of `panel_answer.answer` at these cuts, from a record."""
-    faces = record[f"faces{faces_cut}"] if record[f"found{faces_cut}"] else None
-    score = record["cabin_score"]
-    cabin = record["cabin"] if score is not None and score >= cabin_cut else None
-    if cabin is not None and faces is None and record[f"contra{faces_cut}"]:
-        cabin = None
-    if faces is not None and cabin is not None:
-        return faces if record[f"same{faces_cut}"] else "none"
-    return faces or cabin or "none"
+def decide_at(record: dict, faces_cut: float, cabin_cut: float) -> str:
+    return record[f"{faces_cut}/{cabin_cut}"]
 
 
 def table(name: str, recs: list[dict]) -> dict[tuple[float, float], dict[str, dict[str, float]]]:
@@ -91,7 +68,7 @@ def table(name: str, recs: list[dict]) -> dict[tuple[float, float], dict[str, di
         row = {}
         for source in sources:
             mine = [r for r in recs if r["source"] == source]
-            counts = Counter(decide(r, fc, cc) for r in mine)
+            counts = Counter(decide_at(r, fc, cc) for r in mine)
             row[source] = {k: 100 * counts[k] / len(mine) for k in ("hit", "wrong")}
         result[(fc, cc)] = row
         cells = "".join(f"{row[s]['hit']:10.1f} {row[s]['wrong']:6.2f}" for s in sources)

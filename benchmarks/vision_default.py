@@ -67,9 +67,13 @@ def main(photo_limit: int | None = None, seeds: int | None = None) -> None:
     reader = PanelReader(VisionSettings(floor_aliases={}))
     reader.engine.warm_up()
     # Frames are made (or read) as they are measured: all at once they would not fit.
+    # All held-out seeds; the first 100 tuning seeds of each renderer beside them.
     rendered = {
-        f"{source} {kind}": (source, seed_range[:seeds])
-        for kind, ranges in (("held-out", HELD_OUT_SEEDS), ("tuning", TUNING_SEEDS))
+        f"{source} {kind}": (source, seed_range[: seeds or default])
+        for kind, ranges, default in (
+            ("held-out", HELD_OUT_SEEDS, None),
+            ("tuning", TUNING_SEEDS, 100),
+        )
         for source, seed_range in ranges.items()
     }
     print("default panel reading (layout auto): hit / wrong / ms per image")

@@ -395,15 +395,14 @@ def _in_label_place(x: float, y: float, button: ButtonCircle, seen: PanelLook) -
 
 
 def _cabin_candidate(
-    reader: PanelReader, seen: PanelLook, label: str
+    reader: PanelReader, seen: PanelLook, label: str, cut: float | None = None
 ) -> tuple[_Candidate | None, str]:
-    """The cabin pipeline's answer for `label` at its calibrated cut, or why none.
-
-    None too when two buttons read the label about as well (an ambiguous panel).
-    """
+    """The cabin pipeline's answer for `label` at `cut` (default: its calibrated cut),
+    or why none. None too when two buttons read the label about as well (ambiguous)."""
     settings = reader.settings
     profile = seen.profile
-    cut = settings.auto_cabin_vocab_min if profile else settings.auto_cabin_min
+    if cut is None:
+        cut = settings.auto_cabin_vocab_min if profile else settings.auto_cabin_min
     wanted = normalise_label(label)
 
     def scored(
@@ -482,30 +481,55 @@ def answer(
         except ProfileError as error:
             return PanelAnswer(False, reason=str(error))
     settings = reader.settings
+    profile = seen.profile is not None
     faces, faces_why = _faces_candidate(reader, seen, label)
-    cabin, cabin_why = _cabin_candidate(reader, seen, label)
-    if cabin is not None and faces is None:
-        cut = settings.auto_faces_vocab_min if seen.profile else settings.auto_faces_min
-        if _contradicted(seen, cabin, label, cut):
-            cabin, cabin_why = None, "cabin: its button reads another label"
-    if faces is not None and cabin is not None:
-        if _same_button(faces, cabin):
-            best, pipeline = max(faces, cabin, key=lambda c: c.score), "both"
-        elif _reads_label_of(faces, cabin) and blank_button(seen, cabin.button):
-            best, pipeline = cabin, "both"  # the faces read the label beside the button
-        else:
-            return PanelAnswer(False, reason="the two pipelines point at different buttons")
-    elif faces is not None:
-        best, pipeline = faces, "faces"
-    elif cabin is not None:
-        best, pipeline = cabin, "cabin"
-    else:
-        return PanelAnswer(
-            False, reason=f"no confident read of {label!r} ({faces_why}; {cabin_why})"
-        )
+    cabin, cabin_why = _cabin_candidate(reader, seen, label, cut=0.0)
+    best, pipeline, why = decide(
+        seen,
+        label,
+        (faces, faces_why),
+        (cabin, cabin_why),
+        settings.auto_faces_vocab_min if profile else settings.auto_faces_min,
+        settings.auto_cabin_vocab_min if profile else settings.auto_cabin_min,
+    )
+    if best is None:
+        return PanelAnswer(False, reason=why)
     candidate = LabelCandidate(best.label_bbox, False, best.button, "on")
     match = reader.result(candidate, best.text, best.score, depth, seen.mirrored)
     return PanelAnswer(True, replace(match, bbox=best.bbox), pipeline=pipeline)
+
+
+def decide(
+    seen: PanelLook,
+    label: str,
+    faces_found: tuple[_Candidate | None, str],
+    cabin_found: tuple[_Candidate | None, str],
+    faces_cut: float,
+    cabin_cut: float,
+) -> tuple[_Candidate | None, Pipeline | None, str]:
+    """(the answer, its pipeline(s), why none) from both pipelines' candidates.
+
+    The cabin answer must reach `cabin_cut` and not fall on a detected button that reads
+    another label (at `faces_cut`); when both answer they must name the same button, or
+    the faces pipeline must have read the label beside the cabin answer's blank button.
+    """
+    faces, faces_why = faces_found
+    cabin, cabin_why = cabin_found
+    if cabin is not None and cabin.score < cabin_cut:
+        cabin, cabin_why = None, f"cabin: best read at {cabin.score:.2f}, below {cabin_cut:.2f}"
+    if cabin is not None and faces is None and _contradicted(seen, cabin, label, faces_cut):
+        cabin, cabin_why = None, "cabin: its button reads another label"
+    if faces is not None and cabin is not None:
+        if _same_button(faces, cabin):
+            return max(faces, cabin, key=lambda c: c.score), "both", ""
+        if _reads_label_of(faces, cabin) and blank_button(seen, cabin.button):
+            return cabin, "both", ""  # the faces read the label beside the button
+        return None, None, "the two pipelines point at different buttons"
+    if faces is not None:
+        return faces, "faces", ""
+    if cabin is not None:
+        return cabin, "cabin", ""
+    return None, None, f"no confident read of {label!r} ({faces_why}; {cabin_why})"
 
 
 def read_panel(
