@@ -173,6 +173,7 @@ def look(
         sure = True
     else:
         side, candidates, sure = _sided_candidates(reader, stretched, circles, mirrored)
+    candidates = _nearest_owner(candidates, circles)
     crops = [reader.crop(stretched, c, mirrored) for c in candidates]
     cabin = list(zip(candidates, reader.engine.read(crops), strict=True))
     if profile is not None:
@@ -228,6 +229,27 @@ def label_fits(
         if _in_window(o.x, o.y, nearest, place, mirrored):
             fits.append(o)
     return fits
+
+
+def _nearest_owner(
+    candidates: list[LabelCandidate], buttons: list[ButtonCircle]
+) -> list[LabelCandidate]:
+    """Label candidates beside a button only where that button is the nearest one to the
+    label: in two columns, a label (ADA: 4 cm from its button) is also in the place beside
+    the other column's button (5 cm away), and belongs to the nearer."""
+    kept = []
+    for c in candidates:
+        if c.place == "on":
+            kept.append(c)
+            continue
+        x, y, w, h = c.bbox
+        cx, cy = x + w / 2.0, y + h / 2.0
+        # Not a circle fitted on the label itself.
+        others = [b for b in buttons if np.hypot(b.x - cx, b.y - cy) >= b.r]
+        nearest = min(others, key=lambda b: np.hypot(b.x - cx, b.y - cy), default=c.button)
+        if nearest is c.button:
+            kept.append(c)
+    return kept
 
 
 def _sided_candidates(
