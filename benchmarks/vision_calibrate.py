@@ -76,12 +76,12 @@ def table(name: str, recs: list[dict]) -> dict[tuple[float, float], dict[str, di
     return result
 
 
-def choose(result: dict) -> tuple[float, float]:
-    """The cuts with the most hits (photo hits first) within the wrong budget everywhere."""
+def choose(result: dict, budget: float = WRONG_BUDGET) -> tuple[float, float]:
+    """The cuts with the most hits within the wrong-button budget on every kind of frame."""
     allowed = [
         (cuts, row)
         for cuts, row in result.items()
-        if all(v["wrong"] <= WRONG_BUDGET for v in row.values())
+        if all(v["wrong"] <= budget for v in row.values())
     ]
     if not allowed:
         return (max(FACES_CUTS), max(CABIN_CUTS))
@@ -102,8 +102,9 @@ def main(photo_limit: int | None, seeds: int, save: str | None = None) -> None:
                 json.dumps(recs)
             )
         result = table(name, recs)
-        fc, cc = choose(result)
-        print(f"{name}: chosen faces cut {fc}, cabin cut {cc} (wrong <= {WRONG_BUDGET} % each)")
+        for budget in (WRONG_BUDGET, 1.0):
+            fc, cc = choose(result, budget)
+            print(f"{name}: chosen faces cut {fc}, cabin cut {cc} (wrong <= {budget} % each)")
 
 
 if __name__ == "__main__":

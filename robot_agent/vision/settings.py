@@ -84,12 +84,18 @@ class VisionSettings(BaseSettings):
     # labels), and how close a second button's read of the same label may come to the
     # best (cabin pipeline) before the panel counts as ambiguous. Chosen by
     # benchmarks/vision_calibrate.py on the held-out tenth of the photographs' train/
-    # split and on tuning seeds of the rendered panels: the lowest cuts with at most
-    # 0.8 % wrong buttons on the photographs (docs/vision.md).
-    auto_faces_min: float = Field(0.9, ge=0.0, le=1.0)
-    auto_faces_vocab_min: float = Field(0.9, ge=0.0, le=1.0)
-    auto_cabin_min: float = Field(0.9, ge=0.0, le=1.0)
-    auto_cabin_vocab_min: float = Field(0.9, ge=0.0, le=1.0)
+    # split and on tuning seeds of the rendered panels: the cuts with the most hits and
+    # at most 0.8 % wrong buttons on each kind of frame (docs/vision.md).
+    # No profile (held-out photographs 60.1 % hit / 0.75 % wrong, rendered tuning panels
+    # 95.7 % / 0.00 % and 92.1 % / 0.00 %):
+    auto_faces_min: float = Field(0.95, ge=0.0, le=1.0)
+    auto_cabin_min: float = Field(0.7, ge=0.0, le=1.0)
+    # With a profile (held-out photographs 63.9 % / 0.97 %, rendered tuning panels
+    # 98.3 % / 0.00 % and 95.5 % / 0.00 %): within 1.0 % wrong, since no cut keeps the
+    # cabin pipeline within 0.8 % on the photographs (it would lose a quarter of the
+    # rendered panels' hits).
+    auto_faces_vocab_min: float = Field(0.95, ge=0.0, le=1.0)
+    auto_cabin_vocab_min: float = Field(0.95, ge=0.0, le=1.0)
     auto_ambiguity: float = Field(0.8, gt=0.0, le=1.0)
     max_image_pixels: int = Field(40_000_000, ge=1, description="refuse larger images")
     max_file_bytes: int = Field(50_000_000, ge=1)
