@@ -320,9 +320,11 @@ def label_candidates(
     layout: Layout,
     mirrored: bool,
     ink: np.ndarray | None = None,
+    dark_faces: bool = False,
 ) -> list[LabelCandidate]:
     """Tight ink boxes at each button's label places ("left" of it and/or "on" it; "right"
-    of it only when `layout` says so).
+    of it only when `layout` says so). With `dark_faces`, a dark face is read for light
+    text (the default reader; the single-pipeline layouts read dark engraving only).
 
     Pass a zero image as `ink` to receive the ink masks of the kept places (pictures).
     """
@@ -341,7 +343,11 @@ def label_candidates(
             if x1 - x0 < 6 or y1 - y0 < 6:
                 continue
             windows = (inks[0][y0:y1, x0:x1], inks[1][y0:y1, x0:x1])
-            dark_face = place == "on" and float(np.median(stretched[y0:y1, x0:x1])) < DARK_FACE
+            dark_face = (
+                dark_faces
+                and place == "on"
+                and float(np.median(stretched[y0:y1, x0:x1])) < DARK_FACE
+            )
             got = _window_ink(windows, place, button, (x0, y0), dark_face)
             if got is None:
                 continue

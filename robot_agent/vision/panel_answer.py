@@ -169,7 +169,7 @@ def look(
             inked = labelled(reader, stretched, circles, mirrored)
             fits = label_fits(circles, inked, side, mirrored)
             circles = [b for b in circles if all(b is not f for f in fits)]
-        candidates = label_candidates(stretched, circles, side, mirrored)
+        candidates = label_candidates(stretched, circles, side, mirrored, dark_faces=True)
         sure = True
     else:
         side, candidates, sure = _sided_candidates(reader, stretched, circles, mirrored)
@@ -196,7 +196,7 @@ def labelled(
     reader: PanelReader, stretched: np.ndarray, buttons: list[ButtonCircle], mirrored: bool
 ) -> set[int]:
     """Ids of the proposals that carry a label on them: ink that reads as text."""
-    on = label_candidates(stretched, buttons, "on", mirrored)
+    on = label_candidates(stretched, buttons, "on", mirrored, dark_faces=True)
     reads = reader.engine.read([reader.crop(stretched, c, mirrored) for c in on])
     return {
         id(c.button)
@@ -272,9 +272,9 @@ def _sided_candidates(
     for place, other in (("left", "right"), ("right", "left")):
         if len(fits[place]) >= 2 and len(fits[place]) > 2 * len(fits[other]):  # clear
             kept = [b for b in buttons if all(b is not f for f in fits[place])]
-            return place, label_candidates(stretched, kept, place, mirrored), True  # type: ignore[return-value]
+            return place, label_candidates(stretched, kept, place, mirrored, dark_faces=True), True  # type: ignore[return-value]
     found = {
-        place: label_candidates(stretched, buttons, place, mirrored)
+        place: label_candidates(stretched, buttons, place, mirrored, dark_faces=True)
         for place in ("left", "right", "on")
     }
     counts = sorted(((len(c), place) for place, c in found.items()), reverse=True)
