@@ -290,7 +290,7 @@ class ElevatorHandler(ElevatorRide):
         pressed (which opens the door of a car standing there), up to `presses` times.
         """
         nav = job.nav
-        label = elevator.button_labels.get(floor, str(floor))
+        label = elevator.panel_label(floor)  # as the panel writes it (issue 18)
         for attempt in range(self.settings.presses):
             opened_by_aec = False
             if aec is not None:
@@ -440,7 +440,20 @@ class ElevatorHandler(ElevatorRide):
         aec: ElevatorControllerClient | None,
         report: Report,
     ) -> None:
-        label = elevator.button_labels.get(floor, str(floor))
+        label = elevator.panel_label(floor)  # issue 18: the label from the panel profile
+        # issue 18 (vision): look again from closer / aside before the paper's retries
+        from robot_agent.vision.look_again import press_floor_button
+
+        if await press_floor_button(
+            job.rmc,
+            job.nav,
+            elevator,
+            floor,
+            errors=(RmcError, NavigationError),
+            # Too near for good depth: no press here; the paper's retries below back off.
+            may_press=lambda xyz: self._depth_ok(xyz, job.settings.depth_min_m),
+        ):
+            return
         for _ in range(self.settings.presses):
             if await self._press(job, "panel", label, report):
                 return
@@ -530,6 +543,13 @@ class ElevatorHandler(ElevatorRide):
                 return False
             return True
         return False
+
+    def _depth_ok(self, target: XYZ, minimum_m: float) -> bool:
+        try:
+            self._check_depth(target, minimum_m)
+        except DepthTooClose:
+            return False
+        return True
 
     def _check_depth(self, target: XYZ, minimum_m: float) -> None:
         depth = camera_depth(target, self.camera_to_arm())

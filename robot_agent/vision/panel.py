@@ -32,8 +32,8 @@ from robot_agent.vision.panel_layout import implied_floors
 from robot_agent.vision.settings import VisionSettings, default_settings
 
 Box = tuple[int, int, int, int]  # x, y, w, h
-Layout = Literal["auto", "left", "on", "faces"]
-Place = Literal["left", "on"]
+Layout = Literal["auto", "left", "right", "on", "faces"]
+Place = Literal["left", "right", "on"]
 
 # Proposals run on a copy about this many pixels high (0.75x of a 640x480 frame).
 PROPOSAL_HEIGHT = 360
@@ -57,6 +57,8 @@ RIM_PERCENTILE = 25
 RIM_KEEP_RATIO = 0.3
 # Ink and ground must differ by this much (stretched levels) for a place to hold a label.
 MIN_INK_CONTRAST = 40
+# A button face darker than this (stretched level, median) carries light text.
+DARK_FACE = 90
 
 
 @dataclass(frozen=True)
@@ -208,14 +210,16 @@ def suppress_overlapping(
     return kept
 
 
-def _window(button: ButtonCircle, place: Place, mirrored: bool) -> tuple[int, int, int, int]:
+def label_window(button: ButtonCircle, place: Place, mirrored: bool) -> tuple[int, int, int, int]:
     """(x0, y0, x1, y1) of where `button`'s label may be, in input pixels (unclipped)."""
     x, y, r = button.x, button.y, button.r
     if place == "on":
         half = ON_WINDOW * r
         return round(x - half), round(y - half), round(x + half) + 1, round(y + half) + 1
     near, far, half_h = LEFT_WINDOW[1], LEFT_WINDOW[0], LEFT_WINDOW[2]
-    if mirrored:  # the label left of the button appears right of it in a mirror image
+    # A label left of its button appears right of it in a mirror image; a label right of
+    # its button is the mirror case of a label left of it.
+    if mirrored != (place == "right"):
         x0, x1 = x - near * r, x - far * r
     else:
         x0, x1 = x + far * r, x + near * r
@@ -226,16 +230,38 @@ def _ink_box(mask: np.ndarray, min_h: float, max_h: float) -> Box | None:
     """The box around character-sized ink components that do not touch the window edge."""
     count, _, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
     wh, ww = mask.shape
-    x0 = y0 = 1 << 30
-    x1 = y1 = -1
-    for x, y, w, h, area in stats[1:count]:
+    chars = [
+        (x, y, w, h)
+        for x, y, w, h, area in stats[1:count]
+        if not (x == 0 or y == 0 or x + w >= ww or y + h >= wh)
+        and min_h <= h <= max_h
+        and w <= 2.5 * max_h
+        and area >= 0.08 * h * h
+    ]
+    if not chars:
+        return None
+    # A label's characters are about as tall as each other and side by side; braille
+    # cells under it, or a star beside it, are shorter, or off the tallest one's line.
+    tallest = max(chars, key=lambda c: c[3])
+    middle = tallest[1] + tallest[3] / 2
+    line = [c for c in chars if c[3] >= 0.6 * tallest[3] and c[1] <= middle <= c[1] + c[3]]
+    x0, y0 = min(c[0] for c in line), min(c[1] for c in line)
+    x1, y1 = max(c[0] + c[2] for c in line), max(c[1] + c[3] for c in line)
+    # A minus sign ("-1", "-2": floors under the ground) is too flat to pass as a
+    # character; take it in where it sits next to the characters, level with them (left
+    # of them, or right in a mirrored stream).
+    left, right = x0, x1
+    for x, y, w, h, _ in stats[1:count]:
         if x == 0 or y == 0 or x + w >= ww or y + h >= wh:
             continue
-        if not (min_h <= h <= max_h) or w > 2.5 * max_h or area < 0.08 * h * h:
+        flat = h < min_h and 0.25 * min_h <= w <= 1.5 * max_h and w >= 1.5 * h
+        level = y0 + 0.2 * (y1 - y0) <= y + h / 2 <= y0 + 0.8 * (y1 - y0)
+        if not (flat and level):
             continue
-        x0, y0, x1, y1 = min(x0, x), min(y0, y), max(x1, x + w), max(y1, y + h)
-    if x1 < 0:
-        return None
+        if x < left and left - (x + w) <= 0.6 * max_h:
+            x0 = min(x0, x)
+        elif x + w > right and x - right <= 0.6 * max_h:
+            x1 = max(x1, x + w)
     return int(x0), int(y0), int(x1 - x0), int(y1 - y0)
 
 
@@ -259,6 +285,7 @@ def _window_ink(
     place: Place,
     button: ButtonCircle,
     origin: tuple[int, int],
+    dark_face: bool = False,
 ) -> tuple[Box, bool, np.ndarray] | None:
     """(ink box in the window, bright text?, ink mask) of one label place, or None.
 
@@ -271,8 +298,8 @@ def _window_ink(
     best: tuple[Box, bool, np.ndarray] | None = None
     for response, bright_text in ((inks[0], False), (inks[1], True)):
         if place == "on":
-            if bright_text:
-                continue  # a face is lit or light; its engraving is dark
+            if bright_text != dark_face:
+                continue  # a light face has dark engraving, a dark face light text
             disc = _disc(response.shape, button.x - origin[0], button.y - origin[1], button.r)
             response = response & disc  # only the face inside the ring
         peak = float(np.percentile(response, 99))
@@ -293,8 +320,11 @@ def label_candidates(
     layout: Layout,
     mirrored: bool,
     ink: np.ndarray | None = None,
+    dark_faces: bool = False,
 ) -> list[LabelCandidate]:
-    """Tight ink boxes at each button's label places ("left" of it and/or "on" it).
+    """Tight ink boxes at each button's label places ("left" of it and/or "on" it; "right"
+    of it only when `layout` says so). With `dark_faces`, a dark face is read for light
+    text (the default reader; the single-pipeline layouts read dark engraving only).
 
     Pass a zero image as `ink` to receive the ink masks of the kept places (pictures).
     """
@@ -308,12 +338,17 @@ def label_candidates(
     found: list[LabelCandidate] = []
     for button in buttons:
         for place in places:
-            x0, y0, x1, y1 = _window(button, place, mirrored)
+            x0, y0, x1, y1 = label_window(button, place, mirrored)
             x0, y0, x1, y1 = max(0, x0), max(0, y0), min(width, x1), min(height, y1)
             if x1 - x0 < 6 or y1 - y0 < 6:
                 continue
             windows = (inks[0][y0:y1, x0:x1], inks[1][y0:y1, x0:x1])
-            got = _window_ink(windows, place, button, (x0, y0))
+            dark_face = (
+                dark_faces
+                and place == "on"
+                and float(np.median(stretched[y0:y1, x0:x1])) < DARK_FACE
+            )
+            got = _window_ink(windows, place, button, (x0, y0), dark_face)
             if got is None:
                 continue
             (bx, by, bw, bh), bright_text, mask = got
@@ -427,7 +462,11 @@ class PanelReader:
             stages.append(PanelStages(stretched, ink, buttons, candidates, reads))
         return stretched, list(zip(candidates, reads, strict=True))
 
-    def _second_reads(
+    def crop(self, stretched: np.ndarray, candidate: LabelCandidate, mirrored: bool) -> np.ndarray:
+        """The crop the recogniser reads for a label candidate (dark text, left to right)."""
+        return _crop(stretched, candidate, mirrored)
+
+    def second_reads(
         self, stretched: np.ndarray, candidates: list[LabelCandidate], mirrored: bool
     ) -> list[tuple[LabelCandidate, TextRead]]:
         """Re-read every candidate in both polarities with a wider, equalised crop."""
@@ -568,7 +607,7 @@ class PanelReader:
         score, (x, y, w, h), read = found
         button = ButtonCircle(x + w / 2.0, y + h / 2.0, max(w, h) / 2.0)
         candidate = LabelCandidate((x, y, w, h), False, button, "on")
-        match = self._result(candidate, read.text, score, depth, mirrored)
+        match = self.result(candidate, read.text, score, depth, mirrored)
         return replace(match, bbox=(x, y, w, h))
 
     def find_floor_button(
@@ -599,13 +638,13 @@ class PanelReader:
         if not matches:
             # A second look only when the first found nothing: other crop, both polarities.
             candidates = [c for c, _ in reads]
-            matches = self._matches(label, self._second_reads(stretched, candidates, mirrored))
+            matches = self._matches(label, self.second_reads(stretched, candidates, mirrored))
         if not matches:
             return None
         score, candidate, read = max(matches, key=lambda m: m[0])
-        return self._result(candidate, read.text, score, depth, mirrored)
+        return self.result(candidate, read.text, score, depth, mirrored)
 
-    def _result(
+    def result(
         self,
         candidate: LabelCandidate,
         text: str,
@@ -644,14 +683,15 @@ def find_floor_button(
     settings: VisionSettings | None = None,
 ) -> PanelMatch | None:
     """`PanelReader.find_floor_button` with a process-wide reader for these settings."""
-    return _reader_for(settings).find_floor_button(bgr, label, mirrored, layout, depth)
+    return reader_for(settings).find_floor_button(bgr, label, mirrored, layout, depth)
 
 
 _readers: dict[int, PanelReader] = {}
 _readers_lock = threading.Lock()
 
 
-def _reader_for(settings: VisionSettings | None) -> PanelReader:
+def reader_for(settings: VisionSettings | None) -> PanelReader:
+    """The process-wide reader for these settings (None: the environment's), made once."""
     key = id(settings) if settings is not None else 0
     with _readers_lock:
         if key not in _readers:
