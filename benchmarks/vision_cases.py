@@ -16,9 +16,9 @@ import cv2
 import numpy as np
 from vision_photos import FLOOR, load_split
 
+from robot_agent.sim.panel_render import render_panel_frame
+from robot_agent.sim.panel_render_varied import DISPLAY, render_varied_panel
 from robot_agent.vision.panel_profile import ReadingProfile
-from robot_agent.vision.render import render_panel_frame
-from robot_agent.vision.render_varied import DISPLAY, render_varied_panel
 
 Point = tuple[float, float]
 # The first renderer's panels (as in vision_panel.py).

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 import time
 
+from robot_agent.sim.panel_render import render_entry_frame
 from robot_agent.vision.entry import detect_entry_button
-from robot_agent.vision.render import render_entry_frame
 
 
 def main(frames: int = 1000) -> None:

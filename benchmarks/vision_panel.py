@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 import time
 
+from robot_agent.sim.panel_render import render_panel_frame
 from robot_agent.vision.panel import PanelReader
-from robot_agent.vision.render import render_panel_frame
 
 PANELS = (
     ["B1", "G", "1", "2", "3", "4", "5", "6"],

@@ -8,12 +8,12 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from robot_agent.sim.panel_render import render_entry_frame, render_panel_frame
 from robot_agent.vision.entry import detect_entry_button, landmark_mask
 from robot_agent.vision.likeliest_button import likeliest_button
 from robot_agent.vision.ocr import TextRead
 from robot_agent.vision.panel import Layout, PanelMatch, PanelReader, PanelStages
 from robot_agent.vision.panel_layout import implied_floors
-from robot_agent.vision.render import render_entry_frame, render_panel_frame
 from robot_agent.vision.settings import VisionSettings
 
 REPO = Path(__file__).resolve().parents[1]

@@ -9,7 +9,7 @@ transform lands where the simulator checks the press, whatever the robot's pose 
 
 Frames used here: world (building frame, z up from the floor), arm (the robot's), camera
 (x right, y down, z forward, optical) and wall (origin at a point on a wall, x right and
-y down as seen by a viewer facing the wall, z into the wall; what `vision.render` takes).
+y down as seen by a viewer facing the wall, z into the wall; what `sim.panel_render` takes).
 """
 
 from __future__ import annotations

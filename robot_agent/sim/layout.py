@@ -9,7 +9,7 @@ direction entry -> cabin:
 The hall call button is on the door's wall, 0.65 m to the right of the door centre (as seen
 by a robot facing the cabin), 1.1 m above the floor. The cabin panel is a plate on the back
 wall centred 0.45 m right of centre and 1.0 m above the floor, facing a robot on the cabin
-node that faces the back wall. Its buttons are laid out as `vision.render` draws a panel
+node that faces the back wall. Its buttons are laid out as `sim.panel_render` draws a panel
 (ADA, 3.4.2): one column up to five served floors, else two, 9 cm apart; rows 5 cm apart,
 the lowest floor at the bottom of the first column (labels per `Elevator.button_labels`,
 else the floor number). `robot_agent.sim.camera` renders both from the camera's true pose.
@@ -120,7 +120,7 @@ class Shaft:
 def panel_button_offset(order: int, count: int) -> tuple[float, float]:
     """(right, down) metres of the `order`-th of `count` floor buttons from the plate centre.
 
-    The layout `vision.render.render_panel_frame` draws: one column up to five floors,
+    The layout `sim.panel_render.render_panel_frame` draws: one column up to five floors,
     else two; the lowest floor at the bottom of the first column.
     """
     if not 0 <= order < count:

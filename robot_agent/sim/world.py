@@ -385,7 +385,7 @@ class World:
         try:
             import cv2
 
-            from robot_agent.vision import render
+            from robot_agent.sim import panel_render as render
         except ImportError as exc:
             raise Unavailable(f"renderer not installed ({exc})") from None
         self._frame_seq += 1

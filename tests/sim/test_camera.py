@@ -17,9 +17,10 @@ from maps.index import BuildingIndex
 from maps.io import load_building
 from robot_agent.rmc import RmcClient, RmcError
 from robot_agent.sim import camera as sim_camera
+from robot_agent.sim import panel_render as render
 from robot_agent.sim.layout import Shaft, panel_button_offset, shafts_of
 from robot_agent.sim.world import RobotSpec, World
-from robot_agent.vision import buttons, render
+from robot_agent.vision import buttons
 from robot_agent.vision.geometry import camera_to_arm
 from robot_agent.vision.settings import DEFAULT_CAMERA_TO_ARM
 from tests.sim.conftest import rmc_client, running_world

@@ -11,8 +11,8 @@ import cv2
 import numpy as np
 import pytest
 
+from robot_agent.sim.panel_render import render_entry_frame, render_panel_frame
 from robot_agent.vision.cli import main
-from robot_agent.vision.render import render_entry_frame, render_panel_frame
 
 KEYS = {"found", "center_px", "bbox", "text", "score", "xyz_m"}
 

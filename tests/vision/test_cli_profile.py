@@ -9,9 +9,9 @@ import cv2
 import numpy as np
 import pytest
 
+from robot_agent.sim.panel_render import Lighting, render_entry_frame
+from robot_agent.sim.panel_render_varied import render_varied_panel
 from robot_agent.vision.cli import main
-from robot_agent.vision.render import Lighting, render_entry_frame
-from robot_agent.vision.render_varied import render_varied_panel
 
 KEYS = {"found", "center_px", "bbox", "text", "score", "xyz_m", "reason"}
 LABELS = ("-1", "0", "1", "2")

@@ -6,9 +6,9 @@ import cv2
 import numpy as np
 import pytest
 
+from robot_agent.sim.panel_render import LIGHTING_NAMES, render_entry_frame
 from robot_agent.vision.entry import detect_entry_button
 from robot_agent.vision.geometry import Intrinsics, median_depth, pixel_to_camera
-from robot_agent.vision.render import LIGHTING_NAMES, render_entry_frame
 from robot_agent.vision.settings import VisionSettings
 
 

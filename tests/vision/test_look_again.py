@@ -6,10 +6,10 @@ import asyncio
 
 import numpy as np
 
+from robot_agent.sim.panel_render import Lighting, render_panel_frame
 from robot_agent.vision.look_again import LOOKS, Frame, Look, read_panel_with_retries
 from robot_agent.vision.panel import PanelReader
 from robot_agent.vision.panel_profile import ReadingProfile
-from robot_agent.vision.render import Lighting, render_panel_frame
 
 FLOORS = ["-1", "0", "1", "2"]
 

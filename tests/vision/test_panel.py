@@ -6,6 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
+from robot_agent.sim.panel_render import render_panel_frame
 from robot_agent.vision.labels import normalise_label
 from robot_agent.vision.panel import (
     ButtonCircle,
@@ -15,7 +16,6 @@ from robot_agent.vision.panel import (
     stretch_contrast,
     suppress_overlapping,
 )
-from robot_agent.vision.render import render_panel_frame
 
 FLOORS = ["B1", "G", "1", "2", "3", "4", "5", "6"]
 

@@ -7,11 +7,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from robot_agent.sim.panel_render import FrameTruth, Lighting
+from robot_agent.sim.panel_render_varied import DISPLAY, HELD_OUT_SEEDS, render_varied_panel
 from robot_agent.vision.panel import PanelReader
 from robot_agent.vision.panel_answer import answer, check_frame, look, read_panel
 from robot_agent.vision.panel_profile import ReadingProfile
-from robot_agent.vision.render import FrameTruth, Lighting
-from robot_agent.vision.render_varied import DISPLAY, HELD_OUT_SEEDS, render_varied_panel
 
 PLAIN = Lighting(noise_sigma=1.5)
 # (labels, side, shape): each kind of label a building writes, beside and on the buttons.

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from robot_agent.vision.render import render_entry_frame, render_panel_frame
+from robot_agent.sim.panel_render import render_entry_frame, render_panel_frame
 
 FLOORS = ["B1", "G", "1", "2", "3", "4"]
 

@@ -18,7 +18,7 @@ from typing import Literal
 import cv2
 import numpy as np
 
-from robot_agent.vision.render import (
+from robot_agent.sim.panel_render import (
     HEIGHT,
     WIDTH,
     ButtonTruth,
