@@ -89,3 +89,46 @@ class SurveyReadingsView(BaseModel):
 
     map_version: int | None
     pairs: list[PairStatistics]
+
+
+class MovedLandmarkView(BaseModel):
+    """A landmark whose position, implied by the pairs robots read around it, disagrees
+    with the map (floor frame, metres)."""
+
+    floor: int
+    landmark_id: int
+    map_x: float
+    map_y: float
+    x: float
+    y: float
+    moved_m: float
+    n: int = Field(description="readings behind it")
+    robots: list[str]
+    neighbours: list[int]
+
+
+class OffsetSuggestionView(BaseModel):
+    """A measured offset between two landmarks that robots read differently, with the
+    evidence (n readings, mean, SD, robots)."""
+
+    floor: int
+    from_id: int
+    to_id: int
+    map_dx: float
+    map_dy: float
+    mean_dx: float
+    mean_dy: float
+    sd_dx: float
+    sd_dy: float
+    n: int
+    robots: list[str]
+    disagreement_m: float
+
+
+class SurveySuggestions(BaseModel):
+    """What the robots' readings suggest for the map; nothing is changed until a map
+    editor saves."""
+
+    map_version: int | None
+    moved: list[MovedLandmarkView]
+    offsets: list[OffsetSuggestionView]

@@ -10,6 +10,7 @@ export type Robot = Schemas["Robot"];
 export type JobEvent = Schemas["JobEvent"];
 export type Job = Schemas["Job"];
 export type JobRoute = Schemas["JobRoute"];
+export type SurveySuggestions = Schemas["SurveySuggestions"];
 /** A job as the events stream carries it: without its history (GET /jobs/{id} has it). */
 export type JobSummary = Schemas["JobSummary"];
 export type Alert = Schemas["Alert"];

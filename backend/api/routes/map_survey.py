@@ -32,6 +32,8 @@ from backend.api.routes.maps import (
 from backend.schemas.map import Problem
 from backend.schemas.survey import (
     FloorSurvey,
+    MovedLandmarkView,
+    OffsetSuggestionView,
     Residual,
     SheetFloor,
     SheetMeasurement,
@@ -39,10 +41,12 @@ from backend.schemas.survey import (
     SheetProblem,
     SurveyReadingsView,
     SurveyRequest,
+    SurveySuggestions,
 )
 from maps import safe_load, sheets
 from maps.limits import FileRefused
 from maps.model import Building, Floor, Landmark, Measurement
+from maps.refine import PairStats, suggest
 from maps.survey import SurveyError, SurveyResult, solve_survey
 
 router = APIRouter(prefix="/map", tags=["map"])
@@ -331,6 +335,60 @@ async def survey_readings(
     server started. `labfleet map refine MAP THIS.json` turns them into suggestions."""
     map_version, rows = await hub.call(hub.survey_rows, version)
     return SurveyReadingsView.model_validate({"map_version": map_version, "pairs": rows})
+
+
+@router.get("/survey/suggestions", response_model=SurveySuggestions)
+async def survey_suggestions(
+    hub: HubDep,
+    _: MapEditor,
+    threshold_m: Annotated[float, Query(gt=0, le=5)] = 0.05,
+    min_readings: Annotated[int, Query(ge=1, le=100_000)] = 10,
+    min_robots: Annotated[int, Query(ge=1, le=100)] = 2,
+) -> SurveySuggestions:
+    """Moved landmarks and offset corrections the robots' readings on the current map
+    support (`maps.refine`, as `labfleet map refine`): the map editor's Suggestions tab."""
+    map_version, rows = await hub.call(hub.survey_rows, None)
+    current = hub.map
+    if current is None or map_version != current.version:
+        return SurveySuggestions(map_version=map_version, moved=[], offsets=[])
+    found = suggest(
+        current.index, [PairStats.from_dict(r) for r in rows], threshold_m, min_readings, min_robots
+    )
+    return SurveySuggestions(
+        map_version=map_version,
+        moved=[
+            MovedLandmarkView(
+                floor=m.floor,
+                landmark_id=m.landmark_id,
+                map_x=m.map_x,
+                map_y=m.map_y,
+                x=m.x,
+                y=m.y,
+                moved_m=m.moved_m,
+                n=m.n,
+                robots=list(m.robots),
+                neighbours=list(m.neighbours),
+            )
+            for m in found.moved
+        ],
+        offsets=[
+            OffsetSuggestionView(
+                floor=o.floor,
+                from_id=o.from_id,
+                to_id=o.to_id,
+                map_dx=o.map_dx,
+                map_dy=o.map_dy,
+                mean_dx=o.evidence.mean_dx,
+                mean_dy=o.evidence.mean_dy,
+                sd_dx=o.evidence.sd_dx,
+                sd_dy=o.evidence.sd_dy,
+                n=o.evidence.n,
+                robots=list(o.evidence.robots),
+                disagreement_m=o.disagreement_m,
+            )
+            for o in found.offsets
+        ],
+    )
 
 
 @router.get(

@@ -11,10 +11,10 @@ import { HiddenLabel, NumberInput } from "../fields.tsx";
 import { useLive } from "../live.ts";
 import { Plan, PlanLegend, type PlanKind } from "../plan.tsx";
 import { RESIDUAL_LIMIT, solveSurvey, type Solution } from "../survey.ts";
-import type { Building, Floor, MapVersion, Measurement, Problem } from "../types.ts";
+import type { Building, Floor, MapVersion, Measurement, Problem, SurveySuggestions } from "../types.ts";
 import { clone, formatTime, useApi, useLeaveWarning } from "../util.ts";
 
-type Tab = "measurements" | "landmarks" | "nodes" | "paths" | "stations" | "doors" | "floor";
+type Tab = "measurements" | "landmarks" | "nodes" | "paths" | "stations" | "doors" | "floor" | "suggestions";
 const TABS: { id: Tab; title: string }[] = [
   { id: "measurements", title: "Measurements" },
   { id: "landmarks", title: "Landmarks" },
@@ -23,6 +23,7 @@ const TABS: { id: Tab; title: string }[] = [
   { id: "stations", title: "Stations" },
   { id: "doors", title: "Doors" },
   { id: "floor", title: "Floor" },
+  { id: "suggestions", title: "Suggestions" },
 ];
 const TAB_OF: Record<PlanKind, Tab> = {
   landmark: "landmarks",
@@ -724,6 +725,7 @@ export function MapEditorPage(_props: { session: Session }) {
   const floorIndex = draft.floors.indexOf(floor);
   const KIND_OF_TAB: Record<Tab, string | null> = {
     measurements: "measurement", landmarks: "landmark", nodes: "node", paths: "path", stations: "station", doors: "door", floor: null,
+    suggestions: "suggestion", // no problem is about a suggestion
   };
   const tabProblems = (t: Tab) =>
     problems.filter((p) => {
@@ -826,7 +828,7 @@ export function MapEditorPage(_props: { session: Session }) {
                 onClick={() => setTab(t.id)}
               >
                 {t.title}
-                {t.id !== "floor" ? ` (${floor[t.id].length})` : ""}
+                {t.id !== "floor" && t.id !== "suggestions" ? ` (${floor[t.id].length})` : ""}
                 {tabProblems(t.id) > 0 && <span class="tab-problems" aria-label={`${tabProblems(t.id)} problems`}> ⚠ {tabProblems(t.id)}</span>}
               </button>
             ))}
@@ -969,6 +971,7 @@ export function MapEditorPage(_props: { session: Session }) {
                 }
               />
             )}
+            {tab === "suggestions" && <SuggestionsPanel floor={floor} update={update} />}
             {tab === "floor" && <FloorForm floor={floor} floorIndex={floorIndex} draft={draft} update={update} problems={problems} />}
           </div>
         </section>
@@ -1021,6 +1024,122 @@ function FloorForm(props: { floor: Floor; floorIndex: number; draft: Building; u
         ))}
         {!elevators.length && <li class="muted">None.</li>}
       </ul>
+    </div>
+  );
+}
+
+/** What the robots' readings suggest for this floor (GET /map/survey/suggestions, issue 21):
+ * landmarks that seem to have moved, with their implied position, and offsets robots read
+ * differently from the map. "Use this position" changes the draft only; a save decides. */
+function SuggestionsPanel({ floor, update }: { floor: Floor; update: (fn: (f: Floor) => void) => void }) {
+  const { data, error, loading, reload } = useApi<SurveySuggestions>("/map/survey/suggestions");
+  const moved = (data?.moved ?? []).filter((m) => m.floor === floor.number);
+  const offsets = (data?.offsets ?? []).filter((o) => o.floor === floor.number);
+  const m2 = (v: number) => v.toFixed(3);
+  return (
+    <div data-testid="suggestions">
+      <p class="muted">
+        From the offsets robots read between pairs of landmarks while they drove (since the server started, on map
+        version {data?.map_version ?? "—"}). Nothing changes the map until you save it.{" "}
+        <button type="button" class="secondary small" onClick={reload} disabled={loading}>
+          Refresh
+        </button>
+      </p>
+      {error && <p class="error">{error}</p>}
+      <h3>Landmarks that seem to have moved</h3>
+      {moved.length ? (
+        <div class="table-wrap">
+          <table data-testid="moved-landmarks">
+            <thead>
+              <tr>
+                <th scope="col">Landmark</th>
+                <th scope="col">In the map (x, y)</th>
+                <th scope="col">Robots read (x, y)</th>
+                <th scope="col">Moved (m)</th>
+                <th scope="col">Readings</th>
+                <th scope="col">Robots</th>
+                <th scope="col">
+                  <span class="sr-only">Actions</span>
+                </th>
+              </tr>
+            </thead>
+            <tbody>
+              {moved.map((m) => (
+                <tr key={m.landmark_id} data-landmark-id={m.landmark_id}>
+                  <td>{m.landmark_id}</td>
+                  <td>
+                    {m2(m.map_x)}, {m2(m.map_y)}
+                  </td>
+                  <td>
+                    {m2(m.x)}, {m2(m.y)}
+                  </td>
+                  <td>{m2(m.moved_m)}</td>
+                  <td>{m.n}</td>
+                  <td>{m.robots.join(", ")}</td>
+                  <td>
+                    <button
+                      type="button"
+                      class="small"
+                      onClick={() =>
+                        update((f) => {
+                          const lm = f.landmarks.find((l) => l.id === m.landmark_id);
+                          if (lm) {
+                            lm.x = Math.round(m.x * 1000) / 1000;
+                            lm.y = Math.round(m.y * 1000) / 1000;
+                          }
+                        })
+                      }
+                    >
+                      Use this position
+                    </button>
+                  </td>
+                </tr>
+              ))}
+            </tbody>
+          </table>
+        </div>
+      ) : (
+        <p class="muted">None: every landmark is where the readings put it.</p>
+      )}
+      <h3>Offsets read differently</h3>
+      {offsets.length ? (
+        <div class="table-wrap">
+          <table data-testid="offset-suggestions">
+            <thead>
+              <tr>
+                <th scope="col">From → To</th>
+                <th scope="col">Map (dX, dY)</th>
+                <th scope="col">Read (dX, dY)</th>
+                <th scope="col">SD</th>
+                <th scope="col">Readings</th>
+                <th scope="col">Robots</th>
+              </tr>
+            </thead>
+            <tbody>
+              {offsets.map((o) => (
+                <tr key={`${o.from_id}-${o.to_id}`}>
+                  <td>
+                    {o.from_id} → {o.to_id}
+                  </td>
+                  <td>
+                    {m2(o.map_dx)}, {m2(o.map_dy)}
+                  </td>
+                  <td>
+                    {m2(o.mean_dx)}, {m2(o.mean_dy)}
+                  </td>
+                  <td>
+                    {m2(o.sd_dx)}, {m2(o.sd_dy)}
+                  </td>
+                  <td>{o.n}</td>
+                  <td>{o.robots.join(", ")}</td>
+                </tr>
+              ))}
+            </tbody>
+          </table>
+        </div>
+      ) : (
+        <p class="muted">None above the threshold.</p>
+      )}
     </div>
   );
 }
