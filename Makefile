@@ -29,9 +29,11 @@ system-deps:
 demo: install
 	$(BIN)/labfleet demo
 
+# The web app's types (generated from the OpenAPI) are checked and its unit tests run first.
 # Tests run two at a time (most wait on simulated robots more than they compute); those
 # marked `alone` (behaviour under load or against a deadline) then run one by one.
 test: install system-deps
+	cd frontend && npm run --silent typecheck && npm test --silent
 	$(BIN)/pytest -q -n 2 -m "not alone"
 	$(BIN)/pytest -q -m alone
 
