@@ -3,6 +3,7 @@
 // Escape (or "Keep") closes the question and gives the focus back to the button.
 
 import { useEffect, useRef, useState } from "preact/hooks";
+import { t } from "./i18n.ts";
 
 export function ConfirmButton(props: {
   label: string;
@@ -52,7 +53,7 @@ export function ConfirmButton(props: {
         {props.confirmLabel}
       </button>
       <button type="button" class="secondary small" onClick={() => setAsking(false)}>
-        {props.keepLabel ?? "Keep"}
+        {props.keepLabel ?? t("Keep")}
       </button>
     </span>
   );

@@ -5,7 +5,9 @@ import { useEffect, useState } from "preact/hooks";
 import { can, getSession, logout, onSessionChange, type Session } from "./api.ts";
 import { startLive, useLive } from "./live.ts";
 import type { Role } from "./types.ts";
-import { mayLeave } from "./util.ts";
+import { msg, t } from "./i18n.ts";
+import { LanguageSwitch } from "./language.tsx";
+import { mayLeave, statusWords } from "./util.ts";
 import { AlertsBanner } from "./pages/Alerts.tsx";
 import { AlertHistoryPage } from "./pages/AlertHistory.tsx";
 import { LoginPage } from "./pages/Login.tsx";
@@ -24,12 +26,12 @@ interface Route {
 }
 
 const ROUTES: Route[] = [
-  { path: "/jobs", title: "Jobs", role: "viewer", page: JobsPage },
-  { path: "/robots", title: "Robots", role: "viewer", page: RobotsPage },
-  { path: "/live", title: "Live view", role: "viewer", page: LivePage },
-  { path: "/alerts", title: "Alerts", role: "viewer", page: AlertHistoryPage },
-  { path: "/map", title: "Map editor", role: "map_editor", page: MapEditorPage },
-  { path: "/admin", title: "Admin", role: "admin", page: AdminPage },
+  { path: "/jobs", title: msg("Jobs"), role: "viewer", page: JobsPage },
+  { path: "/robots", title: msg("Robots"), role: "viewer", page: RobotsPage },
+  { path: "/live", title: msg("Live view"), role: "viewer", page: LivePage },
+  { path: "/alerts", title: msg("Alerts"), role: "viewer", page: AlertHistoryPage },
+  { path: "/map", title: msg("Map editor"), role: "map_editor", page: MapEditorPage },
+  { path: "/admin", title: msg("Admin"), role: "admin", page: AdminPage },
 ];
 
 function currentPath(): string {
@@ -63,9 +65,9 @@ function useRoute(): string {
 
 function ConnectionBadge() {
   const { connection } = useLive();
-  const text = { open: "Live", connecting: "Connecting…", closed: "Offline" }[connection];
+  const text = t({ open: msg("Live"), connecting: msg("Connecting…"), closed: msg("Offline") }[connection]);
   return (
-    <span class={`badge conn-${connection}`} data-testid="connection" data-state={connection} title="Events stream">
+    <span class={`badge conn-${connection}`} data-testid="connection" data-state={connection} title={t("Events stream")}>
       {text}
     </span>
   );
@@ -87,20 +89,21 @@ function App() {
         <a class="brand" href="#/jobs">
           LabFleet
         </a>
-        <nav aria-label="Main">
+        <nav aria-label={t("Main")}>
           {ROUTES.filter((r) => can(session.role, r.role)).map((r) => (
             <a href={`#${r.path}`} aria-current={r === route ? "page" : undefined} data-testid={`nav-${r.path.slice(1)}`}>
-              {r.title}
+              {t(r.title)}
             </a>
           ))}
         </nav>
         <div class="who">
+          <LanguageSwitch />
           <ConnectionBadge />
           <span data-testid="whoami">
-            {session.username} <span class="role">({session.role})</span>
+            {session.username} <span class="role">({statusWords(session.role)})</span>
           </span>
           <button type="button" class="secondary" onClick={() => logout()}>
-            Log out
+            {t("Log out")}
           </button>
         </div>
       </header>
@@ -109,7 +112,7 @@ function App() {
         {allowed ? (
           <Page session={session} />
         ) : (
-          <p role="alert">Your role ({session.role}) may not open {route.title}.</p>
+          <p role="alert">{t("Your role ({role}) may not open {page}.", { role: statusWords(session.role), page: t(route.title) })}</p>
         )}
       </main>
     </div>

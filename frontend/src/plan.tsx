@@ -4,6 +4,7 @@
 // floor frame (paper 3.1); SVG y grows downwards, so y is flipped.
 
 import type { Elevator, Floor, Robot } from "./types.ts";
+import { t } from "./i18n.ts";
 
 export type PlanKind = "landmark" | "node" | "path" | "station" | "door" | "elevator";
 
@@ -60,7 +61,7 @@ export function Plan(props: PlanProps) {
       class="plan"
       viewBox={viewBox}
       role="img"
-      aria-label={props.title ?? `Plan of ${floor.name || `floor ${floor.number}`}`}
+      aria-label={props.title ?? t("Plan of {floor}", { floor: floor.name || t("floor {n}", { n: floor.number }) })}
       data-testid="floor-plan"
       data-floor={floor.number}
       style={{ fontSize: `${1.25 * u}px` }}
@@ -217,7 +218,7 @@ export function Plan(props: PlanProps) {
 
 export function PlanLegend() {
   return (
-    <ul class="legend" aria-label="Legend">
+    <ul class="legend" aria-label={t("Legend")}>
       <li>
         <span class="sw sw-backbone" /> backbone
       </li>

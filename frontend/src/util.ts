@@ -2,24 +2,23 @@
 
 import { useCallback, useEffect, useRef, useState } from "preact/hooks";
 import { api, errorMessage } from "./api.ts";
+import { locale, msg, t } from "./i18n.ts";
 import type { Building, MapVersion } from "./types.ts";
 
-/** "14:03:27" today, else "2024-05-01 14:03". */
+/** The time of day for today's instants, else date and time, in the user's locale. */
 export function formatTime(iso: string | null | undefined): string {
   if (!iso) return "—";
   const d = new Date(iso);
   if (Number.isNaN(d.getTime())) return iso;
-  const pad = (n: number) => String(n).padStart(2, "0");
-  const hms = `${pad(d.getHours())}:${pad(d.getMinutes())}:${pad(d.getSeconds())}`;
-  const today = new Date();
-  if (d.toDateString() === today.toDateString()) return hms;
-  return `${d.getFullYear()}-${pad(d.getMonth() + 1)}-${pad(d.getDate())} ${hms}`;
+  const time: Intl.DateTimeFormatOptions = { hour: "2-digit", minute: "2-digit", second: "2-digit" };
+  if (d.toDateString() === new Date().toDateString()) return d.toLocaleTimeString(locale(), time);
+  return d.toLocaleString(locale(), { year: "numeric", month: "2-digit", day: "2-digit", ...time });
 }
 
 export function floorLabel(building: Building | null, n: number | null | undefined): string {
   if (n === null || n === undefined) return "—";
   const f = building?.floors.find((x) => x.number === n);
-  return f?.name ? f.name : `Floor ${n}`;
+  return f?.name ? f.name : t("Floor {n}", { n });
 }
 
 export interface Loaded<T> {
@@ -92,19 +91,42 @@ export function clone<T>(v: T): T {
 
 // Lab staff read what the robot is doing, not the protocol's phase codes.
 const PHASE_WORDS: Record<string, string> = {
-  to_source: "driving to the source",
-  grasping: "picking up the plate",
-  to_destination: "carrying the plate",
-  placing: "putting the plate down",
-  to_charger: "driving back to its charger",
-  docking: "docking on its charger",
-  elevator_entry: "entering the elevator",
-  elevator_ride: "riding the elevator",
-  charging: "charging",
+  to_source: msg("driving to the source"),
+  grasping: msg("picking up the plate"),
+  to_destination: msg("carrying the plate"),
+  placing: msg("putting the plate down"),
+  to_charger: msg("driving back to its charger"),
+  docking: msg("docking on its charger"),
+  elevator_entry: msg("entering the elevator"),
+  elevator_ride: msg("riding the elevator"),
+  charging: msg("charging"),
 };
 
 export function phaseWords(phase: string | null | undefined): string {
-  return phase ? (PHASE_WORDS[phase] ?? phase.replace(/_/g, " ")) : "—";
+  return phase ? t(PHASE_WORDS[phase] ?? phase.replace(/_/g, " ")) : "—";
+}
+
+const STATUS_WORDS: Record<string, string> = {
+  queued: msg("queued"),
+  assigned: msg("assigned"),
+  running: msg("running"),
+  completed: msg("completed"),
+  failed: msg("failed"),
+  cancelled: msg("cancelled"),
+  unknown: msg("unknown"),
+  idle: msg("idle"),
+  executing: msg("executing"),
+  charging: msg("charging"),
+  error: msg("error"),
+  viewer: msg("viewer"),
+  operator: msg("operator"),
+  map_editor: msg("map editor"),
+  admin: msg("admin"),
+};
+
+/** A job's or robot's status, or a role, in the user's language. */
+export function statusWords(status: string | null | undefined): string {
+  return status ? t(STATUS_WORDS[status] ?? status.replace(/_/g, " ")) : "—";
 }
 
 // ------------------------------------------------------------ leaving with unsaved work

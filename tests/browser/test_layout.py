@@ -31,7 +31,7 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
 
 @pytest.fixture
 def tablet(browser: Browser) -> Iterator[Page]:
-    context = browser.new_context(viewport=TABLET)
+    context = browser.new_context(viewport=TABLET, locale="en-US")
     page = context.new_page()
     yield page
     context.close()

@@ -427,7 +427,7 @@ def test_a_page_load_asks_for_each_thing_once_and_finds_everything(
 
 
 def test_a_new_api_key_can_be_copied(stack: Stack, browser) -> None:
-    context = browser.new_context(viewport={"width": 1280, "height": 800})
+    context = browser.new_context(viewport={"width": 1280, "height": 800}, locale="en-US")
     context.grant_permissions(["clipboard-read", "clipboard-write"], origin=stack.base_url)
     page = context.new_page()
     try:

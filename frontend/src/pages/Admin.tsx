@@ -2,10 +2,11 @@
 // once, revoke) and webhooks (Webhooks.tsx).
 
 import { useState } from "preact/hooks";
+import { t } from "../i18n.ts";
 import { api, errorMessage, type Session } from "../api.ts";
 import type { ApiKey, Role, User } from "../types.ts";
 import { ConfirmButton } from "../confirm.tsx";
-import { formatTime, useApi } from "../util.ts";
+import { formatTime, statusWords, useApi } from "../util.ts";
 import { Webhooks } from "./Webhooks.tsx";
 
 const ROLES: Role[] = ["viewer", "operator", "map_editor", "admin"];
@@ -21,7 +22,7 @@ function Users({ session }: { session: Session }) {
     e.preventDefault();
     try {
       await api("/users", { method: "POST", json: { username: username.trim(), password, role } });
-      setMessage({ ok: true, text: `User ${username.trim()} created.` });
+      setMessage({ ok: true, text: t("User {name} created.", { name: username.trim() }) });
       setUsername("");
       setPassword("");
       users.reload();
@@ -33,7 +34,7 @@ function Users({ session }: { session: Session }) {
   async function changeRole(name: string, newRole: Role) {
     try {
       await api(`/users/${encodeURIComponent(name)}`, { method: "PATCH", json: { role: newRole } });
-      setMessage({ ok: true, text: `${name} is now ${newRole}.` });
+      setMessage({ ok: true, text: t("{name} is now {role}.", { name, role: statusWords(newRole) }) });
       users.reload();
     } catch (err) {
       setMessage({ ok: false, text: errorMessage(err) });
@@ -43,7 +44,7 @@ function Users({ session }: { session: Session }) {
   async function remove(name: string) {
     try {
       await api(`/users/${encodeURIComponent(name)}`, { method: "DELETE" });
-      setMessage({ ok: true, text: `User ${name} deleted.` });
+      setMessage({ ok: true, text: t("User {name} deleted.", { name }) });
       users.reload();
     } catch (err) {
       setMessage({ ok: false, text: errorMessage(err) });
@@ -52,15 +53,15 @@ function Users({ session }: { session: Session }) {
 
   return (
     <section class="card" aria-labelledby="users-title">
-      <h2 id="users-title">Users</h2>
+      <h2 id="users-title">{t("Users")}</h2>
       {users.error && <p class="error">{users.error}</p>}
       <table data-testid="users-table">
         <thead>
           <tr>
-            <th scope="col">Username</th>
-            <th scope="col">Role</th>
-            <th scope="col">Created</th>
-            <th scope="col">Actions</th>
+            <th scope="col">{t("Username")}</th>
+            <th scope="col">{t("Role")}</th>
+            <th scope="col">{t("Created")}</th>
+            <th scope="col">{t("Actions")}</th>
           </tr>
         </thead>
         <tbody>
@@ -72,13 +73,13 @@ function Users({ session }: { session: Session }) {
                   u.role
                 ) : (
                   <select
-                    aria-label={`Role of ${u.username}`}
+                    aria-label={t("Role of {name}", { name: u.username })}
                     value={u.role}
                     onChange={(e) => changeRole(u.username, e.currentTarget.value as Role)}
                   >
                     {ROLES.map((r) => (
                       <option value={r} key={r}>
-                        {r}
+                        {statusWords(r)}
                       </option>
                     ))}
                   </select>
@@ -88,10 +89,10 @@ function Users({ session }: { session: Session }) {
               <td>
                 {u.username !== session.username && (
                   <ConfirmButton
-                    label="Delete"
-                    ariaLabel={`Delete user ${u.username}`}
-                    question={`Delete ${u.username}?`}
-                    confirmLabel="Confirm delete"
+                    label={t("Delete")}
+                    ariaLabel={t("Delete user {name}", { name: u.username })}
+                    question={t("Delete {name}?", { name: u.username })}
+                    confirmLabel={t("Confirm delete")}
                     onConfirm={() => remove(u.username)}
                   />
                 )}
@@ -100,13 +101,13 @@ function Users({ session }: { session: Session }) {
           ))}
         </tbody>
       </table>
-      <form onSubmit={create} class="row" aria-label="Create user">
+      <form onSubmit={create} class="row" aria-label={t("Create user")}>
         <div class="field">
-          <label for="user-name">New username</label>
+          <label for="user-name">{t("New username")}</label>
           <input id="user-name" required value={username} onInput={(e) => setUsername(e.currentTarget.value)} />
         </div>
         <div class="field">
-          <label for="user-password">New password</label>
+          <label for="user-password">{t("New password")}</label>
           <input
             id="user-password"
             type="password"
@@ -117,17 +118,17 @@ function Users({ session }: { session: Session }) {
           />
         </div>
         <div class="field">
-          <label for="user-role">Role</label>
+          <label for="user-role">{t("Role")}</label>
           <select id="user-role" value={role} onChange={(e) => setRole(e.currentTarget.value as Role)}>
             {ROLES.map((r) => (
               <option value={r} key={r}>
-                {r}
+                {statusWords(r)}
               </option>
             ))}
           </select>
         </div>
         <div class="field end">
-          <button type="submit">Create user</button>
+          <button type="submit">{t("Create user")}</button>
         </div>
       </form>
       {message && (
@@ -169,8 +170,8 @@ function ApiKeys() {
 
   return (
     <section class="card" aria-labelledby="keys-title">
-      <h2 id="keys-title">API keys</h2>
-      <p class="muted">LIMS clients use API keys; they act with the operator role.</p>
+      <h2 id="keys-title">{t("API keys")}</h2>
+      <p class="muted">{t("LIMS clients use API keys; they act with the operator role.")}</p>
       {keys.error && <p class="error">{keys.error}</p>}
       {error && <p class="error" role="alert">{error}</p>}
       {created && (
@@ -181,19 +182,19 @@ function ApiKeys() {
           <code data-testid="api-key-value" id="api-key-value">{created.key}</code>
           <CopyButton text={created.key} target="api-key-value" />
           <button type="button" class="secondary small" onClick={() => setCreated(null)}>
-            Done
+            {t("Done")}
           </button>
         </div>
       )}
       <table data-testid="keys-table">
         <thead>
           <tr>
-            <th scope="col">Name</th>
-            <th scope="col">Prefix</th>
-            <th scope="col">Role</th>
-            <th scope="col">Created</th>
-            <th scope="col">Revoked</th>
-            <th scope="col">Actions</th>
+            <th scope="col">{t("Name")}</th>
+            <th scope="col">{t("Prefix")}</th>
+            <th scope="col">{t("Role")}</th>
+            <th scope="col">{t("Created")}</th>
+            <th scope="col">{t("Revoked")}</th>
+            <th scope="col">{t("Actions")}</th>
           </tr>
         </thead>
         <tbody>
@@ -209,10 +210,10 @@ function ApiKeys() {
               <td>
                 {!k.revoked_at && (
                   <ConfirmButton
-                    label="Revoke"
-                    ariaLabel={`Revoke key ${k.name}`}
-                    question={`Revoke ${k.name}?`}
-                    confirmLabel="Confirm revoke"
+                    label={t("Revoke")}
+                    ariaLabel={t("Revoke key {name}", { name: k.name })}
+                    question={t("Revoke {name}?", { name: k.name })}
+                    confirmLabel={t("Confirm revoke")}
                     onConfirm={() => revoke(k)}
                   />
                 )}
@@ -221,13 +222,13 @@ function ApiKeys() {
           ))}
         </tbody>
       </table>
-      <form onSubmit={create} class="row" aria-label="Create API key">
+      <form onSubmit={create} class="row" aria-label={t("Create API key")}>
         <div class="field">
-          <label for="key-name">Key name</label>
+          <label for="key-name">{t("Key name")}</label>
           <input id="key-name" required value={name} onInput={(e) => setName(e.currentTarget.value)} />
         </div>
         <div class="field end">
-          <button type="submit">Create key</button>
+          <button type="submit">{t("Create key")}</button>
         </div>
       </form>
     </section>
@@ -237,7 +238,7 @@ function ApiKeys() {
 export function AdminPage({ session }: { session: Session }) {
   return (
     <div class="page admin-page">
-      <h1>Admin</h1>
+      <h1>{t("Admin")}</h1>
       <div class="two-col">
         <Users session={session} />
         <ApiKeys />
@@ -263,7 +264,7 @@ function CopyButton({ text, target }: { text: string; target: string }) {
   }
   return (
     <button type="button" class="small" onClick={copy} data-testid="copy-api-key">
-      {state === "copied" ? "Copied" : state === "select" ? "Selected: press Ctrl+C" : "Copy"}
+      {state === "copied" ? t("Copied") : state === "select" ? t("Selected: press Ctrl+C") : t("Copy")}
     </button>
   );
 }

@@ -3,13 +3,14 @@
 // notifications for new alerts while the app is open.
 
 import { useEffect, useRef, useState } from "preact/hooks";
+import { msg, t } from "../i18n.ts";
 import { api, errorMessage, type Session } from "../api.ts";
 import { useLive } from "../live.ts";
 import type { Alert } from "../types.ts";
 import { formatTime } from "../util.ts";
 
 const PAGE = 50;
-const SEVERITIES = ["critical", "warning", "info"] as const;
+const SEVERITIES = [msg("critical"), msg("warning"), msg("info")];
 
 function query(state: string, severity: string, robot: string, beforeId?: number): string {
   const q = new URLSearchParams({ limit: String(PAGE) });
@@ -103,33 +104,33 @@ export function AlertHistoryPage(_props: { session: Session }) {
     <div class="page">
       <section class="card" aria-labelledby="history-title">
         <div class="card-head">
-          <h2 id="history-title">Alert history</h2>
+          <h2 id="history-title">{t("Alert history")}</h2>
           <button type="button" class="secondary" aria-pressed={notify} onClick={toggleNotify} data-testid="notify-toggle">
-            {notify ? "Sound and notifications on" : "Sound and notifications off"}
+            {notify ? t("Sound and notifications on") : t("Sound and notifications off")}
           </button>
         </div>
-        <form class="row" aria-label="Filter alerts" onSubmit={(e) => e.preventDefault()}>
+        <form class="row" aria-label={t("Filter alerts")} onSubmit={(e) => e.preventDefault()}>
           <div class="field">
-            <label for="alert-state">Show</label>
+            <label for="alert-state">{t("Show")}</label>
             <select id="alert-state" value={state} onChange={(e) => setState(e.currentTarget.value)}>
-              <option value="all">all alerts</option>
-              <option value="active">unacknowledged only</option>
+              <option value="all">{t("all alerts")}</option>
+              <option value="active">{t("unacknowledged only")}</option>
             </select>
           </div>
           <div class="field">
-            <label for="alert-severity">Severity</label>
+            <label for="alert-severity">{t("Severity")}</label>
             <select id="alert-severity" value={severity} onChange={(e) => setSeverity(e.currentTarget.value)}>
-              <option value="">any</option>
+              <option value="">{t("any")}</option>
               {SEVERITIES.map((s) => (
                 <option value={s} key={s}>
-                  {s}
+                  {t(s)}
                 </option>
               ))}
             </select>
           </div>
           <div class="field">
-            <label for="alert-robot">Robot</label>
-            <input id="alert-robot" value={robot} placeholder="any" onChange={(e) => setRobot(e.currentTarget.value)} />
+            <label for="alert-robot">{t("Robot")}</label>
+            <input id="alert-robot" value={robot} placeholder={t("any")} onChange={(e) => setRobot(e.currentTarget.value)} />
           </div>
         </form>
         {error && <p class="error" role="alert">{error}</p>}
@@ -137,13 +138,13 @@ export function AlertHistoryPage(_props: { session: Session }) {
           <table data-testid="alert-history">
             <thead>
               <tr>
-                <th scope="col">Time</th>
-                <th scope="col">Severity</th>
-                <th scope="col">Kind</th>
-                <th scope="col">Robot</th>
-                <th scope="col">Job</th>
-                <th scope="col">Message</th>
-                <th scope="col">Acknowledged</th>
+                <th scope="col">{t("Time")}</th>
+                <th scope="col">{t("Severity")}</th>
+                <th scope="col">{t("Kind")}</th>
+                <th scope="col">{t("Robot")}</th>
+                <th scope="col">{t("Job")}</th>
+                <th scope="col">{t("Message")}</th>
+                <th scope="col">{t("Acknowledged")}</th>
               </tr>
             </thead>
             <tbody>
@@ -151,19 +152,19 @@ export function AlertHistoryPage(_props: { session: Session }) {
                 <tr key={a.id} data-alert-id={a.id} data-severity={a.severity} data-acknowledged={String(!!a.acknowledged_at)}>
                   <td>{formatTime(a.created_at)}</td>
                   <td>
-                    <span class={`status severity-${a.severity}`}>{a.severity}</span>
+                    <span class={`status severity-${a.severity}`}>{t(a.severity)}</span>
                   </td>
                   <td>{a.kind.replace(/_/g, " ")}</td>
                   <td>{a.robot_id ? <a href={`#/robots/${encodeURIComponent(a.robot_id)}`}>{a.robot_id}</a> : "—"}</td>
                   <td>{a.job_id ?? "—"}</td>
                   <td>{a.message}</td>
-                  <td>{a.acknowledged_at ? `${formatTime(a.acknowledged_at)} by ${a.acknowledged_by ?? "?"}` : "—"}</td>
+                  <td>{a.acknowledged_at ? t("{time} by {user}", { time: formatTime(a.acknowledged_at), user: a.acknowledged_by ?? "?" }) : "—"}</td>
                 </tr>
               ))}
               {!rows.length && (
                 <tr>
                   <td colSpan={7} class="muted">
-                    No alerts.
+                    {t("No alerts.")}
                   </td>
                 </tr>
               )}
@@ -172,7 +173,7 @@ export function AlertHistoryPage(_props: { session: Session }) {
         </div>
         {more && (
           <button type="button" class="secondary" onClick={older}>
-            Older alerts
+            {t("Older alerts")}
           </button>
         )}
       </section>

@@ -2,6 +2,7 @@
 // each with its time and robot (the message names the job), and an Acknowledge button for operators and above.
 
 import { useEffect, useState } from "preact/hooks";
+import { t } from "../i18n.ts";
 import { api, can, errorMessage, type Session } from "../api.ts";
 import { mergeAlerts, useLive } from "../live.ts";
 import type { Alert } from "../types.ts";
@@ -32,7 +33,7 @@ export function AlertsBanner({ session }: { session: Session }) {
 
   if (!active.length && !error) return null;
   return (
-    <section class="alerts" aria-label="Alerts" data-testid="alerts">
+    <section class="alerts" aria-label={t("Alerts")} data-testid="alerts">
       {error && <p class="error" role="alert">{error}</p>}
       <ul>
         {active.map((a) => (
@@ -48,8 +49,8 @@ export function AlertsBanner({ session }: { session: Session }) {
             ) : null}
             <span class="alert-message" role="alert">{a.message}</span>
             {can(session.role, "operator") && (
-              <button type="button" onClick={() => ack(a)} aria-label={`Acknowledge alert ${a.id}`}>
-                Acknowledge
+              <button type="button" onClick={() => ack(a)} aria-label={t("Acknowledge alert {id}", { id: a.id })}>
+                {t("Acknowledge")}
               </button>
             )}
           </li>

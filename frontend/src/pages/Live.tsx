@@ -1,6 +1,7 @@
 // Live view: viser's 3D view (same origin, /live/) and the 2D plan of a floor with live robots.
 
 import { useEffect, useRef, useState } from "preact/hooks";
+import { t } from "../i18n.ts";
 import { errorMessage, type Session, wsTicket } from "../api.ts";
 import { useLive } from "../live.ts";
 import { Plan, PlanLegend } from "../plan.tsx";
@@ -53,14 +54,14 @@ export function LivePage(_props: { session: Session }) {
 
   return (
     <div class="page live-page">
-      <h1>Live view</h1>
+      <h1>{t("Live view")}</h1>
       <div class="live-grid">
         <section class="card" aria-labelledby="plan-title">
           <div class="card-head">
-            <h2 id="plan-title">Floor plan</h2>
+            <h2 id="plan-title">{t("Floor plan")}</h2>
             {building && (
               <div class="field inline">
-                <label for="live-floor">Floor</label>
+                <label for="live-floor">{t("Floor")}</label>
                 <select
                   id="live-floor"
                   value={floor?.number}
@@ -77,13 +78,13 @@ export function LivePage(_props: { session: Session }) {
           </div>
           {map.error && <p class="error">{map.error}</p>}
           <div class="field inline">
-            <label for="live-job">Route of job</label>
+            <label for="live-job">{t("Route of job")}</label>
             <select
               id="live-job"
               value={jobId ?? ""}
               onChange={(e) => setJobId(e.currentTarget.value ? Number(e.currentTarget.value) : null)}
             >
-              <option value="">none</option>
+              <option value="">{t("none")}</option>
               {active.map((j) => (
                 <option value={j.id} key={j.id}>
                   {j.id}: {j.source} → {j.destination}
@@ -97,19 +98,19 @@ export function LivePage(_props: { session: Session }) {
           )}
           <PlanLegend />
           <p class="muted" data-testid="live-robots-summary">
-            {robots.filter((r) => (r.pose?.floor ?? r.floor) === floor?.number).length} robot(s) on this floor ·{" "}
-            map version {map.data?.version ?? "—"}
+            {t("{n} robot(s) on this floor", { n: robots.filter((r) => (r.pose?.floor ?? r.floor) === floor?.number).length })} ·{" "}
+            {t("map version {v}", { v: map.data?.version ?? "—" })}
           </p>
         </section>
         <section class="card" aria-labelledby="viser-title">
           <div class="card-head">
-            <h2 id="viser-title">3D view</h2>
+            <h2 id="viser-title">{t("3D view")}</h2>
             <a href="/live/" target="_blank" rel="noopener">
-              Open in a new tab
+              {t("Open in a new tab")}
             </a>
           </div>
           {viewError && <p class="error">{viewError}</p>}
-          {viewSrc && <iframe src={viewSrc} title="Live 3D view" class="viser" data-testid="viser-frame" />}
+          {viewSrc && <iframe src={viewSrc} title={t("Live 3D view")} class="viser" data-testid="viser-frame" />}
         </section>
       </div>
     </div>

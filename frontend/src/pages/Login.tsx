@@ -2,6 +2,8 @@
 
 import { useState } from "preact/hooks";
 import { errorMessage, login } from "../api.ts";
+import { t } from "../i18n.ts";
+import { LanguageSwitch } from "../language.tsx";
 
 export function LoginPage() {
   const [username, setUsername] = useState("");
@@ -26,8 +28,8 @@ export function LoginPage() {
     <main class="login" id="main">
       <form class="card" onSubmit={submit} aria-labelledby="login-title" data-testid="login-form">
         <h1 id="login-title">LabFleet</h1>
-        <p class="muted">Fleet manager for lab transport robots</p>
-        <label for="login-username">Username</label>
+        <p class="muted">{t("Fleet manager for lab transport robots")}</p>
+        <label for="login-username">{t("Username")}</label>
         <input
           id="login-username"
           name="username"
@@ -36,7 +38,7 @@ export function LoginPage() {
           value={username}
           onInput={(e) => setUsername(e.currentTarget.value)}
         />
-        <label for="login-password">Password</label>
+        <label for="login-password">{t("Password")}</label>
         <input
           id="login-password"
           name="password"
@@ -52,8 +54,9 @@ export function LoginPage() {
           </p>
         )}
         <button type="submit" disabled={busy}>
-          Log in
+          {t("Log in")}
         </button>
+        <LanguageSwitch />
       </form>
     </main>
   );

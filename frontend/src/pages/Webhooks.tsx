@@ -2,6 +2,7 @@
 // once), send a test event, read the delivery log, redeliver, delete.
 
 import { useState } from "preact/hooks";
+import { t } from "../i18n.ts";
 import { api, errorMessage } from "../api.ts";
 import type { Webhook, WebhookCreated, WebhookDelivery } from "../types.ts";
 import { ConfirmButton } from "../confirm.tsx";
@@ -37,20 +38,20 @@ function Deliveries({ hook, onError }: { hook: Webhook; onError: (text: string) 
       <h3>
         Deliveries to {hook.url}{" "}
         <button type="button" class="secondary small" onClick={log.reload}>
-          Refresh
+          {t("Refresh")}
         </button>
       </h3>
       {log.error && <p class="error">{log.error}</p>}
       <table>
         <thead>
           <tr>
-            <th scope="col">Event</th>
-            <th scope="col">Job</th>
-            <th scope="col">Status</th>
-            <th scope="col">Attempts</th>
-            <th scope="col">Last answer</th>
-            <th scope="col">Next try</th>
-            <th scope="col">Actions</th>
+            <th scope="col">{t("Event")}</th>
+            <th scope="col">{t("Job")}</th>
+            <th scope="col">{t("Status")}</th>
+            <th scope="col">{t("Attempts")}</th>
+            <th scope="col">{t("Last answer")}</th>
+            <th scope="col">{t("Next try")}</th>
+            <th scope="col">{t("Actions")}</th>
           </tr>
         </thead>
         <tbody>
@@ -64,7 +65,7 @@ function Deliveries({ hook, onError }: { hook: Webhook; onError: (text: string) 
               <td>{d.next_attempt_at ? formatTime(d.next_attempt_at) : "—"}</td>
               <td>
                 <button type="button" class="secondary small" onClick={() => redeliver(d)}>
-                  Redeliver
+                  {t("Redeliver")}
                 </button>
               </td>
             </tr>
@@ -114,8 +115,8 @@ export function Webhooks() {
 
   return (
     <section class="card" aria-labelledby="webhooks-title">
-      <h2 id="webhooks-title">Webhooks</h2>
-      <p class="muted">Signed POSTs to a LIMS when jobs move (Standard Webhooks; see docs/lims.md).</p>
+      <h2 id="webhooks-title">{t("Webhooks")}</h2>
+      <p class="muted">{t("Signed POSTs to a LIMS when jobs move (Standard Webhooks; see docs/lims.md).")}</p>
       {hooks.error && <p class="error">{hooks.error}</p>}
       {created && (
         <div class="once" role="status" data-testid="new-webhook">
@@ -124,17 +125,17 @@ export function Webhooks() {
           </p>
           <code data-testid="webhook-secret">{created.secret}</code>
           <button type="button" class="secondary small" onClick={() => setCreated(null)}>
-            Done
+            {t("Done")}
           </button>
         </div>
       )}
       <table data-testid="webhooks-table">
         <thead>
           <tr>
-            <th scope="col">URL</th>
-            <th scope="col">Events</th>
-            <th scope="col">State</th>
-            <th scope="col">Actions</th>
+            <th scope="col">{t("URL")}</th>
+            <th scope="col">{t("Events")}</th>
+            <th scope="col">{t("State")}</th>
+            <th scope="col">{t("Actions")}</th>
           </tr>
         </thead>
         <tbody>
@@ -149,18 +150,18 @@ export function Webhooks() {
                 {!h.enabled ? "disabled" : h.failing ? `failing (${h.consecutive_failures})` : "ok"}
               </td>
               <td>
-                <button type="button" class="secondary small" onClick={() => act(`/webhooks/${h.id}/test`, "POST", "Test event queued.")}>
-                  Send test
+                <button type="button" class="secondary small" onClick={() => act(`/webhooks/${h.id}/test`, "POST", t("Test event queued."))}>
+                  {t("Send test")}
                 </button>{" "}
                 <button type="button" class="secondary small" onClick={() => setShown(shown?.id === h.id ? null : h)}>
-                  Deliveries
+                  {t("Deliveries")}
                 </button>{" "}
                 <ConfirmButton
-                  label="Delete"
-                  ariaLabel={`Delete webhook ${h.url}`}
-                  question={`Delete the webhook to ${h.url}?`}
-                  confirmLabel="Confirm delete"
-                  onConfirm={() => act(`/webhooks/${h.id}`, "DELETE", "Webhook deleted.")}
+                  label={t("Delete")}
+                  ariaLabel={t("Delete webhook {url}", { url: h.url })}
+                  question={t("Delete the webhook to {url}?", { url: h.url })}
+                  confirmLabel={t("Confirm delete")}
+                  onConfirm={() => act(`/webhooks/${h.id}`, "DELETE", t("Webhook deleted."))}
                 />
               </td>
             </tr>
@@ -168,13 +169,13 @@ export function Webhooks() {
         </tbody>
       </table>
       {shown && <Deliveries key={shown.id} hook={shown} onError={(text) => setMessage({ ok: false, text })} />}
-      <form onSubmit={create} aria-label="Create webhook">
+      <form onSubmit={create} aria-label={t("Create webhook")}>
         <div class="field">
-          <label for="webhook-url">Receiver URL</label>
+          <label for="webhook-url">{t("Receiver URL")}</label>
           <input id="webhook-url" type="url" required value={url} onInput={(e) => setUrl(e.currentTarget.value)} />
         </div>
         <fieldset>
-          <legend>Events</legend>
+          <legend>{t("Events")}</legend>
           {EVENT_TYPES.map((type) => (
             <label key={type} class="inline">
               <input type="checkbox" checked={events.includes(type)} onChange={(e) => toggle(type, e.currentTarget.checked)} />{" "}
@@ -183,12 +184,12 @@ export function Webhooks() {
           ))}
         </fieldset>
         <div class="field">
-          <label for="webhook-prefix">Only external refs starting with (optional)</label>
+          <label for="webhook-prefix">{t("Only external refs starting with (optional)")}</label>
           <input id="webhook-prefix" value={prefix} onInput={(e) => setPrefix(e.currentTarget.value)} />
         </div>
         <div class="field end">
           <button type="submit" disabled={events.length === 0}>
-            Create webhook
+            {t("Create webhook")}
           </button>
         </div>
       </form>
