@@ -38,6 +38,10 @@ def german_page(browser: Browser) -> Iterator[Page]:
     context.close()
 
 
+# Names that happen to be English words: the logged-in admin's username (top bar, users table).
+USER_DATA = frozenset({"admin"})
+
+
 def english_left(page: Page) -> list[str]:
     """Visible text nodes (and labels) that are an English key of the dictionary."""
     shown: list[str] = page.evaluate(
@@ -54,7 +58,7 @@ def english_left(page: Page) -> list[str]:
         }"""
     )
     english = english_texts_with_german()
-    return sorted({s for s in shown if s in english})
+    return sorted({s for s in shown if s in english and s not in USER_DATA})
 
 
 def test_a_german_browser_gets_the_app_in_german(stack: Stack, german_page: Page) -> None:

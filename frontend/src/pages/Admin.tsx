@@ -70,7 +70,7 @@ function Users({ session }: { session: Session }) {
               <td>{u.username}</td>
               <td>
                 {u.username === session.username ? (
-                  u.role
+                  statusWords(u.role)
                 ) : (
                   <select
                     aria-label={t("Role of {name}", { name: u.username })}
@@ -204,7 +204,7 @@ function ApiKeys() {
               <td>
                 <code>{k.prefix ?? ""}…</code>
               </td>
-              <td>{k.role ?? "operator"}</td>
+              <td>{statusWords(k.role ?? "operator")}</td>
               <td>{formatTime(k.created_at)}</td>
               <td>{k.revoked_at ? formatTime(k.revoked_at) : "—"}</td>
               <td>
