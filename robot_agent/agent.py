@@ -36,17 +36,24 @@ from robot_agent.localization import Localizer
 from robot_agent.navigation import NavigationError, Navigator
 from robot_agent.rmc import RmcClient, RmcConnectionError, RmcError
 from robot_agent.settings import AgentSettings, controller_address
-from robot_agent.stargazer import StarGazerLineError, parse_line
+from robot_agent.stargazer import StarGazerLineError, StarGazerSource, parse_line
+from robot_agent.stargazer_serial import SerialStarGazer
 
 log = logging.getLogger("labfleet.agent")
 
 AGENT_VERSION = "0.1.0"
+START_WAIT_LINES = 5  # at start, a serial StarGazer is waited for this many `stargazer_wait_s`
 
 
 class RobotAgent:
     def __init__(self, settings: AgentSettings) -> None:
         self.settings = settings
         self.rmc = RmcClient()
+        # The StarGazer on the robot's serial port when one is set, else through the RMC.
+        self.serial_stargazer = (
+            SerialStarGazer.from_settings(settings) if settings.stargazer_port else None
+        )
+        self.stargazer: StarGazerSource = self.serial_stargazer or self.rmc
         self.maps: dict[int, MapContext] = {}
         self.localizers: dict[int, Localizer] = {}  # map version -> its localizer
         self.nav_version: int | None = None  # the map version the navigator localizes on
@@ -93,6 +100,8 @@ class RobotAgent:
 
     async def run(self) -> None:
         """Run until cancelled."""
+        if self.serial_stargazer is not None:
+            self.serial_stargazer.start()
         await self._connect_rmc()
         tasks = [
             asyncio.create_task(self._connection_loop(), name="connection"),
@@ -108,6 +117,8 @@ class RobotAgent:
                     task.cancel()
             await self.cars.close()
             await self.rmc.close()
+            if self.serial_stargazer is not None:
+                await self.serial_stargazer.close()
 
     async def _connect_rmc(self) -> None:
         delay = 0.2
@@ -301,6 +312,7 @@ class RobotAgent:
                     charger=self.charger,
                     payload=await self.payload(),
                     elevator=await self.car_now(),
+                    stargazer=self.serial_stargazer.link if self.serial_stargazer else None,
                 )
             )
             await self._send_survey()
@@ -336,6 +348,7 @@ class RobotAgent:
                 self.localizers[ctx.version],
                 self.settings,
                 on_unknown_landmark=self._unknown_landmark,
+                stargazer=self.stargazer,
             )
             self.nav_version = ctx.version
             car = await self._first_fix(ctx)
@@ -358,7 +371,7 @@ class RobotAgent:
         assert self.nav is not None
         car: Elevator | None = None
         with contextlib.suppress(StarGazerLineError, RmcError, RmcConnectionError):
-            readings = parse_line(await self.rmc.stargazer_line())
+            readings = parse_line(await self._first_line() or "")
             if readings:
                 nearest = min(readings, key=lambda r: r.x * r.x + r.y * r.y)
                 car = ctx.index.cabin_elevator(nearest.landmark_id)
@@ -377,6 +390,14 @@ class RobotAgent:
         except NavigationError as exc:
             log.error("cannot localize at start: %s", exc)
         return (car, floor) if car is not None and floor is not None else None
+
+    async def _first_line(self) -> str | None:
+        """The sensor's first line; a serial sensor just opened gets a few seconds to speak."""
+        if self.serial_stargazer is not None:
+            return await self.serial_stargazer.stargazer_line(
+                timeout=START_WAIT_LINES * self.settings.stargazer_wait_s
+            )
+        return await self.rmc.stargazer_line()
 
     async def _car_floor(self, car: Elevator) -> int | None:
         """The floor the car is at, from its controller (None when there is none)."""

@@ -34,6 +34,17 @@ def add_agent_commands(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--rmc", help="host:port of the robot's RMC (or the simulator)")
     parser.add_argument("--charger", help="home charger station id")
     parser.add_argument(
+        "--stargazer",
+        metavar="DEVICE",
+        help="read the StarGazer from this serial port (e.g. /dev/ttyUSB0) instead of the RMC",
+    )
+    parser.add_argument(
+        "--stargazer-baud",
+        type=int,
+        metavar="BAUD",
+        help="the serial StarGazer's baud rate (default 9600, 8N1 as the sensor ships)",
+    )
+    parser.add_argument(
         "--settings",
         type=Path,
         help="the robot's settings file (NAME=value lines, e.g. written by `labfleet "
@@ -139,6 +150,10 @@ def _run(args: argparse.Namespace) -> int:
         overrides["token_file"] = args.token_file
     if args.charger:
         overrides["charger"] = args.charger
+    if args.stargazer:
+        overrides["stargazer_port"] = args.stargazer
+    if args.stargazer_baud is not None:
+        overrides["stargazer_baud"] = args.stargazer_baud
     if args.rmc:
         host, _, port = args.rmc.rpartition(":")
         if not host or not port.isdigit():

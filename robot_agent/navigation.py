@@ -29,6 +29,7 @@ from robot_agent.localization import Localizer, normalize_angle
 from robot_agent.protocol import Pose
 from robot_agent.rmc import RmcClient, RmcError
 from robot_agent.settings import AgentSettings
+from robot_agent.stargazer import StarGazerSource
 
 log = logging.getLogger("labfleet.navigation")
 
@@ -140,8 +141,11 @@ class Navigator:
         settings: AgentSettings,
         pose: Pose | None = None,
         on_unknown_landmark: UnknownLandmark = _ignore_unknown,
+        stargazer: StarGazerSource | None = None,
     ) -> None:
         self.rmc = rmc
+        # The sensor's lines: from a serial port of the robot's PC, else through the RMC.
+        self.stargazer: StarGazerSource = stargazer or rmc
         self.localizer = localizer
         self.settings = settings
         self.pose = pose
@@ -191,7 +195,7 @@ class Navigator:
         for _ in range(readings * 3):
             if len(poses) >= readings:
                 break
-            line = await self.rmc.stargazer_line()
+            line = await self.stargazer.stargazer_line()
             result = self.localizer.update(
                 line, self.floor_hint, self.planned_next(), expected=self.pose, gate_m=gate
             )

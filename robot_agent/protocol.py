@@ -28,6 +28,10 @@ MAX_MESSAGE_BYTES = 1_000_000  # a whole map fits; anything larger is refused
 Id = Annotated[int, Field(ge=0, lt=2**63)]
 
 RobotStatus = Literal["unknown", "idle", "executing", "charging", "error"]
+# A StarGazer on the robot's serial port: `connected` (lines arrive), `silent` (the port is
+# open but sends nothing: the sensor is unpowered or its cable is loose), `disconnected`
+# (the port is gone, e.g. the USB adapter was unplugged; the agent reopens it).
+StarGazerLink = Literal["connected", "silent", "disconnected"]
 # ITMS phases (paper 3.3.2 a-f); elevator phases happen inside the legs that need them.
 Phase = Literal[
     "to_source",
@@ -141,6 +145,8 @@ class State(Message):
     charger: str | None = None  # station id of the robot's home charger
     payload: Payload | None = None  # the plate on board, if any
     elevator: str | None = None  # the car the robot is inside, if any
+    # The serial StarGazer's link; None when its lines come through the RMC.
+    stargazer: StarGazerLink | None = None
 
 
 class JobEvent(Message):

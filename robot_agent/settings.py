@@ -21,6 +21,21 @@ class AgentSettings(BaseSettings):
     token_file: Path | None = None
     rmc_host: str = "127.0.0.1"
     rmc_port: int = 9100
+    # The StarGazer on a serial port of the robot's PC (docs/rmc-protocol.md, "StarGazer on
+    # a serial port"); unset, its lines come from the RMC (`SGM`), as from the simulator.
+    stargazer_port: str | None = Field(
+        None, description="serial device of the StarGazer, e.g. /dev/ttyUSB0"
+    )
+    stargazer_baud: int = Field(9600, gt=0, description="the sensor ships at 9600 8N1")
+    stargazer_wait_s: float = Field(
+        1.0, gt=0, description="longest wait for the next line (the sensor sends ~10 a second)"
+    )
+    stargazer_silence_s: float = Field(
+        2.0, gt=0, description="no line for this long on an open port: reported `silent`"
+    )
+    stargazer_reopen_max_s: float = Field(
+        5.0, gt=0, description="longest pause between tries to reopen a lost port"
+    )
     charger: str | None = Field(None, description="home charger station id")
     controllers: dict[str, str] = Field(
         default_factory=dict,

@@ -9,8 +9,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Protocol
 
 DEAD_ZONE = "~*DeadZone`"
+
+
+class StarGazerSource(Protocol):
+    """Where the agent's StarGazer lines come from: the RMC (`SGM`, robot_agent.rmc) or a
+    serial port of the robot's PC (robot_agent.stargazer_serial)."""
+
+    async def stargazer_line(self) -> str | None:
+        """The next raw line; None when none came (taken as no landmark in view)."""
+        ...
 
 
 @dataclass(frozen=True, slots=True)
