@@ -243,9 +243,10 @@ class Stack:
         self.robot_tokens[robot_id] = answer["token"]
         return str(answer["token"])
 
-    def start_agent(self, robot_id: str) -> None:
-        """Run the agent of simulated robot `robot_id` (registered first if needed); its
-        token is in its environment, never on its command line (`ps` shows those)."""
+    def start_agent(self, robot_id: str, extra: list[str] | None = None) -> None:
+        """Run the agent of simulated robot `robot_id` (registered first if needed), with
+        `extra` options; its token is in its environment, never on its command line (`ps`
+        shows those)."""
         robot = self.sim_robots[robot_id]
         token = self.robot_tokens.get(robot_id) or self.add_robot(robot_id, robot.charger)
         self._spawn(
@@ -264,6 +265,7 @@ class Stack:
                     f"--controller={cid}=127.0.0.1:{port}"
                     for cid, port in self.sim_controllers.items()
                 ],
+                *(extra or []),
             ],
             env={"LABFLEET_AGENT_STATE_INTERVAL_S": "0.2", "LABFLEET_AGENT_TOKEN": token},
         )

@@ -10,8 +10,15 @@ from __future__ import annotations
 
 import contextlib
 import os
+import random
+import socket
+import threading
 import tty
 from pathlib import Path
+
+from maps.index import BuildingIndex
+from robot_agent.sim.settings import SimSettings
+from robot_agent.sim.stargazer import StarGazerModel
 
 
 class SerialCable:
@@ -64,3 +71,38 @@ class SerialCable:
 
     def __exit__(self, *_exc: object) -> None:
         self.unplug()
+
+
+class SensorOnTheCable(threading.Thread):
+    """The StarGazer of a robot simulated in another process, on `cable`: its reading at
+    the robot's true pose (the simulator's `TRUTH` over a second RMC connection) about 50
+    times a real second, as the sensor on the robot's roof would send it. Single-floor:
+    inside an elevator car it reads no cabin landmark."""
+
+    def __init__(self, cable: SerialCable, rmc_port: int, index: BuildingIndex) -> None:
+        super().__init__(name="stargazer on the cable", daemon=True)
+        self.cable = cable
+        self.rmc_port = rmc_port
+        self.model = StarGazerModel(index, SimSettings())  # the sensor's noise, no garbage
+        self.stopped = threading.Event()
+
+    def run(self) -> None:
+        rng = random.Random(5)
+        with (
+            socket.create_connection(("127.0.0.1", self.rmc_port), timeout=10) as conn,
+            conn.makefile("rwb") as rmc,
+        ):
+            while not self.stopped.wait(0.02):
+                rmc.write(b"TRUTH\n")
+                rmc.flush()
+                _ok, _word, x, y, theta, floor = rmc.readline().split()
+                line = self.model.line(int(floor), float(x), float(y), float(theta), rng)
+                self.cable.write(line + "\r\n")
+
+    def __enter__(self) -> SensorOnTheCable:
+        self.start()
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.stopped.set()
+        self.join(10)

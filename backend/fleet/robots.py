@@ -46,6 +46,7 @@ class RobotLive:
     last_seen: datetime | None = None
     payload: p.Payload | None = None  # the plate on board (cargo is state)
     elevator: str | None = None  # the car it stands in, as it reports
+    stargazer: p.StarGazerLink | None = None  # its serial StarGazer's link, as it reports
     disconnected_since: float | None = None  # monotonic seconds
     battery_alerted: bool = False
     dirty: bool = False
@@ -125,6 +126,7 @@ class RobotLive:
             charger=self.charger,
             payload=self.payload,
             elevator=self.elevator,
+            stargazer=self.stargazer,
         )
 
 
@@ -284,6 +286,7 @@ class Roster:
             robot.map_version = state.map_version
         robot.charger = state.charger or robot.charger
         robot.elevator = state.elevator
+        robot.stargazer = state.stargazer
         if state.payload is None:
             robot.payload = None
         elif robot.payload is None:

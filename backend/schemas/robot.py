@@ -8,7 +8,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from backend.schemas import Text
 from backend.states import RobotStatus
-from robot_agent.protocol import Battery, Payload, Pose
+from robot_agent.protocol import Battery, Payload, Pose, StarGazerLink
 
 
 class Robot(BaseModel):
@@ -31,6 +31,11 @@ class Robot(BaseModel):
     charger: str | None = None
     payload: Payload | None = Field(None, description="the plate on board, if any")
     elevator: str | None = Field(None, description="the car the robot stands in, if any")
+    stargazer: StarGazerLink | None = Field(
+        None,
+        description="the link to the StarGazer on the robot's serial port, as the robot last "
+        "reported it; null when the robot reads the sensor through its RMC",
+    )
 
 
 class RobotCreate(BaseModel):

@@ -30,11 +30,13 @@ def run(coro):
 
 
 @contextlib.asynccontextmanager
-async def running_agent(rrc: FakeRrc, info: dict, robot: str = "1A") -> AsyncIterator[RobotAgent]:
-    """The agent of `robot` with every controller of the world given to it."""
+async def running_agent(
+    rrc: FakeRrc, info: dict, robot: str = "1A", **settings: object
+) -> AsyncIterator[RobotAgent]:
+    """The agent of `robot` with every controller of the world given to it (and `settings`)."""
     controllers = {e: f"{HOST}:{v['port']}" for e, v in info["elevators"].items()}
     controllers |= {d: f"{HOST}:{v['port']}" for d, v in info["doors"].items() if v["port"]}
-    settings = AgentSettings(
+    options = dict(
         robot_id=robot,
         server_url=rrc.url,
         token="test",
@@ -44,7 +46,7 @@ async def running_agent(rrc: FakeRrc, info: dict, robot: str = "1A") -> AsyncIte
         state_interval_s=0.05,
         reconnect_max_s=0.5,
     )
-    agent = RobotAgent(settings)
+    agent = RobotAgent(AgentSettings(**(options | settings)))
     task = asyncio.create_task(agent.run())
     try:
         yield agent

@@ -70,6 +70,20 @@ function ElevatorsCard({ live }: { live: LiveState }) {
   );
 }
 
+/** The StarGazer's serial link as the robot reports it (null: read through the RMC). */
+function stargazerText(r: Robot): string {
+  switch (r.stargazer) {
+    case "connected":
+      return "serial port: connected";
+    case "silent":
+      return "serial port: open, but the sensor sends nothing";
+    case "disconnected":
+      return "serial port: disconnected (the robot keeps reopening it)";
+    default:
+      return "through the robot's RMC";
+  }
+}
+
 function battery(b: Battery | undefined) {
   if (!b) return "—";
   return (
@@ -111,6 +125,10 @@ function RobotDetail({ robot, lease, onClose }: { robot: Robot; lease: string; o
         </dd>
         <dt>Batteries</dt>
         <dd>{robot.batteries.map((b) => `${b.name} ${Math.round(b.percent)}%${b.charging ? " charging" : ""}`).join(", ") || "—"}</dd>
+        <dt>StarGazer</dt>
+        <dd data-testid="robot-stargazer-link" data-stargazer={robot.stargazer ?? ""}>
+          {stargazerText(robot)}
+        </dd>
         <dt>Elevator lease</dt>
         <dd data-testid="robot-lease">{lease}</dd>
         <dt>Map version</dt>
@@ -213,6 +231,13 @@ export function RobotsPage(_props: { session: Session }) {
                       <span class={`status ${r.connected ? "status-connected" : "status-disconnected"}`}>
                         {r.connected ? "connected" : "disconnected"}
                       </span>
+                      {r.connected && (r.stargazer === "disconnected" || r.stargazer === "silent") ? (
+                        // Without its sensor the robot only dead-reckons: say so where it shows.
+                        <span class="low" data-testid="robot-stargazer" data-stargazer={r.stargazer}>
+                          {" "}
+                          · StarGazer {r.stargazer}
+                        </span>
+                      ) : null}
                     </td>
                     <td data-testid="robot-transport">
                       {r.connected ? (
