@@ -288,6 +288,8 @@ class RobotAgent:
                     if self.stuck
                     else "executing"
                     if self.busy_with() is not None
+                    else "error"
+                    if self.sensor_fault()
                     else "charging"
                     if power.charging and power.main < 99.5
                     else "idle"
@@ -445,6 +447,18 @@ class RobotAgent:
             return f"returning the plate of job {self.returning.job_id} to {self.returning.station}"
         return None
 
+    def sensor_fault(self) -> str | None:
+        """Why the robot cannot localize now (its serial StarGazer sends nothing), or None.
+
+        Such a robot takes no job and reports `error`, so the RRC dispatches elsewhere; a
+        job already running goes on as under a dead zone (dead reckoning, 3.2), since a
+        USB adapter that resets comes back within the backoff.
+        """
+        sensor = self.serial_stargazer
+        if sensor is None or sensor.link == "connected":
+            return None
+        return f"its StarGazer on {sensor.port} is {sensor.link}"
+
     def _context(self, job_id: int | None, ctx: MapContext, emit: EmitEvent) -> JobContext:
         """One job's context: its map version (the navigator localizes on it), the RMC,
         the navigator, the elevator handler and leases, its own stop token."""
@@ -516,6 +530,8 @@ class RobotAgent:
         busy = self.busy_with()
         if busy is None and (self.nav is None or self.charger is None):
             busy = "not localized or no charger"
+        if busy is None:
+            busy = self.sensor_fault()
         if busy is None and await self._gripper_holds():
             busy = "a plate is still on the robot (it takes no job until it is put down)"
         if busy is not None:

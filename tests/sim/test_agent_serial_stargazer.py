@@ -102,17 +102,25 @@ def test_serial_lines_localize_the_robot_and_unplug_replug_recover_before_a_job(
             assert math.hypot(first.pose.x - sim.x, first.pose.y - sim.y) < 0.08
 
             cable.unplug()
-            await state_after(rrc, len(rrc.received), "disconnected")
+            lost = await state_after(rrc, len(rrc.received), "disconnected")
+            assert lost.status == "error"  # so the RRC sends its jobs elsewhere
+            refused = assign(rrc, "st2", "far2", job_id=1)
+            await rrc.send(refused)
+            reply = await rrc.reply_to(refused)
+            assert isinstance(reply, p.ErrorReply) and reply.code == "busy"
+            assert reply.message == f"its StarGazer on {cable.path} is disconnected"
+
             cable.plug()
-            await state_after(rrc, len(rrc.received), "connected")
+            back = await state_after(rrc, len(rrc.received), "connected")
+            assert back.status in ("idle", "charging")
             serial = agent.serial_stargazer
             assert serial is not None and serial.disconnects == 1
             lines_before_job = serial.lines
 
             # The same agent drives a whole job on the re-plugged sensor.
-            await rrc.send(assign(rrc, "st2", "far2"))
-            done = await rrc.wait_for(ended(), timeout=90)
-            assert done.kind == "finished", (done, events(rrc)[-3:])
+            await rrc.send(assign(rrc, "st2", "far2", job_id=2))
+            done = await rrc.wait_for(ended(2), timeout=90)
+            assert done.kind == "finished", (done, events(rrc, 2)[-3:])
             await home_and_charging(world)
             assert serial.lines > lines_before_job
             assert serial.garbage_lines > 0  # the noise was seen, counted and dropped
