@@ -11,8 +11,10 @@ from pathlib import Path
 
 import pytest
 
+from labfleet_cli.main import main
 from maps.index import BuildingIndex
 from robot_agent.localization import Localizer, reading_for_pose
+from robot_agent.settings import AgentSettings
 from robot_agent.stargazer import DEAD_ZONE, format_line
 from robot_agent.stargazer_serial import MAX_FRAME_BYTES, Cut, FrameCutter, SerialStarGazer
 from tests.serial_cable import SerialCable
@@ -196,3 +198,19 @@ def test_an_open_port_that_sends_nothing_is_silent(tmp_path: Path) -> None:
                 assert sensor.link == "connected"
 
     run(scenario())
+
+
+# ------------------------------------------------------------------ the command line
+
+
+def test_agent_cli_takes_the_serial_port_and_baud(monkeypatch: pytest.MonkeyPatch) -> None:
+    ran: list[AgentSettings] = []
+    monkeypatch.setattr("robot_agent.agent.run_agent", ran.append)
+    main(["agent", "--token", "t", "--stargazer", "/dev/stargazer"])
+    assert (ran[0].stargazer_port, ran[0].stargazer_baud) == ("/dev/stargazer", 9600)
+    main(["agent", "--token", "t", "--stargazer", "/dev/ttyUSB1", "--stargazer-baud", "19200"])
+    assert (ran[1].stargazer_port, ran[1].stargazer_baud) == ("/dev/ttyUSB1", 19200)
+    main(["agent", "--token", "t"])
+    assert ran[2].stargazer_port is None  # the lines come from the RMC
+    with pytest.raises(SystemExit, match="stargazer_baud: Input should be greater than 0"):
+        main(["agent", "--token", "t", "--stargazer", "/dev/stargazer", "--stargazer-baud", "0"])
