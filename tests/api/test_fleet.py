@@ -306,3 +306,29 @@ def test_refused_assignment_goes_back_to_the_queue_and_to_another_robot(client) 
     assert "withdrawn" in [e["kind"] for e in job["events"]]
     for robot in robots.values():
         robot.close()
+
+
+def test_the_serial_stargazer_link_a_robot_reports_is_shown_live_and_over_rest(client) -> None:
+    headers = login(client)
+    robot = FakeRobot(client, "1A", create_robot(client, "1A"))
+    robot.connect()
+    assert client.get("/api/v1/robots/1A", headers=headers).json()["stargazer"] is None
+    ticket = client.post("/api/v1/auth/ws-ticket", headers=headers).json()["ticket"]
+    with client.websocket_connect(f"/api/v1/events?ticket={ticket}") as events:
+        assert events.receive_json()["type"] == "snapshot"
+        robot.state("error", stargazer="disconnected")
+        while True:
+            seen = [
+                e["robot"]
+                for e in events_of(events.receive_json())
+                if e["type"] == "robot" and e["robot"]["stargazer"] is not None
+            ]
+            if seen:
+                break
+        assert (seen[0]["stargazer"], seen[0]["status"]) == ("disconnected", "error")
+    assert client.get("/api/v1/robots/1A", headers=headers).json()["stargazer"] == "disconnected"
+    robot.state("idle", stargazer="connected")
+    eventually(
+        lambda: client.get("/api/v1/robots/1A", headers=headers).json()["stargazer"] == "connected"
+    )
+    robot.close()
