@@ -21,12 +21,12 @@ from collections.abc import Callable
 from maps.index import BuildingIndex
 from maps.io import MapFileError, save_building
 from maps.limits import FileRefused, Limits
-from maps.model import Building, Floor, Landmark
+from maps.model import Building, Floor
 from maps.safe_load import load_building_file, read_sheet_file
 from maps.schema import write_building_json_schema
 from maps.sheets import SheetError, SheetRow, rows_from_building, write_sheet
 from maps.stats import format_path_counts, path_counts
-from maps.survey import SurveyError, SurveyResult, solve_survey
+from maps.survey import SolvedFloor, SurveyError, apply_survey, survey_floor
 from maps.validation import DEFAULT_COVERAGE_RADIUS_M, validate
 
 
@@ -103,45 +103,24 @@ def cmd_locate(args: argparse.Namespace) -> int:
 
 def _survey_floor(
     number: int, rows: list[SheetRow], base: Floor | None
-) -> tuple[Floor, SurveyResult]:
-    orientation: dict[int, float] = {}
-    if base is not None:
-        orientation.update({lm.id: lm.orientation for lm in base.landmarks})
-    for r in rows:
-        if r.orientation is not None:
-            orientation[r.measurement.to_id] = r.orientation
-    base_xy = {lm.id: (lm.x, lm.y) for lm in base.landmarks} if base else {}
-    origin = base.origin_landmark if base and base.origin_landmark is not None else None
-    if origin is None:
-        origin = rows[0].measurement.from_id
-    result = solve_survey(
-        {lid: orientation.get(lid, 0.0) for lid in orientation},
+) -> tuple[Floor, SolvedFloor]:
+    """The floor with the sheet's measurements and solved positions (`maps.survey`, the
+    solver and origin rule of the API and the editor); the base floor's other landmarks stay."""
+    orientations = {r.measurement.to_id: r.orientation for r in rows if r.orientation is not None}
+    solved = survey_floor(
+        base,
         [r.measurement for r in rows],
-        origin,
-        base_xy.get(origin, (0.0, 0.0)),
+        orientations=orientations,
+        rows=[r.row for r in rows],
     )
-    heights = {lm.id: lm.height for lm in base.landmarks} if base else {}
-    landmarks = [
-        Landmark(
-            id=lm.id,
-            x=lm.x,
-            y=lm.y,
-            orientation=lm.orientation,
-            height=heights.get(lm.id, lm.height),
-        )
-        for lm in result.landmarks()
-    ]
-    if base is not None:
-        # Landmarks of the base map the sheet does not mention stay as they were.
-        surveyed = {lm.id for lm in landmarks}
-        landmarks += [lm for lm in base.landmarks if lm.id not in surveyed]
-        floor = base.model_copy(deep=True)
-    else:
-        floor = Floor(number=number, name=f"floor {number}")
-    floor.origin_landmark = origin
-    floor.landmarks = landmarks
-    floor.measurements = [r.measurement for r in rows]
-    return floor, result
+    floor = (
+        base.model_copy(deep=True)
+        if base is not None
+        else Floor(number=number, name=f"floor {number}")
+    )
+    apply_survey(floor, solved)
+    floor.origin_landmark = solved.origin_id
+    return floor, solved
 
 
 @refusing
@@ -165,30 +144,34 @@ def cmd_survey(args: argparse.Namespace) -> int:
     trouble = 0
     for number in sorted(by_floor):
         try:
-            floor, result = _survey_floor(number, by_floor[number], base_floors.get(number))
+            floor, solved = _survey_floor(number, by_floor[number], base_floors.get(number))
         except SurveyError as exc:
             print(f"floor {number}: {exc}", file=sys.stderr)
             return 1
         floors[number] = floor
-        row_of = {id(r.measurement): r.row for r in by_floor[number]}
+        result = solved.result
         print(
             f"floor {number}: {len(result.positions)} landmarks from "
-            f"{len(by_floor[number])} measurements, origin {floor.origin_landmark}, "
+            f"{len(by_floor[number])} measurements, origin {solved.origin_id}, "
             f"noise sigma {result.sigma_m * 100:.2f} cm"
         )
-        outliers = {id(m) for m in result.outliers}
-        peers = {id(m) for group in result.outlier_peers for m in group}
+        flags = {f.index: f for f in solved.flags()}
+        marks = {
+            "outlier": "  OUTLIER (left out)",
+            "suspect": "  SUSPECT (as likely wrong: one loop, cannot tell which)",
+            "residual": "  OVER THE LIMIT",
+        }
+        index = {id(m): k for k, m in enumerate(solved.measurements)}
         for m, residual in result.residuals:
-            flag = "  OUTLIER (left out)" if id(m) in outliers else ""
-            if id(m) in peers:
-                flag = "  SUSPECT (as bad as an outlier: one loop, cannot tell which)"
+            k = index[id(m)]
+            flag = flags.get(k)
             print(
-                f"  row {row_of.get(id(m), '?')}: {m.from_id} -> {m.to_id} "
-                f"residual {residual * 100:.2f} cm{flag}"
+                f"  row {solved.rows[k]}: {m.from_id} -> {m.to_id} "
+                f"residual {residual * 100:.2f} cm{marks[flag.kind] if flag else ''}"
             )
-        for lid in result.disconnected:
-            print(f"  landmark {lid}: not linked to the origin by any measurement")
-        trouble += len(result.outliers) + len(result.disconnected)
+        for _, message in solved.unfit():
+            print(f"  check: {message}")
+        trouble += len(solved.unfit())
     name = base.name if base else pathlib.Path(args.sheet).stem
     elevators = base.elevators if base else []
     building = Building(name=name, floors=[floors[n] for n in sorted(floors)], elevators=elevators)

@@ -4,7 +4,9 @@ Layout: one header row, then one row per measurement, with the columns `floor, f
 dy, orientation` in any order and any letter case. `dx, dy` are the offset from the `from`
 landmark to the `to` landmark in floor axes, metres (eq. 2); `orientation` is the installed
 orientation of the `to` landmark, degrees (eq. 3; may be empty when not known). Row numbers
-in errors are the sheet's own (the header is row 1).
+count the measurement rows under the header: row 1 is the first (spreadsheet row 2 when no
+blank row comes before it), as the map editor's table numbers measurements (issue 19); blank
+rows are skipped and not counted; the header row is row 0.
 
 Two optional columns take the paper's raw readings (eq. 2: "dX, dY ... based on SGM
 reading"): `frame` is `floor` (the default, also when the column is missing or the cell
@@ -39,12 +41,15 @@ FRAMES = ("floor", "raw")
 
 @dataclass(frozen=True, slots=True)
 class SheetProblem:
-    row: int  # sheet row number, header = 1
+    row: int  # 1 = the first row under the header; 0 = the header row or the whole file
     column: str  # column name, "" for the whole row
     message: str
 
     def __str__(self) -> str:
-        where = f"row {self.row}" + (f", column {self.column}" if self.column else "")
+        if self.row:
+            where = f"row {self.row}" + (f", column {self.column}" if self.column else "")
+        else:
+            where = f"header row, column {self.column}" if self.column else "sheet"
         return f"{where}: {self.message}"
 
 
@@ -72,7 +77,7 @@ def _header(cells: list[object]) -> tuple[dict[str, int], list[SheetProblem]]:
     names = [str(c).strip().lower() if c is not None else "" for c in cells]
     position = {name: k for k, name in enumerate(names) if name}
     missing = [c for c in COLUMNS if c not in position]
-    problems = [SheetProblem(1, c, "column missing from the header row") for c in missing]
+    problems = [SheetProblem(0, c, "column missing from the header row") for c in missing]
     return position, problems
 
 
@@ -103,15 +108,17 @@ def _blank(value: object) -> bool:
 def rows_from_cells(table: list[list[object]]) -> list[SheetRow]:
     """Rows from a table of cells whose first row is the header; raises SheetError."""
     if not table:
-        raise SheetError([SheetProblem(1, "", "the sheet is empty; expected a header row")])
+        raise SheetError([SheetProblem(0, "", "the sheet is empty; expected a header row")])
     position, problems = _header(table[0])
     if problems:
         raise SheetError(problems)
     rows: list[SheetRow] = []
     raw_orientation: dict[int, float | None] = {}
-    for number, cells in enumerate(table[1:], start=2):
+    number = 0  # blank rows are skipped and not counted, as the editor's table has none
+    for cells in table[1:]:
         if all(_blank(c) for c in cells):
             continue
+        number += 1
 
         def cell(name: str, cells: list[object] = cells) -> object:
             k = position.get(name)

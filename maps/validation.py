@@ -5,7 +5,14 @@ per floor, path, station, door and elevator ids), references to unknown nodes, l
 paths or floors, stations and chargers not reachable from their floor's backbone, elevators
 without an entry or cabin node on a floor they serve, path stretches not within the
 StarGazer's view of any landmark (about 1.25 m at 2.4 m ceiling height), and cabin landmarks
-closer than 1.1 m to the sensor (paper 3.1: it cannot read them).
+closer than 1.1 m to the sensor (paper 3.1: it cannot read them), and survey measurements
+that do not fit the others (`maps.survey`, issue 19).
+
+Two of these leave a map a robot can still drive, and a map editor may save it anyway
+(`force`, recorded with the version): a measurement that does not fit (the landmark
+positions stand as entered) and a stretch out of landmark view (the robot infers or
+dead-reckons there, 3.2). Those problems have `override` set; every other one makes the map
+unusable and is never saved.
 """
 
 from __future__ import annotations
@@ -23,6 +30,7 @@ from pydantic import ValidationError
 from maps.io import parse_yaml
 from maps.limits import MB, FileRefused, Limits
 from maps.model import Building, Elevator, Floor
+from maps.survey import floor_survey_problems
 
 MIN_CABIN_CLEARANCE_M = 1.1  # paper 3.1
 DEFAULT_COVERAGE_RADIUS_M = 1.25
@@ -32,6 +40,7 @@ DEFAULT_COVERAGE_RADIUS_M = 1.25
 class Problem:
     element: str  # e.g. "floor 2 / landmark 2412", "elevator E1"
     message: str
+    override: bool = False  # a map editor may save the map anyway (see the module doc)
 
     def __str__(self) -> str:
         return f"{self.element}: {self.message}"
@@ -48,7 +57,23 @@ def validate(
         problems += _reachability(floor)
     problems += _elevators(building)
     problems += _coverage(building, coverage_radius_m)
+    if not blocking(problems):  # a survey of unknown landmarks says nothing new
+        problems += _survey(building)
     return problems
+
+
+def blocking(problems: list[Problem]) -> list[Problem]:
+    """The problems no `force` saves past."""
+    return [p for p in problems if not p.override]
+
+
+def _survey(building: Building) -> list[Problem]:
+    """Measurements that do not fit the others, named by their row (`maps.survey`)."""
+    return [
+        Problem(f"floor {floor.number} / measurement {k + 1}", message, override=True)
+        for floor in building.floors
+        for k, message in floor_survey_problems(floor)
+    ]
 
 
 def _twice(values: list) -> list:
@@ -357,6 +382,7 @@ def _coverage(building: Building, radius: float) -> list[Problem]:
                             f"stretch {a_id}-{b_id} from ({p0[0]:.2f}, {p0[1]:.2f}) to "
                             f"({p1[0]:.2f}, {p1[1]:.2f}) ({gap:.2f} m) is not within "
                             f"{radius:g} m of any landmark",
+                            override=True,
                         )
                     )
     return out
@@ -375,7 +401,7 @@ def check_building(data: Any) -> tuple[Building | None, list[Problem]]:
             for err in exc.errors(include_url=False)
         ]
     problems = validate(building)
-    return (None if problems else building), problems
+    return (None if blocking(problems) else building), problems
 
 
 def check_building_text(

@@ -113,6 +113,10 @@ class MapVersionRow(Base):
     created_by: Mapped[str] = mapped_column(String(128), default="")
     note: Mapped[str] = mapped_column(Text, default="")
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+    # A version saved although it had problems a map editor may accept (issue 19): who
+    # forced it and each problem overridden, as the refusal named it.
+    forced_by: Mapped[str | None] = mapped_column(String(128), nullable=True)
+    overrides: Mapped[list[str] | None] = mapped_column(JSON, nullable=True)
 
 
 class UserRow(Base):

@@ -19,7 +19,7 @@ import contextlib
 import itertools
 import logging
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from functools import singledispatchmethod
@@ -1014,17 +1014,23 @@ class FleetHub:
             seq=self._next_seq(), map_version=self.map.version, building=self.map.as_dict
         )
 
-    def save_map(self, building: Building, note: str, by: str) -> asyncio.Future[MapVersionRow]:
+    def save_map(
+        self, building: Building, note: str, by: str, overrides: Sequence[str] = ()
+    ) -> asyncio.Future[MapVersionRow]:
         """Store `building` (already validated) as the next version; robots get it once
-        it is written. Raises MapUnchanged when it is the current version's building."""
+        it is written. `overrides` are the problems `by` forced the save past (recorded
+        with the version). Raises MapUnchanged when it is the current version's building."""
         if self.map is not None and building.model_dump(mode="json") == self.map.as_dict:
             raise MapUnchanged(self.map.version)
+        forced = list(overrides)
         row = MapVersionRow(
             version=(self.map.version if self.map else 0) + 1,
             building=building.model_dump(mode="json"),
             created_by=by,
             note=note,
             created_at=datetime.now(UTC),
+            forced_by=by if forced else None,
+            overrides=forced or None,
         )
         self.store.insert(
             MapVersionRow.__table__,  # type: ignore[arg-type]
@@ -1034,6 +1040,8 @@ class FleetHub:
                 "created_by": by,
                 "note": note,
                 "created_at": row.created_at,
+                "forced_by": row.forced_by,
+                "overrides": row.overrides,
             },
         )
         self.map = CurrentMap.of(row.version, building)

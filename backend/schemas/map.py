@@ -5,7 +5,7 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from backend.schemas import Text
 
@@ -17,6 +17,17 @@ class MapVersionInfo(BaseModel):
     created_at: datetime
     created_by: str = ""
     note: str = ""
+    forced_by: str | None = Field(
+        None, description="who saved this version past the problems in `overrides` (force)"
+    )
+    overrides: list[str] = Field(
+        default_factory=list, description="each problem the save was forced past, as named"
+    )
+
+    @field_validator("overrides", mode="before")
+    @classmethod
+    def _none_is_empty(cls, value: object) -> object:
+        return [] if value is None else value
 
 
 class MapVersion(MapVersionInfo):
@@ -31,6 +42,12 @@ class MapSave(BaseModel):
 class Problem(BaseModel):
     element: str
     message: str
+    override: bool = Field(
+        False,
+        description="a map editor may save past this problem with `force=true` (a survey "
+        "measurement that does not fit, a stretch out of landmark view); the others make "
+        "the map unusable",
+    )
 
 
 class Station(BaseModel):

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import BaseModel, Field
 
-from maps.model import Int, Measurement
+from maps.model import Int, Landmark, Measurement
 
 
 class SurveyRequest(BaseModel):
@@ -13,7 +15,24 @@ class SurveyRequest(BaseModel):
     floor: Int
     measurements: list[Measurement] = Field(max_length=20_000)
     origin_id: Int | None = Field(
-        None, description="landmark fixed at its current position (default: the floor's origin)"
+        None,
+        description="landmark held fixed, which a measurement must name (default: the "
+        "floor's origin landmark when measured, else the first measurement's `from`)",
+    )
+    origin_landmark: Int | None = Field(
+        None,
+        description="the draft floor's origin landmark (default: the current map's floor's)",
+    )
+    landmarks: list[Landmark] | None = Field(
+        None,
+        max_length=20_000,
+        description="the draft floor's landmarks: the origin keeps its position here, "
+        "orientations come from here (default: the current map's floor's)",
+    )
+    rows: list[Int] | None = Field(
+        None,
+        max_length=20_000,
+        description="each measurement's row number, as flags name them (default 1, 2, ...)",
     )
 
 
@@ -29,7 +48,17 @@ class Residual(BaseModel):
         description="an outlier, or one the survey cannot tell apart from an outlier (one "
         "loop through both): check every suspect",
     )
-    row: int | None = Field(None, description="sheet row of the measurement (sheets only)")
+    row: int | None = Field(
+        None,
+        description="the measurement's row: of the editor's table, or of the sheet (1 is "
+        "the first row under the header)",
+    )
+    flag: Literal["outlier", "suspect", "residual"] | None = Field(
+        None,
+        description="outlier: left out of the solution; suspect: as likely the wrong one "
+        "(one loop through both); residual: misses by more than `residual_limit_m`",
+    )
+    message: str | None = Field(None, description="why it is flagged, naming the rows to check")
 
 
 class FloorSurvey(BaseModel):
@@ -41,6 +70,12 @@ class FloorSurvey(BaseModel):
     disconnected: list[int] = Field(
         default_factory=list, description="landmarks no measurement chain links to the origin"
     )
+    problems: list[str] = Field(
+        default_factory=list,
+        description="each problem once, as a save names it (refused unless `force=true`)",
+    )
+    residual_limit_m: float = Field(0.05, description="residuals above this are flagged")
+    sigma_m: float = Field(0.0, description="robust estimate of the measurement noise")
 
 
 class SheetMeasurement(Measurement):
@@ -62,12 +97,14 @@ class SheetPreview(BaseModel):
 
 
 class SheetProblem(BaseModel):
-    """A bad cell or row of a sheet; `row` 1 is the header, 0 the whole file."""
+    """A bad cell or row of a sheet; `row` 1 is the first row under the header (as the
+    editor's table numbers measurements), 0 the header row (with `column`) or the file."""
 
     row: int
     column: str
     message: str
     element: str = Field(description="`row 3, column dx`: where, for display")
+    override: bool = Field(False, description="saved past with `force=true` (as `Problem`)")
 
 
 class PairStatistics(BaseModel):

@@ -73,8 +73,8 @@ def test_csv_preview_returns_positions_and_saves_nothing(client, editor) -> None
     assert floor["origin_id"] == 2101
     assert floor["positions"] == {"2101": [0.0, 0.0], "2102": [1.5, 0.0], "2103": [3.0, 0.25]}
     assert [(r["from_id"], r["to_id"], r["outlier"], r["row"]) for r in floor["residuals"]] == [
-        (2101, 2102, False, 2),
-        (2102, 2103, False, 3),
+        (2101, 2102, False, 1),  # the first row under the header is row 1, as in the editor
+        (2102, 2103, False, 2),
     ]
     assert floor["measurements"][0]["orientation"] == 90
     assert response.json()["version"] is None
@@ -83,12 +83,12 @@ def test_csv_preview_returns_positions_and_saves_nothing(client, editor) -> None
 
 def test_xlsx_with_one_bad_row_is_422_naming_that_row_and_saves_nothing(client, editor) -> None:
     rows = grid_rows()
-    rows[2][3] = "1,0 m"  # sheet row 4: dx is not a number
+    rows[2][3] = "1,0 m"  # row 3 (the third under the header): dx is not a number
     response = post_sheet(client, editor, "survey.xlsx", xlsx_bytes(rows), apply="true")
     assert response.status_code == 422, response.text
     problems = response.json()["detail"]["problems"]
-    assert [(p["row"], p["column"]) for p in problems] == [(4, "dx")]
-    assert "1,0 m" in problems[0]["message"] and problems[0]["element"] == "row 4, column dx"
+    assert [(p["row"], p["column"]) for p in problems] == [(3, "dx")]
+    assert "1,0 m" in problems[0]["message"] and problems[0]["element"] == "row 3, column dx"
     assert versions(client, editor) == [1]
 
 
@@ -100,35 +100,37 @@ def test_xlsx_is_recognised_by_content_without_a_file_name_suffix(client, editor
 
 
 def test_outlier_is_flagged_in_preview_and_refused_on_apply(client, editor) -> None:
-    # Sheet row 5: 2202 -> 2205 off by 0.3 m, an edge of two loops: the culprit is known.
+    # Row 4: 2202 -> 2205 off by 0.3 m, an edge of two loops: the culprit is known.
     sheet = csv_bytes(grid_rows(bad=3))
     preview = post_sheet(client, editor, "grid.csv", sheet).json()["floors"]["2"]
     flagged = [(r["row"], r["from_id"], r["to_id"]) for r in preview["residuals"] if r["outlier"]]
-    assert flagged == [(5, 2202, 2205)]
-    assert [r["row"] for r in preview["residuals"] if r["suspect"]] == [5]
+    assert flagged == [(4, 2202, 2205)]
+    assert [r["row"] for r in preview["residuals"] if r["suspect"]] == [4]
     assert preview["positions"]["2205"] == pytest.approx([1.0, 1.0])
 
     response = post_sheet(client, editor, "grid.csv", sheet, apply="true")
     assert response.status_code == 422
     problems = response.json()["detail"]["problems"]
-    assert [p["row"] for p in problems] == [5] and "does not fit" in problems[0]["message"]
+    assert [p["row"] for p in problems] == [4] and "does not fit" in problems[0]["message"]
+    assert problems[0]["message"].startswith("row 4 (2202 -> 2205)") and problems[0]["override"]
     assert versions(client, editor) == [1]
 
 
 def test_an_outlier_on_a_corner_names_both_suspects(client, editor) -> None:
-    # Sheet row 6: 2203 -> 2206 off by 0.3 m. Corner 2203 is fixed by two offsets, both in
+    # Row 5: 2203 -> 2206 off by 0.3 m. Corner 2203 is fixed by two offsets, both in
     # one loop only: they miss by the same amount and either may be the wrong one.
     sheet = csv_bytes(grid_rows(bad=4))
     preview = post_sheet(client, editor, "grid.csv", sheet).json()["floors"]["2"]
     suspects = [(r["row"], r["from_id"], r["to_id"]) for r in preview["residuals"] if r["suspect"]]
-    assert suspects == [(4, 2202, 2203), (6, 2203, 2206)]
+    assert suspects == [(3, 2202, 2203), (5, 2203, 2206)]
     assert len([r for r in preview["residuals"] if r["outlier"]]) == 1
     assert preview["positions"]["2206"] == pytest.approx([2.0, 1.0])  # off the corner: sure
 
     response = post_sheet(client, editor, "grid.csv", sheet, apply="true")
     assert response.status_code == 422
     [problem] = response.json()["detail"]["problems"]
-    assert "2202 -> 2203 or 2203 -> 2206" in problem["message"]
+    assert problem["message"].startswith("row 3 or row 5 (2202 -> 2203 or 2203 -> 2206)")
+    assert "landmark 2203 is fixed by these 2 offsets only" in problem["message"]
     assert "cannot tell which" in problem["message"]
     assert versions(client, editor) == [1]
 
@@ -165,7 +167,7 @@ def test_apply_to_a_floor_the_map_lacks_is_422_and_saves_nothing(client, editor)
     response = post_sheet(client, editor, "survey.csv", sheet, apply="true")
     assert response.status_code == 422
     problems = response.json()["detail"]["problems"]
-    assert [(p["row"], p["column"]) for p in problems] == [(3, "floor")]
+    assert [(p["row"], p["column"]) for p in problems] == [(2, "floor")]
     assert versions(client, editor) == [1]
 
 
@@ -179,11 +181,12 @@ def test_apply_that_fails_validation_is_422_and_saves_nothing(client, editor) ->
     assert versions(client, editor) == [1]
 
 
-def test_sheet_without_header_columns_is_422_on_row_1(client, editor) -> None:
+def test_sheet_without_header_columns_is_422_on_the_header_row(client, editor) -> None:
     response = post_sheet(client, editor, "x.csv", b"floor,from,to\n2,2101,2102\n")
     assert response.status_code == 422
     problems = response.json()["detail"]["problems"]
-    assert {(p["row"], p["column"]) for p in problems} == {(1, "dx"), (1, "dy"), (1, "orientation")}
+    assert {(p["row"], p["column"]) for p in problems} == {(0, "dx"), (0, "dy"), (0, "orientation")}
+    assert problems[0]["element"].startswith("header row, column")
 
 
 def test_broken_xlsx_is_422_naming_the_uploaded_file(client, editor) -> None:

@@ -80,7 +80,7 @@ def test_export_then_survey_rebuilds_the_landmarks(
     assert main(["map", "survey", str(sheet), "--out", str(out), "--map", SAMPLE]) == 0
     text = capsys.readouterr().out
     assert "floor 2: 25 landmarks from 24 measurements, origin 2101" in text
-    assert "row 2: 2101 -> 2102 residual 0.00 cm" in text
+    assert "row 1: 2101 -> 2102 residual 0.00 cm" in text  # row 1: the first under the header
     original, surveyed = load_building(SAMPLE), load_building(out)
     for a, b in zip(original.floors, surveyed.floors, strict=True):
         before = sorted(a.landmarks, key=lambda lm: lm.id)
@@ -105,7 +105,7 @@ def test_survey_flags_an_outlier_and_exits_1(
     assert main(["map", "survey", str(sheet), "--out", str(out)]) == 1
     text = capsys.readouterr().out
     (flagged,) = [line for line in text.splitlines() if "OUTLIER" in line]
-    assert flagged.strip().startswith("row 7: 2 -> 4")
+    assert flagged.strip().startswith("row 6: 2 -> 4")
     assert load_building(out).floors[0].origin_landmark == 1
 
 

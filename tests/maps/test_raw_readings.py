@@ -42,7 +42,7 @@ def test_raw_rows_of_the_documented_sheet_read_as_floor_axes(tmp_path: pathlib.P
     rows = read_sheet(path)
     assert [(r.frame, r.measurement.dx, r.measurement.dy) for r in rows] == [
         ("floor", 1.5, 0.0),
-        ("raw", 1.5, 0.0),  # 2102 is installed at 90 (row 2's orientation)
+        ("raw", 1.5, 0.0),  # 2102 is installed at 90 (row 1's orientation)
         ("raw", 1.5, 0.0),  # from_orientation 180
     ]
 
@@ -62,13 +62,13 @@ def test_a_raw_row_whose_from_orientation_is_unknown_is_named(tmp_path: pathlib.
     with pytest.raises(SheetError) as refused:
         read_sheet(path)
     assert [str(p) for p in refused.value.problems] == [
-        "row 3, column frame: 'bogus' is not floor or raw",
+        "row 2, column frame: 'bogus' is not floor or raw",
     ]
     path.write_text("floor,from,to,dx,dy,orientation,frame\n2,1,2,1.0,0.0,90,raw\n")
     with pytest.raises(SheetError) as refused:
         read_sheet(path)
     assert [str(p) for p in refused.value.problems] == [
-        "row 2, column from_orientation: a raw reading needs the installed orientation of "
+        "row 1, column from_orientation: a raw reading needs the installed orientation of "
         "landmark 1: give it here or in a row whose `to` is that landmark"
     ]
 

@@ -18,8 +18,8 @@ def test_csv_with_reordered_mixed_case_columns(tmp_path: pathlib.Path) -> None:
     )
     rows = read_sheet(path)
     assert [(r.row, r.floor, r.measurement.from_id, r.measurement.to_id) for r in rows] == [
-        (2, 2, 2101, 2102),
-        (4, 2, 2102, 2103),
+        (1, 2, 2101, 2102),  # measurement rows count from 1 under the header, as the
+        (2, 2, 2102, 2103),  # editor's table does; the blank row is not counted
     ]
     assert rows[0].measurement.dx == 1.5 and rows[0].orientation == 90.0
     assert rows[1].orientation is None
@@ -36,7 +36,7 @@ def test_xlsx_with_one_bad_row_names_that_row_and_returns_nothing(tmp_path: path
     book.save(path)
     with pytest.raises(SheetError) as caught:
         read_sheet(path)
-    assert caught.value.problems == [SheetProblem(3, "dx", "'1,5 m' is not a number (metres)")]
+    assert caught.value.problems == [SheetProblem(2, "dx", "'1,5 m' is not a number (metres)")]
 
 
 def test_every_problem_is_listed(tmp_path: pathlib.Path) -> None:
@@ -45,10 +45,10 @@ def test_every_problem_is_listed(tmp_path: pathlib.Path) -> None:
     with pytest.raises(SheetError) as caught:
         read_sheet(path)
     assert [(p.row, p.column) for p in caught.value.problems] == [
-        (2, "floor"),
+        (1, "floor"),
+        (2, "to"),
         (3, "to"),
-        (4, "to"),
-        (4, "dx"),
+        (3, "dx"),
     ]
 
 
@@ -57,7 +57,7 @@ def test_missing_column_in_header(tmp_path: pathlib.Path) -> None:
     path.write_text("floor,from,to,dx,orientation\n2,1,2,0,0\n")
     with pytest.raises(SheetError) as caught:
         read_sheet(path)
-    assert caught.value.problems == [SheetProblem(1, "dy", "column missing from the header row")]
+    assert caught.value.problems == [SheetProblem(0, "dy", "column missing from the header row")]
 
 
 @pytest.mark.parametrize("suffix", [".csv", ".xlsx"])

@@ -16,9 +16,9 @@ from fastapi import APIRouter, Body, status
 from backend.api.deps import HubDep, MapEditor
 from backend.api.params import MapNumber
 from backend.api.responses import errors
-from backend.api.routes.map_survey import apply_survey, survey_floor
 from backend.api.routes.maps import (
     Change,
+    ForceQuery,
     MapElementMissing,
     MapRejected,
     NoteQuery,
@@ -26,6 +26,7 @@ from backend.api.routes.maps import (
 )
 from backend.schemas.map import MapVersion, Problem
 from maps.model import Building, Door, Elevator, Floor, Landmark, Measurement, Node, Path, Station
+from maps.survey import apply_survey, survey_floor
 
 router = APIRouter(prefix="/map", tags=["map"], responses=errors(404))
 
@@ -92,7 +93,12 @@ def delete_from_floor(number: int, kind: FloorList, element_id: int | str) -> Ch
 
 @router.put("/floors/{number}", response_model=MapVersion, status_code=status.HTTP_201_CREATED)
 async def put_floor(
-    number: MapNumber, body: Floor, hub: HubDep, user: MapEditor, note: NoteQuery = ""
+    number: MapNumber,
+    body: Floor,
+    hub: HubDep,
+    user: MapEditor,
+    note: NoteQuery = "",
+    force: ForceQuery = False,
 ) -> MapVersion:
     """Create or replace a whole floor (with its landmarks, nodes, paths, ...)."""
 
@@ -104,12 +110,16 @@ async def put_floor(
             building.floors.append(body)
         return building
 
-    return await save_change(hub, change, note, user.name)
+    return await save_change(hub, change, note, user.name, force)
 
 
 @router.delete("/floors/{number}", response_model=MapVersion)
 async def delete_floor(
-    number: MapNumber, hub: HubDep, user: MapEditor, note: NoteQuery = ""
+    number: MapNumber,
+    hub: HubDep,
+    user: MapEditor,
+    note: NoteQuery = "",
+    force: ForceQuery = False,
 ) -> MapVersion:
     """Remove a floor (refused while an elevator still serves it)."""
 
@@ -118,7 +128,7 @@ async def delete_floor(
         building.floors = [f for f in building.floors if f.number != number]
         return building
 
-    return await save_change(hub, change, note, user.name)
+    return await save_change(hub, change, note, user.name, force)
 
 
 # ------------------------------------------------------------ landmarks and measurements
@@ -136,18 +146,24 @@ async def put_landmark(
     hub: HubDep,
     user: MapEditor,
     note: NoteQuery = "",
+    force: ForceQuery = False,
 ) -> MapVersion:
     """Create or replace a ceiling landmark; its StarGazer ID must be unique in the building."""
     change = put_in_floor(number, "landmarks", landmark_id, body)
-    return await save_change(hub, change, note, user.name)
+    return await save_change(hub, change, note, user.name, force)
 
 
 @router.delete("/floors/{number}/landmarks/{landmark_id}", response_model=MapVersion)
 async def delete_landmark(
-    number: MapNumber, landmark_id: MapNumber, hub: HubDep, user: MapEditor, note: NoteQuery = ""
+    number: MapNumber,
+    landmark_id: MapNumber,
+    hub: HubDep,
+    user: MapEditor,
+    note: NoteQuery = "",
+    force: ForceQuery = False,
 ) -> MapVersion:
     change = delete_from_floor(number, "landmarks", landmark_id)
-    return await save_change(hub, change, note, user.name)
+    return await save_change(hub, change, note, user.name, force)
 
 
 @router.put(
@@ -161,9 +177,11 @@ async def put_measurements(
     hub: HubDep,
     user: MapEditor,
     note: NoteQuery = "",
+    force: ForceQuery = False,
     solve: bool = False,
 ) -> MapVersion:
-    """Replace the floor's measured offsets; `?solve=true` also sets the solved positions."""
+    """Replace the floor's measured offsets; `?solve=true` also sets the solved positions
+    (refused when a measurement does not fit, unless `force=true`)."""
 
     def change(building: Building) -> Building:
         floor = find_floor(building, number)
@@ -172,17 +190,21 @@ async def put_measurements(
             return building
         solved = survey_floor(floor, body)
         issues = solved.unfit()
-        if issues:
+        if issues and not force:
             raise MapRejected(
                 [
-                    Problem(element=f"floor {number} / measurement {k + 1}", message=message)
+                    Problem(
+                        element=f"floor {number} / measurement {k + 1}",
+                        message=message,
+                        override=True,
+                    )
                     for k, message in issues
                 ]
             )
         apply_survey(floor, solved)
         return building
 
-    return await save_change(hub, change, note, user.name)
+    return await save_change(hub, change, note, user.name, force)
 
 
 # ------------------------------------------------------------ nodes, paths, stations, doors
@@ -194,17 +216,32 @@ async def put_measurements(
     status_code=status.HTTP_201_CREATED,
 )
 async def put_node(
-    number: MapNumber, node_id: str, body: Node, hub: HubDep, user: MapEditor, note: NoteQuery = ""
+    number: MapNumber,
+    node_id: str,
+    body: Node,
+    hub: HubDep,
+    user: MapEditor,
+    note: NoteQuery = "",
+    force: ForceQuery = False,
 ) -> MapVersion:
     """Create or replace a key point (backbone key point, station point, entry point, ...)."""
-    return await save_change(hub, put_in_floor(number, "nodes", node_id, body), note, user.name)
+    return await save_change(
+        hub, put_in_floor(number, "nodes", node_id, body), note, user.name, force
+    )
 
 
 @router.delete("/floors/{number}/nodes/{node_id}", response_model=MapVersion)
 async def delete_node(
-    number: MapNumber, node_id: str, hub: HubDep, user: MapEditor, note: NoteQuery = ""
+    number: MapNumber,
+    node_id: str,
+    hub: HubDep,
+    user: MapEditor,
+    note: NoteQuery = "",
+    force: ForceQuery = False,
 ) -> MapVersion:
-    return await save_change(hub, delete_from_floor(number, "nodes", node_id), note, user.name)
+    return await save_change(
+        hub, delete_from_floor(number, "nodes", node_id), note, user.name, force
+    )
 
 
 @router.put(
@@ -213,17 +250,32 @@ async def delete_node(
     status_code=status.HTTP_201_CREATED,
 )
 async def put_path(
-    number: MapNumber, path_id: str, body: Path, hub: HubDep, user: MapEditor, note: NoteQuery = ""
+    number: MapNumber,
+    path_id: str,
+    body: Path,
+    hub: HubDep,
+    user: MapEditor,
+    note: NoteQuery = "",
+    force: ForceQuery = False,
 ) -> MapVersion:
     """Create or replace a backbone, subpath or elevator path."""
-    return await save_change(hub, put_in_floor(number, "paths", path_id, body), note, user.name)
+    return await save_change(
+        hub, put_in_floor(number, "paths", path_id, body), note, user.name, force
+    )
 
 
 @router.delete("/floors/{number}/paths/{path_id}", response_model=MapVersion)
 async def delete_path(
-    number: MapNumber, path_id: str, hub: HubDep, user: MapEditor, note: NoteQuery = ""
+    number: MapNumber,
+    path_id: str,
+    hub: HubDep,
+    user: MapEditor,
+    note: NoteQuery = "",
+    force: ForceQuery = False,
 ) -> MapVersion:
-    return await save_change(hub, delete_from_floor(number, "paths", path_id), note, user.name)
+    return await save_change(
+        hub, delete_from_floor(number, "paths", path_id), note, user.name, force
+    )
 
 
 @router.put(
@@ -238,18 +290,24 @@ async def put_station(
     hub: HubDep,
     user: MapEditor,
     note: NoteQuery = "",
+    force: ForceQuery = False,
 ) -> MapVersion:
     """Create or replace a station (lab, grasp, place or charger) on one of the floor's nodes."""
     change = put_in_floor(number, "stations", station_id, body)
-    return await save_change(hub, change, note, user.name)
+    return await save_change(hub, change, note, user.name, force)
 
 
 @router.delete("/floors/{number}/stations/{station_id}", response_model=MapVersion)
 async def delete_station(
-    number: MapNumber, station_id: str, hub: HubDep, user: MapEditor, note: NoteQuery = ""
+    number: MapNumber,
+    station_id: str,
+    hub: HubDep,
+    user: MapEditor,
+    note: NoteQuery = "",
+    force: ForceQuery = False,
 ) -> MapVersion:
     change = delete_from_floor(number, "stations", station_id)
-    return await save_change(hub, change, note, user.name)
+    return await save_change(hub, change, note, user.name, force)
 
 
 @router.put(
@@ -258,17 +316,32 @@ async def delete_station(
     status_code=status.HTTP_201_CREATED,
 )
 async def put_door(
-    number: MapNumber, door_id: str, body: Door, hub: HubDep, user: MapEditor, note: NoteQuery = ""
+    number: MapNumber,
+    door_id: str,
+    body: Door,
+    hub: HubDep,
+    user: MapEditor,
+    note: NoteQuery = "",
+    force: ForceQuery = False,
 ) -> MapVersion:
     """Create or replace an automatic door on a stretch of one of the floor's paths."""
-    return await save_change(hub, put_in_floor(number, "doors", door_id, body), note, user.name)
+    return await save_change(
+        hub, put_in_floor(number, "doors", door_id, body), note, user.name, force
+    )
 
 
 @router.delete("/floors/{number}/doors/{door_id}", response_model=MapVersion)
 async def delete_door(
-    number: MapNumber, door_id: str, hub: HubDep, user: MapEditor, note: NoteQuery = ""
+    number: MapNumber,
+    door_id: str,
+    hub: HubDep,
+    user: MapEditor,
+    note: NoteQuery = "",
+    force: ForceQuery = False,
 ) -> MapVersion:
-    return await save_change(hub, delete_from_floor(number, "doors", door_id), note, user.name)
+    return await save_change(
+        hub, delete_from_floor(number, "doors", door_id), note, user.name, force
+    )
 
 
 # ------------------------------------------------------------ elevators
@@ -278,7 +351,12 @@ async def delete_door(
     "/elevators/{elevator_id}", response_model=MapVersion, status_code=status.HTTP_201_CREATED
 )
 async def put_elevator(
-    elevator_id: str, body: Elevator, hub: HubDep, user: MapEditor, note: NoteQuery = ""
+    elevator_id: str,
+    body: Elevator,
+    hub: HubDep,
+    user: MapEditor,
+    note: NoteQuery = "",
+    force: ForceQuery = False,
 ) -> MapVersion:
     """Create or replace an elevator (entry and cabin node per served floor, cabin landmark)."""
 
@@ -290,12 +368,16 @@ async def put_elevator(
             building.elevators.append(body)
         return building
 
-    return await save_change(hub, change, note, user.name)
+    return await save_change(hub, change, note, user.name, force)
 
 
 @router.delete("/elevators/{elevator_id}", response_model=MapVersion)
 async def delete_elevator(
-    elevator_id: str, hub: HubDep, user: MapEditor, note: NoteQuery = ""
+    elevator_id: str,
+    hub: HubDep,
+    user: MapEditor,
+    note: NoteQuery = "",
+    force: ForceQuery = False,
 ) -> MapVersion:
     def change(building: Building) -> Building:
         kept = [e for e in building.elevators if e.id != elevator_id]
@@ -304,4 +386,4 @@ async def delete_elevator(
         building.elevators = kept
         return building
 
-    return await save_change(hub, change, note, user.name)
+    return await save_change(hub, change, note, user.name, force)

@@ -11,8 +11,6 @@ from __future__ import annotations
 import pathlib
 import tempfile
 from collections import defaultdict
-from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, HTTPException, Query, Request, Response, UploadFile, status
@@ -22,6 +20,7 @@ from backend.api.deps import CurrentUser, HubDep, MapEditor
 from backend.api.responses import errors
 from backend.api.routes.maps import (
     MAX_UPLOAD_BYTES,
+    ForceQuery,
     MapRejected,
     NoteQuery,
     current_building,
@@ -45,9 +44,9 @@ from backend.schemas.survey import (
 )
 from maps import safe_load, sheets
 from maps.limits import FileRefused
-from maps.model import Building, Floor, Landmark, Measurement
+from maps.model import Building, Floor
 from maps.refine import PairStats, suggest
-from maps.survey import SurveyError, SurveyResult, solve_survey
+from maps.survey import SolvedFloor, SurveyError, apply_survey, survey_floor
 
 router = APIRouter(prefix="/map", tags=["map"])
 
@@ -58,140 +57,68 @@ SHEET_MEDIA_TYPES = {
 POSITION_DECIMALS = 4  # 0.1 mm, as `SurveyResult.landmarks` stores them
 
 
-@dataclass(frozen=True, slots=True)
-class SolvedFloor:
-    """One floor's survey: the measurements solved, the origin used, and the solution.
-
-    `orientations` are installed orientations given with the measurements (a sheet's column).
-    """
-
-    measurements: list[Measurement]
-    origin_id: int
-    result: SurveyResult
-    orientations: dict[int, float]
-
-    def unfit(self) -> list[tuple[int, str]]:
-        """(measurement index, message) for each outlier and each landmark cut off the origin."""
-        index = {id(m): k for k, m in enumerate(self.measurements)}
-        residual = {id(m): r for m, r in self.result.residuals}
-        issues = []
-        for m, peers in zip(self.result.outliers, self.result.outlier_peers, strict=True):
-            r = residual[id(m)]
-            if peers:
-                named = " or ".join(f"{x.from_id} -> {x.to_id}" for x in [m, *peers])
-                message = (
-                    f"measurement {named} does not fit the others (residual {r:.3f} m); "
-                    "only one loop runs through them, so the survey cannot tell which: "
-                    "check each"
-                )
-            else:
-                message = (
-                    f"measurement {m.from_id} -> {m.to_id} does not fit the others "
-                    f"(residual {r:.3f} m); check it, or remove it"
-                )
-            issues.append((index[id(m)], message))
-        for landmark_id in self.result.disconnected:
-            first = next(
-                k for k, m in enumerate(self.measurements) if landmark_id in (m.from_id, m.to_id)
-            )
-            issues.append(
-                (
-                    first,
-                    f"landmark {landmark_id} is not linked to the origin {self.origin_id} "
-                    "by any chain of measurements",
-                )
-            )
-        return sorted(issues)
-
-
-def survey_floor(
-    floor: Floor | None,
-    measurements: list[Measurement],
-    origin_id: int | None = None,
-    orientations: dict[int, float] | None = None,
-) -> SolvedFloor:
-    """Solve one floor's offsets (eq. 2, least squares on loops); raises SurveyError.
-
-    The origin is `origin_id`, else the floor's origin landmark when it was measured, else the
-    first measurement's `from` landmark; it keeps its current position (the start point when
-    it is new). Orientations come from `orientations` (a sheet), else the map, else 0.
-    """
-    if not measurements:
-        raise SurveyError("no measurements to solve")
-    landmarks = {lm.id: lm for lm in floor.landmarks} if floor is not None else {}
-    measured = [m.from_id for m in measurements] + [m.to_id for m in measurements]
-    if origin_id is None:
-        preferred = floor.origin_landmark if floor is not None else None
-        origin_id = preferred if preferred in measured else measured[0]
-    elif origin_id not in measured:
-        raise SurveyError(f"origin landmark {origin_id} is in none of the measurements")
-    installed = {
-        lid: (orientations or {}).get(lid, landmarks[lid].orientation if lid in landmarks else 0.0)
-        for lid in set(measured)
-    }
-    origin = landmarks.get(origin_id)
-    origin_xy = (origin.x, origin.y) if origin is not None else (0.0, 0.0)
-    result = solve_survey(installed, measurements, origin_id, origin_xy)
-    return SolvedFloor(list(measurements), origin_id, result, dict(orientations or {}))
-
-
-def apply_survey(floor: Floor, solved: SolvedFloor) -> None:
-    """Set the floor's measurements and its landmarks' solved positions (adding new ones).
-
-    Landmarks the survey does not reach keep their place; orientations given with the
-    measurements replace the landmarks' installed orientations.
-    """
-    floor.measurements = list(solved.measurements)
-    by_id = {lm.id: lm for lm in floor.landmarks}
-    height = (
-        floor.landmarks[0].height if floor.landmarks else Landmark.model_fields["height"].default
-    )
-    for landmark_id, (x, y) in sorted(solved.result.positions.items()):
-        x, y = round(x, POSITION_DECIMALS), round(y, POSITION_DECIMALS)
-        landmark = by_id.get(landmark_id)
-        if landmark is None:
-            landmark = Landmark(id=landmark_id, x=x, y=y, height=height)
-            floor.landmarks.append(landmark)
-        landmark.x, landmark.y = x, y
-        if landmark_id in solved.orientations:
-            landmark.orientation = solved.orientations[landmark_id]
-
-
-def floor_survey(solved: SolvedFloor, rows: Sequence[int] | None = None) -> FloorSurvey:
-    """The REST shape of a solved floor; `rows` numbers the measurements by sheet row."""
-    outliers = {id(m) for m in solved.result.outliers}
-    suspects = outliers | {id(m) for group in solved.result.outlier_peers for m in group}
+def floor_survey(solved: SolvedFloor) -> FloorSurvey:
+    """The REST shape of a solved floor: positions, and each measurement's residual, row and
+    flag with the message naming the rows to check (`maps.survey.SolvedFloor.flags`)."""
+    flags = {f.index: f for f in solved.flags()}
     index = {id(m): k for k, m in enumerate(solved.measurements)}
+    residuals = []
+    for m, r in solved.result.residuals:
+        k = index[id(m)]
+        flag = flags.get(k)
+        residuals.append(
+            Residual(
+                from_id=m.from_id,
+                to_id=m.to_id,
+                residual_m=round(r, 6),
+                outlier=flag is not None and flag.kind == "outlier",
+                suspect=flag is not None and flag.kind in ("outlier", "suspect"),
+                row=solved.rows[k],
+                flag=flag.kind if flag else None,
+                message=flag.message if flag else None,
+            )
+        )
     return FloorSurvey(
         origin_id=solved.origin_id,
         positions={
             lid: (round(x, POSITION_DECIMALS), round(y, POSITION_DECIMALS))
             for lid, (x, y) in sorted(solved.result.positions.items())
         },
-        residuals=[
-            Residual(
-                from_id=m.from_id,
-                to_id=m.to_id,
-                residual_m=round(r, 6),
-                outlier=id(m) in outliers,
-                suspect=id(m) in suspects,
-                row=rows[index[id(m)]] if rows is not None else None,
-            )
-            for m, r in solved.result.residuals
-        ],
+        residuals=residuals,
         disconnected=solved.result.disconnected,
+        problems=[message for _, message in solved.unfit()],
+        residual_limit_m=solved.residual_limit_m,
+        sigma_m=round(solved.result.sigma_m, 6),
     )
 
 
 @router.post("/survey", response_model=FloorSurvey)
 def preview_survey(body: SurveyRequest, hub: HubDep, _: MapEditor) -> FloorSurvey:
-    """Positions and residuals of one floor's measurements (current map); saves nothing."""
-    if not body.measurements:
-        return FloorSurvey(origin_id=body.origin_id, positions={}, residuals=[])
+    """Positions, residuals and flags of one floor's measurements; saves nothing.
+
+    The web editor calls it as the map editor types (`maps.survey`, the solver the CLI and
+    every save use). `landmarks` and `origin_landmark` describe the draft floor (default:
+    the current map's floor); `rows` are the table's row numbers, named in the flags.
+    """
     building = hub.map.building if hub.map is not None else None
     floor = next((f for f in building.floors if f.number == body.floor), None) if building else None
+    if "landmarks" in body.model_fields_set or "origin_landmark" in body.model_fields_set:
+        base = floor or Floor(number=body.floor, name=f"floor {body.floor}")
+        floor = base.model_copy(
+            update={
+                "landmarks": body.landmarks if body.landmarks is not None else base.landmarks,
+                "origin_landmark": body.origin_landmark
+                if "origin_landmark" in body.model_fields_set
+                else base.origin_landmark,
+            }
+        )
+    if not body.measurements:
+        return FloorSurvey(origin_id=body.origin_id, positions={}, residuals=[])
+    if body.rows is not None and len(body.rows) != len(body.measurements):
+        message = f"{len(body.rows)} row numbers for {len(body.measurements)} measurements"
+        raise rejected([Problem(element="rows", message=message)])
     try:
-        solved = survey_floor(floor, body.measurements, body.origin_id)
+        solved = survey_floor(floor, body.measurements, body.origin_id, rows=body.rows)
     except SurveyError as exc:
         raise rejected([Problem(element="origin_id", message=str(exc))]) from None
     return floor_survey(solved)
@@ -200,9 +127,14 @@ def preview_survey(body: SurveyRequest, hub: HubDep, _: MapEditor) -> FloorSurve
 # ------------------------------------------------------------ sheets
 
 
-def _problem(row: int, column: str, message: str) -> SheetProblem:
-    where = (f"row {row}" + (f", column {column}" if column else "")) if row else "file"
-    return SheetProblem(row=row, column=column, message=message, element=where)
+def _problem(row: int, column: str, message: str, override: bool = False) -> SheetProblem:
+    """A sheet problem for display: row 1 is the first row under the header (as the
+    editor's table numbers measurements); row 0 is the header (with a column) or the file."""
+    if row:
+        where = f"row {row}" + (f", column {column}" if column else "")
+    else:
+        where = f"header row, column {column}" if column else "file"
+    return SheetProblem(row=row, column=column, message=message, element=where, override=override)
 
 
 def survey_sheet(
@@ -221,7 +153,10 @@ def survey_sheet(
         }
         try:
             solved[number] = survey_floor(
-                floors.get(number), [r.measurement for r in floor_rows], orientations=orientations
+                floors.get(number),
+                [r.measurement for r in floor_rows],
+                orientations=orientations,
+                rows=[r.row for r in floor_rows],
             )
         except SurveyError as exc:
             problems.append(_problem(floor_rows[0].row, "floor", str(exc)))
@@ -234,7 +169,7 @@ def sheet_preview(
     floors: dict[int, SheetFloor] = {}
     for number, floor in solved.items():
         rows = by_floor[number]
-        survey = floor_survey(floor, [r.row for r in rows])
+        survey = floor_survey(floor)
         floors[number] = SheetFloor(
             **survey.model_dump(),
             measurements=[
@@ -245,11 +180,13 @@ def sheet_preview(
     return SheetPreview(floors=floors)
 
 
-def merge_sheet(building: Building, rows: list[sheets.SheetRow]) -> SheetPreview:
+def merge_sheet(
+    building: Building, rows: list[sheets.SheetRow], force: bool = False
+) -> SheetPreview:
     """Put the sheet's measurements and solved positions into `building` (in place).
 
-    Raises MapRejected, naming sheet rows, for a floor the map lacks, an outlier, or a
-    landmark no chain of measurements links to its floor's origin.
+    Raises MapRejected, naming sheet rows, for a floor the map lacks, and (unless `force`)
+    an outlier or a landmark no chain of measurements links to its floor's origin.
     """
     solved, by_floor, problems = survey_sheet(building, rows)
     floors = {f.number: f for f in building.floors}
@@ -257,9 +194,12 @@ def merge_sheet(building: Building, rows: list[sheets.SheetRow]) -> SheetPreview
         if number not in floors:
             message = f"floor {number} is not in the map; add it first"
             problems.append(_problem(floor_rows[0].row, "floor", message))
-    for number, floor in solved.items():
-        row_of = [r.row for r in by_floor[number]]
-        problems += [_problem(row_of[k], "", message) for k, message in floor.unfit()]
+    if not force:
+        problems += [
+            _problem(floor.rows[k], "", message, override=True)
+            for floor in solved.values()
+            for k, message in floor.unfit()
+        ]
     if problems:
         raise MapRejected(problems)
     for number, floor in solved.items():
@@ -290,12 +230,14 @@ async def import_sheet(
     response: Response,
     apply: bool = False,
     note: NoteQuery = "",
+    force: ForceQuery = False,
 ) -> SheetPreview:
     """Positions and residuals per floor of a measurement sheet; `?apply=true` also saves them.
 
     Applying replaces each sheet floor's measurements with the sheet's and sets the solved
     positions (adding landmarks the map lacks); it is refused, saving nothing, when a row is
-    bad, a floor is not in the map, a measurement is an outlier or the map does not validate.
+    bad, a floor is not in the map, a measurement is an outlier or the map does not validate
+    (outliers and other problems marked `override` are saved past with `force=true`).
     """
     content = await _read_upload(file)
     filename = file.filename or ""
@@ -318,10 +260,10 @@ async def import_sheet(
     previews: list[SheetPreview] = []
 
     def change(building: Building) -> Building:
-        previews.append(merge_sheet(building, rows))
+        previews.append(merge_sheet(building, rows, force))
         return building
 
-    saved = await save_change(hub, change, note or f"sheet {filename}".strip(), user.name)
+    saved = await save_change(hub, change, note or f"sheet {filename}".strip(), user.name, force)
     response.status_code = status.HTTP_201_CREATED
     return previews[-1].model_copy(update={"version": saved.version})
 

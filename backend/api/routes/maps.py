@@ -4,6 +4,10 @@ Every route that changes the map goes through `save_change`: it copies the curre
 applies one change, validates the result and saves it as a new version, all on the hub's
 owner task (so two editors cannot overwrite each other's change), or saves nothing and
 answers 422 with every problem.
+
+A map whose only problems are ones a map editor may accept (survey measurements that do not
+fit, stretches out of landmark view: `override` in the 422) is saved with `force=true`; the
+version records who forced it and each problem overridden (issue 19).
 """
 
 from collections.abc import Callable, Sequence
@@ -31,6 +35,14 @@ router = APIRouter(prefix="/map", tags=["map"])
 
 MAX_UPLOAD_BYTES = Limits.max_file_bytes
 NoteQuery = Annotated[Text, Query(max_length=2000, description="why this version was saved")]
+ForceQuery = Annotated[
+    bool,
+    Query(
+        description="save although the map has problems marked `override` (survey "
+        "measurements that do not fit, stretches out of landmark view); the version records "
+        "who forced it and what. Problems without `override` are never saved past."
+    ),
+]
 Change = Callable[[Building], Building]
 
 
@@ -53,7 +65,12 @@ def check_building(data: dict[str, Any]) -> tuple[Building | None, list[Problem]
     Uploads go through `maps.safe_load`, in a worker.
     """
     building, problems = maps_validation.check_building(data)
-    return building, [Problem(element=p.element, message=p.message) for p in problems]
+    return building, problems_of(problems)
+
+
+def problems_of(problems: Sequence[maps_validation.Problem]) -> list[Problem]:
+    """The REST shape of map validation's problems."""
+    return [Problem(element=p.element, message=p.message, override=p.override) for p in problems]
 
 
 def map_limits(request: Request) -> Limits:
@@ -66,27 +83,41 @@ def refused(exc: FileRefused) -> HTTPException:
     return rejected([Problem(element=exc.element, message=exc.message)])
 
 
-def _apply_and_save(hub: FleetHub, change: Change, note: str, by: str) -> MapVersionRow:
+def overrides_of(building: Building | None, problems: Sequence[Problem], force: bool) -> list[str]:
+    """The problems a save goes past (`element: message`); raises MapRejected unless the
+    building is usable and every problem may be overridden and `force` is given."""
+    if building is None or (problems and not force):
+        raise MapRejected(problems)
+    return [f"{p.element}: {p.message}" for p in problems]
+
+
+def _apply_and_save(
+    hub: FleetHub, change: Change, note: str, by: str, force: bool
+) -> MapVersionRow:
     """Copy the current building, apply `change`, validate, save (runs on the owner task)."""
     if hub.map is None:
         raise MapElementMissing("no map version yet")
     draft = change(hub.map.building.model_copy(deep=True))
     building, problems = check_building(draft.model_dump(mode="json"))
-    if building is None or problems:
-        raise MapRejected(problems)
-    return hub.save_map(building, note, by)
+    overrides = overrides_of(building, problems, force)
+    assert building is not None  # overrides_of refused it otherwise
+    return hub.save_map(building, note, by, overrides)
 
 
 def rejected(problems: Sequence[BaseModel]) -> HTTPException:
-    """The 422 answer that lists every problem."""
-    return HTTPException(422, {"problems": [p.model_dump() for p in problems]})
+    """The 422 answer that lists every problem; `override` is given only where it is true
+    (a problem `force=true` saves past), so older clients see the shape they knew."""
+    return HTTPException(422, {"problems": [p.model_dump(exclude_defaults=True) for p in problems]})
 
 
-async def save_change(hub: FleetHub, change: Change, note: str, by: str) -> MapVersion:
+async def save_change(
+    hub: FleetHub, change: Change, note: str, by: str, force: bool = False
+) -> MapVersion:
     """Save the current building with `change` applied as a new version; 422/404 saves
-    nothing, and a change that changes nothing answers the current version."""
+    nothing, and a change that changes nothing answers the current version. `force` saves
+    past problems marked `override`."""
     try:
-        row = await hub.call(_apply_and_save, hub, change, note, by)
+        row = await hub.call(_apply_and_save, hub, change, note, by, force)
     except MapRejected as exc:
         raise rejected(exc.problems) from None
     except MapElementMissing as exc:
@@ -97,12 +128,23 @@ async def save_change(hub: FleetHub, change: Change, note: str, by: str) -> MapV
 
 
 async def save_building(
-    hub: FleetHub, building: Building, note: str, by: str, response: Response
+    hub: FleetHub,
+    building: Building | None,
+    problems: Sequence[Problem],
+    save: tuple[str, str, bool],
+    response: Response,
 ) -> MapVersion:
     """Save `building` as a new version (201), or answer the current one (200) when it is
-    the same building: saving twice makes no second version."""
+    the same building: saving twice makes no second version. `save` is (note, by, force);
+    422 when `building` is unusable or has problems and `force` is not given."""
+    note, by, force = save
     try:
-        row = await hub.call(hub.save_map, building, note, by)
+        overrides = overrides_of(building, problems, force)
+    except MapRejected as exc:
+        raise rejected(exc.problems) from None
+    assert building is not None  # overrides_of refused it otherwise
+    try:
+        row = await hub.call(hub.save_map, building, note, by, overrides)
     except MapUnchanged as exc:
         response.status_code = status.HTTP_200_OK
         return await _stored_version(hub, exc.version)
@@ -136,19 +178,26 @@ UNCHANGED = {200: {"model": MapVersion, "description": "the same building: the c
 
 @router.put("", response_model=MapVersion, status_code=status.HTTP_201_CREATED, responses=UNCHANGED)
 async def save_map(
-    request: Request, response: Response, body: MapSave, hub: HubDep, user: MapEditor
+    request: Request,
+    response: Response,
+    body: MapSave,
+    hub: HubDep,
+    user: MapEditor,
+    force: ForceQuery = False,
 ) -> MapVersion:
     """Validate and save a new version (201); robots are pushed it. A failure saves
-    nothing; the current building again saves nothing either (200, the current version)."""
+    nothing (422 naming every problem; those marked `override` are saved past with
+    `force=true`); the current building again saves nothing either (200, the current
+    version)."""
     try:
         building, problems = await run_in_threadpool(
             safe_load.check_building_data, body.building, map_limits(request)
         )
     except FileRefused as exc:
         raise refused(exc) from None
-    if building is None or problems:
-        raise rejected([Problem(element=p.element, message=p.message) for p in problems])
-    return await save_building(hub, building, body.note, user.name, response)
+    return await save_building(
+        hub, building, problems_of(problems), (body.note, user.name, force), response
+    )
 
 
 @router.get("/versions", response_model=list[MapVersionInfo])
@@ -159,6 +208,8 @@ def list_versions(session: SessionDep, _: CurrentUser) -> list[MapVersionInfo]:
             MapVersionRow.created_at,
             MapVersionRow.created_by,
             MapVersionRow.note,
+            MapVersionRow.forced_by,
+            MapVersionRow.overrides,
         ).order_by(MapVersionRow.version.desc())
     ).all()
     return [MapVersionInfo.model_validate(r._asdict()) for r in rows]
@@ -238,7 +289,12 @@ def _too_large() -> HTTPException:
     },
 )
 async def import_yaml(
-    request: Request, response: Response, hub: HubDep, user: MapEditor, note: NoteQuery = ""
+    request: Request,
+    response: Response,
+    hub: HubDep,
+    user: MapEditor,
+    note: NoteQuery = "",
+    force: ForceQuery = False,
 ) -> MapVersion:
     """Replace the whole building with a map file (YAML body or multipart `file`).
 
@@ -251,6 +307,6 @@ async def import_yaml(
         )
     except FileRefused as exc:
         raise refused(exc) from None
-    if building is None or problems:
-        raise rejected([Problem(element=p.element, message=p.message) for p in problems])
-    return await save_building(hub, building, note or "YAML import", user.name, response)
+    return await save_building(
+        hub, building, problems_of(problems), (note or "YAML import", user.name, force), response
+    )
