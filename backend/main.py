@@ -12,10 +12,12 @@ from anyio import to_thread
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from starlette.middleware.gzip import DEFAULT_EXCLUDED_CONTENT_TYPES, GZipMiddleware
 
 from backend.api.principals import Principals
 from backend.api.responses import document_errors, validation_failed
 from backend.api.routes import ROUTERS, api_router
+from backend.api.routes.map_survey import SHEET_MEDIA_TYPES
 from backend.api.sockets import OpenSockets
 from backend.api.throttle import LoginThrottle, Offenders
 from backend.api.tickets import Tickets
@@ -96,6 +98,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         wait_s=settings.request_queue_wait_s,
         express=frozenset({f"{api_router.prefix}/health"}),
     )
+    if settings.gzip_min_bytes:
+        # Websockets pass through it untouched; event streams and packed files (XLSX is a
+        # zip) are not compressed again; large bodies are compressed off the event loop.
+        app.add_middleware(
+            GZipMiddleware,
+            minimum_size=settings.gzip_min_bytes,
+            compresslevel=6,
+            exclude_content_types=(*DEFAULT_EXCLUDED_CONTENT_TYPES, SHEET_MEDIA_TYPES["xlsx"]),
+        )
     app.add_middleware(SecurityHeaders)  # outermost: also on the guard's 408/413/422
     app.include_router(api_router)
     document_errors(app, ROUTERS, api_router.prefix)

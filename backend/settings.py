@@ -96,6 +96,11 @@ class Settings(BaseSettings):
     offender_failures: int = Field(50, ge=0, description="per address and minute; 0 = off")
     max_body_bytes: int = Field(6 * 1024 * 1024, gt=0, description="413 above")
     max_json_depth: int = Field(64, gt=0, description="nesting of a JSON body; 422 above")
+    # Responses (JSON, the web app's files) are gzipped for clients that accept it; smaller
+    # ones are not worth the CPU. 0 turns compression off.
+    gzip_min_bytes: int = Field(
+        1024, ge=0, description="gzip responses of at least this many bytes; 0: never"
+    )
     # Webhooks to LIMS (backend.webhooks): receivers on private networks are refused unless
     # allowed (a LIMS inside the lab's network; tests run receivers on 127.0.0.1).
     webhook_allow_private: bool = Field(
