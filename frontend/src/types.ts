@@ -11,6 +11,9 @@ export type JobEvent = Schemas["JobEvent"];
 export type Job = Schemas["Job"];
 export type JobRoute = Schemas["JobRoute"];
 export type SurveySuggestions = Schemas["SurveySuggestions"];
+/** One floor's survey from POST /map/survey (maps/survey.py solves it; the editor only shows it). */
+export type FloorSurvey = Schemas["FloorSurvey"];
+export type SurveyResidual = Schemas["Residual"];
 /** A job as the events stream carries it: without its history (GET /jobs/{id} has it). */
 export type JobSummary = Schemas["JobSummary"];
 export type Alert = Schemas["Alert"];
@@ -147,12 +150,17 @@ export interface MapVersion {
   created_at: string;
   created_by: string | null;
   note: string | null;
+  /** who saved this version past the problems in `overrides` (force) */
+  forced_by?: string | null;
+  overrides?: string[];
   building?: Building;
 }
 
 export interface Problem {
   element?: string;
   message: string;
+  /** a map editor may save past it (PUT /map?force=true) */
+  override?: boolean;
   row?: number;
   column?: string;
 }

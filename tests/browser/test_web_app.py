@@ -247,7 +247,7 @@ def test_xlsx_import_with_bad_row_shows_row_number(
     ws.append(["floor", "from", "to", "dx", "dy", "orientation"])
     ws.append([2, 2101, 2102, 1.5, 0.0, 0])
     ws.append([2, 2102, 2103, 1.5, 0.0, 90])
-    ws.append([2, 2103, 2104, "one and a half", 0.0, 180])  # sheet row 4
+    ws.append([2, 2103, 2104, "one and a half", 0.0, 180])  # row 3: the table's row 3
     ws.append([2, 2104, 2105, 1.5, 0.0, -90])
     book.save(sheet)
     before = [v["version"] for v in stack.api("GET", "/map/versions")]
@@ -256,9 +256,9 @@ def test_xlsx_import_with_bad_row_shows_row_number(
     page.get_by_label("Sheet file (CSV or XLSX)").set_input_files(str(sheet))
     page.get_by_role("button", name="Import", exact=True).click()
 
-    problem = page.locator("[data-testid=import-problems] li[data-row='4']")
+    problem = page.locator("[data-testid=import-problems] li[data-row='3']")
     expect(problem).to_be_visible()
-    expect(problem).to_contain_text("Row 4")
+    expect(problem).to_contain_text("Row 3")
     expect(problem).to_contain_text("dx")
     expect(page.locator("[data-testid=import-problems] li")).to_have_count(1)
     expect(page.get_by_test_id("import-result")).to_contain_text("Nothing was changed")

@@ -1,17 +1,18 @@
 // Map editor (map_editor+): per floor, the measured offsets between landmarks (the Excel
-// sheet's job, paper 3.1) with positions and residuals computed as you type, the landmarks,
+// sheet's job, paper 3.1) with positions, residuals and flags from the server's survey solver
+// (POST /map/survey, called as you type, debounced), the landmarks,
 // key points, paths, stations and doors in forms, the 2D plan highlighting what is edited,
 // CSV/XLSX import and export, Save (a new map version), the versions and robots' versions.
 
 import { Fragment } from "preact";
-import { useEffect, useMemo, useState } from "preact/hooks";
+import { useEffect, useMemo, useRef, useState } from "preact/hooks";
 import { API, api, ApiError, errorMessage, getSession, type Session } from "../api.ts";
 import { ConfirmButton } from "../confirm.tsx";
 import { HiddenLabel, NumberInput } from "../fields.tsx";
 import { useLive } from "../live.ts";
 import { Plan, PlanLegend, type PlanKind } from "../plan.tsx";
-import { RESIDUAL_LIMIT, solveSurvey, type Solution } from "../survey.ts";
-import type { Building, Floor, MapVersion, Measurement, Problem, SurveySuggestions } from "../types.ts";
+import { isCutOff, residualsByRow, surveyCall } from "../survey.ts";
+import type { Building, Floor, FloorSurvey, MapVersion, Measurement, Problem, SurveySuggestions } from "../types.ts";
 import { clone, formatTime, useApi, useLeaveWarning } from "../util.ts";
 
 type Tab = "measurements" | "landmarks" | "nodes" | "paths" | "stations" | "doors" | "floor" | "suggestions";
@@ -38,30 +39,51 @@ const round = (v: number) => Math.round(v * 10000) / 10000;
 const fmt = (v: number | null | undefined, digits = 3) =>
   v === null || v === undefined || !Number.isFinite(v) ? "—" : v.toFixed(digits);
 
-/** The origin landmark's position: its stored position, else the floor's start point. */
-function originAt(floor: Floor, origin: number | null) {
-  const lm = floor.landmarks.find((l) => l.id === origin);
-  return lm ? { x: lm.x, y: lm.y } : { x: 0, y: 0 };
+/** How long typing pauses before the survey is asked for again (ms). */
+const SURVEY_DEBOUNCE_MS = 300;
+
+/** What POST /map/survey needs of a draft floor; its JSON is also the key of the answer. */
+function surveyRequest(floor: Floor) {
+  const call = surveyCall(floor.measurements);
+  return {
+    floor: floor.number,
+    measurements: call.measurements,
+    rows: call.rows,
+    origin_landmark: floor.origin_landmark ?? null,
+    landmarks: floor.landmarks,
+  };
 }
 
-function solveFloor(floor: Floor): Solution {
-  const origin = floor.origin_landmark ?? floor.measurements.find((m) => Number.isFinite(m.from_id))?.from_id ?? null;
-  return solveSurvey(floor.measurements, origin, originAt(floor, origin));
+/** The key of a survey: what changes the answer (not the landmarks the answer moves). */
+function surveyKey(floor: Floor): string {
+  const call = surveyCall(floor.measurements);
+  const candidates = new Set([floor.origin_landmark, call.measurements[0]?.from_id]);
+  const origins = floor.landmarks.filter((l) => candidates.has(l.id)).map((l) => [l.id, l.x, l.y]);
+  return JSON.stringify([floor.number, call.measurements, call.rows, floor.origin_landmark ?? null, origins]);
 }
 
-/** Writes the solved positions into the floor's landmarks; adds landmarks named only by measurements. */
-function applySurvey(floor: Floor): void {
-  if (!floor.measurements.length) return;
-  const s = solveFloor(floor);
-  for (const [id, p] of s.positions) {
+/** The server's survey of a draft floor (the one solver: maps/survey.py). */
+async function solveOnServer(floor: Floor): Promise<FloorSurvey> {
+  return api<FloorSurvey>("/map/survey", { method: "POST", json: surveyRequest(floor) });
+}
+
+/** Writes solved positions into the floor's landmarks (adding landmarks named only by
+ * measurements); true when anything moved. */
+function applySurvey(floor: Floor, survey: FloorSurvey): boolean {
+  let changed = false;
+  for (const [key, [x, y]] of Object.entries(survey.positions)) {
+    const id = Number(key);
     const lm = floor.landmarks.find((l) => l.id === id);
-    if (lm) {
-      lm.x = round(p.x);
-      lm.y = round(p.y);
-    } else {
-      floor.landmarks.push({ id, x: round(p.x), y: round(p.y), orientation: 0, height: 2.4 });
+    if (!lm) {
+      floor.landmarks.push({ id, x: round(x), y: round(y), orientation: 0, height: floor.landmarks[0]?.height ?? 2.4 });
+      changed = true;
+    } else if (lm.x !== round(x) || lm.y !== round(y)) {
+      lm.x = round(x);
+      lm.y = round(y);
+      changed = true;
     }
   }
+  return changed;
 }
 
 /** Where a problem points: maps/validation.py names elements "floor 2 / station st_prep",
@@ -261,17 +283,29 @@ function EntityTable(props: {
 
 // ---------- measurements (eq. 2) ----------
 
+const FLAG_WORDS: Record<"outlier" | "suspect" | "residual", string> = {
+  outlier: "bad (left out)",
+  suspect: "suspect",
+  residual: "over the limit",
+};
+
 function MeasurementsTable(props: {
   floor: Floor;
-  solution: Solution;
+  survey: FloorSurvey | null;
+  surveyError: string | null;
+  pending: boolean;
   selectedRow: number | null;
   onSelectRow: (i: number) => void;
   update: (fn: (f: Floor) => void) => void;
   problems: Problem[];
   floorIndex: number;
 }) {
-  const { floor, solution, update } = props;
-  const bad = solution.measurements.filter((m) => m.bad).length;
+  const { floor, survey, update } = props;
+  const byRow = residualsByRow(survey);
+  const local = surveyCall(floor.measurements).rowProblems;
+  const flagged = (survey?.residuals ?? []).filter((r) => r.flag).length;
+  const maxResidual = Math.max(0, ...(survey?.residuals ?? []).map((r) => r.residual_m));
+  const limit = survey?.residual_limit_m ?? 0.05;
   const field = (i: number, key: "from_id" | "to_id" | "dx" | "dy", label: string) => {
     const id = `meas-${i + 1}-${key}`;
     return (
@@ -294,18 +328,19 @@ function MeasurementsTable(props: {
     <div>
       <p class="muted">
         Measured offsets dX, dY (metres, floor axes) from one landmark to its neighbour. Positions follow eq. 2, X
-        <sub>n+1</sub> = X<sub>n</sub> + dX<sub>n</sub>, from the origin landmark; loops are solved by least squares and
-        residuals above {RESIDUAL_LIMIT} m are flagged.
+        <sub>n+1</sub> = X<sub>n</sub> + dX<sub>n</sub>, from the origin landmark; the server solves loops by least
+        squares, leaves out a measurement that does not fit and flags residuals above {limit} m.
       </p>
-      <p data-testid="survey-summary" role="status">
-        {floor.measurements.length} measurement(s), origin {solution.origin ?? "—"}, {solution.loops} loop(s), max residual{" "}
-        {fmt(solution.maxResidual)} m
-        {bad > 0 && (
+      <p data-testid="survey-summary" role="status" aria-busy={props.pending}>
+        {floor.measurements.length} measurement(s), origin {survey?.origin_id ?? "—"}, max residual{" "}
+        {survey ? fmt(maxResidual) : "—"} m{props.pending ? " · solving…" : ""}
+        {flagged > 0 && (
           <strong class="error">
             {" "}
-            · {bad} bad measurement{bad > 1 ? "s" : ""}
+            · {flagged} flagged measurement{flagged > 1 ? "s" : ""}
           </strong>
         )}
+        {props.surveyError && <strong class="error"> · survey: {props.surveyError}</strong>}
       </p>
       <div class="table-wrap">
         <table class="edit-table measurements-table" data-testid="measurements-table">
@@ -325,15 +360,18 @@ function MeasurementsTable(props: {
           </thead>
           <tbody>
             {floor.measurements.map((m, i) => {
-              const r = solution.measurements[i];
-              const to = solution.positions.get(m.to_id);
+              const r = byRow.get(i + 1);
+              const problem = local.get(i + 1) ?? (survey && isCutOff(survey, m) ? "not connected to the origin landmark" : null);
+              const to = survey?.positions[String(m.to_id)];
+              const bad = !!r?.flag;
               const probs = problemsFor(props.problems, floor, props.floorIndex, "measurement", String(i + 1), i);
               return (
                 <tr
                   key={i}
                   data-row={i + 1}
-                  data-bad={String(!!r?.bad)}
-                  class={`${props.selectedRow === i ? "selected" : ""}${r?.bad ? " bad" : ""}`}
+                  data-bad={String(bad)}
+                  data-flag={r?.flag ?? ""}
+                  class={`${props.selectedRow === i ? "selected" : ""}${bad ? " bad" : ""}`}
                 >
                   <td>{i + 1}</td>
                   {field(i, "from_id", "From ID")}
@@ -341,11 +379,16 @@ function MeasurementsTable(props: {
                   {field(i, "dx", "dX")}
                   {field(i, "dy", "dY")}
                   <td data-testid="computed-to" class="computed-to">
-                    {to ? `${fmt(to.x)}, ${fmt(to.y)}` : "—"}
+                    {to ? `${fmt(to[0])}, ${fmt(to[1])}` : "—"}
                   </td>
-                  <td data-testid="residual" class={r?.bad ? "error" : ""}>
-                    {r?.problem ? <span class="error">{r.problem}</span> : fmt(r?.residual)}
-                    {r?.bad && <strong> bad</strong>}
+                  <td data-testid="residual" class={bad ? "error" : ""}>
+                    {problem ? <span class="error">{problem}</span> : fmt(r?.residual_m)}
+                    {r?.flag && <strong> {FLAG_WORDS[r.flag]}</strong>}
+                    {r?.message && (
+                      <div class="problem" role="note" data-testid="survey-flag">
+                        {r.message}
+                      </div>
+                    )}
                     <ProblemNote problems={probs} />
                   </td>
                   <td>
@@ -388,13 +431,14 @@ function MeasurementsTable(props: {
             </tr>
           </thead>
           <tbody>
-            {[...solution.positions.entries()]
+            {Object.entries(survey?.positions ?? {})
+              .map(([id, [x, y]]) => [Number(id), { x, y }] as const)
               .sort((a, b) => a[0] - b[0])
               .map(([id, p]) => (
                 <tr key={id} data-landmark-id={id}>
                   <td>
                     {id}
-                    {id === solution.origin ? " (origin)" : ""}
+                    {id === survey?.origin_id ? " (origin)" : ""}
                   </td>
                   <td data-testid="pos-x">{fmt(p.x)}</td>
                   <td data-testid="pos-y">{fmt(p.y)}</td>
@@ -415,6 +459,7 @@ export interface SheetFloor {
   positions: Record<string, [number, number]>;
   residuals: { from_id: number; to_id: number; residual_m: number; outlier: boolean; row?: number | null }[];
   disconnected?: number[];
+  problems?: string[];
   measurements: (Measurement & { orientation?: number | null; row: number })[];
 }
 
@@ -434,17 +479,13 @@ function SheetTools({ onImported }: { onImported: (floors: Record<string, SheetF
       const floors = r.floors ?? {};
       onImported(floors);
       const parts = Object.values(floors);
-      const unfit = parts.reduce((n, f) => n + (f.residuals ?? []).filter((x) => x.outlier).length, 0);
-      const cut = parts.reduce((n, f) => n + (f.disconnected?.length ?? 0), 0);
-      const warn = [
-        unfit ? `${unfit} measurement(s) do not fit the others` : "",
-        cut ? `${cut} landmark(s) not linked to the origin` : "",
-      ].filter(Boolean);
+      // The server names the rows (1 = the first under the header, as the table counts).
+      const warn = Object.entries(floors).flatMap(([n, f]) => (f.problems ?? []).map((m) => `floor ${n}: ${m}`));
       setMessage({
         ok: !warn.length,
         text:
           `Imported ${file.name}: ${parts.length} floor(s). ` +
-          (warn.length ? `Check the flagged rows: ${warn.join("; ")}. ` : "") +
+          (warn.length ? `Check: ${warn.join("; ")}. ` : "") +
           "Review, then Save map to keep it.",
       });
     } catch (err) {
@@ -510,7 +551,7 @@ function SheetTools({ onImported }: { onImported: (floors: Record<string, SheetF
         <ul class="problems" data-testid="import-problems">
           {problems.map((p, i) => (
             <li key={i} data-row={p.row}>
-              {p.row !== undefined ? `Row ${p.row}` : "Sheet"}
+              {p.row ? `Row ${p.row}` : p.column ? "Header row" : "Sheet"}
               {p.column ? `, column ${p.column}` : ""}: {p.message}
             </li>
           ))}
@@ -539,6 +580,7 @@ function Versions({ current, reloadKey }: { current: number | null; reloadKey: n
                 <th scope="col">Saved</th>
                 <th scope="col">By</th>
                 <th scope="col">Note</th>
+                <th scope="col">Saved past</th>
               </tr>
             </thead>
             <tbody>
@@ -551,6 +593,22 @@ function Versions({ current, reloadKey }: { current: number | null; reloadKey: n
                     <td>{formatTime(v.created_at)}</td>
                     <td>{v.created_by ?? "—"}</td>
                     <td>{v.note || ""}</td>
+                    <td data-testid="version-overrides">
+                      {v.forced_by ? (
+                        <details>
+                          <summary>
+                            {v.overrides?.length ?? 0} problem(s), confirmed by {v.forced_by}
+                          </summary>
+                          <ul>
+                            {(v.overrides ?? []).map((o, k) => (
+                              <li key={k}>{o}</li>
+                            ))}
+                          </ul>
+                        </details>
+                      ) : (
+                        ""
+                      )}
+                    </td>
                   </tr>
                 ))}
             </tbody>
@@ -584,6 +642,47 @@ function Versions({ current, reloadKey }: { current: number | null; reloadKey: n
 
 // ---------- the page ----------
 
+/** The confirmation before a save past problems the server marks `override` (survey
+ * measurements that do not fit, stretches out of landmark view): it names each one, and
+ * only "Save anyway" saves (PUT /map?force=true; the version records who confirmed what). */
+function SaveAnyway(props: { problems: Problem[]; onConfirm: () => void; onKeep: () => void }) {
+  const confirmRef = useRef<HTMLButtonElement>(null);
+  useEffect(() => confirmRef.current?.focus(), []);
+  return (
+    <section
+      class="card warn save-anyway"
+      role="alertdialog"
+      aria-labelledby="save-anyway-title"
+      aria-describedby="save-anyway-list"
+      data-testid="save-anyway"
+      onKeyDown={(e) => {
+        if (e.key === "Escape") {
+          e.preventDefault();
+          props.onKeep();
+        }
+      }}
+    >
+      <h2 id="save-anyway-title">Save the map with {props.problems.length} problem(s)?</h2>
+      <p>Robots get a saved map at once. Check each of these; save anyway only if they are what was measured:</p>
+      <ul id="save-anyway-list">
+        {props.problems.map((p, i) => (
+          <li key={i}>
+            {p.element ? <code>{p.element}</code> : null} {p.message}
+          </li>
+        ))}
+      </ul>
+      <div class="row">
+        <button type="button" class="danger" ref={confirmRef} onClick={props.onConfirm}>
+          Save anyway
+        </button>
+        <button type="button" class="secondary" onClick={props.onKeep}>
+          Keep editing
+        </button>
+      </div>
+    </section>
+  );
+}
+
 export function MapEditorPage(_props: { session: Session }) {
   const live = useLive();
   const [base, setBase] = useState<MapVersion | null>(null);
@@ -601,6 +700,9 @@ export function MapEditorPage(_props: { session: Session }) {
   useLeaveWarning(dirty ? "The map has unsaved changes. Leave the editor and lose them?" : null);
   const [saving, setSaving] = useState(false);
   const [versionsKey, setVersionsKey] = useState(0);
+  /** Problems the server lets a map editor save past: asked about before `force`. */
+  const [overridable, setOverridable] = useState<Problem[] | null>(null);
+  const [survey, setSurvey] = useState<{ key: string; result: FloorSurvey | null; error: string | null } | null>(null);
 
   async function load() {
     try {
@@ -619,7 +721,41 @@ export function MapEditorPage(_props: { session: Session }) {
   }, []);
 
   const floor = draft?.floors.find((f) => f.number === floorNo) ?? draft?.floors[0] ?? null;
-  const solution = useMemo(() => (floor ? solveFloor(floor) : null), [floor]);
+  const key = useMemo(() => (floor ? surveyKey(floor) : ""), [floor]);
+
+  // The survey of the floor shown, from the server, once typing pauses; an answer for
+  // measurements since changed is dropped. With "follow", solved positions go into the draft
+  // (only after an edit: a loaded map is shown as it was saved).
+  useEffect(() => {
+    if (!floor) return;
+    if (!floor.measurements.length) {
+      setSurvey({ key, result: null, error: null });
+      return;
+    }
+    let current = true;
+    const timer = setTimeout(async () => {
+      try {
+        const result = await solveOnServer(floor);
+        if (!current) return;
+        setSurvey({ key, result, error: null });
+        if (follow && dirty) {
+          setDraft((d) => {
+            if (!d) return d;
+            const next = clone(d);
+            const f = next.floors.find((x) => x.number === floor.number);
+            return f && surveyKey(f) === key && applySurvey(f, result) ? next : d;
+          });
+        }
+      } catch (e) {
+        if (current) setSurvey({ key, result: null, error: errorMessage(e) });
+      }
+    }, SURVEY_DEBOUNCE_MS);
+    return () => {
+      current = false;
+      clearTimeout(timer);
+    };
+  }, [key, follow, dirty]);
+  const shown = survey?.key === key ? survey : null;
 
   /** Applies a change to the selected floor of a copy of the draft. */
   function update(fn: (f: Floor) => void) {
@@ -627,7 +763,6 @@ export function MapEditorPage(_props: { session: Session }) {
     const next = clone(draft);
     const f = next.floors.find((x) => x.number === floor.number)!;
     fn(f);
-    if (follow) applySurvey(f);
     setDraft(next);
     setDirty(true);
   }
@@ -668,7 +803,18 @@ export function MapEditorPage(_props: { session: Session }) {
     setDirty(true);
   }
 
-  async function save() {
+  /** The draft with every floor's positions solved now (no debounce can be pending). */
+  async function solvedDraft(): Promise<Building> {
+    const next = clone(draft!);
+    if (follow && dirty) {
+      for (const f of next.floors) {
+        if (surveyCall(f.measurements).measurements.length) applySurvey(f, await solveOnServer(f));
+      }
+    }
+    return next;
+  }
+
+  async function save(force = false) {
     if (!draft) return;
     const incomplete = draft.floors.flatMap((f) =>
       f.measurements
@@ -681,13 +827,18 @@ export function MapEditorPage(_props: { session: Session }) {
       return;
     }
     setSaving(true);
+    setOverridable(null);
     try {
-      const v = await api<MapVersion>("/map", { method: "PUT", json: { building: draft, note } });
+      const building = await solvedDraft();
+      setDraft(building);
+      const v = await api<MapVersion>(force ? "/map?force=true" : "/map", { method: "PUT", json: { building, note } });
       // The server makes no version for the building it already has (it answers that one).
       const unchanged = base !== null && v.version === base.version;
       setSaveMessage({
         ok: true,
-        text: unchanged ? `No changes: map version ${v.version} is still current.` : `Saved map version ${v.version}.`,
+        text: unchanged
+          ? `No changes: map version ${v.version} is still current.`
+          : `Saved map version ${v.version}${v.forced_by ? ` past ${v.overrides?.length ?? 0} problem(s), as you confirmed` : ""}.`,
       });
       setProblems([]);
       setNote("");
@@ -695,15 +846,22 @@ export function MapEditorPage(_props: { session: Session }) {
       setDirty(false);
       setVersionsKey((k) => k + 1);
     } catch (e) {
-      setProblems(e instanceof ApiError ? e.problems : []);
-      setSaveMessage({ ok: false, text: `Not saved: ${errorMessage(e)}` });
+      const found = e instanceof ApiError ? e.problems : [];
+      setProblems(found);
+      if (e instanceof ApiError && e.status === 422 && found.length && found.every((p) => p.override)) {
+        // Problems a robot can run with but that may be mistakes: ask, naming each.
+        setOverridable(found);
+        setSaveMessage({ ok: false, text: `Not saved yet: the map has ${found.length} problem(s) to confirm.` });
+      } else {
+        setSaveMessage({ ok: false, text: `Not saved: ${errorMessage(e)}` });
+      }
     } finally {
       setSaving(false);
     }
   }
 
   if (loadError) return <p class="error">Map: {loadError}</p>;
-  if (!draft || !floor || !solution) return <p>Loading map…</p>;
+  if (!draft || !floor) return <p>Loading map…</p>;
 
   const highlight = new Set<string>();
   if (selected) highlight.add(`${selected.kind}:${selected.id}`);
@@ -711,7 +869,7 @@ export function MapEditorPage(_props: { session: Session }) {
     highlight.add(`landmark:${floor.measurements[selectedRow].from_id}`);
     highlight.add(`landmark:${floor.measurements[selectedRow].to_id}`);
   }
-  const solved = new Set(solution.positions.keys());
+  const solved = new Set(Object.keys(shown?.result?.positions ?? {}).map(Number));
   const nodeIds = floor.nodes.map((n) => n.id);
   const pathIds = floor.paths.map((p) => p.id);
   const select = (kind: PlanKind) => (id: string) => setSelected({ kind, id });
@@ -779,7 +937,7 @@ export function MapEditorPage(_props: { session: Session }) {
           <label for="map-note">Version note</label>
           <input id="map-note" value={note} onInput={(e) => setNote(e.currentTarget.value)} />
         </div>
-        <button type="button" onClick={save} disabled={saving}>
+        <button type="button" onClick={() => void save()} disabled={saving}>
           Save map
         </button>
         {dirty && (
@@ -790,6 +948,16 @@ export function MapEditorPage(_props: { session: Session }) {
         <p role="status" class={saveMessage.ok ? "ok" : "error"} data-testid="save-result">
           {saveMessage.text}
         </p>
+      )}
+      {overridable && (
+        <SaveAnyway
+          problems={overridable}
+          onConfirm={() => void save(true)}
+          onKeep={() => {
+            setOverridable(null);
+            setSaveMessage({ ok: false, text: "Not saved: fix the problems, or save and confirm them." });
+          }}
+        />
       )}
       {problems.length > 0 && (
         <ul class="problems" data-testid="save-problems" aria-label="Validation problems">
@@ -839,7 +1007,9 @@ export function MapEditorPage(_props: { session: Session }) {
                 floor={floor}
                 floorIndex={floorIndex}
                 problems={problems}
-                solution={solution}
+                survey={shown?.result ?? null}
+                surveyError={shown?.error ?? null}
+                pending={!shown && floor.measurements.length > 0}
                 selectedRow={selectedRow}
                 onSelectRow={setSelectedRow}
                 update={update}
