@@ -1,7 +1,10 @@
 // The 2D floor plan (SVG) drawn from one floor of the map: backbone paths, subpaths, elevator
 // paths, doors, key points, stations, elevator entries, ceiling landmarks with their installed
 // orientation (theta_R) and IDs, and optionally live robot markers. Map x/y are metres in the
-// floor frame (paper 3.1); SVG y grows downwards, so y is flipped.
+// floor frame (paper 3.1); SVG y grows downwards, so y is flipped. Every element that a
+// click selects is also reached with Tab and selected with Enter or Space (a named button
+// with a focus ring); robots are reached with Tab too and named with battery and job. Robot
+// labels are placed so that robots side by side (neighbouring chargers) do not share one.
 
 import type { Elevator, Floor, Robot } from "./types.ts";
 
@@ -24,6 +27,57 @@ export interface PlanProps {
 }
 
 const PATH_STYLE: Record<string, string> = { backbone: "plan-backbone", subpath: "plan-subpath", elevator: "plan-elevator" };
+
+/** A label to place: anchored (middle) near the point (x, y) in SVG coordinates. */
+export interface LabelItem {
+  id: string;
+  x: number;
+  y: number;
+  chars: number;
+}
+
+interface Box {
+  x0: number;
+  y0: number;
+  x1: number;
+  y1: number;
+}
+
+const overlaps = (a: Box, b: Box) => a.x0 < b.x1 && b.x0 < a.x1 && a.y0 < b.y1 && b.y0 < a.y1;
+
+/**
+ * Baseline positions (SVG coordinates, text-anchor middle) for labels of markers of radius
+ * `r` at the items' points, with font size `font`: below the marker if free, else above, else
+ * further down or up a line at a time, so that no label covers another label or a marker.
+ * Greedy in the given order; a label with no free place takes the first one tried.
+ */
+export function placeLabels(items: LabelItem[], font: number, r: number): Map<string, { x: number; y: number }> {
+  const markers: Box[] = items.map((it) => ({ x0: it.x - r, y0: it.y - r, x1: it.x + r, y1: it.y + r }));
+  const placed: Box[] = [];
+  const out = new Map<string, { x: number; y: number }>();
+  const line = 1.25 * font;
+  for (const it of items) {
+    const half = (it.chars * 0.62 * font) / 2;
+    const below = it.y + r + font;
+    const above = it.y - r - 0.3 * font;
+    const tries = [below, above];
+    for (let k = 1; k <= 4; k++) tries.push(below + k * line, above - k * line);
+    const box = (y: number): Box => ({ x0: it.x - half, y0: y - font, x1: it.x + half, y1: y + 0.3 * font });
+    const free = tries.find((y) => {
+      const b = box(y);
+      return !placed.some((o) => overlaps(o, b)) && !markers.some((m) => overlaps(m, b));
+    });
+    const y = free ?? tries[0];
+    placed.push(box(y));
+    out.set(it.id, { x: it.x, y });
+  }
+  return out;
+}
+
+/** What a robot's label says: id, main battery, job. */
+function robotLabel(r: Robot): string {
+  return `${r.id}${r.batteries[0] ? ` ${Math.round(r.batteries[0].percent)}%` : ""}${r.current_job ? ` job ${r.current_job}` : ""}`;
+}
 
 export function Plan(props: PlanProps) {
   const { floor, highlight = new Set(), onSelect } = props;
@@ -49,8 +103,22 @@ export function Plan(props: PlanProps) {
   const pad = 6 * u;
   const viewBox = `${minX - pad} ${-maxY - pad} ${maxX - minX + 2 * pad} ${maxY - minY + 2 * pad}`;
   const hl = (kind: PlanKind, id: string | number) => (highlight.has(`${kind}:${id}`) ? " hl" : "");
-  const click = (kind: PlanKind, id: string | number) =>
-    onSelect ? { onClick: () => onSelect(kind, String(id)), style: { cursor: "pointer" } } : {};
+  /** A selectable element: clicked, or reached with Tab and chosen with Enter or Space. */
+  const click = (kind: PlanKind, id: string | number, name: string) =>
+    onSelect
+      ? {
+          onClick: () => onSelect(kind, String(id)),
+          onKeyDown: (e: KeyboardEvent) => {
+            if (e.key !== "Enter" && e.key !== " ") return;
+            e.preventDefault();
+            onSelect(kind, String(id));
+          },
+          tabindex: 0, // lowercase: SVG attributes keep their case, and tabIndex does nothing
+          role: "button" as const,
+          "aria-label": name,
+          style: { cursor: "pointer" },
+        }
+      : {};
   const entryNodes = new Set(
     (props.elevators ?? []).map((e) => e.entries[String(floor.number)]).filter((x): x is string => !!x),
   );
@@ -59,7 +127,7 @@ export function Plan(props: PlanProps) {
     <svg
       class="plan"
       viewBox={viewBox}
-      role="img"
+      role="group"
       aria-label={props.title ?? `Plan of ${floor.name || `floor ${floor.number}`}`}
       data-testid="floor-plan"
       data-floor={floor.number}
@@ -79,7 +147,7 @@ export function Plan(props: PlanProps) {
               class={`${PATH_STYLE[p.kind] ?? ""}${hl("path", p.id)}`}
               style={{ strokeWidth: (p.kind === "backbone" ? 0.8 : 0.45) * u }}
               data-path-id={p.id}
-              {...click("path", p.id)}
+              {...click("path", p.id, `${p.kind} path ${p.id}`)}
             >
               <title>{`${p.kind} ${p.id}`}</title>
             </polyline>
@@ -94,7 +162,7 @@ export function Plan(props: PlanProps) {
           const mx = (a.x + b.x) / 2;
           const my = (a.y + b.y) / 2;
           return (
-            <g key={d.id} class={`plan-door${hl("door", d.id)}`} data-door-id={d.id} {...click("door", d.id)}>
+            <g key={d.id} class={`plan-door${hl("door", d.id)}`} data-door-id={d.id} {...click("door", d.id, `door ${d.id}`)}>
               <rect x={mx - 0.6 * u} y={-my - 2 * u} width={1.2 * u} height={4 * u} />
               <title>{`door ${d.id}`}</title>
             </g>
@@ -110,7 +178,7 @@ export function Plan(props: PlanProps) {
             r={(n.kind === "key" ? 0.6 : 0.8) * u}
             class={`plan-node node-${n.kind}${hl("node", n.id)}`}
             data-node-id={n.id}
-            {...click("node", n.id)}
+            {...click("node", n.id, `${n.kind} node ${n.id}`)}
           >
             <title>{`${n.kind} ${n.id} (${n.x}, ${n.y})`}</title>
           </circle>
@@ -122,7 +190,7 @@ export function Plan(props: PlanProps) {
           const el = (props.elevators ?? []).find((e) => e.entries[String(floor.number)] === id)!;
           if (!n) return null;
           return (
-            <g key={id} class={`plan-elevator-entry${hl("elevator", el.id)}`} data-elevator-id={el.id} {...click("elevator", el.id)}>
+            <g key={id} class={`plan-elevator-entry${hl("elevator", el.id)}`} data-elevator-id={el.id} {...click("elevator", el.id, `elevator ${el.name || el.id}`)}>
               <rect x={n.x - 1.8 * u} y={-n.y - 1.8 * u} width={3.6 * u} height={3.6 * u} />
               <text x={n.x} y={-n.y + 0.6 * u} text-anchor="middle" class="plan-label-inv">
                 E
@@ -137,7 +205,7 @@ export function Plan(props: PlanProps) {
           const n = nodes.get(s.node);
           if (!n) return null;
           return (
-            <g key={s.id} class={`plan-station station-${s.kind}${hl("station", s.id)}`} data-station-id={s.id} {...click("station", s.id)}>
+            <g key={s.id} class={`plan-station station-${s.kind}${hl("station", s.id)}`} data-station-id={s.id} {...click("station", s.id, `station ${s.name || s.id}`)}>
               <rect x={n.x - 1.2 * u} y={-n.y - 1.2 * u} width={2.4 * u} height={2.4 * u} />
               <text x={n.x} y={-n.y - 2 * u} text-anchor="middle" class="plan-label">
                 {s.name || s.id}
@@ -152,7 +220,7 @@ export function Plan(props: PlanProps) {
           const t = (l.orientation * Math.PI) / 180;
           const len = 2.4 * u;
           return (
-            <g key={l.id} class={`plan-landmark${hl("landmark", l.id)}`} data-landmark-id={l.id} {...click("landmark", l.id)}>
+            <g key={l.id} class={`plan-landmark${hl("landmark", l.id)}`} data-landmark-id={l.id} {...click("landmark", l.id, `landmark ${l.id}`)}>
               <circle cx={l.x} cy={-l.y} r={0.9 * u} />
               <line
                 x1={l.x}
@@ -189,22 +257,39 @@ export function Plan(props: PlanProps) {
         />
       )}
       <g class="plan-robots">
-        {robots.map((r) => {
-          const p = robotXY(r);
-          const t = (r.pose!.theta * Math.PI) / 180;
-          return (
-            <g key={r.id} class={`plan-robot robot-${r.status}`} data-robot-id={r.id} data-x={p.x.toFixed(2)} data-y={p.y.toFixed(2)}>
-              <circle cx={p.x} cy={-p.y} r={1.6 * u} />
-              <line x1={p.x} y1={-p.y} x2={p.x + 2.8 * u * Math.cos(t)} y2={-p.y - 2.8 * u * Math.sin(t)} style={{ strokeWidth: 0.5 * u }} />
-              <text x={p.x} y={-p.y + 3.6 * u} text-anchor="middle" class="plan-robot-label">
-                {r.id}
-                {r.batteries[0] ? ` ${Math.round(r.batteries[0].percent)}%` : ""}
-                {r.current_job ? ` job ${r.current_job}` : ""}
-              </text>
-              <title>{`robot ${r.id}`}</title>
-            </g>
+        {(() => {
+          const sorted = [...robots].sort((a, b) => a.id.localeCompare(b.id));
+          const labels = placeLabels(
+            sorted.map((r) => ({ id: r.id, x: robotXY(r).x, y: -robotXY(r).y, chars: robotLabel(r).length })),
+            1.25 * u,
+            1.6 * u,
           );
-        })}
+          return sorted.map((r) => {
+            const p = robotXY(r);
+            const t = (r.pose!.theta * Math.PI) / 180;
+            const at = labels.get(r.id)!;
+            const name = `robot ${robotLabel(r).replace(/%/, "% battery")}, ${r.status}`;
+            return (
+              <g
+                key={r.id}
+                class={`plan-robot robot-${r.status}`}
+                data-robot-id={r.id}
+                data-x={p.x.toFixed(2)}
+                data-y={p.y.toFixed(2)}
+                tabindex={0}
+                role="img"
+                aria-label={name}
+              >
+                <circle cx={p.x} cy={-p.y} r={1.6 * u} />
+                <line x1={p.x} y1={-p.y} x2={p.x + 2.8 * u * Math.cos(t)} y2={-p.y - 2.8 * u * Math.sin(t)} style={{ strokeWidth: 0.5 * u }} />
+                <text x={at.x} y={at.y} text-anchor="middle" class="plan-robot-label" data-testid="robot-label">
+                  {robotLabel(r)}
+                </text>
+                <title>{name}</title>
+              </g>
+            );
+          });
+        })()}
       </g>
       <defs>
         <marker id="arrow" viewBox="0 0 10 10" refX="5" refY="5" markerWidth="4" markerHeight="4" orient="auto-start-reverse">
