@@ -7,9 +7,11 @@ a 422 that names the parameter, and documents the range in the OpenAPI.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from datetime import datetime
 from typing import Annotated
 
+from fastapi import HTTPException
 from pydantic import BeforeValidator, Field
 
 INT64_MAX = 2**63 - 1
@@ -35,3 +37,23 @@ def _iso_text(value: object) -> object:
 
 
 Timestamp = Annotated[datetime, BeforeValidator(_iso_text)]
+
+
+def comma_list(text: str | None, allowed: Iterable[str], parameter: str) -> list[str]:
+    """The values of a comma-separated query parameter (`status=queued,running`), each one
+    of `allowed`; else a 422 naming the parameter and the first unknown value."""
+    wanted = [value.strip() for value in (text or "").split(",") if value.strip()]
+    known = set(allowed)
+    unknown = [value for value in wanted if value not in known]
+    if unknown:
+        raise HTTPException(
+            422,
+            [
+                {
+                    "loc": ["query", parameter],
+                    "msg": f"unknown {parameter} {unknown[0]!r}",
+                    "type": "value_error",
+                }
+            ],
+        )
+    return wanted

@@ -100,7 +100,7 @@ function refreshSession(): Promise<boolean> {
     const session = getSession();
     if (!session) return false;
     try {
-      const r = await call<Tokens>("/auth/refresh", { method: "POST", json: { refresh_token: session.refresh } }, null);
+      const { data: r } = await call<Tokens>("/auth/refresh", { method: "POST", json: { refresh_token: session.refresh } }, null);
       setSession(sessionOf(r, session.username));
       return true;
     } catch {
@@ -116,10 +116,15 @@ function refreshSession(): Promise<boolean> {
 const NO_REFRESH = new Set(["/auth/token", "/auth/refresh"]);
 
 /** Calls the API; returns parsed JSON (or null for 204). Throws ApiError. */
-export async function api<T = unknown>(
+export async function api<T = unknown>(path: string, init: RequestInit & { json?: unknown } = {}): Promise<T> {
+  return (await apiResponse<T>(path, init)).data;
+}
+
+/** Like `api`, with the response's headers too (e.g. `X-Next-Cursor` of a page of jobs). */
+export async function apiResponse<T = unknown>(
   path: string,
-  init: RequestInit & { json?: unknown } = {},
-): Promise<T> {
+  init: RequestInit & { json?: unknown; text?: boolean } = {},
+): Promise<{ data: T; headers: Headers }> {
   const session = getSession();
   try {
     return await call<T>(path, init, session);
@@ -137,7 +142,26 @@ export async function api<T = unknown>(
   }
 }
 
-async function call<T>(path: string, init: RequestInit & { json?: unknown }, session: Session | null): Promise<T> {
+/** Fetches `path` (text, e.g. CSV) and saves it in the browser as `filename`; the token goes
+ * in the header, as for every call, so this cannot be a plain link. */
+export async function download(path: string, filename: string): Promise<void> {
+  const { data, headers } = await apiResponse<string>(path, { text: true });
+  const blob = new Blob([data], { type: headers.get("Content-Type") ?? "text/plain" });
+  const given = /filename="([^"]+)"/.exec(headers.get("Content-Disposition") ?? "")?.[1];
+  const link = document.createElement("a");
+  link.href = URL.createObjectURL(blob);
+  link.download = given ?? filename;
+  document.body.append(link);
+  link.click();
+  link.remove();
+  setTimeout(() => URL.revokeObjectURL(link.href), 10_000);
+}
+
+async function call<T>(
+  path: string,
+  init: RequestInit & { json?: unknown; text?: boolean },
+  session: Session | null,
+): Promise<{ data: T; headers: Headers }> {
   const headers = new Headers(init.headers);
   if (session) headers.set("Authorization", `Bearer ${session.token}`);
   let body = init.body;
@@ -153,7 +177,9 @@ async function call<T>(path: string, init: RequestInit & { json?: unknown }, ses
   }
   const text = await res.text();
   let data: unknown = null;
-  if (text) {
+  if (text && init.text && res.ok) {
+    data = text;
+  } else if (text) {
     try {
       data = JSON.parse(text);
     } catch {
@@ -161,7 +187,7 @@ async function call<T>(path: string, init: RequestInit & { json?: unknown }, ses
     }
   }
   if (!res.ok) throw describeError(res.status, data);
-  return data as T;
+  return { data: data as T, headers: res.headers };
 }
 
 export async function login(username: string, password: string): Promise<Session> {

@@ -63,3 +63,28 @@ export function EmptyRow({ columns, children }: { columns: number; children: pre
     </tr>
   );
 }
+
+/** A labelled select of `options` (values, or [value, label] pairs), e.g. a list filter. */
+export function ChoiceField(props: {
+  id: string;
+  label: string;
+  value: string;
+  options: (string | [string, string])[];
+  onChange: (value: string) => void;
+}) {
+  return (
+    <div class="field">
+      <label for={props.id}>{props.label}</label>
+      <select id={props.id} value={props.value} onChange={(e) => props.onChange(e.currentTarget.value)}>
+        {props.options.map((option) => {
+          const [value, label] = typeof option === "string" ? [option, option] : option;
+          return (
+            <option value={value} key={value}>
+              {label}
+            </option>
+          );
+        })}
+      </select>
+    </div>
+  );
+}

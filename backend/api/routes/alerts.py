@@ -7,7 +7,7 @@ from sqlalchemy import select
 from starlette.concurrency import run_in_threadpool
 
 from backend.api.deps import CurrentUser, HubDep, Operator, SessionDep
-from backend.api.params import Id
+from backend.api.params import Id, comma_list
 from backend.api.responses import errors
 from backend.db.models import AlertRow
 from backend.fleet.hub import NotFound
@@ -37,19 +37,7 @@ def list_alerts(
     if active:
         query = query.where(AlertRow.acknowledged_at.is_(None))
     if severity:
-        wanted = {s.strip() for s in severity.split(",") if s.strip()}
-        unknown = sorted(wanted - set(Severity))
-        if unknown:
-            raise HTTPException(
-                422,
-                [
-                    {
-                        "loc": ["query", "severity"],
-                        "msg": f"unknown severity {unknown[0]!r}",
-                        "type": "value_error",
-                    }
-                ],
-            )
+        wanted = set(comma_list(severity, Severity, "severity"))
         kinds = [k for k, s in ALERT_SEVERITY.items() if s in wanted]
         if Severity.warning in wanted:  # kinds not listed count as warnings
             query = query.where(

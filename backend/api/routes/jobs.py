@@ -1,15 +1,32 @@
 """Transport jobs: submit (idempotent), list, read with history, cancel."""
 
+import csv
+import io
+import re
+from collections.abc import Iterator
+from dataclasses import dataclass
+from datetime import UTC, datetime
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Header, HTTPException, Path, Query, Request, Response, status
+from fastapi import (
+    APIRouter,
+    Depends,
+    Header,
+    HTTPException,
+    Path,
+    Query,
+    Request,
+    Response,
+    status,
+)
+from fastapi.responses import StreamingResponse
 from pydantic import TypeAdapter
-from sqlalchemy import or_, select
+from sqlalchemy import ColumnElement, Select, or_, select
 from sqlalchemy.orm import selectinload
 from starlette.concurrency import run_in_threadpool
 
 from backend.api.deps import CurrentUser, HubDep, Operator, SessionDep
-from backend.api.params import Id, Offset, Timestamp
+from backend.api.params import INT64_MAX, Id, Offset, Timestamp, comma_list
 from backend.api.responses import errors
 from backend.db.models import JobEventRow, JobRow
 from backend.fleet.hub import Conflict, JobRejected, NotFound
@@ -96,6 +113,94 @@ async def _job(request: Request, hub: HubDep, job_id: int) -> Job:
     return job
 
 
+@dataclass(frozen=True)
+class JobFilter:
+    """The filters of the jobs list, shared by the JSON pages and the CSV export."""
+
+    statuses: list[str]
+    robot_id: str | None
+    external_ref: str | None
+    station: str | None
+    created_by: str | None
+    created_after: datetime | None
+    created_before: datetime | None
+    q: str | None
+
+    def where(self, query: Select[Any]) -> Select[Any]:
+        """`query` (over the jobs table) narrowed to the jobs this filter keeps."""
+        if self.statuses:
+            query = query.where(JOBS.c.status.in_(self.statuses))
+        if self.robot_id:
+            query = query.where(JOBS.c.robot_id == self.robot_id)
+        if self.external_ref is not None:
+            query = query.where(JOBS.c.external_ref == self.external_ref)
+        if self.station is not None:
+            query = query.where(
+                or_(JOBS.c.source == self.station, JOBS.c.destination == self.station)
+            )
+        if self.created_by is not None:
+            query = query.where(JOBS.c.created_by == self.created_by)
+        if self.created_after is not None:
+            query = query.where(JOBS.c.created_at >= self.created_after)  # no zone: UTC
+        if self.created_before is not None:
+            query = query.where(JOBS.c.created_at < self.created_before)
+        if self.q:
+            query = query.where(_search(self.q))
+        return query
+
+
+def _search(text: str) -> ColumnElement[bool]:
+    """Jobs whose id is `text` (a number, '#12' too), or whose external_ref or note contains
+    it (case-insensitive; % and _ are literal characters, not wildcards)."""
+    pattern = "%" + re.sub(r"([\\%_])", r"\\\1", text) + "%"
+    found: list[ColumnElement[bool]] = [
+        JOBS.c.external_ref.ilike(pattern, escape="\\"),
+        JOBS.c.note.ilike(pattern, escape="\\"),
+    ]
+    number = text.removeprefix("#").strip()
+    if number.isdigit() and int(number) <= INT64_MAX:
+        found.append(JOBS.c.id == int(number))
+    return or_(*found)
+
+
+async def job_filter(
+    status_filter: Annotated[
+        str | None, Query(alias="status", description="comma-separated, e.g. queued,running")
+    ] = None,
+    robot_id: Annotated[Text | None, Query(max_length=32)] = None,
+    external_ref: Annotated[
+        Text | None, Query(max_length=256, description="only jobs with this external_ref")
+    ] = None,
+    station: Annotated[
+        Text | None, Query(max_length=64, description="jobs from or to this station")
+    ] = None,
+    created_by: Annotated[Text | None, Query(max_length=128)] = None,
+    created_after: Annotated[Timestamp | None, Query(description="created at or after")] = None,
+    created_before: Annotated[Timestamp | None, Query(description="created before")] = None,
+    q: Annotated[
+        Text | None,
+        Query(
+            max_length=256,
+            description="search: the job id, or text in its external_ref or note",
+        ),
+    ] = None,
+) -> JobFilter:
+    wanted = comma_list(status_filter, JobStatus.__members__, "status")
+    return JobFilter(
+        statuses=wanted,
+        robot_id=robot_id or None,
+        external_ref=external_ref,
+        station=station,
+        created_by=created_by,
+        created_after=created_after,
+        created_before=created_before,
+        q=q.strip() if q and q.strip() else None,
+    )
+
+
+JobFilterDep = Annotated[JobFilter, Depends(job_filter)]
+
+
 @router.get(
     "",
     response_model=list[Job],
@@ -113,19 +218,7 @@ async def _job(request: Request, hub: HubDep, job_id: int) -> Job:
 def list_jobs(
     session: SessionDep,
     _: CurrentUser,
-    status_filter: Annotated[
-        str | None, Query(alias="status", description="comma-separated, e.g. queued,running")
-    ] = None,
-    robot_id: str | None = None,
-    external_ref: Annotated[
-        Text | None, Query(max_length=256, description="only jobs with this external_ref")
-    ] = None,
-    station: Annotated[
-        Text | None, Query(max_length=64, description="jobs from or to this station")
-    ] = None,
-    created_by: Annotated[Text | None, Query(max_length=128)] = None,
-    created_after: Annotated[Timestamp | None, Query(description="created at or after")] = None,
-    created_before: Annotated[Timestamp | None, Query(description="created before")] = None,
+    found: JobFilterDep,
     cursor: Annotated[
         Id | None,
         Query(description="the `X-Next-Cursor` of the page before: the page after it"),
@@ -138,34 +231,7 @@ def list_jobs(
     A full page carries `X-Next-Cursor`; pass it as `cursor` (with the same filters) for
     the next page: stable while new jobs arrive, and as fast on page 100 as on page 1.
     """
-    query = select(JOBS).order_by(JOBS.c.id.desc())
-    if status_filter:
-        wanted = [s.strip() for s in status_filter.split(",") if s.strip()]
-        unknown = [s for s in wanted if s not in JobStatus.__members__]
-        if unknown:
-            raise HTTPException(
-                422,
-                [
-                    {
-                        "loc": ["query", "status"],
-                        "msg": f"unknown status {unknown[0]!r}",
-                        "type": "value_error",
-                    }
-                ],
-            )
-        query = query.where(JOBS.c.status.in_(wanted))
-    if robot_id:
-        query = query.where(JOBS.c.robot_id == robot_id)
-    if external_ref is not None:
-        query = query.where(JOBS.c.external_ref == external_ref)
-    if station is not None:
-        query = query.where(or_(JOBS.c.source == station, JOBS.c.destination == station))
-    if created_by is not None:
-        query = query.where(JOBS.c.created_by == created_by)
-    if created_after is not None:
-        query = query.where(JOBS.c.created_at >= created_after)  # no zone: UTC
-    if created_before is not None:
-        query = query.where(JOBS.c.created_at < created_before)
+    query = found.where(select(JOBS).order_by(JOBS.c.id.desc()))
     if cursor is not None:
         query = query.where(JOBS.c.id < cursor)
     # Core rows, not ORM objects: a page of 100 jobs and their ~500 events loads in a
@@ -181,6 +247,89 @@ def list_jobs(
     page = [Job.model_validate({**job, "events": events[job["id"]]}) for job in jobs]
     headers = {"X-Next-Cursor": str(jobs[-1]["id"])} if more else {}
     return Response(JOB_PAGE.dump_json(page), media_type="application/json", headers=headers)
+
+
+CSV_COLUMNS = (
+    "id",
+    "status",
+    "source",
+    "destination",
+    "source_floor",
+    "destination_floor",
+    "priority",
+    "robot_id",
+    "phase",
+    "reason",
+    "external_ref",
+    "note",
+    "created_by",
+    "created_at",
+    "updated_at",
+    "picked_up_at",
+    "picked_up_station",
+    "delivered_at",
+    "delivered_station",
+)
+CSV_BATCH = 500
+
+
+@router.get(
+    ".csv",
+    response_class=StreamingResponse,
+    responses={200: {"content": {"text/csv": {"schema": {"type": "string"}}}}},
+)
+def export_jobs_csv(request: Request, _: CurrentUser, found: JobFilterDep) -> StreamingResponse:
+    """The jobs the same filters as `GET /jobs` keep (every page), newest first, as CSV.
+
+    Streamed in batches from the database; a cell that a spreadsheet would run as a
+    formula (starting with `=`, `+`, `-`, `@`, tab or CR) is prefixed with `'`.
+    """
+    sessions = request.app.state.sessions
+    stamp = datetime.now(UTC).strftime("%Y%m%d-%H%M%S")
+    return StreamingResponse(
+        _csv_rows(sessions, found),
+        media_type="text/csv; charset=utf-8",
+        headers={"Content-Disposition": f'attachment; filename="jobs-{stamp}.csv"'},
+    )
+
+
+def _csv_rows(sessions: Any, found: JobFilter) -> Iterator[str]:
+    """The CSV text, a batch of rows at a time (a sync generator: Starlette runs it on a
+    worker thread, off the event loop)."""
+    out = io.StringIO()
+    writer = csv.writer(out)
+    writer.writerow(CSV_COLUMNS)
+    columns = [JOBS.c[name] for name in CSV_COLUMNS]
+    last: int | None = None
+    while True:
+        query = found.where(select(*columns).order_by(JOBS.c.id.desc())).limit(CSV_BATCH)
+        if last is not None:
+            query = query.where(JOBS.c.id < last)
+        with sessions() as session:
+            rows = session.execute(query).all()
+        for row in rows:
+            writer.writerow([safe_cell(value) for value in row])
+        yield out.getvalue()
+        out.seek(0)
+        out.truncate()
+        if len(rows) < CSV_BATCH:
+            return
+        last = rows[-1][0]
+
+
+FORMULA_START = ("=", "+", "-", "@", "\t", "\r")
+
+
+def safe_cell(value: object) -> object:
+    """A CSV cell a spreadsheet shows as text: text that would start a formula (OWASP's
+    CSV injection) gets a leading `'`; times are ISO 8601, None is empty."""
+    if value is None:
+        return ""
+    if isinstance(value, datetime):
+        return value.isoformat()
+    if isinstance(value, str) and value.startswith(FORMULA_START):
+        return "'" + value
+    return value
 
 
 @router.get("/by-ref/{external_ref:path}", response_model=Job, responses=errors(404))

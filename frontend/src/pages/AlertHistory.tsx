@@ -7,6 +7,7 @@ import { api, errorMessage, type Session } from "../api.ts";
 import { useLive } from "../live.ts";
 import type { Alert } from "../types.ts";
 import { formatTime } from "../util.ts";
+import { ChoiceField } from "../fields.tsx";
 
 const PAGE = 50;
 const SEVERITIES = ["critical", "warning", "info"] as const;
@@ -116,17 +117,13 @@ export function AlertHistoryPage(_props: { session: Session }) {
               <option value="active">unacknowledged only</option>
             </select>
           </div>
-          <div class="field">
-            <label for="alert-severity">Severity</label>
-            <select id="alert-severity" value={severity} onChange={(e) => setSeverity(e.currentTarget.value)}>
-              <option value="">any</option>
-              {SEVERITIES.map((s) => (
-                <option value={s} key={s}>
-                  {s}
-                </option>
-              ))}
-            </select>
-          </div>
+          <ChoiceField
+            id="alert-severity"
+            label="Severity"
+            value={severity}
+            options={[["", "any"], ...SEVERITIES]}
+            onChange={setSeverity}
+          />
           <div class="field">
             <label for="alert-robot">Robot</label>
             <input id="alert-robot" value={robot} placeholder="any" onChange={(e) => setRobot(e.currentTarget.value)} />

@@ -2,11 +2,11 @@
 // a job's timeline (Escape closes it), cancel with confirmation.
 
 import { useCallback, useEffect, useMemo, useState } from "preact/hooks";
-import { api, can, errorMessage, type Session } from "../api.ts";
+import { api, apiResponse, can, download, errorMessage, type Session } from "../api.ts";
 import { mergeJobs, useLive } from "../live.ts";
 import { ACTIVE_JOB_STATUSES, JOB_STATUSES, type Job, type JobSummary, type Station } from "../types.ts";
 import { ConfirmButton } from "../confirm.tsx";
-import { EmptyRow } from "../fields.tsx";
+import { ChoiceField, EmptyRow } from "../fields.tsx";
 import { floorLabel, focusLater, formatTime, phaseWords, useApi, useEscape, useMap, useMapChanges } from "../util.ts";
 
 type StationIndex = Map<string, Station>;
@@ -292,32 +292,193 @@ function JobTimeline(props: {
   );
 }
 
+/** The jobs list's filters as the form holds them (dates are the browser's local days). */
+interface JobQuery {
+  status: string;
+  station: string;
+  robot: string;
+  user: string;
+  ref: string;
+  from: string;
+  to: string;
+  q: string;
+}
+
+const NO_FILTER: JobQuery = { status: "all", station: "", robot: "", user: "", ref: "", from: "", to: "", q: "" };
+export const JOBS_PAGE_SIZE = 50;
+
+/** The query of GET /jobs (and /jobs.csv) for `f`: the server filters, so every job is
+ * reachable however many there are. */
+export function jobQuery(f: JobQuery): URLSearchParams {
+  const p = new URLSearchParams();
+  if (f.status === "active") p.set("status", ACTIVE_JOB_STATUSES.join(","));
+  else if (f.status !== "all") p.set("status", f.status);
+  if (f.station) p.set("station", f.station);
+  if (f.robot) p.set("robot_id", f.robot);
+  if (f.user.trim()) p.set("created_by", f.user.trim());
+  if (f.ref.trim()) p.set("external_ref", f.ref.trim());
+  if (f.from) p.set("created_after", new Date(`${f.from}T00:00:00`).toISOString());
+  if (f.to) {
+    const end = new Date(`${f.to}T00:00:00`);
+    end.setDate(end.getDate() + 1); // the whole "to" day
+    p.set("created_before", end.toISOString());
+  }
+  if (f.q.trim()) p.set("q", f.q.trim());
+  return p;
+}
+
+function JobFilters(props: {
+  value: JobQuery;
+  onChange: (f: JobQuery) => void;
+  stations: Station[];
+  robots: string[];
+}) {
+  const { value, onChange } = props;
+  const [search, setSearch] = useState(value.q);
+  // Search as one types, but ask the server once the typing pauses.
+  useEffect(() => {
+    const timer = setTimeout(() => {
+      if (search !== value.q) onChange({ ...value, q: search });
+    }, 300);
+    return () => clearTimeout(timer);
+  }, [search]);
+  useEffect(() => setSearch(value.q), [value.q]);
+  const set = (patch: Partial<JobQuery>) => onChange({ ...value, ...patch });
+  const text = (id: string, label: string, key: "user" | "ref", placeholder: string) => (
+    <div class="field">
+      <label for={id}>{label}</label>
+      <input id={id} value={value[key]} placeholder={placeholder} onChange={(e) => set({ [key]: e.currentTarget.value })} />
+    </div>
+  );
+  return (
+    <form class="job-filters row" role="search" aria-label="Filter jobs" onSubmit={(e) => e.preventDefault()} data-testid="job-filters">
+      <div class="field grow">
+        <label for="job-search">Search</label>
+        <input
+          id="job-search"
+          type="search"
+          value={search}
+          placeholder="job id, external ref or note"
+          onInput={(e) => setSearch(e.currentTarget.value)}
+        />
+      </div>
+      <ChoiceField
+        id="job-filter"
+        label="Status"
+        value={value.status}
+        options={["all", "active", ...JOB_STATUSES]}
+        onChange={(status) => set({ status })}
+      />
+      <ChoiceField
+        id="job-filter-station"
+        label="Station"
+        value={value.station}
+        options={[["", "any"], ...props.stations.filter((s) => s.kind !== "charger").map((s): [string, string] => [s.id, s.name])]}
+        onChange={(station) => set({ station })}
+      />
+      <ChoiceField
+        id="job-filter-robot"
+        label="Robot"
+        value={value.robot}
+        options={[["", "any"], ...props.robots]}
+        onChange={(robot) => set({ robot })}
+      />
+      {text("job-filter-user", "Submitted by", "user", "user name")}
+      {text("job-filter-ref", "External ref", "ref", "e.g. LIMS order")}
+      <div class="field">
+        <label for="job-filter-from">From</label>
+        <input id="job-filter-from" type="date" value={value.from} onChange={(e) => set({ from: e.currentTarget.value })} />
+      </div>
+      <div class="field">
+        <label for="job-filter-to">To</label>
+        <input id="job-filter-to" type="date" value={value.to} onChange={(e) => set({ to: e.currentTarget.value })} />
+      </div>
+      <div class="field actions-end">
+        <button type="button" class="secondary" disabled={JSON.stringify(value) === JSON.stringify(NO_FILTER)} onClick={() => onChange(NO_FILTER)}>
+          Clear filters
+        </button>
+      </div>
+    </form>
+  );
+}
+
+interface JobPage {
+  jobs: Job[];
+  next: string | null;
+}
+
 export function JobsPage({ session }: { session: Session }) {
   const live = useLive();
   const map = useMap(live.mapVersion);
   const stationsLoad = useApi<Station[]>("/stations", [useMapChanges(live.mapVersion)]);
-  const [filter, setFilter] = useState<string>("all");
+  const [filter, setFilter] = useState<JobQuery>(NO_FILTER);
+  // cursors[i] is the `cursor` of page i (page 0 has none): "Newer" walks back along it.
+  const [cursors, setCursors] = useState<(string | null)[]>([null]);
+  const [pageData, setPageData] = useState<JobPage | null>(null);
+  const [listError, setListError] = useState<string | null>(null);
+  const [reload, setReload] = useState(0);
+  const [exporting, setExporting] = useState<string | null>(null);
   const [selected, setSelected] = useState<number | null>(null);
   const [cancelError, setCancelError] = useState<string | null>(null);
   const operator = can(session.role, "operator");
+  const pageIndex = cursors.length - 1;
+  const query = jobQuery(filter).toString();
 
   useEffect(() => {
-    api<Job[]>("/jobs?limit=100")
-      .then(mergeJobs)
-      .catch(() => undefined);
-  }, []);
+    let current = true;
+    const params = new URLSearchParams(query);
+    params.set("limit", String(JOBS_PAGE_SIZE));
+    const cursor = cursors[pageIndex];
+    if (cursor) params.set("cursor", cursor);
+    apiResponse<Job[]>(`/jobs?${params}`)
+      .then(({ data, headers }) => {
+        if (!current) return;
+        mergeJobs(data);
+        setPageData({ jobs: data, next: headers.get("X-Next-Cursor") });
+        setListError(null);
+      })
+      .catch((e) => current && setListError(errorMessage(e)));
+    return () => {
+      current = false;
+    };
+  }, [query, cursors, reload]);
+
+  // On the first page a job newer than its newest (just submitted) brings the page up to date.
+  const newestLive = Math.max(0, ...Object.keys(live.jobs).map(Number));
+  const newestShown = pageData?.jobs[0]?.id ?? 0;
+  useEffect(() => {
+    if (pageIndex !== 0 || !pageData || newestLive <= newestShown) return;
+    const timer = setTimeout(() => setReload((n) => n + 1), 300);
+    return () => clearTimeout(timer);
+  }, [newestLive, newestShown, pageIndex]);
 
   const stations = stationsLoad.data ?? [];
   const index: StationIndex = useMemo(() => new Map(stations.map((s) => [s.id, s])), [stations]);
   const floorName = (n: number) => floorLabel(map.data?.building ?? null, n);
+  const robotIds = Object.keys(live.robots).sort();
 
-  const jobs = Object.values(live.jobs)
-    .filter((j) =>
-      filter === "all" ? true : filter === "active" ? ACTIVE_JOB_STATUSES.includes(j.status) : j.status === filter,
-    )
-    .sort((a, b) => b.id - a.id);
+  // The page's jobs as the server listed them, each as the events stream has it now.
+  const jobs: JobSummary[] = (pageData?.jobs ?? []).map((j) => {
+    const now = live.jobs[j.id];
+    return now && (now.updated_at ?? "") >= (j.updated_at ?? "") ? { ...j, ...now } : j;
+  });
 
   const plateOn = (j: JobSummary) => !!j.robot_id && live.robots[j.robot_id]?.payload?.job_id === j.id;
+
+  function changeFilter(next: JobQuery) {
+    setFilter(next);
+    setCursors([null]);
+  }
+
+  async function exportCsv() {
+    setExporting("Exporting…");
+    try {
+      await download(`/jobs.csv${query ? `?${query}` : ""}`, "jobs.csv");
+      setExporting(null);
+    } catch (e) {
+      setExporting(`Export failed: ${errorMessage(e)}`);
+    }
+  }
 
   async function cancel(id: number) {
     try {
@@ -334,6 +495,8 @@ export function JobsPage({ session }: { session: Session }) {
     setSelected(null);
   }, [selected]);
 
+  const first = jobs[0]?.id;
+  const last = jobs[jobs.length - 1]?.id;
   return (
     <div class="page jobs-page">
       <h1>Jobs</h1>
@@ -343,19 +506,19 @@ export function JobsPage({ session }: { session: Session }) {
         <section class="card grow" aria-labelledby="jobs-title">
           <div class="card-head">
             <h2 id="jobs-title">Jobs list</h2>
-            <div class="field inline">
-              <label for="job-filter">Status filter</label>
-              <select id="job-filter" value={filter} onChange={(e) => setFilter(e.currentTarget.value)}>
-                <option value="all">all</option>
-                <option value="active">active</option>
-                {JOB_STATUSES.map((s) => (
-                  <option value={s} key={s}>
-                    {s}
-                  </option>
-                ))}
-              </select>
+            <div class="actions">
+              <button type="button" class="secondary" onClick={() => void exportCsv()} data-testid="jobs-export">
+                Export CSV
+              </button>
+              {exporting && (
+                <span role="status" class="muted">
+                  {exporting}
+                </span>
+              )}
             </div>
           </div>
+          <JobFilters value={filter} onChange={changeFilter} stations={stations} robots={robotIds} />
+          {listError && <p class="error" role="alert">Jobs: {listError}</p>}
           {cancelError && <p class="error" role="alert">{cancelError}</p>}
           <div class="table-wrap">
             <table data-testid="jobs-table">
@@ -422,12 +585,34 @@ export function JobsPage({ session }: { session: Session }) {
                     )}
                   </tr>
                 ))}
-                {!jobs.length && (
-                  <EmptyRow columns={8}>No jobs.</EmptyRow>
-                )}
+                {pageData && !jobs.length && <EmptyRow columns={8}>No jobs{query ? " match these filters" : ""}.</EmptyRow>}
               </tbody>
             </table>
           </div>
+          <nav class="pager actions" aria-label="Pages of the jobs list">
+            <button
+              type="button"
+              class="secondary"
+              disabled={pageIndex === 0}
+              onClick={() => setCursors(cursors.slice(0, -1))}
+              data-testid="jobs-newer"
+            >
+              ← Newer
+            </button>
+            <span data-testid="jobs-page" aria-live="polite">
+              Page {pageIndex + 1}
+              {first !== undefined ? ` · jobs ${first}–${last}` : ""}
+            </span>
+            <button
+              type="button"
+              class="secondary"
+              disabled={!pageData?.next}
+              onClick={() => pageData?.next && setCursors([...cursors, pageData.next])}
+              data-testid="jobs-older"
+            >
+              Older →
+            </button>
+          </nav>
         </section>
         {selected !== null && (
           <JobTimeline jobId={selected} stations={index} floorName={floorName} onClose={closeTimeline} />
