@@ -30,7 +30,15 @@ from maps.io import building_from_dict
 from maps.model import Elevator
 from robot_agent import protocol as p
 from robot_agent.elevator import CarWatch, ElevatorHandler, open_controller
-from robot_agent.itms import EmitEvent, JobContext, MapContext, PlateReturn, Problem, Transport
+from robot_agent.itms import (
+    ChargerRun,
+    EmitEvent,
+    JobContext,
+    MapContext,
+    PlateReturn,
+    Problem,
+    Transport,
+)
 from robot_agent.leases import Leases
 from robot_agent.localization import Localizer
 from robot_agent.navigation import NavigationError, Navigator
@@ -76,6 +84,11 @@ class RobotAgent:
         self.return_task: asyncio.Task[None] | None = None
         self.returns_taken: set[int] = set()  # job ids whose return_payload was acknowledged
         self.cargo: p.Payload | None = None  # the plate left on board when a job ended
+        # Operators' commands: a pause holds whatever drives the robot; "go_charge" is an
+        # errand of its own (robot_agent.itms.ChargerRun).
+        self.paused = False
+        self.charger_run: ChargerRun | None = None
+        self.charger_task: asyncio.Task[None] | None = None
         self._payload_seen: p.Payload | None = None  # the last payload reported
         self._handlers: dict[type, Callable[[Any], Awaitable[None]]] = {
             p.Welcome: self._on_welcome,
@@ -83,6 +96,7 @@ class RobotAgent:
             p.AssignJob: self._on_assign,
             p.CancelJob: self._on_cancel,
             p.ReturnPayload: self._on_return_payload,
+            p.RobotCommand: self._on_command,
             p.LeaseGranted: self.leases.on_granted,
             p.LeaseQueued: self.leases.on_queued,
             p.Ack: self._on_ack,
@@ -103,7 +117,7 @@ class RobotAgent:
         finally:
             for t in tasks:
                 t.cancel()
-            for task in (self.job_task, self.leaving, self.return_task):
+            for task in (self.job_task, self.leaving, self.return_task, self.charger_task):
                 if task is not None:
                     task.cancel()
             await self.cars.close()
@@ -289,6 +303,7 @@ class RobotAgent:
             if self.nav is None or not self.localized.is_set():
                 status = "error" if status == "error" else "unknown"
             task = self._task_on_board()
+            errand = task or self.charger_run
             await self.send(
                 p.State(
                     seq=self.next_seq(),
@@ -296,7 +311,7 @@ class RobotAgent:
                     pose=self.nav.pose if self.nav else None,
                     batteries=self.batteries,
                     job_id=task.job_id if task else None,
-                    phase=task.phase if task else None,
+                    phase=errand.phase if errand else None,
                     map_version=self.current_map.version if self.current_map else None,
                     charger=self.charger,
                     payload=await self.payload(),
@@ -337,6 +352,8 @@ class RobotAgent:
                 self.settings,
                 on_unknown_landmark=self._unknown_landmark,
             )
+            if self.paused:  # paused before the first map came
+                self.nav.pause()
             self.nav_version = ctx.version
             car = await self._first_fix(ctx)
         elif self.busy_with() is None:
@@ -422,6 +439,8 @@ class RobotAgent:
             return f"leaving the elevator {self.leaving_car} first"
         if self.returning is not None:
             return f"returning the plate of job {self.returning.job_id} to {self.returning.station}"
+        if self.charger_run is not None:
+            return "driving to its charger (sent by an operator)"
         return None
 
     def _context(self, job_id: int | None, ctx: MapContext, emit: EmitEvent) -> JobContext:
@@ -613,6 +632,45 @@ class RobotAgent:
             self.plate_return = None
             self.returning = None
             self.return_task = None
+
+    async def _on_command(self, message: p.RobotCommand) -> None:
+        """Hard: an operator's pause, resume or go-to-charger; acknowledged once taken (a
+        retransmission is taken again: each command says a state, not a step)."""
+        if message.command == "go_charge":
+            if self.charger_run is None:
+                busy = self.busy_with()
+                if busy is None and (self.nav is None or self.charger is None):
+                    busy = "not localized or no charger"
+                if busy is not None:
+                    await self._refuse(message, busy)
+                    return
+                self._go_charge()
+        else:
+            self.paused = message.command == "pause"
+            if self.nav is not None:
+                if self.paused:
+                    self.nav.pause()
+                else:
+                    self.nav.resume()
+            log.info("%s by the RRC %s", message.command, message.reason)
+        await self.send(p.Ack(seq=self.next_seq(), ack_seq=message.seq))
+
+    def _go_charge(self) -> None:
+        ctx = self.current_map
+        assert ctx is not None
+        self.charger_run = ChargerRun(self._context(None, ctx, _log_only))
+        self.charger_task = asyncio.create_task(self._run_to_charger(self.charger_run))
+
+    async def _run_to_charger(self, run: ChargerRun) -> None:
+        try:
+            await run.run()
+        except (Problem, NavigationError, RmcError, RmcConnectionError) as exc:
+            log.error("could not drive to the charger: %s", exc)
+        except Exception:  # a bug must not kill the agent
+            log.exception("driving to the charger crashed")
+        finally:
+            self.charger_run = None
+            self.charger_task = None
 
     async def _on_cancel(self, message: p.CancelJob) -> None:
         if self.transport and self.transport.job_id == message.job_id:

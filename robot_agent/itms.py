@@ -445,3 +445,14 @@ class PlateReturn(Errand):
             self.placed = True
             await self._event("returned", detail=f"plate put down at {self.station}")
         await self._return_home(after="returned")
+
+
+class ChargerRun(Errand):
+    """An operator sent the idle robot home: drive to its charger and dock (3.3.2 f)."""
+
+    payload: Payload | None = None  # an idle robot carries nothing
+
+    async def run(self) -> None:
+        """Drive and dock; a failure is logged and leaves the robot where it stopped."""
+        await self._phase("to_charger", detail="sent to its charger by an operator")
+        await self._go_charge(NEVER_STOP)

@@ -16,6 +16,7 @@ navigator owns no policy about it.
 
 from __future__ import annotations
 
+import asyncio
 import collections
 import contextlib
 import itertools
@@ -160,6 +161,22 @@ class Navigator:
         self._anchor: tuple[int, int, float, float] | None = None  # floor, id, dx, dy
         self._odometry = (0.0, 0.0, 0.0)  # dx, dy, metres driven since the last fix
         self.survey: collections.deque[PairReading] = collections.deque(maxlen=10_000)
+        # An operator's pause: set while the robot may move. Every turn and step waits for
+        # it, so a paused robot stops after the step it is in and goes on from there.
+        self.moving_allowed = asyncio.Event()
+        self.moving_allowed.set()
+
+    @property
+    def paused(self) -> bool:
+        return not self.moving_allowed.is_set()
+
+    def pause(self) -> None:
+        """Hold the robot after its current turn or step (whatever drives it)."""
+        self.moving_allowed.clear()
+
+    def resume(self) -> None:
+        """Let the robot move again: the work that was driving it goes on."""
+        self.moving_allowed.set()
 
     def use_map(self, localizer: Localizer) -> None:
         """Localize on another map version from now on (a job's own map)."""
@@ -265,6 +282,7 @@ class Navigator:
         await self.on_unknown_landmark(landmark_id, pose)
 
     async def rotate(self, degrees: float) -> None:
+        await self.moving_allowed.wait()
         turned = await self.rmc.rotate(degrees)
         if self.pose is not None:
             theta = normalize_angle(self.pose.theta + turned)
@@ -276,6 +294,7 @@ class Navigator:
         A blocked move (a wall, a shut door) is a NavigationError: doors on the route are
         opened before the robot reaches them (robot_agent.doors), not after a bump.
         """
+        await self.moving_allowed.wait()
         try:
             moved = await self.rmc.move(metres, self.settings.drive_speed)
         except RmcError as exc:

@@ -281,6 +281,20 @@ class ReturnPayload(Message):
     reason: str = ""
 
 
+class RobotCommand(Message):
+    """Hard state: an operator's command to the robot (acknowledged with `ack`).
+
+    `pause` stops motion after the current step (at most `max_step_m`, or a turn) and holds
+    the robot there, job or not; `resume` goes on where it stopped; `go_charge` sends an
+    idle robot to its home charger and docks it. An agent that does not know this message
+    logs it and goes on (the RRC sends it again after a reconnect while it still applies).
+    """
+
+    type: Literal["robot_command"] = "robot_command"
+    command: Literal["pause", "resume", "go_charge"]
+    reason: str = Field("", max_length=256)
+
+
 class LeaseGranted(Message):
     type: Literal["lease_granted"] = "lease_granted"
     elevator_id: str
@@ -299,6 +313,7 @@ ToAgent = Annotated[
     | AssignJob
     | CancelJob
     | ReturnPayload
+    | RobotCommand
     | LeaseGranted
     | LeaseQueued
     | Ack
@@ -307,7 +322,7 @@ ToAgent = Annotated[
 ]
 
 HARD_TO_SERVER = (JobEvent,)
-HARD_TO_AGENT = (AssignJob, CancelJob, ReturnPayload)
+HARD_TO_AGENT = (AssignJob, CancelJob, ReturnPayload, RobotCommand)
 
 
 class ProtocolError(ValueError):

@@ -34,6 +34,13 @@ class RobotRow(Base):
     # Cargo is state: the plate on board ({"job_id", "station"}), kept across restarts.
     payload: Mapped[dict[str, Any] | None] = mapped_column(JSON)
     elevator: Mapped[str | None] = mapped_column(String(64))  # the car it stands in
+    # An operator's pause (the agent holds the robot still; sent again on every reconnect).
+    paused: Mapped[bool] = mapped_column(default=False)
+    # Taken out of service by an operator (dispatch skips it), why, by whom, since when.
+    out_of_service: Mapped[bool] = mapped_column(default=False)
+    service_reason: Mapped[str | None] = mapped_column(String(256))
+    service_by: Mapped[str | None] = mapped_column(String(128))
+    service_since: Mapped[datetime | None] = mapped_column(UTCDateTime)
 
 
 class JobRow(Base):
@@ -186,6 +193,20 @@ class LeaseRow(Base):
     since: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
     # Robots inside the car as they report it (their agents ask the car's controller).
     occupants: Mapped[list[str]] = mapped_column(JSON, default=list)
+
+
+class ElevatorServiceRow(Base):
+    """An elevator an admin took out of service: jobs needing it wait, no lease is granted.
+
+    A row while the car is out of service; deleted when it is back in service.
+    """
+
+    __tablename__ = "elevator_service"
+
+    elevator_id: Mapped[str] = mapped_column(String(64), primary_key=True)
+    reason: Mapped[str] = mapped_column(String(256))
+    by: Mapped[str] = mapped_column(String(128))
+    since: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
 
 
 class WebhookRow(Base):

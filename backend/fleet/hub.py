@@ -20,7 +20,7 @@ import itertools
 import logging
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from functools import singledispatchmethod
 from typing import Any, TypeVar
@@ -47,7 +47,7 @@ from backend.states import JobStatus, RobotStatus
 from backend.webhooks.outbox import Outbox
 from maps.index import BuildingIndex
 from maps.model import Building
-from maps.routing import Router
+from maps.routing import NoRoute, RideLeg, Router
 from robot_agent import protocol as p
 
 __all__ = ["Conflict", "Connection", "FleetHub", "JobRejected", "NotFound", "Overloaded"]
@@ -95,6 +95,7 @@ class CurrentMap:
     as_dict: dict[str, Any]
 
     router: Router | None = None  # built on first use
+    rides: dict[tuple[str, str], frozenset[str]] = field(default_factory=dict)
 
     @classmethod
     def of(cls, version: int, building: Building) -> CurrentMap:
@@ -105,6 +106,17 @@ class CurrentMap:
         if self.router is None:
             self.router = Router(self.building)
         return self.router
+
+    def elevators_between(self, source: str, destination: str) -> frozenset[str]:
+        """The cars the route from `source` to `destination` rides (none if no route)."""
+        key = (source, destination)
+        if key not in self.rides:
+            try:
+                legs = self.routes().station_route(source, destination).legs
+            except NoRoute:
+                legs = []
+            self.rides[key] = frozenset(leg.elevator_id for leg in legs if isinstance(leg, RideLeg))
+        return self.rides[key]
 
 
 TOKEN_RELOAD_S = 1.0  # unknown robot tokens reload the tokens at most this often
@@ -458,6 +470,8 @@ class FleetHub:
         self.robots.send(robot.id, p.Welcome(seq=self._next_seq(), robot_id=robot.id))
         if self.map is not None:
             self.robots.send(robot.id, self._map_message())
+        if robot.paused:  # the agent may have restarted: it holds the robot again
+            self._send_durable(robot.id, p.RobotCommand(seq=self._next_seq(), command="pause"))
         self._reconcile_job(robot, hello)
         self._reconcile_leases(robot, hello)
         self._return_payload(robot)
@@ -913,6 +927,7 @@ class FleetHub:
             idempotency_key=idempotency_key,
             created_by=created_by,
         )
+        self._hold_jobs([job])
         self._dispatch_due = True
         return self._after_durable((job.id, True))
 
@@ -981,7 +996,7 @@ class FleetHub:
         ]
         if not candidates:
             return
-        waiting = self.jobs.waiting(len(candidates))
+        waiting = self.jobs.waiting(len(candidates), lambda job: job.waiting_for is None)
         for assignment in self.dispatcher.dispatch(waiting, candidates):
             job = self.jobs.require(assignment.job_id)
             robot = self.robots.live[assignment.robot_id]
@@ -1041,6 +1056,7 @@ class FleetHub:
         self.bus.changed(("map", None), lambda: f'{{"type":"map","version":{row.version}}}')
         for elevator in building.elevators:
             self._elevator_changed(elevator.id)
+        self._hold_jobs(self.jobs.queued(self.jobs.queued_count()))  # routes may differ
         return self._after_durable(row)
 
     # ------------------------------------------------------------ alerts
@@ -1050,6 +1066,80 @@ class FleetHub:
         if alert is None:
             raise NotFound(alert_id)
         return self._after_durable(alert.view())
+
+    # ------------------------------------------------------------ operators' commands
+
+    def command_robot(
+        self, robot_id: str, command: str, reason: str, by: str
+    ) -> asyncio.Future[Robot]:
+        """Pause, resume or send a robot to its charger (`RobotCommand`); the answer once
+        the pause is written. A pause holds whatever drives the robot, job or not."""
+        robot = self.robots.live.get(robot_id)
+        if robot is None:
+            raise NotFound(robot_id)
+        job = self.jobs.active_of(robot_id)
+        if command == "go_charge":
+            if job is not None:
+                raise Conflict(f"robot {robot_id} is on job {job.id}; cancel the job instead")
+            if not robot.connected:
+                raise Conflict(f"robot {robot_id} is not connected")
+            if robot.paused:
+                raise Conflict(f"robot {robot_id} is paused; resume it first")
+        else:
+            self.robots.set_paused(robot, command == "pause")
+            self._dispatch_due = True
+            if job is not None:
+                words = "paused" if robot.paused else "resumed"
+                self.jobs.add_event(job, words, detail=f"{words} by {by}" + _why(reason))
+        message = p.RobotCommand(seq=self._next_seq(), command=command, reason=reason)
+        self._send_durable(robot_id, message)  # type: ignore[arg-type]
+        return self._after_durable(self.robot_view(robot_id))
+
+    def set_robot_service(
+        self, robot_id: str, reason: str | None, by: str
+    ) -> asyncio.Future[Robot]:
+        """Take a robot out of service (dispatch skips it; a job it has runs to its end), or
+        back in (`reason` None)."""
+        robot = self.robots.live.get(robot_id)
+        if robot is None:
+            raise NotFound(robot_id)
+        self.robots.set_service(robot, reason, by)
+        self._dispatch_due = True
+        return self._after_durable(self.robot_view(robot_id))
+
+    def set_elevator_service(
+        self, elevator_id: str, reason: str | None, by: str
+    ) -> asyncio.Future[Elevator]:
+        """Take a car out of service (jobs whose route rides it wait in the queue, saying
+        why; no lease is granted for it), or back in (`reason` None: they go on)."""
+        if not self._is_elevator(elevator_id):
+            raise NotFound(elevator_id)
+        self.leases.set_service(elevator_id, reason, by)
+        if reason is None:
+            self._send_grants(self.leases.grant_waiting(elevator_id, time.monotonic()))
+        self._hold_jobs(self.jobs.queued(self.jobs.queued_count()))
+        self._dispatch_due = True
+        return self._after_durable(self.leases.view(elevator_id))
+
+    def _hold_jobs(self, jobs: list[JobRecord]) -> None:
+        """Mark the queued jobs whose route rides a car out of service as waiting for it
+        (dispatch passes them over), and free the others."""
+        out = self.leases.out_of_service
+        for job in jobs:
+            why = None
+            if out and self.map is not None:
+                rides = self.map.elevators_between(job.source, job.destination)
+                needed = sorted(rides & out.keys())
+                if needed:
+                    note = out[needed[0]]
+                    why = f"elevator {needed[0]} is out of service: {note.reason}"
+            if why == job.waiting_for:
+                continue
+            job.waiting_for = why
+            if why is not None:
+                self.jobs.add_event(job, "held", detail=f"waiting: {why}")
+            else:
+                self.jobs.add_event(job, "released", detail="the elevator is back in service")
 
     # ------------------------------------------------------------ health
 
@@ -1062,3 +1152,7 @@ class FleetHub:
             "robots_connected": len(self.robots.connections),
             "jobs_queued": self.jobs.queued_count(),
         }
+
+
+def _why(reason: str) -> str:
+    return f": {reason}" if reason else ""

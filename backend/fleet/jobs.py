@@ -84,6 +84,9 @@ class JobRecord:
     picked_up_station: str | None = None
     delivered_at: datetime | None = None
     delivered_station: str | None = None
+    # Why a queued job is passed over by dispatch (an elevator on its route is out of
+    # service); derived from the cars' service state, not stored.
+    waiting_for: str | None = None
     events: list[JobEventRecord] = field(default_factory=list)
     robot_seqs: set[int] = field(default_factory=set)  # robot event seqs already applied
 
@@ -277,9 +280,16 @@ class JobBook:
         """The first `limit` queued jobs in dispatch order."""
         return [self.open[job_id] for _, job_id in itertools.islice(self._queue, limit)]
 
-    def waiting(self, limit: int) -> list[WaitingJob]:
-        """The first `limit` queued jobs in dispatch order."""
-        return [WaitingJob(job.id, job.priority, job.created_at) for job in self.queued(limit)]
+    def waiting(
+        self, limit: int, ready: Callable[[JobRecord], bool] = lambda job: True
+    ) -> list[WaitingJob]:
+        """The first `limit` queued jobs in dispatch order that are `ready` (the others are
+        passed over, keeping their place)."""
+        jobs = (self.open[job_id] for _, job_id in self._queue)
+        return [
+            WaitingJob(job.id, job.priority, job.created_at)
+            for job in itertools.islice(filter(ready, jobs), limit)
+        ]
 
     def queued_count(self) -> int:
         return len(self._queue)

@@ -20,11 +20,12 @@ from typing import Protocol
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from backend.db.models import LeaseRow
+from backend.db.models import ElevatorServiceRow, LeaseRow
 from backend.fleet.store import Store
 from backend.schemas.admin import Elevator
 
 LEASES = LeaseRow.__table__
+SERVICE = ElevatorServiceRow.__table__
 
 
 @dataclass(frozen=True)
@@ -49,6 +50,15 @@ class Lease:
     job_id: int | None
     since: datetime
     since_monotonic: float
+
+
+@dataclass(frozen=True)
+class OutOfService:
+    """An admin took the car out of service: why, who, since when."""
+
+    reason: str
+    by: str
+    since: datetime
 
 
 @dataclass
@@ -160,6 +170,7 @@ class ElevatorLeases:
         self.scheduler = scheduler
         self.overdue_s = overdue_s
         self.occupants: dict[str, set[str]] = {}  # elevator id -> robots reporting inside
+        self.out_of_service: dict[str, OutOfService] = {}  # no grants for these cars
         self._overdue_alerted: set[tuple[str, str]] = set()
         self.on_change: Callable[[str], None] = lambda elevator_id: None
 
@@ -169,10 +180,35 @@ class ElevatorLeases:
                 lease = Lease(row.holder, row.job_id, row.since, now)
                 self.scheduler.restore(row.elevator_id, lease)
             self.occupants[row.elevator_id] = set(row.occupants or [])
+        for note in session.scalars(select(ElevatorServiceRow)):
+            self.out_of_service[note.elevator_id] = OutOfService(note.reason, note.by, note.since)
+
+    def set_service(self, elevator_id: str, reason: str | None, by: str) -> None:
+        """Take the car out of service for `reason`, or back in (None); written at once. A
+        robot holding it keeps its lease until it is out; nobody is granted it meanwhile."""
+        if reason is None:
+            self.out_of_service.pop(elevator_id, None)
+            self.store.put(SERVICE, elevator_id, None)
+        else:
+            note = OutOfService(reason, by, datetime.now(UTC))
+            self.out_of_service[elevator_id] = note
+            self.store.put(
+                SERVICE,
+                elevator_id,
+                {"elevator_id": elevator_id, "reason": reason, "by": by, "since": note.since},
+            )
+        self.on_change(elevator_id)
 
     def claim(
         self, elevator_id: str, robot_id: str, job_id: int | None, now: float
     ) -> Grant | Queued:
+        car = self.scheduler.cars().get(elevator_id)
+        holds = car is not None and car.lease is not None and car.lease.holder == robot_id
+        if elevator_id in self.out_of_service and not holds:
+            # Not queued with the scheduler: the agent asks again every few seconds and is
+            # granted the car once it is back in service.
+            waiting = len(car.queue) if car else 0
+            return Queued(elevator_id, robot_id, waiting + 1)
         result = self.scheduler.claim(elevator_id, robot_id, job_id, now)
         if isinstance(result, Grant):
             self._record(elevator_id)
@@ -192,6 +228,8 @@ class ElevatorLeases:
         """Grant a free car to the next robot, unless another robot reports being inside."""
         car = self.scheduler.cars().get(elevator_id)
         if car is None or car.lease is not None or not car.queue:
+            return []
+        if elevator_id in self.out_of_service:
             return []
         inside = self.occupants.get(elevator_id, set()) - {car.queue[0][0]}
         if inside:
@@ -252,8 +290,13 @@ class ElevatorLeases:
     def view(self, elevator_id: str) -> Elevator:
         car = self.scheduler.cars().get(elevator_id)
         lease = car.lease if car else None
+        service = self.out_of_service.get(elevator_id)
         return Elevator(
             id=elevator_id,
+            out_of_service=service is not None,
+            service_reason=service.reason if service else None,
+            service_by=service.by if service else None,
+            service_since=service.since if service else None,
             holder=lease.holder if lease else None,
             job_id=lease.job_id if lease else None,
             since=lease.since if lease else None,

@@ -46,6 +46,11 @@ class RobotLive:
     last_seen: datetime | None = None
     payload: p.Payload | None = None  # the plate on board (cargo is state)
     elevator: str | None = None  # the car it stands in, as it reports
+    paused: bool = False  # an operator's pause (the agent holds the robot)
+    out_of_service: bool = False  # an operator's: dispatch skips it
+    service_reason: str | None = None
+    service_by: str | None = None
+    service_since: datetime | None = None
     disconnected_since: float | None = None  # monotonic seconds
     battery_alerted: bool = False
     dirty: bool = False
@@ -61,9 +66,12 @@ class RobotLive:
 
     @property
     def takes_work(self) -> bool:
-        """Connected, reporting a status that takes jobs, and carrying nothing."""
+        """Connected, in service and not paused, reporting a status that takes jobs, and
+        carrying nothing."""
         return (
             self.connected
+            and not self.paused
+            and not self.out_of_service
             and self.status in AVAILABLE_STATUSES
             and self.payload is None
             and self.elevator is None
@@ -86,6 +94,11 @@ class RobotLive:
             last_seen=row.last_seen,
             payload=p.Payload.model_validate(row.payload) if row.payload else None,
             elevator=row.elevator,
+            paused=row.paused,
+            out_of_service=row.out_of_service,
+            service_reason=row.service_reason,
+            service_by=row.service_by,
+            service_since=row.service_since,
         )
 
     def soft_row(self, current_job: int | None) -> dict[str, Any]:
@@ -125,6 +138,11 @@ class RobotLive:
             charger=self.charger,
             payload=self.payload,
             elevator=self.elevator,
+            paused=self.paused,
+            out_of_service=self.out_of_service,
+            service_reason=self.service_reason,
+            service_by=self.service_by,
+            service_since=self.service_since,
         )
 
 
@@ -271,6 +289,32 @@ class Roster:
     def send_all(self, message: p.Message) -> None:
         for robot_id in list(self.connections):
             self.send(robot_id, message)
+
+    # ------------------------------------------------------------ operators' commands
+
+    def set_paused(self, robot: RobotLive, paused: bool) -> None:
+        """Record an operator's pause or resume (written at once: it outlives a restart)."""
+        robot.paused = paused
+        self.store.update(ROBOTS, {"id": robot.id, "paused": paused})
+        self.touch(robot)
+
+    def set_service(self, robot: RobotLive, reason: str | None, by: str) -> None:
+        """Take the robot out of service for `reason`, or back in (None); written at once."""
+        robot.out_of_service = reason is not None
+        robot.service_reason = reason
+        robot.service_by = by if reason is not None else None
+        robot.service_since = datetime.now(UTC) if reason is not None else None
+        self.store.update(
+            ROBOTS,
+            {
+                "id": robot.id,
+                "out_of_service": robot.out_of_service,
+                "service_reason": robot.service_reason,
+                "service_by": robot.service_by,
+                "service_since": robot.service_since,
+            },
+        )
+        self.touch(robot)
 
     # ------------------------------------------------------------ soft state
 

@@ -29,6 +29,7 @@ from sqlalchemy.exc import OperationalError
 
 from backend.db.models import (
     AlertRow,
+    ElevatorServiceRow,
     JobEventRow,
     JobRow,
     LeaseRow,
@@ -52,6 +53,7 @@ TABLE_ORDER: tuple[Table, ...] = tuple(
         JobEventRow,
         AlertRow,
         LeaseRow,
+        ElevatorServiceRow,
         WebhookRow,
         WebhookDeliveryRow,  # the webhook outbox: in the batch of the job change it reports
     )

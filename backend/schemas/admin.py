@@ -133,3 +133,17 @@ class Elevator(BaseModel):
     occupants: list[str] = Field(
         default_factory=list, description="robots that report standing in the car"
     )
+    out_of_service: bool = Field(
+        False, description="an admin took it out of service: jobs needing it wait"
+    )
+    service_reason: str | None = None
+    service_by: str | None = None
+    service_since: datetime | None = None
+
+
+class ElevatorOutOfService(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    reason: Text = Field(
+        min_length=1, max_length=256, description="shown on the panel and on the waiting jobs"
+    )

@@ -77,6 +77,9 @@ class JobSummary(BaseModel):
         "`completed` later, once the robot is back on its charger)",
     )
     delivered_station: str | None = None
+    waiting_for: str | None = Field(
+        None, description="why a queued job waits (e.g. an elevator on its route is out of service)"
+    )
     last_event: JobEvent | None = None
 
 

@@ -31,6 +31,25 @@ class Robot(BaseModel):
     charger: str | None = None
     payload: Payload | None = Field(None, description="the plate on board, if any")
     elevator: str | None = Field(None, description="the car the robot stands in, if any")
+    paused: bool = Field(False, description="an operator paused it: it stands after its step")
+    out_of_service: bool = Field(False, description="dispatch gives it no jobs")
+    service_reason: str | None = Field(None, description="why it is out of service")
+    service_by: str | None = None
+    service_since: datetime | None = None
+
+
+class RobotCommandBody(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    reason: Text = Field("", max_length=256, description="shown on the robot and its job")
+
+
+class OutOfServiceBody(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    reason: Text = Field(
+        min_length=1, max_length=256, description="shown on the robot, e.g. 'gripper repair'"
+    )
 
 
 class RobotCreate(BaseModel):

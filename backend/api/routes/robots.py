@@ -1,16 +1,22 @@
 """The fleet table (paper Table 3) and robot registration."""
 
-from typing import Annotated
+from typing import Annotated, Any
 
 from fastapi import APIRouter, HTTPException, Query, status
 from sqlalchemy import select
 
-from backend.api.deps import Admin, CurrentUser, HubDep, SessionDep
+from backend.api.deps import Admin, CurrentUser, HubDep, Operator, SessionDep
 from backend.api.responses import errors
 from backend.db.models import JobEventRow
-from backend.fleet.hub import NotFound
+from backend.fleet.hub import Conflict, NotFound
 from backend.schemas.job import JobEvent
-from backend.schemas.robot import Robot, RobotCreate, RobotWithToken
+from backend.schemas.robot import (
+    OutOfServiceBody,
+    Robot,
+    RobotCommandBody,
+    RobotCreate,
+    RobotWithToken,
+)
 
 router = APIRouter(prefix="/robots", tags=["robots"])
 
@@ -53,3 +59,53 @@ def robot_events(
         .limit(limit)
     ).all()
     return [JobEvent.model_validate(r) for r in rows]
+
+
+# ---------------------------------------------------------------- operators' commands
+
+
+async def _command(hub: HubDep, robot_id: str, fn: Any, *args: Any) -> Robot:
+    try:
+        return await hub.call(fn, robot_id, *args)
+    except NotFound:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, f"no robot {robot_id!r}") from None
+    except Conflict as exc:
+        raise HTTPException(status.HTTP_409_CONFLICT, str(exc)) from None
+
+
+@router.post("/{robot_id}/pause", response_model=Robot, responses=errors(404))
+async def pause_robot(
+    robot_id: str, hub: HubDep, user: Operator, body: RobotCommandBody | None = None
+) -> Robot:
+    """Stop the robot after the step it is in (at most a metre, or a turn) and hold it
+    there, with or without a job; a job goes on after `resume`. Dispatch skips it."""
+    reason = body.reason if body else ""
+    return await _command(hub, robot_id, hub.command_robot, "pause", reason, user.name)
+
+
+@router.post("/{robot_id}/resume", response_model=Robot, responses=errors(404))
+async def resume_robot(robot_id: str, hub: HubDep, user: Operator) -> Robot:
+    """Let a paused robot move again: its job goes on where it stopped."""
+    return await _command(hub, robot_id, hub.command_robot, "resume", "", user.name)
+
+
+@router.post("/{robot_id}/go-charge", response_model=Robot, responses=errors(404, 409))
+async def send_robot_to_charger(robot_id: str, hub: HubDep, user: Operator) -> Robot:
+    """Send an idle robot to its home charger to dock (409 while it has a job or is paused
+    or away)."""
+    return await _command(hub, robot_id, hub.command_robot, "go_charge", "", user.name)
+
+
+@router.post("/{robot_id}/out-of-service", response_model=Robot, responses=errors(404))
+async def take_robot_out_of_service(
+    robot_id: str, body: OutOfServiceBody, hub: HubDep, user: Operator
+) -> Robot:
+    """Dispatch gives the robot no more jobs (one it has runs to its end); the reason is
+    shown on it until it is back in service. Kept across restarts."""
+    return await _command(hub, robot_id, hub.set_robot_service, body.reason, user.name)
+
+
+@router.post("/{robot_id}/in-service", response_model=Robot, responses=errors(404))
+async def put_robot_back_in_service(robot_id: str, hub: HubDep, user: Operator) -> Robot:
+    """The robot takes jobs again."""
+    return await _command(hub, robot_id, hub.set_robot_service, None, user.name)
