@@ -62,6 +62,11 @@ class Settings(BaseSettings):
     # A lease is never taken from a robot that may be in the car; held this long, it raises
     # an alert (an operator releases it once the car is empty).
     lease_timeout_s: float = 300.0
+    # The elevator panel asks each car's controller for floor and door this often; an entry
+    # here (elevator id -> host:port) overrides the map's address, as the agents' does.
+    elevator_watch_interval_s: float = Field(2.0, gt=0)
+    elevator_watch_timeout_s: float = Field(2.0, gt=0, description="a controller's answer")
+    elevator_controllers: dict[str, str] = Field(default_factory=dict)
     state_flush_interval_s: float = 1.0
     dispatch_interval_s: float = 2.0
     events_interval_s: float = Field(0.04, gt=0, description="events stream frame interval")

@@ -236,6 +236,12 @@ class Stack:
             if spec.get("port")
         }
 
+    def watch_sim_controllers(self) -> None:
+        """Servers started from now on ask the simulator's elevator controllers (the elevator
+        panel's car floor, door and health) where it has them listen; start_sim first."""
+        addresses = {cid: f"127.0.0.1:{port}" for cid, port in self.sim_controllers.items()}
+        self.env["LABFLEET_ELEVATOR_CONTROLLERS"] = json.dumps(addresses)
+
     def add_robot(self, robot_id: str, charger: str | None = None) -> str:
         """Register the robot with the server (admin) and keep its token."""
         body = {"id": robot_id, "name": f"Robot {robot_id}", "charger": charger}

@@ -33,6 +33,7 @@ from backend.fleet import milestones
 from backend.fleet.alerts import AlertBook, AlertRecord, job_alert_message
 from backend.fleet.bus import EventBus
 from backend.fleet.dispatcher import Candidate, Dispatcher
+from backend.fleet.elevator_watch import ElevatorWatch
 from backend.fleet.events import Snapshot
 from backend.fleet.jobs import Conflict, JobBook, JobRecord, NotFound
 from backend.fleet.leases import ElevatorLeases, Grant, LeaseScheduler, Queued
@@ -179,6 +180,7 @@ class FleetHub:
         self._tasks = [
             asyncio.create_task(self._run(), name="fleet-hub"),
             asyncio.create_task(self._tick_loop(), name="fleet-tick"),
+            asyncio.create_task(ElevatorWatch(self).run(), name="elevator-watch"),
         ]
         await self.call(self.dispatch)
 
@@ -737,6 +739,8 @@ class FleetHub:
             return
         if message.kind == "problem":
             job.reason = message.reason or job.reason
+            if message.reason == "elevator_failure":
+                self._elevator_failed(job, robot_id, message.detail)
             self.jobs.changed(job)
             # Raised at once; if the job then fails, `AlertBook.job_failed` turns it into
             # the one failure alert, so it stays a problem alert only when the job goes on.
@@ -1120,6 +1124,14 @@ class FleetHub:
         self._hold_jobs(self.jobs.queued(self.jobs.queued_count()))
         self._dispatch_due = True
         return self._after_durable(self.leases.view(elevator_id))
+
+    def _elevator_failed(self, job: JobRecord, robot_id: str, detail: str) -> None:
+        """A robot's ride failed: the panel lists it under the car it held or was to ride."""
+        car = self.leases.holder_of(robot_id)
+        if car is None and self.map is not None:
+            car = next(iter(sorted(self.map.elevators_between(job.source, job.destination))), None)
+        if car is not None:
+            self.leases.failed(car, f"robot {robot_id}: {detail}", job.id)
 
     def _hold_jobs(self, jobs: list[JobRecord]) -> None:
         """Mark the queued jobs whose route rides a car out of service as waiting for it

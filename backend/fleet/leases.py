@@ -21,11 +21,13 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from backend.db.models import ElevatorServiceRow, LeaseRow
+from backend.fleet.elevator_watch import CarReading
 from backend.fleet.store import Store
-from backend.schemas.admin import Elevator
+from backend.schemas.admin import Elevator, ElevatorFailure
 
 LEASES = LeaseRow.__table__
 SERVICE = ElevatorServiceRow.__table__
+FAILURES_KEPT = 5  # failures per car on the elevator panel
 
 
 @dataclass(frozen=True)
@@ -171,6 +173,8 @@ class ElevatorLeases:
         self.overdue_s = overdue_s
         self.occupants: dict[str, set[str]] = {}  # elevator id -> robots reporting inside
         self.out_of_service: dict[str, OutOfService] = {}  # no grants for these cars
+        self.readings: dict[str, CarReading] = {}  # what each car's controller said last
+        self.failures: dict[str, deque[ElevatorFailure]] = {}  # the last few, newest last
         self._overdue_alerted: set[tuple[str, str]] = set()
         self.on_change: Callable[[str], None] = lambda elevator_id: None
 
@@ -197,6 +201,23 @@ class ElevatorLeases:
                 elevator_id,
                 {"elevator_id": elevator_id, "reason": reason, "by": by, "since": note.since},
             )
+        self.on_change(elevator_id)
+
+    def take_reading(self, elevator_id: str, reading: CarReading) -> None:
+        """A controller's answer (backend.fleet.elevator_watch); a change is published, and
+        a controller going offline is kept as a failure."""
+        before = self.readings.get(elevator_id)
+        self.readings[elevator_id] = reading
+        if reading.same_as(before):
+            return
+        if reading.controller == "offline" and (before is None or before.controller != "offline"):
+            self.failed(elevator_id, f"controller offline: {reading.error}")
+        self.on_change(elevator_id)
+
+    def failed(self, elevator_id: str, detail: str, job_id: int | None = None) -> None:
+        """Keep a failure of the car (its controller, or a robot's ride) for the panel."""
+        kept = self.failures.setdefault(elevator_id, deque(maxlen=FAILURES_KEPT))
+        kept.append(ElevatorFailure(ts=datetime.now(UTC), detail=detail, job_id=job_id))
         self.on_change(elevator_id)
 
     def claim(
@@ -291,8 +312,16 @@ class ElevatorLeases:
         car = self.scheduler.cars().get(elevator_id)
         lease = car.lease if car else None
         service = self.out_of_service.get(elevator_id)
+        reading = self.readings.get(elevator_id)
         return Elevator(
             id=elevator_id,
+            car_floor=reading.floor if reading else None,
+            door=reading.door if reading else None,
+            moving=reading.moving if reading else None,
+            controller=reading.controller if reading else "unknown",
+            controller_error=reading.error if reading else None,
+            checked_at=reading.checked_at if reading else None,
+            failures=list(reversed(self.failures.get(elevator_id, ()))),
             out_of_service=service is not None,
             service_reason=service.reason if service else None,
             service_by=service.by if service else None,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from datetime import datetime
+from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, computed_field, field_validator
 from pydantic_core import PydanticCustomError
@@ -122,10 +123,27 @@ class Alert(BaseModel):
         return alert_severity(self.kind)
 
 
+class ElevatorFailure(BaseModel):
+    ts: datetime
+    detail: str
+    job_id: int | None = None
+
+
 class Elevator(BaseModel):
     model_config = ConfigDict(json_schema_serialization_defaults_required=True)
 
     id: str
+    car_floor: int | None = Field(None, description="where its controller says the car is")
+    door: str | None = Field(None, description="open, closed, opening or closing")
+    moving: bool | None = None
+    controller: Literal["ok", "offline", "none", "unknown"] = Field(
+        "unknown", description="its controller answers (ok), does not (offline), is none"
+    )
+    controller_error: str | None = None
+    checked_at: datetime | None = Field(None, description="when its controller was asked")
+    failures: list[ElevatorFailure] = Field(
+        default_factory=list, description="its last failures, newest first"
+    )
     holder: str | None = None
     job_id: int | None = None
     since: datetime | None = None

@@ -11,6 +11,7 @@ import { AlertHistoryPage } from "./pages/AlertHistory.tsx";
 import { LoginPage } from "./pages/Login.tsx";
 import { JobsPage } from "./pages/Jobs.tsx";
 import { RobotsPage } from "./pages/Robots.tsx";
+import { ElevatorsPage } from "./pages/Elevators.tsx";
 import { LivePage } from "./pages/Live.tsx";
 import { MapEditorPage } from "./pages/MapEditor.tsx";
 import { AdminPage } from "./pages/Admin.tsx";
@@ -26,6 +27,7 @@ interface Route {
 const ROUTES: Route[] = [
   { path: "/jobs", title: "Jobs", role: "viewer", page: JobsPage },
   { path: "/robots", title: "Robots", role: "viewer", page: RobotsPage },
+  { path: "/elevators", title: "Elevators", role: "viewer", page: ElevatorsPage },
   { path: "/live", title: "Live view", role: "viewer", page: LivePage },
   { path: "/alerts", title: "Alerts", role: "viewer", page: AlertHistoryPage },
   { path: "/map", title: "Map editor", role: "map_editor", page: MapEditorPage },

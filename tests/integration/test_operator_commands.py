@@ -27,8 +27,9 @@ HOME = "ch_2b"
 @pytest.fixture(scope="module")
 def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
     with Stack(tmp_path_factory.mktemp("commands") / "run") as running:
-        running.start_server()
         running.start_sim(["1A"], speed=25)
+        running.watch_sim_controllers()
+        running.start_server()
         started_on = running.sim_robots["1A"]
         assert started_on.charger == "ch_2a"
         running.sim_robots["1A"] = SimRobot("1A", started_on.port, HOME)
@@ -142,6 +143,9 @@ def test_a_job_riding_an_elevator_out_of_service_waits_and_runs_once_it_is_back(
     # Kept in the database: the panel's list says so too.
     listed = {e["id"]: e for e in stack.api("GET", "/elevators")}
     assert listed["E1"]["out_of_service"] is True
+    # The panel's view of the car, from its controller.
+    assert listed["E1"]["controller"] == "ok", listed["E1"]
+    assert listed["E1"]["car_floor"] in (2, 3) and listed["E1"]["door"] in ("open", "closed")
     back = stack.api("POST", "/elevators/E1/in-service")
     assert back["out_of_service"] is False
     finished = stack.wait_for(lambda: job_done(stack, upstairs["id"]), timeout=300)

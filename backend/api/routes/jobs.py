@@ -217,6 +217,7 @@ JobFilterDep = Annotated[JobFilter, Depends(job_filter)]
 )
 def list_jobs(
     session: SessionDep,
+    hub: HubDep,
     _: CurrentUser,
     found: JobFilterDep,
     cursor: Annotated[
@@ -244,9 +245,23 @@ def list_jobs(
         history = select(EVENTS).where(EVENTS.c.job_id.in_(events)).order_by(EVENTS.c.seq)
         for event in session.execute(history).mappings():
             events[event["job_id"]].append(event)
-    page = [Job.model_validate({**job, "events": events[job["id"]]}) for job in jobs]
+    page = [
+        Job.model_validate(
+            {**job, "events": events[job["id"]], "waiting_for": _waiting_for(hub, job)}
+        )
+        for job in jobs
+    ]
     headers = {"X-Next-Cursor": str(jobs[-1]["id"])} if more else {}
     return Response(JOB_PAGE.dump_json(page), media_type="application/json", headers=headers)
+
+
+def _waiting_for(hub: HubDep, job: Any) -> str | None:
+    """Why a queued job waits: the hub's, not the database's (it is derived, not stored).
+    One attribute read of the hub's record from this worker thread: a stale value at worst."""
+    if job["status"] != JobStatus.queued:
+        return None
+    record = hub.jobs.open.get(job["id"])
+    return record.waiting_for if record is not None else None
 
 
 CSV_COLUMNS = (

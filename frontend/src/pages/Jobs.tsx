@@ -557,6 +557,11 @@ export function JobsPage({ session }: { session: Session }) {
                       <span class={`status status-${j.status}`} data-testid="job-status">
                         {j.status}
                       </span>
+                      {j.waiting_for && j.status === "queued" && (
+                        <div class="warning" data-testid="job-waiting-for">
+                          waiting: {j.waiting_for}
+                        </div>
+                      )}
                       {j.cancel_requested && ACTIVE_JOB_STATUSES.includes(j.status) && (
                         <div class="muted" data-testid="job-cancelling">
                           {cancellingWords(j, plateOn(j), index)}

@@ -4,10 +4,11 @@
 // robot's detail with its recent events (Escape closes it).
 
 import { useCallback, useEffect, useState } from "preact/hooks";
-import { api, type Session } from "../api.ts";
+import { api, can, errorMessage, type Session } from "../api.ts";
 import { mergeElevators, mergeRobots, useLive, type LiveState } from "../live.ts";
 import type { Battery, ElevatorState, Robot, RobotEvent } from "../types.ts";
 import { EmptyRow } from "../fields.tsx";
+import { ServiceControl, serviceWords } from "../service.tsx";
 import { focusLater, formatTime, phaseWords, useApi, useEscape, useMap } from "../util.ts";
 
 /** The robot's elevator lease, else its place in an elevator's queue. */
@@ -79,7 +80,72 @@ function battery(b: Battery | undefined) {
   );
 }
 
-function RobotDetail({ robot, lease, onClose }: { robot: Robot; lease: string; onClose: () => void }) {
+/** An operator's commands for one robot: pause/resume, send to charger, out of service. */
+function RobotCommands({ robot }: { robot: Robot }) {
+  const [busy, setBusy] = useState(false);
+  const [message, setMessage] = useState<{ ok: boolean; text: string } | null>(null);
+  const path = `/robots/${encodeURIComponent(robot.id)}`;
+
+  async function command(verb: string, done: string, body?: unknown) {
+    setBusy(true);
+    try {
+      mergeRobots([await api<Robot>(`${path}/${verb}`, { method: "POST", ...(body ? { json: body } : {}) })]);
+      setMessage({ ok: true, text: done });
+    } catch (e) {
+      setMessage({ ok: false, text: errorMessage(e) });
+    } finally {
+      setBusy(false);
+    }
+  }
+
+  return (
+    <section aria-labelledby="robot-commands-title" data-testid="robot-commands">
+      <h3 id="robot-commands-title">Commands</h3>
+      <div class="actions">
+        {robot.paused ? (
+          <button type="button" disabled={busy} onClick={() => void command("resume", `Robot ${robot.id} goes on.`)}>
+            Resume
+          </button>
+        ) : (
+          <button type="button" class="secondary" disabled={busy} onClick={() => void command("pause", `Robot ${robot.id} stops after its step.`)}>
+            Pause
+          </button>
+        )}
+        <button
+          type="button"
+          class="secondary"
+          disabled={busy || !robot.connected || robot.paused || robot.current_job != null}
+          title={robot.current_job != null ? "it has a job: cancel the job instead" : undefined}
+          onClick={() => void command("go-charge", `Robot ${robot.id} drives to its charger.`)}
+        >
+          Send to charger
+        </button>
+        {message && (
+          <span role="status" class={message.ok ? "ok" : "error"} data-testid="robot-command-result">
+            {message.text}
+          </span>
+        )}
+      </div>
+      <ServiceControl
+        id="robot"
+        subject={`robot ${robot.id}`}
+        state={robot}
+        allowed
+        onTake={(reason) => command("out-of-service", `Robot ${robot.id} is out of service.`, { reason })}
+        onBack={() => command("in-service", `Robot ${robot.id} takes jobs again.`)}
+      />
+    </section>
+  );
+}
+
+/** What an operator set on the robot: paused, out of service (with the reason). */
+function operatorState(r: Robot): string | null {
+  const words = [r.paused ? "paused" : null, serviceWords(r)].filter(Boolean);
+  return words.length ? words.join(" · ") : null;
+}
+
+function RobotDetail(props: { robot: Robot; lease: string; operator: boolean; onClose: () => void }) {
+  const { robot, lease, onClose } = props;
   useEscape(onClose);
   const { data: events, error } = useApi<RobotEvent[]>(`/robots/${encodeURIComponent(robot.id)}/events?limit=50`, [
     robot.current_job,
@@ -99,6 +165,8 @@ function RobotDetail({ robot, lease, onClose }: { robot: Robot; lease: string; o
         <dd>{robot.name ?? "—"}</dd>
         <dt>Status</dt>
         <dd>{robot.connected ? robot.status : `unknown: disconnected (last reported ${robot.status})`}</dd>
+        <dt>Set by an operator</dt>
+        <dd data-testid="robot-operator-state">{operatorState(robot) ?? "—"}</dd>
         <dt>Phase</dt>
         <dd>{phaseWords(robot.phase)}</dd>
         <dt>Pose</dt>
@@ -118,6 +186,7 @@ function RobotDetail({ robot, lease, onClose }: { robot: Robot; lease: string; o
         <dt>Charger</dt>
         <dd>{robot.charger ?? "—"}</dd>
       </dl>
+      {props.operator && <RobotCommands robot={robot} />}
       <h3>Recent events</h3>
       {error && <p class="error">{error}</p>}
       <ol class="events" aria-label="Recent events">
@@ -227,6 +296,11 @@ export function RobotsPage(_props: { session: Session }) {
                           <span class="muted"> · last reported {r.status}{r.phase ? ` · ${phaseWords(r.phase)}` : ""}</span>
                         </>
                       )}
+                      {operatorState(r) && (
+                        <div class="warning" data-testid="robot-set-by-operator">
+                          {operatorState(r)}
+                        </div>
+                      )}
                     </td>
                     <td>{battery(r.batteries[0])}</td>
                     <td>{battery(r.batteries[1])}</td>
@@ -246,7 +320,14 @@ export function RobotsPage(_props: { session: Session }) {
           </div>
         </section>
         <ElevatorsCard live={live} />
-        {chosen && <RobotDetail robot={chosen} lease={leaseText(chosen, elevators).text} onClose={closeDetail} />}
+        {chosen && (
+          <RobotDetail
+            robot={chosen}
+            lease={leaseText(chosen, elevators).text}
+            operator={can(_props.session.role, "operator")}
+            onClose={closeDetail}
+          />
+        )}
       </div>
     </div>
   );
