@@ -84,3 +84,39 @@ def test_a_released_car_is_deleted_from_the_store() -> None:
     leases.claim("E1", "1A", 1, 0.0)
     leases.release("E1", "1A", 1.0)
     assert store.rows["E1"] is None
+
+
+def test_a_car_out_of_service_is_granted_to_nobody_until_it_is_back() -> None:
+    store = RecordingStore()
+    leases = ElevatorLeases(store, FifoLeaseScheduler(), overdue_s=60)  # type: ignore[arg-type]
+    leases.claim("E1", "1A", 1, 0.0)
+    leases.set_service("E1", "door sensor repair", "admin")
+    assert store.rows["E1"]["reason"] == "door sensor repair"  # written at once
+    assert leases.claim("E1", "1A", 1, 1.0) == Grant("E1", "1A", 1)  # the holder keeps it
+    assert isinstance(leases.claim("E1", "2B", 2, 1.0), Queued)
+    assert leases.release("E1", "1A", 2.0) == []  # not passed on meanwhile
+    assert leases.view("E1").holder is None and leases.view("E1").out_of_service
+    assert isinstance(leases.claim("E1", "2B", 2, 3.0), Queued)  # asking again: still no
+    leases.set_service("E1", None, "admin")
+    assert store.rows["E1"] is None
+    assert leases.claim("E1", "2B", 2, 4.0) == Grant("E1", "2B", 2)
+
+
+def test_a_controller_going_offline_is_kept_as_a_failure_once() -> None:
+    from backend.fleet.elevator_watch import CarReading
+
+    leases = ElevatorLeases(RecordingStore(), FifoLeaseScheduler(), overdue_s=60)  # type: ignore[arg-type]
+    changed: list[str] = []
+    leases.on_change = changed.append
+    leases.take_reading("E1", CarReading("ok", 2, "closed", False))
+    leases.take_reading("E1", CarReading("ok", 2, "closed", False))  # unchanged: not published
+    assert changed == ["E1"]
+    for _ in range(3):
+        leases.take_reading("E1", CarReading("offline", error="127.0.0.1:9: refused"))
+    view = leases.view("E1")
+    assert (view.controller, view.car_floor, view.controller_error) == (
+        "offline",
+        None,
+        "127.0.0.1:9: refused",
+    )
+    assert [f.detail for f in view.failures] == ["controller offline: 127.0.0.1:9: refused"]
