@@ -13,6 +13,7 @@ import { AlertHistoryPage } from "./pages/AlertHistory.tsx";
 import { LoginPage } from "./pages/Login.tsx";
 import { JobsPage } from "./pages/Jobs.tsx";
 import { RobotsPage } from "./pages/Robots.tsx";
+import { ElevatorsPage } from "./pages/Elevators.tsx";
 import { LivePage } from "./pages/Live.tsx";
 import { MapEditorPage } from "./pages/MapEditor.tsx";
 import { AdminPage } from "./pages/Admin.tsx";
@@ -28,6 +29,7 @@ interface Route {
 const ROUTES: Route[] = [
   { path: "/jobs", title: msg("Jobs"), role: "viewer", page: JobsPage },
   { path: "/robots", title: msg("Robots"), role: "viewer", page: RobotsPage },
+  { path: "/elevators", title: msg("Elevators"), role: "viewer", page: ElevatorsPage },
   { path: "/live", title: msg("Live view"), role: "viewer", page: LivePage },
   { path: "/alerts", title: msg("Alerts"), role: "viewer", page: AlertHistoryPage },
   { path: "/map", title: msg("Map editor"), role: "map_editor", page: MapEditorPage },

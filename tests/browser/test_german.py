@@ -47,10 +47,12 @@ def english_left(page: Page) -> list[str]:
     shown: list[str] = page.evaluate(
         """() => {
           const out = [];
-          const walk = document.createTreeWalker(document.getElementById("app"), NodeFilter.SHOW_TEXT);
+          const app = document.getElementById("app");
+          const walk = document.createTreeWalker(app, NodeFilter.SHOW_TEXT);
           for (let n = walk.nextNode(); n; n = walk.nextNode()) {
             const el = n.parentElement;
-            if (el && el.offsetParent !== null && n.textContent.trim()) out.push(n.textContent.trim());
+            const text = n.textContent.trim();
+            if (el && el.offsetParent !== null && text) out.push(text);
           }
           for (const el of document.querySelectorAll("#app [aria-label], #app [placeholder]"))
             out.push(el.getAttribute("aria-label") || el.getAttribute("placeholder"));

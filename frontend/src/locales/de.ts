@@ -8,6 +8,7 @@ export const DE: Record<string, string> = {
   Language: "Sprache",
   Jobs: "Aufträge",
   Robots: "Roboter",
+  Elevators: "Aufzüge",
   "Live view": "Live-Ansicht",
   Alerts: "Meldungen",
   "Map editor": "Karteneditor",

@@ -8,6 +8,7 @@ import { api, errorMessage, type Session } from "../api.ts";
 import { useLive } from "../live.ts";
 import type { Alert } from "../types.ts";
 import { formatTime } from "../util.ts";
+import { ChoiceField } from "../fields.tsx";
 
 const PAGE = 50;
 const SEVERITIES = [msg("critical"), msg("warning"), msg("info")];
@@ -117,17 +118,13 @@ export function AlertHistoryPage(_props: { session: Session }) {
               <option value="active">{t("unacknowledged only")}</option>
             </select>
           </div>
-          <div class="field">
-            <label for="alert-severity">{t("Severity")}</label>
-            <select id="alert-severity" value={severity} onChange={(e) => setSeverity(e.currentTarget.value)}>
-              <option value="">{t("any")}</option>
-              {SEVERITIES.map((s) => (
-                <option value={s} key={s}>
-                  {t(s)}
-                </option>
-              ))}
-            </select>
-          </div>
+          <ChoiceField
+            id="alert-severity"
+            label={t("Severity")}
+            value={severity}
+            options={[["", t("any")], ...SEVERITIES.map((s): [string, string] => [s, t(s)])]}
+            onChange={setSeverity}
+          />
           <div class="field">
             <label for="alert-robot">{t("Robot")}</label>
             <input id="alert-robot" value={robot} placeholder={t("any")} onChange={(e) => setRobot(e.currentTarget.value)} />
