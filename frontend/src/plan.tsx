@@ -7,7 +7,8 @@
 // labels are placed so that robots side by side (neighbouring chargers) do not share one.
 
 import type { Elevator, Floor, Robot } from "./types.ts";
-import { t } from "./i18n.ts";
+import { msg, t } from "./i18n.ts";
+import { statusWords } from "./util.ts";
 
 export type PlanKind = "landmark" | "node" | "path" | "station" | "door" | "elevator";
 
@@ -28,6 +29,17 @@ export interface PlanProps {
 }
 
 const PATH_STYLE: Record<string, string> = { backbone: "plan-backbone", subpath: "plan-subpath", elevator: "plan-elevator" };
+// The map's kinds (maps/model.py) in words, for names and tooltips.
+const PATH_KIND: Record<string, string> = { backbone: msg("backbone"), subpath: msg("subpath"), elevator: msg("elevator") };
+const NODE_KIND: Record<string, string> = {
+  key: msg("key"),
+  station: msg("station"),
+  charger: msg("charger"),
+  elevator_entry: msg("elevator entry"),
+  door: msg("door"),
+  cabin: msg("cabin"),
+};
+const STATION_KIND: Record<string, string> = { lab: msg("lab"), grasp: msg("grasp"), place: msg("place"), charger: msg("charger") };
 
 /** A label to place: anchored (middle) near the point (x, y) in SVG coordinates. */
 export interface LabelItem {
@@ -77,7 +89,8 @@ export function placeLabels(items: LabelItem[], font: number, r: number): Map<st
 
 /** What a robot's label says: id, main battery, job. */
 function robotLabel(r: Robot): string {
-  return `${r.id}${r.batteries[0] ? ` ${Math.round(r.batteries[0].percent)}%` : ""}${r.current_job ? ` job ${r.current_job}` : ""}`;
+  const battery = r.batteries[0] ? ` ${Math.round(r.batteries[0].percent)}%` : "";
+  return `${r.id}${battery}${r.current_job ? ` ${t("job {id}", { id: r.current_job })}` : ""}`;
 }
 
 export function Plan(props: PlanProps) {
@@ -148,9 +161,9 @@ export function Plan(props: PlanProps) {
               class={`${PATH_STYLE[p.kind] ?? ""}${hl("path", p.id)}`}
               style={{ strokeWidth: (p.kind === "backbone" ? 0.8 : 0.45) * u }}
               data-path-id={p.id}
-              {...click("path", p.id, `${p.kind} path ${p.id}`)}
+              {...click("path", p.id, t("{kind} path {id}", { kind: t(PATH_KIND[p.kind] ?? p.kind), id: p.id }))}
             >
-              <title>{`${p.kind} ${p.id}`}</title>
+              <title>{`${t(PATH_KIND[p.kind] ?? p.kind)} ${p.id}`}</title>
             </polyline>
           );
         })}
@@ -163,9 +176,9 @@ export function Plan(props: PlanProps) {
           const mx = (a.x + b.x) / 2;
           const my = (a.y + b.y) / 2;
           return (
-            <g key={d.id} class={`plan-door${hl("door", d.id)}`} data-door-id={d.id} {...click("door", d.id, `door ${d.id}`)}>
+            <g key={d.id} class={`plan-door${hl("door", d.id)}`} data-door-id={d.id} {...click("door", d.id, t("door {id}", { id: d.id }))}>
               <rect x={mx - 0.6 * u} y={-my - 2 * u} width={1.2 * u} height={4 * u} />
-              <title>{`door ${d.id}`}</title>
+              <title>{t("door {id}", { id: d.id })}</title>
             </g>
           );
         })}
@@ -179,9 +192,9 @@ export function Plan(props: PlanProps) {
             r={(n.kind === "key" ? 0.6 : 0.8) * u}
             class={`plan-node node-${n.kind}${hl("node", n.id)}`}
             data-node-id={n.id}
-            {...click("node", n.id, `${n.kind} node ${n.id}`)}
+            {...click("node", n.id, t("{kind} node {id}", { kind: t(NODE_KIND[n.kind] ?? n.kind), id: n.id }))}
           >
-            <title>{`${n.kind} ${n.id} (${n.x}, ${n.y})`}</title>
+            <title>{`${t(NODE_KIND[n.kind] ?? n.kind)} ${n.id} (${n.x}, ${n.y})`}</title>
           </circle>
         ))}
       </g>
@@ -191,12 +204,12 @@ export function Plan(props: PlanProps) {
           const el = (props.elevators ?? []).find((e) => e.entries[String(floor.number)] === id)!;
           if (!n) return null;
           return (
-            <g key={id} class={`plan-elevator-entry${hl("elevator", el.id)}`} data-elevator-id={el.id} {...click("elevator", el.id, `elevator ${el.name || el.id}`)}>
+            <g key={id} class={`plan-elevator-entry${hl("elevator", el.id)}`} data-elevator-id={el.id} {...click("elevator", el.id, t("elevator {id}", { id: el.name || el.id }))}>
               <rect x={n.x - 1.8 * u} y={-n.y - 1.8 * u} width={3.6 * u} height={3.6 * u} />
               <text x={n.x} y={-n.y + 0.6 * u} text-anchor="middle" class="plan-label-inv">
                 E
               </text>
-              <title>{`elevator ${el.name || el.id}, entry ${id}`}</title>
+              <title>{t("elevator {id}, entry {node}", { id: el.name || el.id, node: id })}</title>
             </g>
           );
         })}
@@ -206,35 +219,35 @@ export function Plan(props: PlanProps) {
           const n = nodes.get(s.node);
           if (!n) return null;
           return (
-            <g key={s.id} class={`plan-station station-${s.kind}${hl("station", s.id)}`} data-station-id={s.id} {...click("station", s.id, `station ${s.name || s.id}`)}>
+            <g key={s.id} class={`plan-station station-${s.kind}${hl("station", s.id)}`} data-station-id={s.id} {...click("station", s.id, t("station {name}", { name: s.name || s.id }))}>
               <rect x={n.x - 1.2 * u} y={-n.y - 1.2 * u} width={2.4 * u} height={2.4 * u} />
               <text x={n.x} y={-n.y - 2 * u} text-anchor="middle" class="plan-label">
                 {s.name || s.id}
               </text>
-              <title>{`${s.kind} station ${s.id} at ${s.node}`}</title>
+              <title>{t("{kind} station {id} at {node}", { kind: t(STATION_KIND[s.kind] ?? s.kind), id: s.id, node: s.node })}</title>
             </g>
           );
         })}
       </g>
       <g class="plan-landmarks">
         {landmarks.map((l) => {
-          const t = (l.orientation * Math.PI) / 180;
+          const theta = (l.orientation * Math.PI) / 180;
           const len = 2.4 * u;
           return (
-            <g key={l.id} class={`plan-landmark${hl("landmark", l.id)}`} data-landmark-id={l.id} {...click("landmark", l.id, `landmark ${l.id}`)}>
+            <g key={l.id} class={`plan-landmark${hl("landmark", l.id)}`} data-landmark-id={l.id} {...click("landmark", l.id, t("landmark {id}", { id: l.id }))}>
               <circle cx={l.x} cy={-l.y} r={0.9 * u} />
               <line
                 x1={l.x}
                 y1={-l.y}
-                x2={l.x + len * Math.cos(t)}
-                y2={-l.y - len * Math.sin(t)}
+                x2={l.x + len * Math.cos(theta)}
+                y2={-l.y - len * Math.sin(theta)}
                 style={{ strokeWidth: 0.3 * u }}
                 marker-end="url(#arrow)"
               />
               <text x={l.x + 1.1 * u} y={-l.y + 2 * u} class="plan-id" style={{ fontSize: `${1.05 * u}px` }}>
                 {l.id}
               </text>
-              <title>{`landmark ${l.id} (${l.x.toFixed(2)}, ${l.y.toFixed(2)}) θR ${l.orientation}°`}</title>
+              <title>{`${t("landmark {id}", { id: l.id })} (${l.x.toFixed(2)}, ${l.y.toFixed(2)}) θR ${l.orientation}°`}</title>
             </g>
           );
         })}
@@ -267,9 +280,10 @@ export function Plan(props: PlanProps) {
           );
           return sorted.map((r) => {
             const p = robotXY(r);
-            const t = (r.pose!.theta * Math.PI) / 180;
+            const heading = (r.pose!.theta * Math.PI) / 180;
             const at = labels.get(r.id)!;
-            const name = `robot ${robotLabel(r).replace(/%/, "% battery")}, ${r.status}`;
+            const label = robotLabel(r).replace(/%/, `% ${t("battery")}`);
+            const name = t("robot {label}, {status}", { label, status: statusWords(r.status) });
             return (
               <g
                 key={r.id}
@@ -282,7 +296,7 @@ export function Plan(props: PlanProps) {
                 aria-label={name}
               >
                 <circle cx={p.x} cy={-p.y} r={1.6 * u} />
-                <line x1={p.x} y1={-p.y} x2={p.x + 2.8 * u * Math.cos(t)} y2={-p.y - 2.8 * u * Math.sin(t)} style={{ strokeWidth: 0.5 * u }} />
+                <line x1={p.x} y1={-p.y} x2={p.x + 2.8 * u * Math.cos(heading)} y2={-p.y - 2.8 * u * Math.sin(heading)} style={{ strokeWidth: 0.5 * u }} />
                 <text x={at.x} y={at.y} text-anchor="middle" class="plan-robot-label" data-testid="robot-label">
                   {robotLabel(r)}
                 </text>

@@ -2,6 +2,7 @@
 // a reason field and "Take out of service", or "Back in service". Shared by both pages.
 
 import { useState } from "preact/hooks";
+import { t } from "./i18n.ts";
 import { errorMessage } from "./api.ts";
 import { formatTime } from "./util.ts";
 
@@ -15,8 +16,9 @@ export interface ServiceState {
 /** "out of service: <reason> (by <who>, since <when>)", or null when in service. */
 export function serviceWords(s: ServiceState): string | null {
   if (!s.out_of_service) return null;
-  const who = s.service_by ? ` by ${s.service_by}` : "";
-  return `out of service: ${s.service_reason ?? "—"} (${who.trim() || "set"}${s.service_since ? `, since ${formatTime(s.service_since)}` : ""})`;
+  const who = s.service_by ? t("by {user}", { user: s.service_by }) : t("set");
+  const since = s.service_since ? `, ${t("since {time}", { time: formatTime(s.service_since) })}` : "";
+  return t("out of service: {reason} ({who}{since})", { reason: s.service_reason ?? "—", who, since });
 }
 
 export function ServiceControl(props: {
@@ -48,7 +50,7 @@ export function ServiceControl(props: {
   return (
     <div class="service" data-testid={`${props.id}-service`} data-out-of-service={String(!!props.state.out_of_service)}>
       <p class={words ? "warning" : "muted"} data-testid={`${props.id}-service-state`}>
-        {words ?? "in service"}
+        {words ?? t("in service")}
       </p>
       {props.allowed && !props.state.out_of_service && (
         <form
@@ -59,17 +61,17 @@ export function ServiceControl(props: {
           }}
         >
           <div class="field grow">
-            <label for={`${props.id}-reason`}>Reason for taking {props.subject} out of service</label>
+            <label for={`${props.id}-reason`}>{t("Reason for taking {subject} out of service", { subject: props.subject })}</label>
             <input id={`${props.id}-reason`} value={reason} maxLength={256} onInput={(e) => setReason(e.currentTarget.value)} />
           </div>
           <button type="submit" class="danger" disabled={busy || !reason.trim()}>
-            Take out of service
+            {t("Take out of service")}
           </button>
         </form>
       )}
       {props.allowed && props.state.out_of_service && (
         <button type="button" disabled={busy} onClick={() => void run(props.onBack)}>
-          Back in service
+          {t("Back in service")}
         </button>
       )}
       {error && (

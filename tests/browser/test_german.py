@@ -94,6 +94,16 @@ def test_a_german_browser_gets_the_app_in_german(stack: Stack, german_page: Page
     expect(page.get_by_role("heading", name="Grundriss")).to_be_visible()
     assert english_left(page) == []
 
+    page.goto(stack.base_url + "/#/elevators")
+    expect(page.get_by_role("heading", name="Aufzug E1")).to_be_visible()
+    assert english_left(page) == []
+
+    page.goto(stack.base_url + "/#/map")
+    expect(page.get_by_role("button", name="Karte speichern")).to_be_visible()
+    expect(page.get_by_role("tab", name=re.compile("^Messungen"))).to_be_visible()
+    assert english_left(page) == []
+    screenshot(page, "map-editor-de")
+
 
 def test_the_language_switch_is_remembered(stack: Stack, german_page: Page) -> None:
     page = german_page

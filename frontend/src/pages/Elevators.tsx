@@ -4,16 +4,17 @@
 // service with a reason (jobs riding it wait in the queue, saying why) and back in.
 
 import { api, can, type Session } from "../api.ts";
+import { msg, t } from "../i18n.ts";
 import { mergeElevators, useLive } from "../live.ts";
 import type { ElevatorState } from "../types.ts";
 import { ServiceControl } from "../service.tsx";
 import { formatTime, useMap } from "../util.ts";
 
 const HEALTH_WORDS: Record<string, string> = {
-  ok: "answers",
-  offline: "not answering",
-  none: "no controller",
-  unknown: "not asked yet",
+  ok: msg("answers"),
+  offline: msg("not answering"),
+  none: msg("no controller"),
+  unknown: msg("not asked yet"),
 };
 
 function CarCard({ car, name, waiting, admin }: { car: ElevatorState; name: string; waiting: number[]; admin: boolean }) {
@@ -30,44 +31,50 @@ function CarCard({ car, name, waiting, admin }: { car: ElevatorState; name: stri
       data-controller={car.controller}
     >
       <h2 id={`car-${car.id}`}>
-        Elevator {car.id}
+        {t("Elevator {id}", { id: car.id })}
         {name && name !== car.id ? <span class="muted"> · {name}</span> : null}
       </h2>
       <dl class="facts">
-        <dt>Car at floor</dt>
+        <dt>{t("Car at floor")}</dt>
         <dd data-testid="car-floor">{car.car_floor ?? "—"}</dd>
-        <dt>Door</dt>
+        <dt>{t("Door")}</dt>
         <dd data-testid="car-door">
           {car.door ?? "—"}
-          {car.moving ? " · moving" : ""}
+          {car.moving ? ` · ${t("moving")}` : ""}
         </dd>
-        <dt>Controller</dt>
+        <dt>{t("Controller")}</dt>
         <dd data-testid="car-controller" class={car.controller === "offline" ? "error" : ""}>
-          {HEALTH_WORDS[car.controller] ?? car.controller}
+          {t(HEALTH_WORDS[car.controller] ?? car.controller)}
           {car.controller_error ? ` · ${car.controller_error}` : ""}
-          {car.checked_at ? <span class="muted"> · asked {formatTime(car.checked_at)}</span> : null}
+          {car.checked_at ? <span class="muted"> · {t("asked {time}", { time: formatTime(car.checked_at) })}</span> : null}
         </dd>
-        <dt>Lease held by</dt>
+        <dt>{t("Lease held by")}</dt>
         <dd data-testid="car-holder">
-          {car.holder ? `robot ${car.holder}${car.job_id != null ? ` · job ${car.job_id}` : ""} since ${formatTime(car.since)}` : "free"}
+          {car.holder
+            ? t("robot {robot}{job} since {time}", {
+                robot: car.holder,
+                job: car.job_id != null ? ` · ${t("job {id}", { id: car.job_id })}` : "",
+                time: formatTime(car.since),
+              })
+            : t("free")}
         </dd>
-        <dt>Waiting for it</dt>
-        <dd data-testid="car-queue">{car.queue.length ? car.queue.map((r) => `robot ${r}`).join(", ") : "nobody"}</dd>
-        <dt>Inside</dt>
-        <dd>{car.occupants.length ? car.occupants.map((r) => `robot ${r}`).join(", ") : "nobody"}</dd>
-        <dt>Jobs held back</dt>
-        <dd data-testid="car-held-jobs">{waiting.length ? waiting.map((id) => `job ${id}`).join(", ") : "none"}</dd>
+        <dt>{t("Waiting for it")}</dt>
+        <dd data-testid="car-queue">{car.queue.length ? car.queue.map((r) => t("robot {id}", { id: r })).join(", ") : t("nobody")}</dd>
+        <dt>{t("Inside")}</dt>
+        <dd>{car.occupants.length ? car.occupants.map((r) => t("robot {id}", { id: r })).join(", ") : t("nobody")}</dd>
+        <dt>{t("Jobs held back")}</dt>
+        <dd data-testid="car-held-jobs">{waiting.length ? waiting.map((id) => t("job {id}", { id })).join(", ") : t("none")}</dd>
       </dl>
-      <ServiceControl id={`elevator-${car.id}`} subject={`elevator ${car.id}`} state={car} allowed={admin} onTake={take} onBack={back} />
-      <h3>Last failures</h3>
-      <ol class="events" aria-label={`Last failures of ${car.id}`} data-testid="car-failures">
+      <ServiceControl id={`elevator-${car.id}`} subject={t("elevator {id}", { id: car.id })} state={car} allowed={admin} onTake={take} onBack={back} />
+      <h3>{t("Last failures")}</h3>
+      <ol class="events" aria-label={t("Last failures of {id}", { id: car.id })} data-testid="car-failures">
         {car.failures.map((f, i) => (
           <li key={`${f.ts}-${i}`}>
-            <time dateTime={f.ts}>{formatTime(f.ts)}</time> {f.job_id != null ? `job ${f.job_id} · ` : ""}
+            <time dateTime={f.ts}>{formatTime(f.ts)}</time> {f.job_id != null ? `${t("job {id}", { id: f.job_id })} · ` : ""}
             {f.detail}
           </li>
         ))}
-        {!car.failures.length && <li class="muted">None.</li>}
+        {!car.failures.length && <li class="muted">{t("None.")}</li>}
       </ol>
     </section>
   );
@@ -85,13 +92,13 @@ export function ElevatorsPage({ session }: { session: Session }) {
       .sort((a, b) => a - b);
   return (
     <div class="page elevators-page">
-      <h1>Elevators</h1>
+      <h1>{t("Elevators")}</h1>
       <div class="two-col">
         {cars.map((car) => (
           <CarCard key={car.id} car={car} name={names.get(car.id) ?? ""} waiting={held(car.id)} admin={can(session.role, "admin")} />
         ))}
       </div>
-      {!cars.length && <p class="muted">No elevators in the map.</p>}
+      {!cars.length && <p class="muted">{t("No elevators in the map.")}</p>}
     </div>
   );
 }

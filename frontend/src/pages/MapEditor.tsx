@@ -5,6 +5,7 @@
 // CSV/XLSX import and export, Save (a new map version), the versions and robots' versions.
 
 import { Fragment } from "preact";
+import { msg, t } from "../i18n.ts";
 import { useEffect, useMemo, useRef, useState } from "preact/hooks";
 import { API, api, ApiError, errorMessage, getSession, type Session } from "../api.ts";
 import { ConfirmButton } from "../confirm.tsx";
@@ -17,14 +18,14 @@ import { clone, formatTime, useApi, useLeaveWarning } from "../util.ts";
 
 type Tab = "measurements" | "landmarks" | "nodes" | "paths" | "stations" | "doors" | "floor" | "suggestions";
 const TABS: { id: Tab; title: string }[] = [
-  { id: "measurements", title: "Measurements" },
-  { id: "landmarks", title: "Landmarks" },
-  { id: "nodes", title: "Nodes" },
-  { id: "paths", title: "Paths" },
-  { id: "stations", title: "Stations" },
-  { id: "doors", title: "Doors" },
-  { id: "floor", title: "Floor" },
-  { id: "suggestions", title: "Suggestions" },
+  { id: "measurements", title: msg("Measurements") },
+  { id: "landmarks", title: msg("Landmarks") },
+  { id: "nodes", title: msg("Nodes") },
+  { id: "paths", title: msg("Paths") },
+  { id: "stations", title: msg("Stations") },
+  { id: "doors", title: msg("Doors") },
+  { id: "floor", title: msg("Floor") },
+  { id: "suggestions", title: msg("Suggestions") },
 ];
 const TAB_OF: Record<PlanKind, Tab> = {
   landmark: "landmarks",
@@ -183,11 +184,11 @@ function EntityTable(props: {
             <tr>
               {props.cols.map((c) => (
                 <th scope="col" key={c.key}>
-                  {c.label}
+                  {t(c.label)}
                 </th>
               ))}
               <th scope="col">
-                <span class="sr-only">Actions</span>
+                <span class="sr-only">{t("Actions")}</span>
               </th>
             </tr>
           </thead>
@@ -204,7 +205,7 @@ function EntityTable(props: {
                   >
                     {props.cols.map((c) => {
                       const fid = `${kind}-${i + 1}-${c.key}`;
-                      const label = `${c.label} of ${noun} ${i + 1}`;
+                      const label = t("{column} of {noun} {n}", { column: t(c.label), noun: t(noun), n: i + 1 });
                       const v = row[c.key];
                       const ro = c.readOnly?.(row) ?? false;
                       const focus = () => props.onSelect(id);
@@ -256,8 +257,8 @@ function EntityTable(props: {
                       );
                     })}
                     <td>
-                      <button type="button" class="secondary small" aria-label={`Delete ${noun} ${i + 1}`} onClick={() => props.onDelete(i)}>
-                        Delete
+                      <button type="button" class="secondary small" aria-label={t("Delete {noun} {n}", { noun: t(noun), n: i + 1 })} onClick={() => props.onDelete(i)}>
+                        {t("Delete")}
                       </button>
                     </td>
                   </tr>
@@ -275,7 +276,7 @@ function EntityTable(props: {
         </table>
       </div>
       <button type="button" class="secondary" onClick={props.onAdd}>
-        Add {noun}
+        {t("Add {noun}", { noun: t(noun) })}
       </button>
     </div>
   );
@@ -284,9 +285,9 @@ function EntityTable(props: {
 // ---------- measurements (eq. 2) ----------
 
 const FLAG_WORDS: Record<"outlier" | "suspect" | "residual", string> = {
-  outlier: "bad (left out)",
-  suspect: "suspect",
-  residual: "over the limit",
+  outlier: msg("bad (left out)"),
+  suspect: msg("suspect"),
+  residual: msg("over the limit"),
 };
 
 function MeasurementsTable(props: {
@@ -327,17 +328,24 @@ function MeasurementsTable(props: {
   return (
     <div>
       <p class="muted">
-        Measured offsets dX, dY (metres, floor axes) from one landmark to its neighbour. Positions follow eq. 2, X
-        <sub>n+1</sub> = X<sub>n</sub> + dX<sub>n</sub>, from the origin landmark; the server solves loops by least
-        squares, leaves out a measurement that does not fit and flags residuals above {limit} m.
+        {t("Measured offsets dX, dY (metres, floor axes) from one landmark to its neighbour. Positions follow eq. 2,")} X
+        <sub>n+1</sub> = X<sub>n</sub> + dX<sub>n</sub>
+        {t(
+          ", from the origin landmark; the server solves loops by least squares, leaves out a measurement that does not fit and flags residuals above {limit} m.",
+          { limit },
+        )}
       </p>
       <p data-testid="survey-summary" role="status" aria-busy={props.pending}>
-        {floor.measurements.length} measurement(s), origin {survey?.origin_id ?? "—"}, max residual{" "}
-        {survey ? fmt(maxResidual) : "—"} m{props.pending ? " · solving…" : ""}
+        {t("{n} measurement(s), origin {origin}, max residual {residual} m", {
+          n: floor.measurements.length,
+          origin: survey?.origin_id ?? "—",
+          residual: survey ? fmt(maxResidual) : "—",
+        })}
+        {props.pending ? ` · ${t("solving…")}` : ""}
         {flagged > 0 && (
           <strong class="error">
             {" "}
-            · {flagged} flagged measurement{flagged > 1 ? "s" : ""}
+            · {flagged > 1 ? t("{n} flagged measurements", { n: flagged }) : t("1 flagged measurement")}
           </strong>
         )}
         {props.surveyError && <strong class="error"> · survey: {props.surveyError}</strong>}
@@ -346,15 +354,15 @@ function MeasurementsTable(props: {
         <table class="edit-table measurements-table" data-testid="measurements-table">
           <thead>
             <tr>
-              <th scope="col">Row</th>
-              <th scope="col">From ID</th>
-              <th scope="col">To ID</th>
-              <th scope="col">dX (m)</th>
-              <th scope="col">dY (m)</th>
-              <th scope="col">Computed To (x, y)</th>
-              <th scope="col">Residual (m)</th>
+              <th scope="col">{t("Row")}</th>
+              <th scope="col">{t("From ID")}</th>
+              <th scope="col">{t("To ID")}</th>
+              <th scope="col">{t("dX (m)")}</th>
+              <th scope="col">{t("dY (m)")}</th>
+              <th scope="col">{t("Computed To (x, y)")}</th>
+              <th scope="col">{t("Residual (m)")}</th>
               <th scope="col">
-                <span class="sr-only">Actions</span>
+                <span class="sr-only">{t("Actions")}</span>
               </th>
             </tr>
           </thead>
@@ -374,8 +382,8 @@ function MeasurementsTable(props: {
                   class={`${props.selectedRow === i ? "selected" : ""}${bad ? " bad" : ""}`}
                 >
                   <td>{i + 1}</td>
-                  {field(i, "from_id", "From ID")}
-                  {field(i, "to_id", "To ID")}
+                  {field(i, "from_id", t("From ID"))}
+                  {field(i, "to_id", t("To ID"))}
                   {field(i, "dx", "dX")}
                   {field(i, "dy", "dY")}
                   <td data-testid="computed-to" class="computed-to">
@@ -383,7 +391,7 @@ function MeasurementsTable(props: {
                   </td>
                   <td data-testid="residual" class={bad ? "error" : ""}>
                     {problem ? <span class="error">{problem}</span> : fmt(r?.residual_m)}
-                    {r?.flag && <strong> {FLAG_WORDS[r.flag]}</strong>}
+                    {r?.flag && <strong> {t(FLAG_WORDS[r.flag])}</strong>}
                     {r?.message && (
                       <div class="problem" role="note" data-testid="survey-flag">
                         {r.message}
@@ -395,8 +403,8 @@ function MeasurementsTable(props: {
                     <button
                       type="button"
                       class="secondary small"
-                      aria-label={`Delete measurement row ${i + 1}`}
-                      title="Delete this measurement"
+                      aria-label={t("Delete measurement row {n}", { n: i + 1 })}
+                      title={t("Delete this measurement")}
                       onClick={() => update((f) => void f.measurements.splice(i, 1))}
                     >
                       ✕
@@ -418,16 +426,16 @@ function MeasurementsTable(props: {
           })
         }
       >
-        Add measurement
+        {t("Add measurement")}
       </button>
-      <h3>Computed landmark positions</h3>
+      <h3>{t("Computed landmark positions")}</h3>
       <div class="table-wrap">
         <table data-testid="computed-positions">
           <thead>
             <tr>
-              <th scope="col">Landmark</th>
-              <th scope="col">x (m)</th>
-              <th scope="col">y (m)</th>
+              <th scope="col">{t("Landmark")}</th>
+              <th scope="col">{t("x (m)")}</th>
+              <th scope="col">{t("y (m)")}</th>
             </tr>
           </thead>
           <tbody>
@@ -480,17 +488,18 @@ function SheetTools({ onImported }: { onImported: (floors: Record<string, SheetF
       onImported(floors);
       const parts = Object.values(floors);
       // The server names the rows (1 = the first under the header, as the table counts).
-      const warn = Object.entries(floors).flatMap(([n, f]) => (f.problems ?? []).map((m) => `floor ${n}: ${m}`));
+      const warn = Object.entries(floors).flatMap(([n, f]) => (f.problems ?? []).map((m) => `${t("floor {n}", { n })}: ${m}`));
       setMessage({
         ok: !warn.length,
         text:
-          `Imported ${file.name}: ${parts.length} floor(s). ` +
-          (warn.length ? `Check: ${warn.join("; ")}. ` : "") +
-          "Review, then Save map to keep it.",
+          t("Imported {file}: {n} floor(s).", { file: file.name, n: parts.length }) +
+          " " +
+          (warn.length ? `${t("Check: {problems}.", { problems: warn.join("; ") })} ` : "") +
+          t("Review, then Save map to keep it."),
       });
     } catch (err) {
       setProblems(err instanceof ApiError ? err.problems : []);
-      setMessage({ ok: false, text: `Import failed: ${errorMessage(err)}. Nothing was changed.` });
+      setMessage({ ok: false, text: t("Import failed: {error}. Nothing was changed.", { error: errorMessage(err) }) });
     }
   }
 
@@ -509,16 +518,16 @@ function SheetTools({ onImported }: { onImported: (floors: Record<string, SheetF
       a.remove();
       setTimeout(() => URL.revokeObjectURL(url), 10_000);
     } catch (err) {
-      setMessage({ ok: false, text: `Export failed: ${errorMessage(err)}` });
+      setMessage({ ok: false, text: t("Export failed: {error}", { error: errorMessage(err) }) });
     }
   }
 
   return (
     <section class="card" aria-labelledby="sheet-title">
-      <h2 id="sheet-title">Survey sheet</h2>
+      <h2 id="sheet-title">{t("Survey sheet")}</h2>
       <form class="row" onSubmit={importSheet}>
         <div class="field grow">
-          <label for="sheet-file">Sheet file (CSV or XLSX)</label>
+          <label for="sheet-file">{t("Sheet file (CSV or XLSX)")}</label>
           <input
             id="sheet-file"
             type="file"
@@ -528,17 +537,17 @@ function SheetTools({ onImported }: { onImported: (floors: Record<string, SheetF
         </div>
         <div class="field end">
           <button type="submit" disabled={!file}>
-            Import
+            {t("Import")}
           </button>
         </div>
         <div class="field end">
           <button type="button" class="secondary" onClick={() => exportSheet("csv")}>
-            Export CSV
+            {t("Export CSV")}
           </button>
         </div>
         <div class="field end">
           <button type="button" class="secondary" onClick={() => exportSheet("xlsx")}>
-            Export XLSX
+            {t("Export XLSX")}
           </button>
         </div>
       </form>
@@ -551,8 +560,8 @@ function SheetTools({ onImported }: { onImported: (floors: Record<string, SheetF
         <ul class="problems" data-testid="import-problems">
           {problems.map((p, i) => (
             <li key={i} data-row={p.row}>
-              {p.row ? `Row ${p.row}` : p.column ? "Header row" : "Sheet"}
-              {p.column ? `, column ${p.column}` : ""}: {p.message}
+              {p.row ? t("Row {n}", { n: p.row }) : p.column ? t("Header row") : t("Sheet")}
+              {p.column ? `, ${t("column {name}", { name: p.column })}` : ""}: {p.message}
             </li>
           ))}
         </ul>
@@ -570,17 +579,17 @@ function Versions({ current, reloadKey }: { current: number | null; reloadKey: n
   return (
     <div class="two-col">
       <section class="card" aria-labelledby="versions-title">
-        <h2 id="versions-title">Map versions</h2>
+        <h2 id="versions-title">{t("Map versions")}</h2>
         {versions.error && <p class="error">{versions.error}</p>}
         <div class="table-wrap short">
           <table data-testid="versions-table">
             <thead>
               <tr>
-                <th scope="col">Version</th>
-                <th scope="col">Saved</th>
-                <th scope="col">By</th>
-                <th scope="col">Note</th>
-                <th scope="col">Saved past</th>
+                <th scope="col">{t("Version")}</th>
+                <th scope="col">{t("Saved")}</th>
+                <th scope="col">{t("By")}</th>
+                <th scope="col">{t("Note")}</th>
+                <th scope="col">{t("Saved past")}</th>
               </tr>
             </thead>
             <tbody>
@@ -616,13 +625,13 @@ function Versions({ current, reloadKey }: { current: number | null; reloadKey: n
         </div>
       </section>
       <section class="card" aria-labelledby="robot-versions-title">
-        <h2 id="robot-versions-title">Robots' map versions</h2>
+        <h2 id="robot-versions-title">{t("Robots' map versions")}</h2>
         <table data-testid="robot-map-versions">
           <thead>
             <tr>
-              <th scope="col">Robot</th>
-              <th scope="col">Map version</th>
-              <th scope="col">State</th>
+              <th scope="col">{t("Robot")}</th>
+              <th scope="col">{t("Map version")}</th>
+              <th scope="col">{t("State")}</th>
             </tr>
           </thead>
           <tbody>
@@ -630,7 +639,7 @@ function Versions({ current, reloadKey }: { current: number | null; reloadKey: n
               <tr key={r.id} data-robot-id={r.id} data-map-version={r.map_version ?? ""}>
                 <td>{r.id}</td>
                 <td>{r.map_version ?? "—"}</td>
-                <td>{!r.connected ? "disconnected" : r.map_version === current ? "up to date" : "behind"}</td>
+                <td>{!r.connected ? t("disconnected") : r.map_version === current ? t("up to date") : t("behind")}</td>
               </tr>
             ))}
           </tbody>
@@ -662,8 +671,8 @@ function SaveAnyway(props: { problems: Problem[]; onConfirm: () => void; onKeep:
         }
       }}
     >
-      <h2 id="save-anyway-title">Save the map with {props.problems.length} problem(s)?</h2>
-      <p>Robots get a saved map at once. Check each of these; save anyway only if they are what was measured:</p>
+      <h2 id="save-anyway-title">{t("Save the map with {n} problem(s)?", { n: props.problems.length })}</h2>
+      <p>{t("Robots get a saved map at once. Check each of these; save anyway only if they are what was measured:")}</p>
       <ul id="save-anyway-list">
         {props.problems.map((p, i) => (
           <li key={i}>
@@ -673,10 +682,10 @@ function SaveAnyway(props: { problems: Problem[]; onConfirm: () => void; onKeep:
       </ul>
       <div class="row">
         <button type="button" class="danger" ref={confirmRef} onClick={props.onConfirm}>
-          Save anyway
+          {t("Save anyway")}
         </button>
         <button type="button" class="secondary" onClick={props.onKeep}>
-          Keep editing
+          {t("Keep editing")}
         </button>
       </div>
     </section>
@@ -697,7 +706,7 @@ export function MapEditorPage(_props: { session: Session }) {
   const [problems, setProblems] = useState<Problem[]>([]);
   const [saveMessage, setSaveMessage] = useState<{ ok: boolean; text: string } | null>(null);
   const [dirty, setDirty] = useState(false);
-  useLeaveWarning(dirty ? "The map has unsaved changes. Leave the editor and lose them?" : null);
+  useLeaveWarning(dirty ? t("The map has unsaved changes. Leave the editor and lose them?") : null);
   const [saving, setSaving] = useState(false);
   const [versionsKey, setVersionsKey] = useState(0);
   /** Problems the server lets a map editor save past: asked about before `force`. */
@@ -820,10 +829,10 @@ export function MapEditorPage(_props: { session: Session }) {
       f.measurements
         .map((m, i) => ({ m, i }))
         .filter(({ m }) => ![m.from_id, m.to_id, m.dx, m.dy].every(Number.isFinite))
-        .map(({ i }) => `floor ${f.number} measurement row ${i + 1}`),
+        .map(({ i }) => t("floor {floor} measurement row {n}", { floor: f.number, n: i + 1 })),
     );
     if (incomplete.length) {
-      setSaveMessage({ ok: false, text: `Not saved: incomplete ${incomplete.join(", ")}.` });
+      setSaveMessage({ ok: false, text: t("Not saved: incomplete {rows}.", { rows: incomplete.join(", ") }) });
       return;
     }
     setSaving(true);
@@ -837,8 +846,10 @@ export function MapEditorPage(_props: { session: Session }) {
       setSaveMessage({
         ok: true,
         text: unchanged
-          ? `No changes: map version ${v.version} is still current.`
-          : `Saved map version ${v.version}${v.forced_by ? ` past ${v.overrides?.length ?? 0} problem(s), as you confirmed` : ""}.`,
+          ? t("No changes: map version {v} is still current.", { v: v.version })
+          : v.forced_by
+            ? t("Saved map version {v} past {n} problem(s), as you confirmed.", { v: v.version, n: v.overrides?.length ?? 0 })
+            : t("Saved map version {v}.", { v: v.version }),
       });
       setProblems([]);
       setNote("");
@@ -851,17 +862,17 @@ export function MapEditorPage(_props: { session: Session }) {
       if (e instanceof ApiError && e.status === 422 && found.length && found.every((p) => p.override)) {
         // Problems a robot can run with but that may be mistakes: ask, naming each.
         setOverridable(found);
-        setSaveMessage({ ok: false, text: `Not saved yet: the map has ${found.length} problem(s) to confirm.` });
+        setSaveMessage({ ok: false, text: t("Not saved yet: the map has {n} problem(s) to confirm.", { n: found.length }) });
       } else {
-        setSaveMessage({ ok: false, text: `Not saved: ${errorMessage(e)}` });
+        setSaveMessage({ ok: false, text: t("Not saved: {error}", { error: errorMessage(e) }) });
       }
     } finally {
       setSaving(false);
     }
   }
 
-  if (loadError) return <p class="error">Map: {loadError}</p>;
-  if (!draft || !floor) return <p>Loading map…</p>;
+  if (loadError) return <p class="error">{t("Map: {error}", { error: loadError })}</p>;
+  if (!draft || !floor) return <p>{t("Loading map…")}</p>;
 
   const highlight = new Set<string>();
   if (selected) highlight.add(`${selected.kind}:${selected.id}`);
@@ -896,23 +907,23 @@ export function MapEditorPage(_props: { session: Session }) {
   return (
     <div class="page map-page">
       <div class="page-head">
-        <h1>Map editor</h1>
+        <h1>{t("Map editor")}</h1>
         <span class="muted" data-testid="map-base-version">
-          {draft.name} · editing version {base?.version ?? "—"}
-          {dirty ? " · unsaved changes" : ""}
+          {draft.name} · {t("editing version {v}", { v: base?.version ?? "—" })}
+          {dirty ? ` · ${t("unsaved changes")}` : ""}
         </span>
       </div>
       {newerOnServer && (
         <p class="warn" role="status">
-          Version {live.mapVersion} was saved meanwhile.{" "}
+          {t("Version {v} was saved meanwhile.", { v: live.mapVersion ?? "—" })}{" "}
           <button type="button" class="secondary small" onClick={() => void load()}>
-            Load version {live.mapVersion}
+            {t("Load version {v}", { v: live.mapVersion ?? "—" })}
           </button>
         </p>
       )}
       <div class="toolbar">
         <div class="field inline">
-          <label for="map-floor">Floor</label>
+          <label for="map-floor">{t("Floor")}</label>
           <select
             id="map-floor"
             value={floor.number}
@@ -931,17 +942,17 @@ export function MapEditorPage(_props: { session: Session }) {
         </div>
         <div class="field inline">
           <input id="map-follow" type="checkbox" checked={follow} onChange={(e) => setFollow(e.currentTarget.checked)} />
-          <label for="map-follow">Landmark positions follow measurements</label>
+          <label for="map-follow">{t("Landmark positions follow measurements")}</label>
         </div>
         <div class="field inline grow">
-          <label for="map-note">Version note</label>
+          <label for="map-note">{t("Version note")}</label>
           <input id="map-note" value={note} onInput={(e) => setNote(e.currentTarget.value)} />
         </div>
         <button type="button" onClick={() => void save()} disabled={saving}>
-          Save map
+          {t("Save map")}
         </button>
         {dirty && (
-          <ConfirmButton label="Discard changes" question="Discard all unsaved changes?" confirmLabel="Discard" onConfirm={() => void load()} />
+          <ConfirmButton label={t("Discard changes")} question={t("Discard all unsaved changes?")} confirmLabel={t("Discard")} onConfirm={() => void load()} />
         )}
       </div>
       {saveMessage && (
@@ -955,12 +966,12 @@ export function MapEditorPage(_props: { session: Session }) {
           onConfirm={() => void save(true)}
           onKeep={() => {
             setOverridable(null);
-            setSaveMessage({ ok: false, text: "Not saved: fix the problems, or save and confirm them." });
+            setSaveMessage({ ok: false, text: t("Not saved: fix the problems, or save and confirm them.") });
           }}
         />
       )}
       {problems.length > 0 && (
-        <ul class="problems" data-testid="save-problems" aria-label="Validation problems">
+        <ul class="problems" data-testid="save-problems" aria-label={t("Validation problems")}>
           {problems.map((p, i) => (
             <li key={i}>
               {p.element ? <code>{p.element}</code> : null} {p.message}
@@ -970,7 +981,7 @@ export function MapEditorPage(_props: { session: Session }) {
       )}
       <div class="editor-grid">
         <section class="card plan-card" aria-labelledby="editor-plan-title">
-          <h2 id="editor-plan-title">Plan of {floor.name || `floor ${floor.number}`}</h2>
+          <h2 id="editor-plan-title">{t("Plan of {floor}", { floor: floor.name || t("floor {n}", { n: floor.number }) })}</h2>
           <Plan
             floor={floor}
             elevators={draft.elevators}
@@ -983,21 +994,21 @@ export function MapEditorPage(_props: { session: Session }) {
           />
           <PlanLegend />
         </section>
-        <section class="card forms-card" aria-label="Edit floor">
-          <div class="tabs" role="tablist" aria-label="What to edit">
-            {TABS.map((t) => (
+        <section class="card forms-card" aria-label={t("Edit floor")}>
+          <div class="tabs" role="tablist" aria-label={t("What to edit")}>
+            {TABS.map((tb) => (
               <button
                 type="button"
                 role="tab"
-                key={t.id}
-                id={`tab-${t.id}`}
-                aria-selected={tab === t.id}
-                class={tab === t.id ? "tab active" : "tab"}
-                onClick={() => setTab(t.id)}
+                key={tb.id}
+                id={`tab-${tb.id}`}
+                aria-selected={tab === tb.id}
+                class={tab === tb.id ? "tab active" : "tab"}
+                onClick={() => setTab(tb.id)}
               >
-                {t.title}
-                {t.id !== "floor" && t.id !== "suggestions" ? ` (${floor[t.id].length})` : ""}
-                {tabProblems(t.id) > 0 && <span class="tab-problems" aria-label={`${tabProblems(t.id)} problems`}> ⚠ {tabProblems(t.id)}</span>}
+                {t(tb.title)}
+                {tb.id !== "floor" && tb.id !== "suggestions" ? ` (${floor[tb.id].length})` : ""}
+                {tabProblems(tb.id) > 0 && <span class="tab-problems" aria-label={t("{n} problems", { n: tabProblems(tb.id) })}> ⚠ {tabProblems(tb.id)}</span>}
               </button>
             ))}
           </div>
@@ -1018,15 +1029,15 @@ export function MapEditorPage(_props: { session: Session }) {
             {tab === "landmarks" && (
               <EntityTable
                 kind="landmark"
-                noun="landmark"
+                noun={msg("landmark")}
                 rows={floor.landmarks as unknown as Record<string, unknown>[]}
                 note={follow ? "x and y of landmarks reached by measurements are computed (Measurements tab)." : undefined}
                 cols={[
-                  { key: "id", label: "ID", type: "number" },
-                  { key: "x", label: "x (m)", type: "number", readOnly: (r) => follow && solved.has(r.id as number) },
-                  { key: "y", label: "y (m)", type: "number", readOnly: (r) => follow && solved.has(r.id as number) },
-                  { key: "orientation", label: "Orientation θR (°)", type: "number" },
-                  { key: "height", label: "Height (m)", type: "number" },
+                  { key: "id", label: msg("ID"), type: "number" },
+                  { key: "x", label: msg("x (m)"), type: "number", readOnly: (r) => follow && solved.has(r.id as number) },
+                  { key: "y", label: msg("y (m)"), type: "number", readOnly: (r) => follow && solved.has(r.id as number) },
+                  { key: "orientation", label: msg("Orientation θR (°)"), type: "number" },
+                  { key: "height", label: msg("Height (m)"), type: "number" },
                 ]}
                 selected={selected?.kind === "landmark" ? selected.id : null}
                 problems={problems}
@@ -1046,13 +1057,13 @@ export function MapEditorPage(_props: { session: Session }) {
             {tab === "nodes" && (
               <EntityTable
                 kind="node"
-                noun="node"
+                noun={msg("node")}
                 rows={floor.nodes as unknown as Record<string, unknown>[]}
                 cols={[
-                  { key: "id", label: "ID", type: "text" },
-                  { key: "x", label: "x (m)", type: "number" },
-                  { key: "y", label: "y (m)", type: "number" },
-                  { key: "kind", label: "Kind", type: "select", options: ["key", "station", "charger", "elevator_entry", "door"] },
+                  { key: "id", label: msg("ID"), type: "text" },
+                  { key: "x", label: msg("x (m)"), type: "number" },
+                  { key: "y", label: msg("y (m)"), type: "number" },
+                  { key: "kind", label: msg("Kind"), type: "select", options: ["key", "station", "charger", "elevator_entry", "door"] },
                 ]}
                 selected={selected?.kind === "node" ? selected.id : null}
                 problems={problems}
@@ -1067,13 +1078,13 @@ export function MapEditorPage(_props: { session: Session }) {
             {tab === "paths" && (
               <EntityTable
                 kind="path"
-                noun="path"
+                noun={msg("path")}
                 rows={floor.paths as unknown as Record<string, unknown>[]}
-                note="Nodes: the path's node ids in order, separated by commas."
+                note={t("Nodes: the path's node ids in order, separated by commas.")}
                 cols={[
-                  { key: "id", label: "ID", type: "text" },
-                  { key: "kind", label: "Kind", type: "select", options: ["backbone", "subpath", "elevator"] },
-                  { key: "nodes", label: "Nodes", type: "list" },
+                  { key: "id", label: msg("ID"), type: "text" },
+                  { key: "kind", label: msg("Kind"), type: "select", options: ["backbone", "subpath", "elevator"] },
+                  { key: "nodes", label: msg("Nodes"), type: "list" },
                 ]}
                 selected={selected?.kind === "path" ? selected.id : null}
                 problems={problems}
@@ -1090,14 +1101,14 @@ export function MapEditorPage(_props: { session: Session }) {
             {tab === "stations" && (
               <EntityTable
                 kind="station"
-                noun="station"
+                noun={msg("station")}
                 rows={floor.stations as unknown as Record<string, unknown>[]}
                 cols={[
-                  { key: "id", label: "ID", type: "text" },
-                  { key: "name", label: "Name", type: "text" },
-                  { key: "kind", label: "Kind", type: "select", options: ["lab", "grasp", "place", "charger"] },
-                  { key: "node", label: "Node", type: "select", options: nodeIds },
-                  { key: "heading", label: "Heading (°)", type: "number" },
+                  { key: "id", label: msg("ID"), type: "text" },
+                  { key: "name", label: msg("Name"), type: "text" },
+                  { key: "kind", label: msg("Kind"), type: "select", options: ["lab", "grasp", "place", "charger"] },
+                  { key: "node", label: msg("Node"), type: "select", options: nodeIds },
+                  { key: "heading", label: msg("Heading (°)"), type: "number" },
                 ]}
                 selected={selected?.kind === "station" ? selected.id : null}
                 problems={problems}
@@ -1117,14 +1128,14 @@ export function MapEditorPage(_props: { session: Session }) {
             {tab === "doors" && (
               <EntityTable
                 kind="door"
-                noun="door"
+                noun={msg("door")}
                 rows={floor.doors as unknown as Record<string, unknown>[]}
                 cols={[
-                  { key: "id", label: "ID", type: "text" },
-                  { key: "path", label: "Path", type: "select", options: pathIds },
-                  { key: "a", label: "Node a", type: "select", options: nodeIds },
-                  { key: "b", label: "Node b", type: "select", options: nodeIds },
-                  { key: "controller", label: "Controller host:port", type: "text" },
+                  { key: "id", label: msg("ID"), type: "text" },
+                  { key: "path", label: msg("Path"), type: "select", options: pathIds },
+                  { key: "a", label: msg("Node a"), type: "select", options: nodeIds },
+                  { key: "b", label: msg("Node b"), type: "select", options: nodeIds },
+                  { key: "controller", label: msg("Controller host:port"), type: "text" },
                 ]}
                 selected={selected?.kind === "door" ? selected.id : null}
                 problems={problems}
@@ -1160,23 +1171,23 @@ function FloorForm(props: { floor: Floor; floorIndex: number; draft: Building; u
       <ProblemNote problems={floorProblems(problems, floor, props.floorIndex)} />
       <div class="row">
         <div class="field">
-          <label for="floor-name">Name</label>
+          <label for="floor-name">{t("Name")}</label>
           <input id="floor-name" value={floor.name} onInput={(e) => update((f) => void (f.name = e.currentTarget.value))} />
         </div>
         <div class="field narrow">
-          <label for="floor-elevation">Elevation (m)</label>
+          <label for="floor-elevation">{t("Elevation (m)")}</label>
           <NumberInput id="floor-elevation" value={floor.elevation} onChange={(v) => update((f) => void (f.elevation = v))} />
         </div>
         <div class="field narrow">
-          <label for="floor-ref-x">Reference X_rF (m)</label>
+          <label for="floor-ref-x">{t("Reference X_rF (m)")}</label>
           <NumberInput id="floor-ref-x" value={floor.reference.x} onChange={(v) => update((f) => void (f.reference.x = v))} />
         </div>
         <div class="field narrow">
-          <label for="floor-ref-y">Reference Y_rF (m)</label>
+          <label for="floor-ref-y">{t("Reference Y_rF (m)")}</label>
           <NumberInput id="floor-ref-y" value={floor.reference.y} onChange={(v) => update((f) => void (f.reference.y = v))} />
         </div>
         <div class="field narrow">
-          <label for="floor-origin">Origin landmark</label>
+          <label for="floor-origin">{t("Origin landmark")}</label>
           <NumberInput
             id="floor-origin"
             value={floor.origin_landmark ?? Number.NaN}
@@ -1184,7 +1195,7 @@ function FloorForm(props: { floor: Floor; floorIndex: number; draft: Building; u
           />
         </div>
       </div>
-      <h3>Elevators on this floor</h3>
+      <h3>{t("Elevators on this floor")}</h3>
       <ul>
         {elevators.map((e) => (
           <li key={e.id}>
@@ -1192,7 +1203,7 @@ function FloorForm(props: { floor: Floor; floorIndex: number; draft: Building; u
             <ProblemNote problems={problems.filter((p) => p.element === `elevator ${e.id}`)} />
           </li>
         ))}
-        {!elevators.length && <li class="muted">None.</li>}
+        {!elevators.length && <li class="muted">{t("None.")}</li>}
       </ul>
     </div>
   );
@@ -1209,27 +1220,29 @@ function SuggestionsPanel({ floor, update }: { floor: Floor; update: (fn: (f: Fl
   return (
     <div data-testid="suggestions">
       <p class="muted">
-        From the offsets robots read between pairs of landmarks while they drove (since the server started, on map
-        version {data?.map_version ?? "—"}). Nothing changes the map until you save it.{" "}
+        {t(
+          "From the offsets robots read between pairs of landmarks while they drove (since the server started, on map version {v}). Nothing changes the map until you save it.",
+          { v: data?.map_version ?? "—" },
+        )}{" "}
         <button type="button" class="secondary small" onClick={reload} disabled={loading}>
-          Refresh
+          {t("Refresh")}
         </button>
       </p>
       {error && <p class="error">{error}</p>}
-      <h3>Landmarks that seem to have moved</h3>
+      <h3>{t("Landmarks that seem to have moved")}</h3>
       {moved.length ? (
         <div class="table-wrap">
           <table data-testid="moved-landmarks">
             <thead>
               <tr>
-                <th scope="col">Landmark</th>
-                <th scope="col">In the map (x, y)</th>
-                <th scope="col">Robots read (x, y)</th>
-                <th scope="col">Moved (m)</th>
-                <th scope="col">Readings</th>
-                <th scope="col">Robots</th>
+                <th scope="col">{t("Landmark")}</th>
+                <th scope="col">{t("In the map (x, y)")}</th>
+                <th scope="col">{t("Robots read (x, y)")}</th>
+                <th scope="col">{t("Moved (m)")}</th>
+                <th scope="col">{t("Readings")}</th>
+                <th scope="col">{t("Robots")}</th>
                 <th scope="col">
-                  <span class="sr-only">Actions</span>
+                  <span class="sr-only">{t("Actions")}</span>
                 </th>
               </tr>
             </thead>
@@ -1260,7 +1273,7 @@ function SuggestionsPanel({ floor, update }: { floor: Floor; update: (fn: (f: Fl
                         })
                       }
                     >
-                      Use this position
+                      {t("Use this position")}
                     </button>
                   </td>
                 </tr>
@@ -1269,20 +1282,20 @@ function SuggestionsPanel({ floor, update }: { floor: Floor; update: (fn: (f: Fl
           </table>
         </div>
       ) : (
-        <p class="muted">None: every landmark is where the readings put it.</p>
+        <p class="muted">{t("None: every landmark is where the readings put it.")}</p>
       )}
-      <h3>Offsets read differently</h3>
+      <h3>{t("Offsets read differently")}</h3>
       {offsets.length ? (
         <div class="table-wrap">
           <table data-testid="offset-suggestions">
             <thead>
               <tr>
-                <th scope="col">From → To</th>
-                <th scope="col">Map (dX, dY)</th>
-                <th scope="col">Read (dX, dY)</th>
-                <th scope="col">SD</th>
-                <th scope="col">Readings</th>
-                <th scope="col">Robots</th>
+                <th scope="col">{t("From → To")}</th>
+                <th scope="col">{t("Map (dX, dY)")}</th>
+                <th scope="col">{t("Read (dX, dY)")}</th>
+                <th scope="col">{t("SD")}</th>
+                <th scope="col">{t("Readings")}</th>
+                <th scope="col">{t("Robots")}</th>
               </tr>
             </thead>
             <tbody>
@@ -1308,7 +1321,7 @@ function SuggestionsPanel({ floor, update }: { floor: Floor; update: (fn: (f: Fl
           </table>
         </div>
       ) : (
-        <p class="muted">None above the threshold.</p>
+        <p class="muted">{t("None above the threshold.")}</p>
       )}
     </div>
   );
