@@ -319,25 +319,25 @@ export function PlanLegend() {
   return (
     <ul class="legend" aria-label={t("Legend")}>
       <li>
-        <span class="sw sw-backbone" /> backbone
+        <span class="sw sw-backbone" /> {t("backbone")}
       </li>
       <li>
-        <span class="sw sw-subpath" /> subpath
+        <span class="sw sw-subpath" /> {t("subpath")}
       </li>
       <li>
-        <span class="sw sw-elevator" /> elevator path
+        <span class="sw sw-elevator" /> {t("elevator path")}
       </li>
       <li>
-        <span class="sw sw-station" /> station
+        <span class="sw sw-station" /> {t("station")}
       </li>
       <li>
-        <span class="sw sw-landmark" /> landmark (arrow: θR)
+        <span class="sw sw-landmark" /> {t("landmark (arrow: θR)")}
       </li>
       <li>
-        <span class="sw sw-door" /> door
+        <span class="sw sw-door" /> {t("door")}
       </li>
       <li>
-        <span class="sw sw-robot" /> robot
+        <span class="sw sw-robot" /> {t("robot")}
       </li>
     </ul>
   );

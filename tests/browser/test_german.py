@@ -101,6 +101,7 @@ def test_a_german_browser_gets_the_app_in_german(stack: Stack, german_page: Page
     page.goto(stack.base_url + "/#/map")
     expect(page.get_by_role("button", name="Karte speichern")).to_be_visible()
     expect(page.get_by_role("tab", name=re.compile("^Messungen"))).to_be_visible()
+    expect(page.get_by_test_id("survey-summary")).to_contain_text("Ursprung 2101")  # solved
     assert english_left(page) == []
     screenshot(page, "map-editor-de")
 

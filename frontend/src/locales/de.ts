@@ -319,5 +319,8 @@ export const DE: Record<string, string> = {
   "{kind} station {id} at {node}": "Station {id} ({kind}) an {node}",
   "landmark {id}": "Landmarke {id}",
   "battery": "Akku",
+  "elevator path": "Aufzugspfad",
+  "landmark (arrow: θR)": "Landmarke (Pfeil: θR)",
+  "robot": "Roboter",
   "robot {label}, {status}": "Roboter {label}, {status}",
 };
