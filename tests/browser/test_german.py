@@ -76,6 +76,11 @@ def test_a_german_browser_gets_the_app_in_german(stack: Stack, german_page: Page
         expect(nav.get_by_role("link", name=word)).to_be_visible()
     expect(page.get_by_test_id("whoami")).to_contain_text("(Administrator)")
 
+    expect(page.get_by_role("button", name="Auftrag senden")).to_be_visible()  # the jobs page
+    expect(page.get_by_label("Quelle")).to_be_visible()
+    assert english_left(page) == []
+    screenshot(page, "jobs-de")
+
     page.goto(stack.base_url + "/#/admin")
     expect(page.get_by_role("heading", name="API-Schlüssel")).to_be_visible()
     expect(page.get_by_role("button", name="Benutzer anlegen")).to_be_visible()

@@ -2,21 +2,47 @@
 // a job's timeline (Escape closes it), cancel with confirmation.
 
 import { useCallback, useEffect, useMemo, useState } from "preact/hooks";
+import { msg, t } from "../i18n.ts";
 import { api, apiResponse, can, download, errorMessage, type Session } from "../api.ts";
 import { mergeJobs, useLive } from "../live.ts";
 import { ACTIVE_JOB_STATUSES, JOB_STATUSES, type Job, type JobSummary, type Station } from "../types.ts";
 import { ConfirmButton } from "../confirm.tsx";
 import { ChoiceField, EmptyRow } from "../fields.tsx";
-import { floorLabel, focusLater, formatTime, phaseWords, useApi, useEscape, useMap, useMapChanges } from "../util.ts";
+import { floorLabel, focusLater, formatTime, phaseWords, statusWords, useApi, useEscape, useMap, useMapChanges } from "../util.ts";
 
 type StationIndex = Map<string, Station>;
+
+// A job's timeline events (backend/fleet/events.py) in words.
+const EVENT_WORDS: Record<string, string> = {
+  created: msg("created"),
+  assigned: msg("assigned"),
+  accepted: msg("accepted"),
+  started: msg("started"),
+  phase: msg("phase"),
+  problem: msg("problem"),
+  picked_up: msg("picked up"),
+  delivered: msg("delivered"),
+  finished: msg("finished"),
+  completed: msg("completed"),
+  failed: msg("failed"),
+  cancelled: msg("cancelled"),
+  cancel_requested: msg("cancel requested"),
+  returned: msg("plate returned"),
+  landmark_unknown: msg("unknown landmark"),
+  reconnected: msg("reconnected"),
+  withdrawn: msg("withdrawn"),
+  paused: msg("paused"),
+  resumed: msg("resumed"),
+  held: msg("held"),
+  released: msg("released"),
+};
 
 /** What a cancelled-but-still-running job is doing: with the plate on board the robot
  * first takes it back to the source (robot_agent/itms.py), then drives home. */
 function cancellingWords(job: JobSummary, plateOnBoard: boolean, stations: StationIndex): string {
   return plateOnBoard
-    ? `cancelling — returning the plate to ${stationName(stations, job.source)}`
-    : "cancelling — the robot stops at a safe point and drives back to its charger";
+    ? t("cancelling — returning the plate to {station}", { station: stationName(stations, job.source) })
+    : t("cancelling — the robot stops at a safe point and drives back to its charger");
 }
 
 function StationSelect(props: {
@@ -32,7 +58,7 @@ function StationSelect(props: {
     <div class="field">
       <label for={props.id}>{props.label}</label>
       <select id={props.id} name={props.id} required value={props.value} onChange={(e) => props.onChange(e.currentTarget.value)}>
-        <option value="">— choose a station —</option>
+        <option value="">{t("— choose a station —")}</option>
         {floors.map((f) => (
           <optgroup label={props.floorName(f)} key={f}>
             {props.stations
@@ -80,7 +106,8 @@ function SubmitJobForm({ stations, floorName }: { stations: Station[]; floorName
   const usable = stations.filter((s) => s.kind !== "charger");
   const known = (spec: JobSpec) => usable.some((s) => s.id === spec.source) && usable.some((s) => s.id === spec.destination);
   const name = (id: string) => stations.find((s) => s.id === id)?.name ?? id;
-  const label = (spec: JobSpec) => `${name(spec.source)} → ${name(spec.destination)}, priority ${spec.priority}`;
+  const label = (spec: JobSpec) =>
+    t("{source} → {destination}, priority {priority}", { source: name(spec.source), destination: name(spec.destination), priority: spec.priority });
 
   async function send(spec: JobSpec) {
     setBusy(true);
@@ -91,7 +118,7 @@ function SubmitJobForm({ stations, floorName }: { stations: Station[]; floorName
         headers: { "Idempotency-Key": crypto.randomUUID?.() ?? `${Date.now()}-${Math.random()}` },
       });
       mergeJobs([job]);
-      setMessage({ ok: true, text: `Job ${job.id} submitted.` });
+      setMessage({ ok: true, text: t("Job {id} submitted.", { id: job.id }) });
       setNote("");
       localStorage.setItem(LAST_KEY, JSON.stringify(spec));
       setLast(spec);
@@ -120,19 +147,19 @@ function SubmitJobForm({ stations, floorName }: { stations: Station[]; floorName
 
   return (
     <form class="card submit-job" onSubmit={submit} aria-labelledby="submit-title" data-testid="submit-job-form">
-      <h2 id="submit-title">New transport job</h2>
+      <h2 id="submit-title">{t("New transport job")}</h2>
       <div class="row">
-        <StationSelect id="job-source" label="Source" value={source} stations={usable} floorName={floorName} onChange={setSource} />
+        <StationSelect id="job-source" label={t("Source")} value={source} stations={usable} floorName={floorName} onChange={setSource} />
         <StationSelect
           id="job-destination"
-          label="Destination"
+          label={t("Destination")}
           value={destination}
           stations={usable}
           floorName={floorName}
           onChange={setDestination}
         />
         <div class="field narrow">
-          <label for="job-priority">Priority</label>
+          <label for="job-priority">{t("Priority")}</label>
           <input
             id="job-priority"
             type="number"
@@ -143,13 +170,13 @@ function SubmitJobForm({ stations, floorName }: { stations: Station[]; floorName
           />
         </div>
         <div class="field grow">
-          <label for="job-note">Note</label>
+          <label for="job-note">{t("Note")}</label>
           <input id="job-note" value={note} maxLength={500} onInput={(e) => setNote(e.currentTarget.value)} />
         </div>
       </div>
       <div class="actions">
         <button type="submit" disabled={busy || !source || !destination}>
-          Submit job
+          {t("Submit job")}
         </button>
         <button
           type="button"
@@ -157,14 +184,14 @@ function SubmitJobForm({ stations, floorName }: { stations: Station[]; floorName
           disabled={!source || !destination}
           onClick={() => {
             const spec = { source, destination, priority };
-            if (!templates.some((t) => label(t) === label(spec))) keep([...templates, spec]);
+            if (!templates.some((tpl) => label(tpl) === label(spec))) keep([...templates, spec]);
           }}
         >
-          Save as template
+          {t("Save as template")}
         </button>
         {last && known(last) && (
           <button type="button" class="secondary" disabled={busy} onClick={() => void send(last)} data-testid="repeat-last">
-            Repeat last: {label(last)}
+            {t("Repeat last: {job}", { job: label(last) })}
           </button>
         )}
         {message && (
@@ -174,17 +201,17 @@ function SubmitJobForm({ stations, floorName }: { stations: Station[]; floorName
         )}
       </div>
       {templates.length > 0 && (
-        <ul class="templates" aria-label="Job templates" data-testid="job-templates">
-          {templates.map((t) => (
-            <li key={label(t)}>
-              <button type="button" class="link" disabled={!known(t)} onClick={() => use(t)}>
-                {label(t)}
+        <ul class="templates" aria-label={t("Job templates")} data-testid="job-templates">
+          {templates.map((tpl) => (
+            <li key={label(tpl)}>
+              <button type="button" class="link" disabled={!known(tpl)} onClick={() => use(tpl)}>
+                {label(tpl)}
               </button>{" "}
               <button
                 type="button"
                 class="secondary small"
-                aria-label={`Remove template ${label(t)}`}
-                onClick={() => keep(templates.filter((x) => label(x) !== label(t)))}
+                aria-label={t("Remove template {job}", { job: label(tpl) })}
+                onClick={() => keep(templates.filter((x) => label(x) !== label(tpl)))}
               >
                 ✕
               </button>
@@ -227,61 +254,61 @@ function JobTimeline(props: {
   return (
     <section class="card timeline" aria-labelledby="timeline-title" data-testid="job-timeline" data-job-id={jobId}>
       <div class="card-head">
-        <h2 id="timeline-title">Job {jobId}</h2>
+        <h2 id="timeline-title">{t("Job {id}", { id: jobId })}</h2>
         <button type="button" class="secondary" onClick={onClose}>
-          Close
+          {t("Close")}
         </button>
       </div>
       {error && <p class="error">{error}</p>}
       {shown && (
         <dl class="facts">
-          <dt>Route</dt>
+          <dt>{t("Route")}</dt>
           <dd>
             {stationName(stations, shown.source)} → {stationName(stations, shown.destination)}
           </dd>
-          <dt>Floors</dt>
+          <dt>{t("Floors")}</dt>
           <dd data-testid="timeline-floors">{routeFloors(shown, props.floorName)}</dd>
-          <dt>Status</dt>
+          <dt>{t("Status")}</dt>
           <dd data-testid="timeline-status">
-            {liveJob?.status ?? shown.status}
+            {statusWords(liveJob?.status ?? shown.status)}
             {(liveJob ?? shown).cancel_requested && ACTIVE_JOB_STATUSES.includes(liveJob?.status ?? shown.status)
-              ? " (cancelling)"
+              ? ` (${t("cancelling")})`
               : ""}
           </dd>
-          <dt>Robot</dt>
+          <dt>{t("Robot")}</dt>
           <dd>{shown.robot_id ?? "—"}</dd>
-          <dt>Priority</dt>
+          <dt>{t("Priority")}</dt>
           <dd>{shown.priority}</dd>
           {shown.note && (
             <>
-              <dt>Note</dt>
+              <dt>{t("Note")}</dt>
               <dd>{shown.note}</dd>
             </>
           )}
           {shown.reason && (
             <>
-              <dt>Reason</dt>
+              <dt>{t("Reason")}</dt>
               <dd>{shown.reason}</dd>
             </>
           )}
-          <dt>Created</dt>
+          <dt>{t("Created")}</dt>
           <dd>
-            {formatTime(shown.created_at)} {shown.created_by ? `by ${shown.created_by}` : ""}
+            {formatTime(shown.created_at)} {shown.created_by ? t("by {user}", { user: shown.created_by }) : ""}
           </dd>
-          <dt>Picked up</dt>
+          <dt>{t("Picked up")}</dt>
           <dd data-testid="job-picked-up">
-            {shown.picked_up_at ? `${formatTime(shown.picked_up_at)} at ${shown.picked_up_station}` : "—"}
+            {shown.picked_up_at ? t("{time} at {station}", { time: formatTime(shown.picked_up_at), station: shown.picked_up_station ?? "—" }) : "—"}
           </dd>
-          <dt>Delivered</dt>
+          <dt>{t("Delivered")}</dt>
           <dd data-testid="job-delivered">
-            {shown.delivered_at ? `${formatTime(shown.delivered_at)} at ${shown.delivered_station}` : "—"}
+            {shown.delivered_at ? t("{time} at {station}", { time: formatTime(shown.delivered_at), station: shown.delivered_station ?? "—" }) : "—"}
           </dd>
         </dl>
       )}
-      <ol class="events" aria-label="Events">
+      <ol class="events" aria-label={t("Events")}>
         {(job?.events ?? []).map((ev) => (
           <li key={ev.seq} data-kind={ev.kind}>
-            <time dateTime={ev.ts}>{formatTime(ev.ts)}</time> <strong>{ev.kind}</strong>
+            <time dateTime={ev.ts}>{formatTime(ev.ts)}</time> <strong>{t(EVENT_WORDS[ev.kind] ?? ev.kind)}</strong>
             {ev.phase ? ` · ${phaseWords(ev.phase)}` : ""}
             {ev.reason ? ` · ${ev.reason}` : ""}
             {typeof ev.detail === "string" && ev.detail ? <span class="muted"> · {ev.detail}</span> : null}
@@ -351,51 +378,51 @@ function JobFilters(props: {
     </div>
   );
   return (
-    <form class="job-filters row" role="search" aria-label="Filter jobs" onSubmit={(e) => e.preventDefault()} data-testid="job-filters">
+    <form class="job-filters row" role="search" aria-label={t("Filter jobs")} onSubmit={(e) => e.preventDefault()} data-testid="job-filters">
       <div class="field grow">
-        <label for="job-search">Search</label>
+        <label for="job-search">{t("Search")}</label>
         <input
           id="job-search"
           type="search"
           value={search}
-          placeholder="job id, external ref or note"
+          placeholder={t("job id, external ref or note")}
           onInput={(e) => setSearch(e.currentTarget.value)}
         />
       </div>
       <ChoiceField
         id="job-filter"
-        label="Status"
+        label={t("Status")}
         value={value.status}
-        options={["all", "active", ...JOB_STATUSES]}
+        options={[["all", t("all")], ["active", t("active")], ...JOB_STATUSES.map((s): [string, string] => [s, statusWords(s)])]}
         onChange={(status) => set({ status })}
       />
       <ChoiceField
         id="job-filter-station"
-        label="Station"
+        label={t("Station")}
         value={value.station}
-        options={[["", "any"], ...props.stations.filter((s) => s.kind !== "charger").map((s): [string, string] => [s.id, s.name])]}
+        options={[["", t("any")], ...props.stations.filter((s) => s.kind !== "charger").map((s): [string, string] => [s.id, s.name])]}
         onChange={(station) => set({ station })}
       />
       <ChoiceField
         id="job-filter-robot"
-        label="Robot"
+        label={t("Robot")}
         value={value.robot}
-        options={[["", "any"], ...props.robots]}
+        options={[["", t("any")], ...props.robots]}
         onChange={(robot) => set({ robot })}
       />
-      {text("job-filter-user", "Submitted by", "user", "user name")}
-      {text("job-filter-ref", "External ref", "ref", "e.g. LIMS order")}
+      {text("job-filter-user", t("Submitted by"), "user", t("user name"))}
+      {text("job-filter-ref", t("External ref"), "ref", t("e.g. LIMS order"))}
       <div class="field">
-        <label for="job-filter-from">From</label>
+        <label for="job-filter-from">{t("From")}</label>
         <input id="job-filter-from" type="date" value={value.from} onChange={(e) => set({ from: e.currentTarget.value })} />
       </div>
       <div class="field">
-        <label for="job-filter-to">To</label>
+        <label for="job-filter-to">{t("To")}</label>
         <input id="job-filter-to" type="date" value={value.to} onChange={(e) => set({ to: e.currentTarget.value })} />
       </div>
       <div class="field actions-end">
         <button type="button" class="secondary" disabled={JSON.stringify(value) === JSON.stringify(NO_FILTER)} onClick={() => onChange(NO_FILTER)}>
-          Clear filters
+          {t("Clear filters")}
         </button>
       </div>
     </form>
@@ -471,12 +498,12 @@ export function JobsPage({ session }: { session: Session }) {
   }
 
   async function exportCsv() {
-    setExporting("Exporting…");
+    setExporting(t("Exporting…"));
     try {
       await download(`/jobs.csv${query ? `?${query}` : ""}`, "jobs.csv");
       setExporting(null);
     } catch (e) {
-      setExporting(`Export failed: ${errorMessage(e)}`);
+      setExporting(t("Export failed: {error}", { error: errorMessage(e) }));
     }
   }
 
@@ -491,7 +518,7 @@ export function JobsPage({ session }: { session: Session }) {
 
   // Closing (button or Escape) gives the focus back to the job's "Show job N" button.
   const closeTimeline = useCallback(() => {
-    if (selected !== null) focusLater(`button[aria-label="Show job ${selected}"]`);
+    if (selected !== null) focusLater(`button[aria-label="${t("Show job {id}", { id: selected })}"]`);
     setSelected(null);
   }, [selected]);
 
@@ -499,16 +526,16 @@ export function JobsPage({ session }: { session: Session }) {
   const last = jobs[jobs.length - 1]?.id;
   return (
     <div class="page jobs-page">
-      <h1>Jobs</h1>
+      <h1>{t("Jobs")}</h1>
       {operator && <SubmitJobForm stations={stations} floorName={floorName} />}
       {stationsLoad.error && <p class="error">Stations: {stationsLoad.error}</p>}
       <div class="split">
         <section class="card grow" aria-labelledby="jobs-title">
           <div class="card-head">
-            <h2 id="jobs-title">Jobs list</h2>
+            <h2 id="jobs-title">{t("Jobs list")}</h2>
             <div class="actions">
               <button type="button" class="secondary" onClick={() => void exportCsv()} data-testid="jobs-export">
-                Export CSV
+                {t("Export CSV")}
               </button>
               {exporting && (
                 <span role="status" class="muted">
@@ -524,22 +551,22 @@ export function JobsPage({ session }: { session: Session }) {
             <table data-testid="jobs-table">
               <thead>
                 <tr>
-                  <th scope="col">ID</th>
-                  <th scope="col">Source → Destination</th>
-                  <th scope="col">Floors on the route</th>
-                  <th scope="col">Status</th>
-                  <th scope="col">Phase</th>
-                  <th scope="col">Robot</th>
-                  <th scope="col">Created</th>
-                  <th scope="col">Delivered</th>
-                  {operator && <th scope="col">Actions</th>}
+                  <th scope="col">{t("ID")}</th>
+                  <th scope="col">{t("Source → Destination")}</th>
+                  <th scope="col">{t("Floors on the route")}</th>
+                  <th scope="col">{t("Status")}</th>
+                  <th scope="col">{t("Phase")}</th>
+                  <th scope="col">{t("Robot")}</th>
+                  <th scope="col">{t("Created")}</th>
+                  <th scope="col">{t("Delivered")}</th>
+                  {operator && <th scope="col">{t("Actions")}</th>}
                 </tr>
               </thead>
               <tbody>
                 {jobs.map((j) => (
                   <tr key={j.id} data-job-id={j.id} data-status={j.status} class={selected === j.id ? "selected" : ""}>
                     <td>
-                      <button type="button" class="link" onClick={() => setSelected(j.id)} aria-label={`Show job ${j.id}`}>
+                      <button type="button" class="link" onClick={() => setSelected(j.id)} aria-label={t("Show job {id}", { id: j.id })}>
                         {j.id}
                       </button>
                     </td>
@@ -555,11 +582,11 @@ export function JobsPage({ session }: { session: Session }) {
                     </td>
                     <td>
                       <span class={`status status-${j.status}`} data-testid="job-status">
-                        {j.status}
+                        {statusWords(j.status)}
                       </span>
                       {j.waiting_for && j.status === "queued" && (
                         <div class="warning" data-testid="job-waiting-for">
-                          waiting: {j.waiting_for}
+                          {t("waiting: {reason}", { reason: j.waiting_for })}
                         </div>
                       )}
                       {j.cancel_requested && ACTIVE_JOB_STATUSES.includes(j.status) && (
@@ -578,11 +605,11 @@ export function JobsPage({ session }: { session: Session }) {
                       <td>
                         {ACTIVE_JOB_STATUSES.includes(j.status) && !j.cancel_requested && (
                           <ConfirmButton
-                            label="Cancel"
-                            ariaLabel={`Cancel job ${j.id}`}
-                            question={`Cancel job ${j.id}?`}
-                            confirmLabel="Confirm cancel"
-                            keepLabel="Keep job"
+                            label={t("Cancel")}
+                            ariaLabel={t("Cancel job {id}", { id: j.id })}
+                            question={t("Cancel job {id}?", { id: j.id })}
+                            confirmLabel={t("Confirm cancel")}
+                            keepLabel={t("Keep job")}
                             onConfirm={() => cancel(j.id)}
                           />
                         )}
@@ -590,11 +617,11 @@ export function JobsPage({ session }: { session: Session }) {
                     )}
                   </tr>
                 ))}
-                {pageData && !jobs.length && <EmptyRow columns={8}>No jobs{query ? " match these filters" : ""}.</EmptyRow>}
+                {pageData && !jobs.length && <EmptyRow columns={8}>{query ? t("No jobs match these filters.") : t("No jobs.")}</EmptyRow>}
               </tbody>
             </table>
           </div>
-          <nav class="pager actions" aria-label="Pages of the jobs list">
+          <nav class="pager actions" aria-label={t("Pages of the jobs list")}>
             <button
               type="button"
               class="secondary"
@@ -602,11 +629,11 @@ export function JobsPage({ session }: { session: Session }) {
               onClick={() => setCursors(cursors.slice(0, -1))}
               data-testid="jobs-newer"
             >
-              ← Newer
+              {t("← Newer")}
             </button>
             <span data-testid="jobs-page" aria-live="polite">
-              Page {pageIndex + 1}
-              {first !== undefined ? ` · jobs ${first}–${last}` : ""}
+              {t("Page {n}", { n: pageIndex + 1 })}
+              {first !== undefined ? ` · ${t("jobs {first}–{last}", { first, last: last ?? first })}` : ""}
             </span>
             <button
               type="button"
@@ -615,7 +642,7 @@ export function JobsPage({ session }: { session: Session }) {
               onClick={() => pageData?.next && setCursors([...cursors, pageData.next])}
               data-testid="jobs-older"
             >
-              Older →
+              {t("Older →")}
             </button>
           </nav>
         </section>
