@@ -118,6 +118,23 @@ class Settings(BaseSettings):
         50.0, gt=0, description="delivery attempts a second at most (the fleet's loop comes first)"
     )
     webhook_poll_s: float = Field(1.0, gt=0, description="the outbox is read this often")
+    # Estimated times of arrival (backend.fleet.eta, docs/lims.md): re-estimated on every
+    # change at most every `eta_min_gap_s`, else every `eta_interval_s` while jobs are open.
+    eta_interval_s: float = Field(1.0, gt=0, description="re-estimate at least this often")
+    eta_min_gap_s: float = Field(0.2, gt=0, description="and at most this often")
+    eta_min_change_s: float = Field(
+        30.0, ge=0, description="an ETA is republished (events, job.eta_changed) if it moves more"
+    )
+    eta_max_queued: int = Field(1000, ge=0, description="queued jobs estimated (the rest: null)")
+    # Priors, model seconds, until the fleet's own phase durations are observed.
+    eta_arm_s: float = Field(10.0, gt=0, description="a grasp or a place at a station")
+    eta_docking_s: float = Field(20.0, gt=0, description="docking on the charger")
+    eta_charge_percent_per_min: float = Field(
+        1.0, gt=0, description="charging speed until observed on the chargers"
+    )
+    # The agents' leg check (issue 4): LABFLEET_AGENT_BATTERY_PER_METRE / _RESERVE_PERCENT.
+    eta_battery_per_metre: float = Field(0.05, ge=0)
+    eta_battery_reserve_percent: float = Field(10.0, ge=0)
     # Reading an uploaded map file or sheet (maps.limits; the other caps: LABFLEET_MAP_MAX_*).
     map_time_limit_s: float = Limits.time_limit_s
     map_memory_limit_mb: int = Limits.memory_limit_mb

@@ -156,9 +156,15 @@ class Router:
         return _FloorGraph(number, ids, index, points, cost, pred)
 
     def _ride_cost(self, elevator_id: str, from_floor: int, to_floor: int) -> float:
-        elevator = self.index.elevators[elevator_id]
-        floors = abs(to_floor - from_floor)
-        return elevator.travel_time_per_floor * floors + elevator.door_time + self.elevator_wait_s
+        return sum(self.ride_phases_s(RideLeg(elevator_id, from_floor, to_floor)))
+
+    def ride_phases_s(self, leg: RideLeg) -> tuple[float, float]:
+        """A ride's cost split into the elevator handler's two phases (3.4): the entry
+        (`elevator_wait_s`: pose check, entry button, door, enter) and the ride itself
+        (`travel_time_per_floor` per floor and the car's `door_time`)."""
+        elevator = self.index.elevators[leg.elevator_id]
+        floors = abs(leg.to_floor - leg.from_floor)
+        return self.elevator_wait_s, elevator.travel_time_per_floor * floors + elevator.door_time
 
     def _portal_graph(self) -> tuple[np.ndarray, np.ndarray]:
         n = len(self._portals)

@@ -33,6 +33,7 @@ from backend.fleet import milestones
 from backend.fleet.alerts import AlertBook, AlertRecord, job_alert_message
 from backend.fleet.bus import EventBus
 from backend.fleet.dispatcher import Candidate, Dispatcher
+from backend.fleet.eta import FleetEta
 from backend.fleet.events import Snapshot
 from backend.fleet.jobs import Conflict, JobBook, JobRecord, NotFound
 from backend.fleet.leases import ElevatorLeases, Grant, LeaseScheduler, Queued
@@ -138,6 +139,7 @@ class FleetHub:
         self.leases = ElevatorLeases(self.store, scheduler, settings.lease_timeout_s)
         self.survey = SurveyBook()  # offsets robots read between landmarks (issue 21)
         self.outbox = Outbox(self.store, settings.webhook_retry_window_s)  # webhooks
+        self.eta = FleetEta(settings)  # estimated pick-up and delivery times (issue 20)
         self.map: CurrentMap | None = None
         self._inbox: asyncio.Queue[Command] = asyncio.Queue(settings.hub_inbox_size)
         self._states: dict[str, Connection] = {}  # robots with a report not applied yet
@@ -229,6 +231,8 @@ class FleetHub:
                     self._inbox.empty() or time.monotonic() - self._last_dispatch > 0.005
                 ):
                     self.dispatch()
+                if self.eta.due(time.monotonic(), len(self.jobs.open)):
+                    self._refresh_etas()
 
     @staticmethod
     def _run_command(
@@ -379,6 +383,7 @@ class FleetHub:
         return '{"type":"robot","robot":' + self.robot_view(robot_id).model_dump_json() + "}"
 
     def _job_changed(self, job: JobRecord) -> None:
+        self.eta.dirty = True
         self.bus.changed(
             ("job", job.id), lambda: '{"type":"job","job":' + job.summary().model_dump_json() + "}"
         )
@@ -707,6 +712,9 @@ class FleetHub:
             robot_id=conn.robot_id,
         )
         self._apply_event(job, message, conn.robot_id)
+        robot, router = self.robots.live.get(conn.robot_id), self.map.routes() if self.map else None
+        cars = self.leases.scheduler.cars()
+        self.eta.observe_event(job, message.kind, robot, router, cars, time.monotonic())
         self._send_durable(conn.robot_id, ack)
         if job.ended and not was_ended:
             self._job_ended(job)
@@ -756,6 +764,20 @@ class FleetHub:
             self.alerts.job_failed(
                 job.id, "job_failed", job_alert_message(job.id, "failed", reason, detail), robot_id
             )
+
+    def _refresh_etas(self) -> None:
+        """Re-estimate every open job's ETAs; a move of more than `eta_min_change_s` is
+        published and sent as `job.eta_changed`."""
+        self.eta.refresh(
+            time.monotonic(),
+            list(self.jobs),
+            self.jobs.queued(self.settings.eta_max_queued),
+            self.robots.live,
+            self.leases.scheduler.cars(),
+            self.map.routes() if self.map else None,
+            publish=self._job_changed,
+            notify=lambda job: self.outbox.job_step(job, "eta_changed"),
+        )
 
     def _job_ended(self, job: JobRecord) -> None:
         """Free what a finished, failed or cancelled job held (its places in car queues)."""

@@ -84,6 +84,9 @@ class JobRecord:
     picked_up_station: str | None = None
     delivered_at: datetime | None = None
     delivered_station: str | None = None
+    # Live estimates (backend.fleet.eta), not stored: None once passed or unknown.
+    eta_pickup: datetime | None = None
+    eta_delivery: datetime | None = None
     events: list[JobEventRecord] = field(default_factory=list)
     robot_seqs: set[int] = field(default_factory=set)  # robot event seqs already applied
 
@@ -345,6 +348,7 @@ class JobBook:
             assert job.robot_id is not None, "assign a robot before the job leaves the queue"
             self._by_robot[job.robot_id] = job.id
         elif new.ended:
+            job.eta_pickup = job.eta_delivery = None
             del self.open[job.id]
             self._remember_ended(job)
         self.changed(job)
@@ -363,9 +367,11 @@ class JobBook:
         now = datetime.now(UTC)
         if milestone == "picked_up":
             job.picked_up_at, job.picked_up_station = now, job.source
+            job.eta_pickup = None
             station = job.source
         else:
             job.delivered_at, job.delivered_station = now, job.destination
+            job.eta_pickup = job.eta_delivery = None
             station = job.destination
         self.add_event(job, milestone, detail=f"at {station}")
         self.on_step(job, milestone)

@@ -77,6 +77,14 @@ class JobSummary(BaseModel):
         "`completed` later, once the robot is back on its charger)",
     )
     delivered_station: str | None = None
+    eta_pickup: datetime | None = Field(
+        None,
+        description="estimated pick-up time of a queued or running job (docs/lims.md: ETA); "
+        "null once picked up, when it ended, or when no robot can take it",
+    )
+    eta_delivery: datetime | None = Field(
+        None, description="estimated delivery time; null once delivered or ended, or unknown"
+    )
     last_event: JobEvent | None = None
 
 

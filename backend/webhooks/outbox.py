@@ -37,6 +37,7 @@ EventType = Literal[
     "job.completed",
     "job.failed",
     "job.cancelled",
+    "job.eta_changed",
     "robot.disconnected",
     "alert.raised",
 ]

@@ -112,6 +112,7 @@ async def _job(request: Request, hub: HubDep, job_id: int) -> Job:
 )
 def list_jobs(
     session: SessionDep,
+    hub: HubDep,
     _: CurrentUser,
     status_filter: Annotated[
         str | None, Query(alias="status", description="comma-separated, e.g. queued,running")
@@ -178,9 +179,20 @@ def list_jobs(
         history = select(EVENTS).where(EVENTS.c.job_id.in_(events)).order_by(EVENTS.c.seq)
         for event in session.execute(history).mappings():
             events[event["job_id"]].append(event)
-    page = [Job.model_validate({**job, "events": events[job["id"]]}) for job in jobs]
+    page = [
+        Job.model_validate({**job, "events": events[job["id"]], **_estimates(hub, job["id"])})
+        for job in jobs
+    ]
     headers = {"X-Next-Cursor": str(jobs[-1]["id"])} if more else {}
     return Response(JOB_PAGE.dump_json(page), media_type="application/json", headers=headers)
+
+
+def _estimates(hub: HubDep, job_id: int) -> dict[str, Any]:
+    """An open job's live ETAs (the hub's; the database does not keep them)."""
+    job = hub.jobs.open.get(job_id)
+    if job is None:
+        return {}
+    return {"eta_pickup": job.eta_pickup, "eta_delivery": job.eta_delivery}
 
 
 @router.get("/by-ref/{external_ref:path}", response_model=Job, responses=errors(404))

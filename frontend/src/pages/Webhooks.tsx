@@ -15,6 +15,7 @@ const EVENT_TYPES = [
   "job.completed",
   "job.failed",
   "job.cancelled",
+  "job.eta_changed",
   "robot.disconnected",
   "alert.raised",
 ] as const;

@@ -1,0 +1,260 @@
+"""The ETA estimator (backend.fleet.eta) on hand-worked values.
+
+The building: floor 0 is a straight backbone charger `ch` (x=0) - source `s` (10) -
+destination `d` (20) - elevator entry `lift` (30) - cabin `cab` (31); floor 1 has `cab`,
+`lift` and `u` (x=20). The router drives 0.5 m/s (2 model seconds a metre); a ride is
+`elevator_wait_s` 20 s of entry and 4 s per floor + 3 s of doors of ride (27 s). Priors:
+10 s per grasp or place, 20 s to dock, 1 % charge a minute.
+"""
+
+from __future__ import annotations
+
+from datetime import UTC, datetime, timedelta
+
+import pytest
+
+from backend.fleet.eta import (
+    CarTimeline,
+    EtaEstimator,
+    EtaModel,
+    FleetEta,
+    JobPlan,
+    Learned,
+    RobotPlan,
+    Step,
+)
+from backend.fleet.jobs import JobRecord
+from backend.settings import Settings
+from backend.states import JobStatus
+from maps.model import Building, Elevator, Floor, Node, Path
+from maps.routing import Router
+
+CH, S, D, U = (0, "ch"), (0, "s"), (0, "d"), (1, "u")
+MODEL = EtaModel(arm_s=10.0, docking_s=20.0, charge_percent_per_s=1 / 60)
+
+
+def building() -> Building:
+    ground = Floor(
+        number=0,
+        nodes=[
+            Node(id="ch", x=0, y=0),
+            Node(id="s", x=10, y=0),
+            Node(id="d", x=20, y=0),
+            Node(id="lift", x=30, y=0, kind="elevator_entry"),
+            Node(id="cab", x=31, y=0, kind="cabin"),
+        ],
+        paths=[
+            Path(id="bb0", kind="backbone", nodes=["ch", "s", "d", "lift"]),
+            Path(id="el0", kind="elevator", nodes=["lift", "cab"]),
+        ],
+    )
+    upper = Floor(
+        number=1,
+        nodes=[
+            Node(id="u", x=20, y=0),
+            Node(id="lift", x=30, y=0, kind="elevator_entry"),
+            Node(id="cab", x=31, y=0, kind="cabin"),
+        ],
+        paths=[
+            Path(id="bb1", kind="backbone", nodes=["u", "lift"]),
+            Path(id="el1", kind="elevator", nodes=["lift", "cab"]),
+        ],
+    )
+    lift = Elevator(
+        id="E", entries={0: "lift", 1: "lift"}, cabins={0: "cab", 1: "cab"}, cabin_landmark=99
+    )
+    return Building(name="eta", floors=[ground, upper], elevators=[lift])
+
+
+@pytest.fixture(scope="module")
+def router() -> Router:
+    return Router(building(), speed_m_s=0.5, elevator_wait_s=20.0, door_s=4.0)
+
+
+def estimator(router: Router, learned: Learned | None = None, **model: float) -> EtaEstimator:
+    est = EtaEstimator(EtaModel(**{**MODEL.__dict__, **model}), learned)
+    est.use(router)
+    return est
+
+
+def robot(robot_id: str = "1A", battery: float = 90.0, node=CH, **more) -> RobotPlan:
+    return RobotPlan(robot_id, True, battery, node, CH, **more)
+
+
+def test_a_drive_is_the_route_cost_less_its_rides_split_by_length(router: Router) -> None:
+    est = estimator(router)
+    assert est.drive(CH, S) == [Step("drive", 20.0, metres=10.0)]
+    steps = est.drive(S, U)  # 21 m on floor 0, the ride, 11 m on floor 1: 91 s in all
+    assert [(s.kind, round(s.model_s, 6)) for s in steps] == [
+        ("drive", 42.0),
+        ("elevator_entry", 20.0),
+        ("elevator_ride", 7.0),
+        ("drive", 22.0),
+    ]
+    assert sum(s.model_s for s in steps) == pytest.approx(router.route(S, U).cost_s)
+
+
+def test_a_queued_job_on_a_free_robot(router: Router) -> None:
+    est = estimator(router)
+    eta = est.estimate([robot()], [], [JobPlan(1, S, D)])[1]
+    # drive 20 + grasp 10 = 30; + drive 20 + place 10 = 60
+    assert (eta.pickup_s, eta.delivery_s) == pytest.approx((30.0, 60.0))
+
+
+def test_a_queued_job_waits_for_the_busy_robot_to_be_home(router: Router) -> None:
+    est = estimator(router)
+    running = JobPlan(1, S, D, robot_id="1A", phase="to_source")
+    etas = est.estimate([robot()], [running], [JobPlan(2, S, D)])
+    assert (etas[1].pickup_s, etas[1].delivery_s) == pytest.approx((30.0, 60.0))
+    # Job 1 is done at 120 (home 40, dock 20); job 2 then runs as job 1 did.
+    assert (etas[2].pickup_s, etas[2].delivery_s) == pytest.approx((150.0, 180.0))
+
+
+def test_the_front_of_the_queue_goes_to_the_robot_with_most_charge(router: Router) -> None:
+    est = estimator(router)
+    far = robot("1A", battery=80.0, node=D)  # 20 m further from s
+    near = robot("2B", battery=70.0, node=CH)
+    etas = est.estimate([near, far], [], [JobPlan(1, S, D), JobPlan(2, S, D)])
+    assert etas[1].pickup_s == pytest.approx(30.0)  # 1A (80 %) starts at d: 20 s to s
+    assert etas[2].pickup_s == pytest.approx(30.0)  # 2B from its charger, also 20 s
+
+
+def test_learned_ratios_scale_the_model(router: Router) -> None:
+    learned = Learned()
+    learned.observe("drive", 40.0, 80.0)  # drives take twice the model
+    est = estimator(router, learned)
+    eta = est.estimate([robot()], [], [JobPlan(1, S, D)])[1]
+    assert (eta.pickup_s, eta.delivery_s) == pytest.approx((60.0, 120.0))  # not seen: x2 too
+    learned.observe("grasping", 10.0, 5.0)  # grasps take half; the rest: mean 1.25
+    eta = est.estimate([robot()], [], [JobPlan(1, S, D)])[1]
+    assert eta.pickup_s == pytest.approx(40.0 + 5.0)
+    assert eta.delivery_s == pytest.approx(45.0 + 40.0 + 12.5)
+
+
+def test_a_running_job_counts_the_time_spent_in_its_phase(router: Router) -> None:
+    est = estimator(router)
+    job = JobPlan(1, S, D, robot_id="1A", phase="grasping", phase_spent_s=4.0)
+    eta = est.estimate([robot(node=S)], [job], [])[1]
+    assert (eta.pickup_s, eta.delivery_s) == pytest.approx((6.0, 36.0))
+    placing = JobPlan(1, S, D, "1A", "placing", 25.0, picked_up=True)  # longer than modelled
+    eta = est.estimate([robot(node=D)], [placing], [])[1]
+    assert (eta.pickup_s, eta.delivery_s) == (None, 0.0)
+
+
+def test_a_robot_in_the_elevator_goes_on_from_its_ride(router: Router) -> None:
+    est = estimator(router)
+    at_lift = robot(node=(0, "lift"), holds="E")
+    job = JobPlan(1, S, U, "1A", "elevator_entry", 5.0, picked_up=True)
+    eta = est.estimate([at_lift], [job], [])[1]
+    assert eta.delivery_s == pytest.approx(15.0 + 7.0 + 22.0 + 10.0)
+    riding = JobPlan(1, S, U, "1A", "elevator_ride", 3.0, picked_up=True)
+    eta = est.estimate([robot(node=(0, "cab"), holds="E")], [riding], [])[1]
+    assert eta.delivery_s == pytest.approx(4.0 + 22.0 + 10.0)
+
+
+def test_a_robot_waits_for_the_car_another_robot_holds(router: Router) -> None:
+    est = estimator(router)
+    holder = JobPlan(1, S, U, "1A", "elevator_entry", 0.0, picked_up=True)
+    waiting = JobPlan(2, S, U, "2B", "elevator_entry", 0.0, picked_up=True)
+    robots = [
+        robot("1A", node=(0, "lift"), holds="E"),
+        robot("2B", node=(0, "lift"), queued_for=("E", 1)),
+    ]
+    etas = est.estimate(robots, [waiting, holder], [])
+    assert etas[1].delivery_s == pytest.approx(20.0 + 7.0 + 22.0 + 10.0)
+    assert etas[2].delivery_s == pytest.approx(27.0 + 20.0 + 7.0 + 22.0 + 10.0)
+
+
+def test_car_timeline_fills_the_first_gap() -> None:
+    cars = CarTimeline()
+    assert cars.book("E", 0.0, 10.0) == 0.0
+    assert cars.book("E", 30.0, 10.0) == 30.0
+    assert cars.book("E", 5.0, 10.0) == 10.0  # between the two
+    assert cars.book("E", 12.0, 15.0) == 40.0  # 20-30 is too short
+
+
+def test_a_battery_short_of_the_job_charges_first(router: Router) -> None:
+    est = estimator(router, min_battery_percent=5.0)
+    # The job needs (10 + 10 + 20 m) x 0.05 % + 10 % = 12 %.
+    assert est.estimate([robot(battery=12.0)], [], [JobPlan(1, S, D)])[1].pickup_s == 30.0
+    eta = est.estimate([robot(battery=11.0)], [], [JobPlan(1, S, D)])[1]
+    # Dock 20, charge 1 % at 1 %/min = 60, drive 20, grasp 10; then 11.5 % covers the rest.
+    assert (eta.pickup_s, eta.delivery_s) == pytest.approx((110.0, 140.0))
+
+
+def test_a_charging_stop_under_way_waits_for_its_charge(router: Router) -> None:
+    est = estimator(router, min_battery_percent=5.0)
+    job = JobPlan(1, S, D, "1A", "charging", 100.0, stop_needed_percent=12.0)
+    eta = est.estimate([robot(battery=11.5)], [job], [])[1]
+    assert (eta.pickup_s, eta.delivery_s) == pytest.approx((30.0 + 30.0, 90.0))
+
+
+def test_a_robot_below_the_dispatch_minimum_charges_to_it_first(router: Router) -> None:
+    est = estimator(router, min_battery_percent=20.0)
+    eta = est.estimate([robot(battery=15.0)], [], [JobPlan(1, S, D)])[1]
+    assert eta.pickup_s == pytest.approx(300.0 + 30.0)
+
+
+def test_no_robot_no_estimate(router: Router) -> None:
+    est = estimator(router)
+    away = RobotPlan("1A", False, 90.0, CH, CH)
+    assert est.estimate([], [], [JobPlan(1, S, D)])[1].delivery_s is None
+    assert est.estimate([away], [JobPlan(2, S, D, "1A", "to_source")], [])[2].pickup_s is None
+
+
+def test_charging_speed_is_learned() -> None:
+    learned = Learned()
+    assert learned.charge_rate(1 / 60) == pytest.approx(1 / 60)
+    learned.charge.add(0.5)
+    learned.charge.add(0.3)
+    assert learned.charge_rate(1 / 60) == pytest.approx(0.4)
+
+
+# ---------------------------------------------------------------- publishing
+
+
+def job_record() -> JobRecord:
+    now = datetime.now(UTC)
+    return JobRecord(
+        id=7,
+        source="s",
+        destination="d",
+        source_floor=0,
+        destination_floor=0,
+        floors=[0],
+        priority=5,
+        external_ref=None,
+        note="",
+        idempotency_key=None,
+        status=JobStatus.running,
+        created_by="t",
+        created_at=now,
+        updated_at=now,
+    )
+
+
+def test_an_eta_is_republished_only_when_it_moves_by_more_than_the_limit() -> None:
+    fleet = FleetEta(Settings(eta_min_change_s=30.0))
+    job, published, notified = job_record(), [], []
+    wall = datetime.now(UTC)
+
+    def apply(pickup: float | None, delivery: float | None) -> None:
+        from backend.fleet.eta import Eta
+
+        fleet._apply(job, wall, Eta(pickup, delivery), published.append, notified.append)
+
+    apply(100.0, 200.0)  # the first estimate
+    assert (len(published), len(notified)) == (1, 1)
+    assert job.eta_delivery == wall + timedelta(seconds=200)
+    apply(110.0, 220.0)  # within 30 s: kept as it was
+    assert (len(published), len(notified)) == (1, 1)
+    assert job.eta_delivery == wall + timedelta(seconds=200)
+    apply(100.0, 260.0)  # the delivery moved 60 s
+    assert (len(published), len(notified)) == (2, 2)
+    job.picked_up_at = wall
+    job.eta_pickup = None  # JobBook.reach clears it
+    apply(None, 265.0)  # passed pickup and a small move: no news for a LIMS
+    assert (len(published), len(notified)) == (2, 2)
+    apply(None, None)  # no robot can do it now: unknown is published, not sent
+    assert (len(published), len(notified)) == (3, 2)
+    assert (job.eta_pickup, job.eta_delivery) == (None, None)
