@@ -37,9 +37,11 @@ only when it moves by more than `eta_min_change_s`.
 
 from __future__ import annotations
 
+import bisect
 import contextlib
 import heapq
 import math
+import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime, timedelta
@@ -64,6 +66,7 @@ TRAVEL_PHASES = frozenset({"to_source", "to_destination", "to_charger"})
 STOP_PHASES = ("to_charger", "docking", "charging")  # a charging stop, before the delivery
 ELEVATOR_PHASES = frozenset({"elevator_entry", "elevator_ride"})
 RATIO_WINDOW = 50  # a running mean over about the last 50 observations of a kind
+COST_SHARE = 10.0  # refreshes are at least this many times their own duration apart
 
 
 @dataclass(frozen=True)
@@ -117,25 +120,46 @@ class RunningMean:
 
 
 @dataclass
+class RunningRatio:
+    """Observed over modelled seconds, summed (a long drive weighs more than a short one:
+    a mean of ratios would let the fixed cost of short drives inflate long ones); plain sums
+    of the first `window` observations, then exponentially forgetting ones of that weight."""
+
+    window: int = RATIO_WINDOW
+    count: int = 0
+    observed_s: float = 0.0
+    model_s: float = 0.0
+
+    def add(self, model_s: float, observed_s: float) -> None:
+        self.count += 1
+        keep = 1.0 - 1.0 / self.window if self.count > self.window else 1.0
+        self.observed_s = self.observed_s * keep + observed_s
+        self.model_s = self.model_s * keep + model_s
+
+    @property
+    def ratio(self) -> float:
+        return self.observed_s / self.model_s
+
+
+@dataclass
 class Learned:
     """Observed / modelled duration per step kind, and the charging speed."""
 
-    ratios: dict[str, RunningMean] = field(default_factory=dict)
-    overall: RunningMean = field(default_factory=RunningMean)
+    ratios: dict[str, RunningRatio] = field(default_factory=dict)
+    overall: RunningRatio = field(default_factory=RunningRatio)
     charge: RunningMean = field(default_factory=RunningMean)
 
     def observe(self, kind: str, model_s: float, observed_s: float) -> None:
         if model_s <= 0 or observed_s <= 0:
             return
-        ratio = observed_s / model_s
-        self.ratios.setdefault(kind, RunningMean()).add(ratio)
-        self.overall.add(ratio)
+        self.ratios.setdefault(kind, RunningRatio()).add(model_s, observed_s)
+        self.overall.add(model_s, observed_s)
 
     def factor(self, kind: str) -> float:
-        mean = self.ratios.get(kind)
-        if mean is not None and mean.count:
-            return mean.mean
-        return self.overall.mean if self.overall.count else 1.0
+        ratio = self.ratios.get(kind)
+        if ratio is not None and ratio.count:
+            return ratio.ratio
+        return self.overall.ratio if self.overall.count else 1.0
 
     def charge_rate(self, prior: float) -> float:
         """Percent per second on a charger."""
@@ -183,20 +207,22 @@ class Eta:
 
 @dataclass
 class CarTimeline:
-    """When each elevator car is booked: (start, end) pairs in seconds from now, sorted."""
+    """When each elevator car is booked: disjoint (start, end) pairs in seconds from now,
+    sorted (so by end as well: a booking is found by bisection, not a scan)."""
 
     booked: dict[str, list[tuple[float, float]]] = field(default_factory=dict)
 
     def book(self, elevator_id: str, at: float, hold_s: float) -> float:
         """Book the car for `hold_s` at the first free time from `at`; that start time."""
         slots = self.booked.setdefault(elevator_id, [])
+        k = bisect.bisect_right(slots, (at, math.inf))
+        if k and slots[k - 1][1] > at:
+            k -= 1  # the booking under way at `at`
         start = at
-        for begin, end in slots:
-            if start + hold_s <= begin:
-                break
-            start = max(start, end)
-        slots.append((start, start + hold_s))
-        slots.sort()
+        while k < len(slots) and start + hold_s > slots[k][0]:
+            start = max(start, slots[k][1])
+            k += 1
+        slots.insert(k, (start, start + hold_s))
         return start
 
 
@@ -541,13 +567,16 @@ class FleetEta:
         self.estimator = EtaEstimator(EtaModel.of(settings))
         self.dirty = True
         self._last = -math.inf
+        self.cost_s = 0.0  # how long the last refresh took
         self._segments: dict[int, Segment] = {}
         self._stops: dict[int, float] = {}  # job -> the charge its charging stop waits for
         self._charging: dict[str, tuple[float, float]] = {}  # robot -> (when, percent)
 
     def due(self, now: float, open_jobs: int) -> bool:
         since = now - self._last
-        if since < self.settings.eta_min_gap_s:
+        # A long queue costs tens of milliseconds an estimate: it never takes more than a
+        # tenth of the owner task's time, however often things change.
+        if since < max(self.settings.eta_min_gap_s, COST_SHARE * self.cost_s):
             return False
         return self.dirty or (open_jobs > 0 and since >= self.settings.eta_interval_s)
 
@@ -668,6 +697,7 @@ class FleetEta:
         """Estimate every open job; publish those whose ETA moved by more than
         `eta_min_change_s` (`notify`: a LIMS hears of it, see `_apply`)."""
         self._last = now
+        began = time.perf_counter()
         self._learn_charging(robots.values(), now)
         open_ids = {job.id for job in open_jobs}
         for table in (self._segments, self._stops):
@@ -682,6 +712,7 @@ class FleetEta:
             eta = estimates.get(job.id, Eta(None, None))
             self._apply(job, wall, eta, publish, notify)
         self.dirty = False
+        self.cost_s = time.perf_counter() - began
 
     def _estimate(
         self,

@@ -125,10 +125,17 @@ def test_learned_ratios_scale_the_model(router: Router) -> None:
     est = estimator(router, learned)
     eta = est.estimate([robot()], [], [JobPlan(1, S, D)])[1]
     assert (eta.pickup_s, eta.delivery_s) == pytest.approx((60.0, 120.0))  # not seen: x2 too
-    learned.observe("grasping", 10.0, 5.0)  # grasps take half; the rest: mean 1.25
+    learned.observe("grasping", 10.0, 5.0)  # grasps take half; the rest: 85 s / 50 s
     eta = est.estimate([robot()], [], [JobPlan(1, S, D)])[1]
     assert eta.pickup_s == pytest.approx(40.0 + 5.0)
-    assert eta.delivery_s == pytest.approx(45.0 + 40.0 + 12.5)
+    assert eta.delivery_s == pytest.approx(45.0 + 40.0 + 10.0 * 1.7)
+
+
+def test_a_ratio_weighs_long_observations_more() -> None:
+    learned = Learned()
+    learned.observe("drive", 2.0, 8.0)  # a short drive: mostly the fixed cost of stopping
+    learned.observe("drive", 60.0, 72.0)
+    assert learned.factor("drive") == pytest.approx(80.0 / 62.0)
 
 
 def test_a_running_job_counts_the_time_spent_in_its_phase(router: Router) -> None:
