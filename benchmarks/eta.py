@@ -145,14 +145,15 @@ def details(stack: Stack, jobs: list[Tracked], speed: float) -> None:
         assigned = next((when(e["ts"]) for e in full["events"] if e["kind"] == "assigned"), None)
         stopped = any(e["reason"] == "battery_low" for e in full["events"])
 
-        def world(at: datetime | None) -> str:
-            return f"{(at - job.created).total_seconds() * speed:7.0f}" if at else "      -"
+        def world(at: datetime | None, since: datetime = job.created) -> str:
+            return f"{(at - since).total_seconds() * speed:7.0f}" if at else "      -"
 
         print(
             f"{job.id:<5}{'multi' if job.multifloor else 'single':<7}{full['robot_id'] or '-':<7}"
             f"{'yes' if stopped else 'no':<9}{world(assigned):>8}"
             f"  {world(job.pickup_at_submission)} / {world(job.picked_up)}"
             f"       {world(job.at_submission)} / {world(job.delivered)}"
+            f"  at pick-up {world(job.at_pickup)}"
         )
 
 
@@ -210,6 +211,7 @@ def run(args: argparse.Namespace, folder: Path) -> None:
         )
         if args.verbose:
             details(stack, [tracked[i] for i in order], args.speed)
+            print(f"\nlearned (GET /health): {stack.health()['eta']}")
         report(
             f"first {args.warmup} jobs (cold start)",
             [tracked[i] for i in order[: args.warmup]],

@@ -572,6 +572,18 @@ class FleetEta:
         self._stops: dict[int, float] = {}  # job -> the charge its charging stop waits for
         self._charging: dict[str, tuple[float, float]] = {}  # robot -> (when, percent)
 
+    def figures(self) -> dict[str, object]:
+        """What has been learned (for /health): observed / modelled seconds per kind of
+        phase, and the charging speed."""
+        learned = self.estimator.learned
+        return {
+            "factors": {kind: round(r.ratio, 4) for kind, r in sorted(learned.ratios.items())},
+            "charge_percent_per_min": round(
+                60 * learned.charge_rate(self.estimator.model.charge_percent_per_s), 3
+            ),
+            "last_estimate_ms": round(self.cost_s * 1000, 1),
+        }
+
     def due(self, now: float, open_jobs: int) -> bool:
         since = now - self._last
         # A long queue costs tens of milliseconds an estimate: it never takes more than a

@@ -1083,4 +1083,5 @@ class FleetHub:
             "store_error": self.store.last_error,
             "robots_connected": len(self.robots.connections),
             "jobs_queued": self.jobs.queued_count(),
+            "eta": self.eta.figures(),
         }
