@@ -80,6 +80,14 @@ class JobSummary(BaseModel):
     waiting_for: str | None = Field(
         None, description="why a queued job waits (e.g. an elevator on its route is out of service)"
     )
+    eta_pickup: datetime | None = Field(
+        None,
+        description="estimated pick-up time of a queued or running job (docs/lims.md: ETA); "
+        "null once picked up, when it ended, or when no robot can take it",
+    )
+    eta_delivery: datetime | None = Field(
+        None, description="estimated delivery time; null once delivered or ended, or unknown"
+    )
     last_event: JobEvent | None = None
 
 

@@ -247,7 +247,12 @@ def list_jobs(
             events[event["job_id"]].append(event)
     page = [
         Job.model_validate(
-            {**job, "events": events[job["id"]], "waiting_for": _waiting_for(hub, job)}
+            {
+                **job,
+                "events": events[job["id"]],
+                "waiting_for": _waiting_for(hub, job),
+                **_estimates(hub, job["id"]),
+            }
         )
         for job in jobs
     ]
@@ -345,6 +350,14 @@ def safe_cell(value: object) -> object:
     if isinstance(value, str) and value.startswith(FORMULA_START):
         return "'" + value
     return value
+
+
+def _estimates(hub: HubDep, job_id: int) -> dict[str, Any]:
+    """An open job's live ETAs (the hub's; the database does not keep them)."""
+    job = hub.jobs.open.get(job_id)
+    if job is None:
+        return {}
+    return {"eta_pickup": job.eta_pickup, "eta_delivery": job.eta_delivery}
 
 
 @router.get("/by-ref/{external_ref:path}", response_model=Job, responses=errors(404))
