@@ -74,6 +74,10 @@ def test_operator_submits_job_and_watches_it_complete(stack: Stack, page: Page) 
     expect(row).to_have_attribute("data-status", re.compile("assigned|running"), timeout=30_000)
     page.get_by_role("button", name=f"Show job {job_id}").click()
     expect(page.get_by_test_id("job-timeline")).to_be_visible()
+    # Until it is delivered, the job says when it is expected (the server's ETA).
+    if stack.api("GET", f"/jobs/{job_id}")["eta_delivery"] is not None:
+        expect(row.get_by_test_id("job-eta")).to_contain_text(re.compile(r"ETA \d"))
+        expect(page.get_by_test_id("job-eta-delivery")).to_contain_text(re.compile(r"\d{2}:\d{2}"))
     screenshot(page, "jobs")
     terminal = re.compile("completed|failed|cancelled")
     expect(row).to_have_attribute("data-status", terminal, timeout=JOB_TIMEOUT_MS)

@@ -396,4 +396,7 @@ export const DE: Record<string, string> = {
   "Page {n}": "Seite {n}",
   "jobs {first}–{last}": "Aufträge {first}–{last}",
   "Older →": "Ältere →",
+  "Expected pick-up": "Erwartete Aufnahme",
+  "Expected delivery": "Erwartete Lieferung",
+  "ETA {time}": "voraussichtlich {time}",
 };

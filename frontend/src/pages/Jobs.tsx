@@ -303,6 +303,18 @@ function JobTimeline(props: {
           <dd data-testid="job-delivered">
             {shown.delivered_at ? t("{time} at {station}", { time: formatTime(shown.delivered_at), station: shown.delivered_station ?? "—" }) : "—"}
           </dd>
+          {(liveJob?.eta_pickup ?? shown.eta_pickup) && (
+            <>
+              <dt>{t("Expected pick-up")}</dt>
+              <dd data-testid="job-eta-pickup">{formatTime(liveJob?.eta_pickup ?? shown.eta_pickup)}</dd>
+            </>
+          )}
+          {(liveJob?.eta_delivery ?? shown.eta_delivery) && (
+            <>
+              <dt>{t("Expected delivery")}</dt>
+              <dd data-testid="job-eta-delivery">{formatTime(liveJob?.eta_delivery ?? shown.eta_delivery)}</dd>
+            </>
+          )}
         </dl>
       )}
       <ol class="events" aria-label={t("Events")}>
@@ -600,7 +612,17 @@ export function JobsPage({ session }: { session: Session }) {
                     </td>
                     <td>{j.robot_id ?? "—"}</td>
                     <td>{formatTime(j.created_at)}</td>
-                    <td data-testid="job-delivered-at">{j.delivered_at ? formatTime(j.delivered_at) : "—"}</td>
+                    <td data-testid="job-delivered-at">
+                      {j.delivered_at ? (
+                        formatTime(j.delivered_at)
+                      ) : j.eta_delivery ? (
+                        <span class="muted" data-testid="job-eta" title={t("Expected delivery")}>
+                          {t("ETA {time}", { time: formatTime(j.eta_delivery) })}
+                        </span>
+                      ) : (
+                        "—"
+                      )}
+                    </td>
                     {operator && (
                       <td>
                         {ACTIVE_JOB_STATUSES.includes(j.status) && !j.cancel_requested && (
