@@ -14,7 +14,7 @@ install: $(STAMP) frontend/dist/index.html
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[server,postgres,dev]'
+	$(BIN)/pip install --quiet -e '.[server,postgres,sila,dev]'
 	touch $(STAMP)
 
 frontend/dist/index.html: $(FRONTEND_SRC)

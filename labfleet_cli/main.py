@@ -18,7 +18,10 @@ COMMAND_GROUPS = [
     ("robot_agent.vision.cli", "add_vision_commands"),
     ("maps.cli", "add_map_commands"),
     ("labfleet_cli.demo", "add_demo_command"),
+    ("labfleet_sila.cli", "add_sila_command"),
 ]
+# A missing module of these is a bug; any other missing module is an uninstalled extra.
+OUR_PACKAGES = frozenset({"backend", "robot_agent", "maps", "labfleet_sila"})
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -30,7 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
         try:
             module = importlib.import_module(module_name)
         except ModuleNotFoundError as exc:
-            if exc.name and exc.name.split(".")[0] in {"backend", "robot_agent", "maps"}:
+            if exc.name and exc.name.split(".")[0] in OUR_PACKAGES:
                 raise
             continue  # that part's dependencies are not installed here
         getattr(module, function_name)(subparsers)

@@ -69,6 +69,7 @@ class Stack:
     # Servers by process name -> (port, live view port); "server" is on `port`. Failover
     # tests start another on the same database; agents get every server's URL.
     servers: dict[str, tuple[int, int]] = field(default_factory=dict)
+    sila_port: int = 0  # the SiLA 2 server's, once started
     _admin_token: str | None = None
 
     def __post_init__(self) -> None:
@@ -281,6 +282,27 @@ class Stack:
         self.start_sim(robots, speed, batteries, sim_extra)
         for robot_id in robots:
             self.start_agent(robot_id)
+
+    def start_sila(self, port: int = 0, timeout: float = 60.0) -> int:
+        """Run the SiLA 2 server (`labfleet sila`) in front of the server, with an API key
+        of its own, plain gRPC on 127.0.0.1 (this machine only); returns its port once
+        it accepts connections."""
+        key = self.api("POST", "/api-keys", {"name": "sila"})["key"]
+        self.sila_port = port or free_ports(1)[0]
+        args = ["sila", "--rrc", self.base_url, "--host", "127.0.0.1"]
+        args += ["--port", str(self.sila_port), "--insecure"]
+        self._spawn("sila", args, env={"LABFLEET_SILA_API_KEY": key})
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if self.processes["sila"].poll() is not None:
+                raise RuntimeError(f"the SiLA server exited; see {self.run_dir}/sila.log")
+            with (
+                contextlib.suppress(OSError),
+                socket.create_connection(("127.0.0.1", self.sila_port), timeout=1),
+            ):
+                return self.sila_port
+            time.sleep(0.2)
+        raise TimeoutError(f"the SiLA server did not listen within {timeout} s; see {self.run_dir}")
 
     # ------------------------------------------------------------- REST
 

@@ -1,0 +1,165 @@
+"""The SiLA 2 server (`labfleet sila`) driven by the `sila2` package's own client.
+
+One running stack for the module: the real server, two simulated robots with their
+agents, and the SiLA server in front of it as a process with its own API key; the client
+is the dynamic `SilaClient` a lab scheduler would use (it knows the feature only from the
+server's Feature Definition).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+import pytest
+from sila2.client import SilaClient
+from sila2.framework import CommandExecutionStatus, DefinedExecutionError
+
+from labfleet_cli.stack import Stack
+from maps.index import BuildingIndex
+from tests.databases import sqlite_url
+from tests.integration.conftest import robots_ready
+
+pytestmark = pytest.mark.integration
+ROBOTS = ["1A", "2B"]
+ERRORS = "org.labfleet/transport/TransportService/v1/DefinedExecutionError/"
+
+
+@pytest.fixture(scope="module")
+def sila_stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
+    run_dir = tmp_path_factory.mktemp("sila") / "run"
+    with Stack(run_dir, database_url=sqlite_url(run_dir)) as stack:
+        stack.start_fleet(ROBOTS, speed=25, batteries=[95, 85])
+        stack.start_sila()
+        stack.wait_for(lambda: robots_ready(stack, ROBOTS), timeout=90)
+        yield stack
+
+
+@pytest.fixture
+def client(sila_stack: Stack) -> Iterator[Any]:
+    with SilaClient("127.0.0.1", sila_stack.sila_port, insecure=True) as sila:
+        yield sila
+
+
+def wait_done(instance: Any, timeout: float) -> None:
+    """Poll the execution's status (the client follows it by a subscription)."""
+    deadline = time.monotonic() + timeout
+    while not instance.done:
+        assert time.monotonic() < deadline, f"still {instance.status} after {timeout} s"
+        time.sleep(0.2)
+
+
+def defined_error(instance: Any) -> DefinedExecutionError:
+    with pytest.raises(DefinedExecutionError) as raised:
+        instance.get_responses()
+    return raised.value
+
+
+def test_the_stations_property_lists_the_maps_stations(
+    client: Any, sila_stack: Stack, building_index: BuildingIndex
+) -> None:
+    stations = client.TransportService.Stations.get()
+    by_id = {s.Id: s for s in stations}
+    expected = {
+        station.id: (station.name, floor.number, station.kind)
+        for floor in building_index.building.floors
+        for station in floor.stations
+    }
+    assert {i: (s.Name, s.Floor, s.Kind) for i, s in by_id.items()} == expected
+    assert "st_sample_prep" in by_id and "st_plate_reader" in by_id
+
+
+def test_the_robots_property_shows_the_fleet(client: Any) -> None:
+    with client.TransportService.Robots.subscribe() as updates:
+        robots = next(updates)  # the current list first
+    assert sorted(r.Id for r in robots) == ROBOTS
+    assert all(r.Connected and r.Status in ("idle", "charging") for r in robots)
+    assert all(r.Floor and r.Batteries for r in robots)
+    assert {r.Id: round(r.Batteries[0].Percent) for r in robots}["1A"] >= 90
+
+
+def test_an_unknown_station_is_a_defined_execution_error(client: Any, sila_stack: Stack) -> None:
+    instance = client.TransportService.Transport("st_nowhere", "st_centrifuge", 5, "SILA-BAD")
+    wait_done(instance, timeout=30)
+    assert instance.status == CommandExecutionStatus.finishedWithError
+    error = defined_error(instance)
+    assert error.fully_qualified_identifier == ERRORS + "UnknownStation"
+    assert "source" in error.message and "st_nowhere" in error.message
+    assert sila_stack.api("GET", "/jobs?external_ref=SILA-BAD") == []  # nothing queued
+
+
+def test_a_refused_transport_says_why(client: Any) -> None:
+    instance = client.TransportService.Transport("st_sample_prep", "st_sample_prep", 5, "")
+    wait_done(instance, timeout=30)
+    error = defined_error(instance)
+    assert error.fully_qualified_identifier == ERRORS + "TransportRefused"
+    assert "destination must differ from source" in error.message
+
+
+def test_a_transport_is_observed_until_delivered(client: Any, sila_stack: Stack) -> None:
+    instance = client.TransportService.Transport(
+        "st_sample_prep", "st_centrifuge", 7, "SILA-ORDER-1"
+    )
+    seen: list[Any] = []
+    with instance.subscribe_to_intermediate_responses() as updates:
+        updates.add_callback(seen.append)
+        wait_done(instance, timeout=240)
+    result = instance.get_responses()
+    assert instance.status == CommandExecutionStatus.finishedSuccessfully
+
+    job = sila_stack.api("GET", f"/jobs/{result.JobId}")
+    assert job["external_ref"] == "SILA-ORDER-1" and job["priority"] == 7
+    assert job["created_by"]  # the SiLA server's API key submitted it
+    assert result.DeliveredStation == "st_centrifuge" == job["delivered_station"]
+    delivered = datetime.fromisoformat(job["delivered_at"])
+    assert abs((result.DeliveredAt - delivered).total_seconds()) < 0.001  # SiLA: milliseconds
+
+    assert seen, "no intermediate response"
+    assert {r.JobId for r in seen} == {result.JobId}
+    statuses = [r.Status for r in seen]
+    assert statuses[-1] == "running" and set(statuses) <= {"queued", "assigned", "running"}
+    phases = [r.Phase for r in seen if r.Phase]
+    assert phases[0] == "to_source" and "to_destination" in phases
+    assert seen[-1].RobotId == job["robot_id"]
+    picked = [r.PickedUpAt[0] for r in seen if r.PickedUpAt]
+    assert picked, "the pickup was sent before the delivery"
+    assert abs((picked[0] - datetime.fromisoformat(job["picked_up_at"])).total_seconds()) < 0.001
+    assert len(seen) == len({tuple(map(str, r)) for r in seen}), "a response only on a change"
+
+
+def test_a_cancelled_transport_ends_with_job_cancelled(client: Any, sila_stack: Stack) -> None:
+    instance = client.TransportService.Transport("st_liquid_handler", "st_storage", 5, "SILA-C")
+    with instance.subscribe_to_intermediate_responses() as updates:
+        job_id = next(updates).JobId
+    client.TransportService.CancelTransport(job_id)
+    wait_done(instance, timeout=120)
+    error = defined_error(instance)
+    assert error.fully_qualified_identifier == ERRORS + "JobCancelled"
+    assert str(job_id) in error.message
+    assert sila_stack.api("GET", f"/jobs/{job_id}")["status"] == "cancelled"
+
+    with pytest.raises(DefinedExecutionError) as ended:
+        client.TransportService.CancelTransport(job_id)
+    assert ended.value.fully_qualified_identifier == ERRORS + "JobEnded"
+    with pytest.raises(DefinedExecutionError) as unknown:
+        client.TransportService.CancelTransport(999999)
+    assert unknown.value.fully_qualified_identifier == ERRORS + "UnknownJob"
+
+
+def test_the_sila_server_needs_an_api_key(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    answer = subprocess.run(
+        [sys.executable, "-m", "labfleet_cli.main", "sila", "--insecure"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env={"PATH": "/usr/bin:/bin"},
+        cwd=tmp_path,
+    )
+    assert answer.returncode == 2
+    assert "no API key" in answer.stderr and "LABFLEET_SILA_API_KEY" in answer.stderr
