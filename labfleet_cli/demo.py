@@ -1,9 +1,10 @@
 """`labfleet demo`: the whole system on the embedded defaults, in one command.
 
 SQLite in ./var, the sample building, three simulated robots with their agents, the server
-on port 8000 and the live 3D view. Stops everything on Ctrl-C, and on SIGTERM or SIGHUP
-(`kill`, a closed terminal, a service manager): the processes it started run in sessions
-of their own, so without that they would outlive it and hold its ports.
+on port 8000 and the live 3D view (with `--sila`, the SiLA 2 server on port 50052 too).
+Stops everything on Ctrl-C, and on SIGTERM or SIGHUP (`kill`, a closed terminal, a service
+manager): the processes it started run in sessions of their own, so without that they
+would outlive it and hold its ports.
 """
 
 from __future__ import annotations
@@ -33,6 +34,12 @@ def add_demo_command(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--speed", type=float, default=2.0, help="simulation time factor")
     parser.add_argument("--dir", type=Path, default=Path("var/demo"), help="data folder")
     parser.add_argument("--duration", type=float, default=0, help="stop after N s (0: never)")
+    parser.add_argument(
+        "--sila",
+        action="store_true",
+        help="also run the SiLA 2 server (TransportService; plain gRPC on 127.0.0.1)",
+    )
+    parser.add_argument("--sila-port", type=int, default=50052, help="SiLA 2 server port")
     parser.set_defaults(func=_run)
 
 
@@ -59,11 +66,12 @@ def _stop(signum: int, frame: object) -> None:
 def _run(args: argparse.Namespace) -> int:
     for stop_signal in STOP_SIGNALS:
         signal.signal(stop_signal, _stop)
-    busy = [p for p in (args.port, args.live_view_port) if not _can_listen(p)]
+    ports = (args.port, args.live_view_port, *((args.sila_port,) if args.sila else ()))
+    busy = [p for p in ports if not _can_listen(p)]
     if busy:
         print(
             f"labfleet demo: port {busy[0]} is in use (another demo running?); "
-            "stop it or pass --port / --live-view-port",
+            "stop it or pass --port / --live-view-port / --sila-port",
             file=sys.stderr,
         )
         return 2
@@ -110,11 +118,16 @@ def _serve(args: argparse.Namespace, folder: Path, password: str, robots: list[s
             lambda: all(r["connected"] for r in stack.api("GET", "/robots") if r["id"] in robots),
             timeout=60,
         )
+        sila = ""
+        if args.sila:
+            stack.start_sila(args.sila_port)
+            sila = f"  SiLA 2:     127.0.0.1:{args.sila_port} (plain gRPC, this machine only)\n"
         print(
             f"\nLabFleet is running.\n"
             f"  web app:    {stack.base_url}/\n"
             f"  live view:  the web app's Live page (behind the login)\n"
             f"  API docs:   {stack.base_url}/docs\n"
+            f"{sila}"
             f"  log in as:  admin / {password}\n"
             f"  robots:     {', '.join(robots)} (simulated, time x{args.speed:g})\n"
             f"  logs:       {folder}/*.log\n"

@@ -14,6 +14,8 @@ import sys
 import time
 from pathlib import Path
 
+from sila2.client import SilaClient
+
 from labfleet_cli.stack import free_ports
 
 
@@ -32,7 +34,7 @@ def _processes_in(folder: Path) -> list[int]:
 
 def test_sigterm_stops_the_demo_and_everything_it_started(tmp_path: Path) -> None:
     folder = (tmp_path / "demo").resolve()
-    port, live_port = free_ports(2)
+    port, live_port, sila_port = free_ports(3)
     demo = subprocess.Popen(
         [
             sys.executable,
@@ -47,6 +49,9 @@ def test_sigterm_stops_the_demo_and_everything_it_started(tmp_path: Path) -> Non
             str(port),
             "--live-view-port",
             str(live_port),
+            "--sila",
+            "--sila-port",
+            str(sila_port),
         ],
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
@@ -61,13 +66,16 @@ def test_sigterm_stops_the_demo_and_everything_it_started(tmp_path: Path) -> Non
         output += line
     assert b"LabFleet is running" in output, output.decode()
     started = _processes_in(folder)
-    assert len(started) >= 3, "server, simulator and agent run in the demo's folder"
+    assert len(started) >= 4, "server, simulator, agent and SiLA server run in the demo's folder"
+    with SilaClient("127.0.0.1", sila_port, insecure=True) as sila:  # --sila
+        assert sila.SiLAService.ServerName.get() == "LabFleet"
+        assert "st_sample_prep" in {s.Id for s in sila.TransportService.Stations.get()}
 
     demo.send_signal(signal.SIGTERM)
     assert demo.wait(60) == 0
     assert b"stopped" in demo.stdout.read()
     assert _processes_in(folder) == []
-    for freed in (port, live_port):  # a new demo can listen there (as servers do, past
+    for freed in (port, live_port, sila_port):  # a new demo can listen there (as servers do, past
         with socket.socket() as s:  # the closed connections' TIME_WAIT)
             s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
             s.bind(("127.0.0.1", freed))

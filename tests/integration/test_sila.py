@@ -8,6 +8,9 @@ server's Feature Definition).
 
 from __future__ import annotations
 
+import os
+import signal
+import subprocess
 import time
 from collections.abc import Iterator
 from datetime import datetime
@@ -16,9 +19,10 @@ from typing import Any
 
 import pytest
 from sila2.client import SilaClient
-from sila2.framework import CommandExecutionStatus, DefinedExecutionError
+from sila2.framework import CommandExecutionStatus, DefinedExecutionError, SilaConnectionError
 
-from labfleet_cli.stack import Stack
+from labfleet_cli.main import main
+from labfleet_cli.stack import LABFLEET, Stack, free_ports
 from maps.index import BuildingIndex
 from tests.databases import sqlite_url
 from tests.integration.conftest import robots_ready
@@ -149,17 +153,66 @@ def test_a_cancelled_transport_ends_with_job_cancelled(client: Any, sila_stack: 
     assert unknown.value.fully_qualified_identifier == ERRORS + "UnknownJob"
 
 
-def test_the_sila_server_needs_an_api_key(tmp_path: Path) -> None:
-    import subprocess
-    import sys
+def test_a_job_that_fails_ends_the_transport_with_job_failed(
+    client: Any, sila_stack: Stack
+) -> None:
+    instance = client.TransportService.Transport("st_incubator", "st_sealer", 5, "SILA-F")
+    with instance.subscribe_to_intermediate_responses() as updates:
+        running = next(r for r in updates if r.Phase == "to_source")
+    # The robot's agent restarts without the job: the server fails it as `lost`.
+    sila_stack.kill(f"agent-{running.RobotId}", signal.SIGKILL)
+    sila_stack.start_agent(running.RobotId)
+    wait_done(instance, timeout=120)
+    error = defined_error(instance)
+    assert error.fully_qualified_identifier == ERRORS + "JobFailed"
+    assert f"job {running.JobId} failed: lost" in error.message
 
-    answer = subprocess.run(
-        [sys.executable, "-m", "labfleet_cli.main", "sila", "--insecure"],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        env={"PATH": "/usr/bin:/bin"},
-        cwd=tmp_path,
-    )
-    assert answer.returncode == 2
-    assert "no API key" in answer.stderr and "LABFLEET_SILA_API_KEY" in answer.stderr
+
+def test_tls_by_default_and_an_unreachable_fleet_is_a_defined_error(tmp_path: Path) -> None:
+    """No LabFleet server behind it: the SiLA server still serves (TLS, its self-signed
+    certificate written for the clients), and every call that needs the fleet ends with
+    FleetUnreachable once its patience is over."""
+    rrc_port, sila_port = free_ports(2)
+    cert = tmp_path / "sila-cert.pem"
+    env = {
+        **os.environ,
+        "LABFLEET_SILA_API_KEY": "lf_not_checked_here",
+        "LABFLEET_SILA_PATIENCE_S": "1",
+        "LABFLEET_SILA_GENERATED_CERT_FILE": str(cert),
+    }
+    command = [*LABFLEET, "sila", "--rrc", f"http://127.0.0.1:{rrc_port}"]
+    command += ["--port", str(sila_port)]
+    with subprocess.Popen(command, env=env, cwd=tmp_path, stderr=subprocess.PIPE) as process:
+        try:
+            deadline = time.monotonic() + 60
+            while not cert.exists():
+                assert process.poll() is None, process.stderr.read() if process.stderr else ""
+                assert time.monotonic() < deadline, "no certificate written"
+                time.sleep(0.2)
+            with pytest.raises(SilaConnectionError):  # plain gRPC is not served
+                SilaClient("127.0.0.1", sila_port, insecure=True)
+            with SilaClient("127.0.0.1", sila_port, root_certs=cert.read_bytes()) as sila:
+                assert sila.SiLAService.ServerName.get() == "LabFleet"
+                with pytest.raises(DefinedExecutionError) as unreachable:
+                    sila.TransportService.Stations.get()
+                assert unreachable.value.fully_qualified_identifier == ERRORS + "FleetUnreachable"
+                assert f"127.0.0.1:{rrc_port}" in unreachable.value.message
+                instance = sila.TransportService.Transport("st_a", "st_b", 5, "")
+                wait_done(instance, timeout=30)
+                error = defined_error(instance)
+                assert error.fully_qualified_identifier == ERRORS + "FleetUnreachable"
+        finally:
+            process.send_signal(signal.SIGTERM)
+            assert process.wait(30) == 0
+
+
+def test_the_sila_server_needs_an_api_key(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.delenv("LABFLEET_SILA_API_KEY", raising=False)
+    monkeypatch.delenv("LABFLEET_SILA_API_KEY_FILE", raising=False)
+    assert main(["sila", "--insecure"]) == 2
+    problem = capsys.readouterr().err
+    assert "no API key" in problem and "LABFLEET_SILA_API_KEY" in problem
+    assert main(["sila", "--api-key-file", "/nonexistent/key"]) == 2
+    assert "cannot read the API key file /nonexistent/key" in capsys.readouterr().err
