@@ -19,7 +19,12 @@ from typing import Any
 
 import pytest
 from sila2.client import SilaClient
-from sila2.framework import CommandExecutionStatus, DefinedExecutionError, SilaConnectionError
+from sila2.framework import (
+    CommandExecutionStatus,
+    DefinedExecutionError,
+    SilaConnectionError,
+    ValidationError,
+)
 
 from labfleet_cli.main import main
 from labfleet_cli.stack import LABFLEET, Stack, free_ports
@@ -95,6 +100,15 @@ def test_an_unknown_station_is_a_defined_execution_error(client: Any, sila_stack
     assert sila_stack.api("GET", "/jobs?external_ref=SILA-BAD") == []  # nothing queued
 
 
+def test_parameters_outside_the_feature_are_refused_before_the_fleet(
+    client: Any, sila_stack: Stack
+) -> None:
+    for source, priority, ref in (("st_sample_prep", 11, "SILA-V"), ("", 5, "SILA-V")):
+        with pytest.raises(ValidationError):
+            client.TransportService.Transport(source, "st_centrifuge", priority, ref)
+    assert sila_stack.api("GET", "/jobs?external_ref=SILA-V") == []
+
+
 def test_a_refused_transport_says_why(client: Any) -> None:
     instance = client.TransportService.Transport("st_sample_prep", "st_sample_prep", 5, "")
     wait_done(instance, timeout=30)
@@ -116,7 +130,7 @@ def test_a_transport_is_observed_until_delivered(client: Any, sila_stack: Stack)
 
     job = sila_stack.api("GET", f"/jobs/{result.JobId}")
     assert job["external_ref"] == "SILA-ORDER-1" and job["priority"] == 7
-    assert job["created_by"]  # the SiLA server's API key submitted it
+    assert job["created_by"] == "api-key:sila"  # the SiLA server's own key (Stack.start_sila)
     assert result.DeliveredStation == "st_centrifuge" == job["delivered_station"]
     delivered = datetime.fromisoformat(job["delivered_at"])
     assert abs((result.DeliveredAt - delivered).total_seconds()) < 0.001  # SiLA: milliseconds
