@@ -80,7 +80,7 @@ def _run(args: argparse.Namespace) -> int:
     except TlsError as exc:
         print(f"labfleet sila: {exc}", file=sys.stderr)
         return 2
-    except RuntimeError as exc:  # grpc: the port could not be bound
+    except (OSError, RuntimeError) as exc:  # the port is in use (grpc: RuntimeError)
         print(
             f"labfleet sila: cannot serve on {settings.host}:{settings.port}: {exc}",
             file=sys.stderr,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 import os
 import signal
+import socket
 import threading
 from dataclasses import dataclass
 from pathlib import Path
@@ -78,6 +79,14 @@ def tls_material(settings: SilaSettings, server: SilaServer) -> Tls:
     return Tls(private_key=private_key, cert_chain=cert_chain)
 
 
+def _check_port_free(host: str, port: int) -> None:
+    """gRPC binds with SO_REUSEPORT: a second SiLA server on a taken port would start and
+    share it silently. A plain bind tells (OSError: the port is in use)."""
+    with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # past TIME_WAIT
+        probe.bind((host, port))
+
+
 def _write_public(path: Path, data: bytes) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(path.suffix + ".tmp")
@@ -88,6 +97,7 @@ def _write_public(path: Path, data: bytes) -> None:
 def serve(settings: SilaSettings, api_key: str) -> None:
     """Run until SIGTERM or SIGINT, then stop cleanly: running Transports end with an
     error (their jobs go on in the fleet) and the port is freed."""
+    _check_port_free(settings.host, settings.port)
     server, rrc = build_server(settings, api_key)
     if settings.insecure:
         server.start_insecure(settings.host, settings.port, enable_discovery=settings.discovery)

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import os
 import signal
+import socket
+import sqlite3
 import subprocess
 import time
 from collections.abc import Iterator
@@ -131,6 +133,9 @@ def test_a_transport_is_observed_until_delivered(client: Any, sila_stack: Stack)
     job = sila_stack.api("GET", f"/jobs/{result.JobId}")
     assert job["external_ref"] == "SILA-ORDER-1" and job["priority"] == 7
     assert job["created_by"] == "api-key:sila"  # the SiLA server's own key (Stack.start_sila)
+    with sqlite3.connect(sila_stack.run_dir / "labfleet.db") as db:  # a retry finds this job
+        (key,) = db.execute("SELECT idempotency_key FROM jobs WHERE id = ?", (result.JobId,))
+    assert key == (f"sila-{instance.execution_uuid}",)
     assert result.DeliveredStation == "st_centrifuge" == job["delivered_station"]
     delivered = datetime.fromisoformat(job["delivered_at"])
     assert abs((result.DeliveredAt - delivered).total_seconds()) < 0.001  # SiLA: milliseconds
@@ -230,3 +235,15 @@ def test_the_sila_server_needs_an_api_key(
     assert "no API key" in problem and "LABFLEET_SILA_API_KEY" in problem
     assert main(["sila", "--api-key-file", "/nonexistent/key"]) == 2
     assert "cannot read the API key file /nonexistent/key" in capsys.readouterr().err
+
+
+def test_a_port_in_use_is_said(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.setenv("LABFLEET_SILA_API_KEY", "lf_not_used")
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        assert main(["sila", "--insecure", "--port", str(port)]) == 1
+    assert f"cannot serve on 127.0.0.1:{port}" in capsys.readouterr().err
