@@ -8,6 +8,7 @@ server's Feature Definition).
 
 from __future__ import annotations
 
+import itertools
 import os
 import signal
 import socket
@@ -42,7 +43,8 @@ ERRORS = "org.labfleet/transport/TransportService/v1/DefinedExecutionError/"
 @pytest.fixture(scope="module")
 def sila_stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
     run_dir = tmp_path_factory.mktemp("sila") / "run"
-    with Stack(run_dir, database_url=sqlite_url(run_dir)) as stack:
+    env = {"LABFLEET_SILA_POLL_INTERVAL_S": "0.25"}  # to see more of each job's phases
+    with Stack(run_dir, database_url=sqlite_url(run_dir), env=env) as stack:
         stack.start_fleet(ROBOTS, speed=25, batteries=[95, 85])
         stack.start_sila()
         stack.wait_for(lambda: robots_ready(stack, ROBOTS), timeout=90)
@@ -120,8 +122,9 @@ def test_a_refused_transport_says_why(client: Any) -> None:
 
 
 def test_a_transport_is_observed_until_delivered(client: Any, sila_stack: Stack) -> None:
+    """Across floors: up the elevator from floor 2 to floor 3."""
     instance = client.TransportService.Transport(
-        "st_sample_prep", "st_centrifuge", 7, "SILA-ORDER-1"
+        "st_sample_prep", "st_plate_reader", 7, "SILA-ORDER-1"
     )
     seen: list[Any] = []
     with instance.subscribe_to_intermediate_responses() as updates:
@@ -136,7 +139,7 @@ def test_a_transport_is_observed_until_delivered(client: Any, sila_stack: Stack)
     with sqlite3.connect(sila_stack.run_dir / "labfleet.db") as db:  # a retry finds this job
         (key,) = db.execute("SELECT idempotency_key FROM jobs WHERE id = ?", (result.JobId,))
     assert key == (f"sila-{instance.execution_uuid}",)
-    assert result.DeliveredStation == "st_centrifuge" == job["delivered_station"]
+    assert result.DeliveredStation == "st_plate_reader" == job["delivered_station"]
     delivered = datetime.fromisoformat(job["delivered_at"])
     assert abs((result.DeliveredAt - delivered).total_seconds()) < 0.001  # SiLA: milliseconds
 
@@ -144,13 +147,16 @@ def test_a_transport_is_observed_until_delivered(client: Any, sila_stack: Stack)
     assert {r.JobId for r in seen} == {result.JobId}
     statuses = [r.Status for r in seen]
     assert statuses[-1] == "running" and set(statuses) <= {"queued", "assigned", "running"}
-    phases = [r.Phase for r in seen if r.Phase]
-    assert phases[0] == "to_source" and "to_destination" in phases
     assert seen[-1].RobotId == job["robot_id"]
-    picked = [r.PickedUpAt[0] for r in seen if r.PickedUpAt]
-    assert picked, "the pickup was sent before the delivery"
-    assert abs((picked[0] - datetime.fromisoformat(job["picked_up_at"])).total_seconds()) < 0.001
-    assert len(seen) == len({tuple(map(str, r)) for r in seen}), "a response only on a change"
+    assert all(a != b for a, b in itertools.pairwise(seen)), "a response only on a change"
+    # Polled (0.25 s here), so not every phase is seen; the ride is (seconds long), the
+    # pickup is seen before it, and the result comes before the robot drives home.
+    phases = [r.Phase for r in seen]
+    assert "elevator_ride" in phases and "to_charger" not in phases
+    picked = next(k for k, r in enumerate(seen) if r.PickedUpAt)
+    assert picked <= phases.index("elevator_ride")
+    picked_up_at = datetime.fromisoformat(job["picked_up_at"])
+    assert abs((seen[picked].PickedUpAt[0] - picked_up_at).total_seconds()) < 0.001
 
 
 def test_a_cancelled_transport_ends_with_job_cancelled(client: Any, sila_stack: Stack) -> None:
@@ -185,6 +191,21 @@ def test_a_job_that_fails_ends_the_transport_with_job_failed(
     error = defined_error(instance)
     assert error.fully_qualified_identifier == ERRORS + "JobFailed"
     assert f"job {running.JobId} failed: lost" in error.message
+
+
+def test_a_transport_goes_on_across_a_restart_of_the_labfleet_server(
+    client: Any, sila_stack: Stack
+) -> None:
+    sila_stack.wait_for(lambda: robots_ready(sila_stack, ROBOTS), timeout=120)
+    instance = client.TransportService.Transport("st_centrifuge", "st_storage", 5, "SILA-R")
+    with instance.subscribe_to_intermediate_responses() as updates:
+        first = next(updates)
+    sila_stack.kill("server")  # SIGTERM; the SiLA server's calls wait for it (patience)
+    sila_stack.start_server()
+    wait_done(instance, timeout=240)
+    result = instance.get_responses()
+    assert result.JobId == first.JobId and result.DeliveredStation == "st_storage"
+    assert [j["id"] for j in sila_stack.api("GET", "/jobs?external_ref=SILA-R")] == [first.JobId]
 
 
 def test_tls_by_default_and_an_unreachable_fleet_is_a_defined_error(tmp_path: Path) -> None:
