@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any, Self
 
 LABFLEET = [sys.executable, "-m", "labfleet_cli.main"]
+SILA_KEY_NAME = "sila"  # the API key the SiLA 2 server of `start_sila` submits with
 
 
 def free_ports(count: int) -> list[int]:
@@ -286,8 +287,12 @@ class Stack:
     def start_sila(self, port: int = 0, timeout: float = 60.0) -> int:
         """Run the SiLA 2 server (`labfleet sila`) in front of the server, with an API key
         of its own, plain gRPC on 127.0.0.1 (this machine only); returns its port once
-        it accepts connections."""
-        key = self.api("POST", "/api-keys", {"name": "sila"})["key"]
+        it accepts connections. The key of an earlier start (a demo's folder is kept) is
+        revoked: one key, of the SiLA server running now."""
+        for earlier in self.api("GET", "/api-keys"):
+            if earlier["name"] == SILA_KEY_NAME and not earlier["revoked_at"]:
+                self.api("DELETE", f"/api-keys/{earlier['id']}")
+        key = self.api("POST", "/api-keys", {"name": SILA_KEY_NAME})["key"]
         self.sila_port = port or free_ports(1)[0]
         args = ["sila", "--rrc", self.base_url, "--host", "127.0.0.1"]
         args += ["--port", str(self.sila_port), "--insecure"]

@@ -131,10 +131,10 @@ class TransportServiceImpl(TransportServiceBase):
             progress = _progress(job)
             if progress != sent:
                 instance.send_intermediate_response(progress)
+                if progress.EstimatedDelivery:  # clients count it down themselves
+                    left = progress.EstimatedDelivery[0] - datetime.now(UTC)
+                    instance.estimated_remaining_time = max(left, timedelta(0))
                 sent = progress
-            if progress.EstimatedDelivery:
-                left = progress.EstimatedDelivery[0] - datetime.now(UTC)
-                instance.estimated_remaining_time = max(left, timedelta(0))
             if self.rrc.stopping.wait(self.settings.poll_interval_s):
                 raise RrcStopped(f"the SiLA server stopped; job {job_id} goes on in the fleet")
             try:

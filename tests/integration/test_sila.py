@@ -30,7 +30,7 @@ from sila2.framework import (
 )
 
 from labfleet_cli.main import main
-from labfleet_cli.stack import LABFLEET, Stack, free_ports
+from labfleet_cli.stack import LABFLEET, SILA_KEY_NAME, Stack, free_ports
 from maps.index import BuildingIndex
 from tests.databases import sqlite_url
 from tests.integration.conftest import robots_ready
@@ -135,7 +135,7 @@ def test_a_transport_is_observed_until_delivered(client: Any, sila_stack: Stack)
 
     job = sila_stack.api("GET", f"/jobs/{result.JobId}")
     assert job["external_ref"] == "SILA-ORDER-1" and job["priority"] == 7
-    assert job["created_by"] == "api-key:sila"  # the SiLA server's own key (Stack.start_sila)
+    assert job["created_by"] == f"api-key:{SILA_KEY_NAME}"  # the SiLA server's own key
     with sqlite3.connect(sila_stack.run_dir / "labfleet.db") as db:  # a retry finds this job
         (key,) = db.execute("SELECT idempotency_key FROM jobs WHERE id = ?", (result.JobId,))
     assert key == (f"sila-{instance.execution_uuid}",)
