@@ -149,6 +149,9 @@ def test_a_transport_is_observed_until_delivered(client: Any, sila_stack: Stack)
     assert statuses[-1] == "running" and set(statuses) <= {"queued", "assigned", "running"}
     assert seen[-1].RobotId == job["robot_id"]
     assert all(a != b for a, b in itertools.pairwise(seen)), "a response only on a change"
+    if "eta_delivery" in job:  # a server that estimates (issue 20 item 3): passed on
+        assert any(r.EstimatedDelivery for r in seen), "no estimated delivery was sent"
+        assert not seen[-1].EstimatedPickup, "the pickup is a fact by now, not an estimate"
     # Polled (0.25 s here), so not every phase is seen; the ride is (seconds long), the
     # pickup is seen before it, and the result comes before the robot drives home.
     phases = [r.Phase for r in seen]
