@@ -168,7 +168,7 @@ class TransportServiceImpl(TransportServiceBase):
                 raise UnknownJob(f"no LabFleet job {JobId}") from None
             if exc.status == 409:
                 raise JobEnded("; ".join(msg for _, msg in exc.problems)) from None
-            raise TransportRefused(str(exc)) from None
+            raise RuntimeError(str(exc)) from None  # a key without the role: undefined error
         except RrcUnreachable as exc:
             raise FleetUnreachable(str(exc)) from None
         return CancelTransport_Responses()
