@@ -127,11 +127,18 @@ def test_a_transport_is_observed_until_delivered(client: Any, sila_stack: Stack)
         "st_sample_prep", "st_plate_reader", 7, "SILA-ORDER-1"
     )
     seen: list[Any] = []
-    with instance.subscribe_to_intermediate_responses() as updates:
+    fleet: list[Any] = []  # the Robots property's updates meanwhile
+    with (
+        instance.subscribe_to_intermediate_responses() as updates,
+        client.TransportService.Robots.subscribe() as robots,
+    ):
         updates.add_callback(seen.append)
+        robots.add_callback(fleet.append)
         wait_done(instance, timeout=240)
     result = instance.get_responses()
     assert instance.status == CommandExecutionStatus.finishedSuccessfully
+    assert len(fleet) >= 2, "Robots sent the list, then its changes"
+    assert any(r.CurrentJob == [result.JobId] for update in fleet for r in update)
 
     job = sila_stack.api("GET", f"/jobs/{result.JobId}")
     assert job["external_ref"] == "SILA-ORDER-1" and job["priority"] == 7
