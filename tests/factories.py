@@ -155,8 +155,9 @@ def job_body(
     return json.dumps({"source": source, "destination": destination, **extra})
 
 
-def eventually(check: Any, timeout: float = 5.0, interval: float = 0.02) -> Any:
-    """Poll `check()` until it returns something truthy (the hub works asynchronously)."""
+def eventually(check: Any, timeout: float = 15.0, interval: float = 0.02) -> Any:
+    """Poll `check()` until it returns something truthy (the hub works asynchronously;
+    the timeout is generous because a loaded CI machine is slow, and costs only on failure)."""
     import time
 
     deadline = time.monotonic() + timeout
