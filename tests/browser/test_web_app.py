@@ -451,7 +451,7 @@ def test_an_admin_changes_a_users_role(stack: Stack, page: Page) -> None:
     stack.api("POST", "/users", ulla)
     log_in_as(page, stack, "admin", "admin")
     page.get_by_label("Role of ulla").select_option("map_editor")
-    expect(page.get_by_role("status").filter(has_text="ulla is now map_editor")).to_be_visible()
+    expect(page.get_by_role("status").filter(has_text="ulla is now map editor")).to_be_visible()
     users = {u["username"]: u["role"] for u in stack.api("GET", "/users")}
     assert users["ulla"] == "map_editor"
     expect(page.get_by_label("Role of admin")).to_have_count(0)  # not one's own
