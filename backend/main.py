@@ -154,6 +154,14 @@ async def _start_fleet(app: FastAPI, settings: Settings, fleet: contextlib.Async
     await sender.start()
     fleet.push_async_callback(sender.stop)  # before the hub and its store stop
     app.state.webhooks = sender
+    app.state.vda5050 = None
+    if settings.vda5050_broker_url:  # VDA 5050 vehicles as robots of this hub (issue 22)
+        from backend.vda5050.bridge import Vda5050Bridge
+
+        bridge = Vda5050Bridge(hub, settings)
+        await bridge.start()
+        fleet.push_async_callback(bridge.stop)  # before the hub stops
+        app.state.vda5050 = bridge
     app.state.live_view = None
     if settings.live_view_enabled:
         from backend.live_view import LiveView

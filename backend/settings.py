@@ -118,6 +118,26 @@ class Settings(BaseSettings):
         50.0, gt=0, description="delivery attempts a second at most (the fleet's loop comes first)"
     )
     webhook_poll_s: float = Field(1.0, gt=0, description="the outbox is read this often")
+    # VDA 5050 master control (backend/vda5050, docs/vda5050.md): runs when a broker is set.
+    vda5050_broker_url: str | None = Field(
+        None, description="mqtt://host[:port] of the broker the VDA 5050 vehicles use"
+    )
+    vda5050_interface: str = Field(
+        "uagv", pattern=r"^[A-Za-z0-9._-]{1,64}$", description="interface name: topics' first level"
+    )
+    vda5050_max_message_bytes: int = Field(
+        256 * 1024, gt=0, description="a larger incoming VDA 5050 message is counted and ignored"
+    )
+    # Element id (elevator, door) -> host:port of its controller, overriding the map's
+    # `controller` (a JSON object in the environment), as the agent's --controller.
+    vda5050_controllers: dict[str, str] = Field(default_factory=dict)
+    vda5050_door_lookahead_m: float = Field(
+        3.0, ge=0, description="a door is opened when the vehicle is this close to it"
+    )
+    vda5050_door_timeout_s: float = Field(30.0, gt=0, description="to see a door open, per try")
+    vda5050_car_timeout_s: float = Field(
+        180.0, gt=0, description="for the car to come, open, or carry the vehicle"
+    )
     # Reading an uploaded map file or sheet (maps.limits; the other caps: LABFLEET_MAP_MAX_*).
     map_time_limit_s: float = Limits.time_limit_s
     map_memory_limit_mb: int = Limits.memory_limit_mb

@@ -65,6 +65,8 @@ class Stack:
     processes: dict[str, subprocess.Popen[bytes]] = field(default_factory=dict)
     sim_robots: dict[str, SimRobot] = field(default_factory=dict)
     sim_controllers: dict[str, int] = field(default_factory=dict)  # elevator/door id -> port
+    # Simulated VDA 5050 vehicles by serial: charger, start, floor, control_port, manufacturer.
+    sim_vehicles: dict[str, dict[str, Any]] = field(default_factory=dict)
     robot_tokens: dict[str, str] = field(default_factory=dict)
     # Servers by process name -> (port, live view port); "server" is on `port`. Failover
     # tests start another on the same database; agents get every server's URL.
@@ -235,6 +237,27 @@ class Stack:
             for element_id, spec in info.get(group, {}).items()
             if spec.get("port")
         }
+        self.sim_vehicles = dict(info.get("vda5050", {}))
+
+    def controllers_env(self) -> dict[str, str]:
+        """LABFLEET_VDA5050_CONTROLLERS for the server: the simulator's controller ports."""
+        ports = {cid: f"127.0.0.1:{port}" for cid, port in self.sim_controllers.items()}
+        return {"LABFLEET_VDA5050_CONTROLLERS": json.dumps(ports)}
+
+    def add_vda5050_vehicle(self, serial: str, robot_id: str | None = None) -> dict[str, Any]:
+        """Register simulated VDA 5050 vehicle `serial` as a robot (kind vda5050)."""
+        vehicle = self.sim_vehicles[serial]
+        body = {
+            "id": robot_id or serial,
+            "name": f"VDA 5050 vehicle {serial}",
+            "charger": vehicle["charger"],
+            "vda5050": {
+                "manufacturer": vehicle["manufacturer"],
+                "serial_number": serial,
+                "interface_name": vehicle["interface"],
+            },
+        }
+        return dict(self.api("POST", "/robots", body, token=self.admin_token())["robot"])
 
     def add_robot(self, robot_id: str, charger: str | None = None) -> str:
         """Register the robot with the server (admin) and keep its token."""

@@ -60,6 +60,7 @@ ProblemReason = Literal[
     "battery_low",
     "cancelled",
     "lost",
+    "vehicle_error",  # a VDA 5050 vehicle reported a FATAL error (backend/vda5050)
 ]
 
 

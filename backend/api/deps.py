@@ -17,6 +17,7 @@ from backend.api.tickets import Tickets
 from backend.db.models import RobotRow
 from backend.fleet.hub import FleetHub
 from backend.security import sha256_hex
+from backend.settings import Settings
 from backend.states import Role
 
 _bearer = HTTPBearer(auto_error=False)
@@ -38,8 +39,13 @@ async def get_hub(request: Request) -> FleetHub:
     return request.app.state.hub
 
 
+async def get_settings(request: Request) -> Settings:
+    return request.app.state.settings
+
+
 SessionDep = Annotated[Session, Depends(get_session)]
 HubDep = Annotated[FleetHub, Depends(get_hub)]
+SettingsDep = Annotated[Settings, Depends(get_settings)]
 
 
 def authenticate_robot(session: Session, token: str | None) -> str | None:

@@ -34,6 +34,12 @@ class RobotRow(Base):
     # Cargo is state: the plate on board ({"job_id", "station"}), kept across restarts.
     payload: Mapped[dict[str, Any] | None] = mapped_column(JSON)
     elevator: Mapped[str | None] = mapped_column(String(64))  # the car it stands in
+    # "labfleet" (runs the agent) or "vda5050" (a vendor vehicle behind backend/vda5050):
+    # then `vda5050` is {"manufacturer", "serial_number", "interface_name"} and
+    # `factsheet` the vehicle's last VDA 5050 factsheet.
+    kind: Mapped[str] = mapped_column(String(16), default="labfleet", server_default="labfleet")
+    vda5050: Mapped[dict[str, Any] | None] = mapped_column(JSON)
+    factsheet: Mapped[dict[str, Any] | None] = mapped_column(JSON)
 
 
 class JobRow(Base):

@@ -415,10 +415,15 @@ class FleetHub:
     # ------------------------------------------------------------ robots
 
     def create_robot(
-        self, robot_id: str, name: str, charger: str | None
+        self,
+        robot_id: str,
+        name: str,
+        charger: str | None,
+        vda5050: dict[str, Any] | None = None,
     ) -> asyncio.Future[tuple[Robot, str]]:
-        """Create robot `robot_id`, or rotate its token; (robot, new token) once durable."""
-        token = self.robots.register(robot_id, name, charger)
+        """Create robot `robot_id`, or rotate its token; (robot, new token) once durable.
+        With `vda5050` (manufacturer, serial number, interface) it is a VDA 5050 vehicle."""
+        token = self.robots.register(robot_id, name, charger, vda5050)
         return self._after_durable((self.robot_view(robot_id), token))
 
     async def authenticate_robot(self, token: str | None) -> str | None:

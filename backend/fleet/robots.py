@@ -20,7 +20,7 @@ from sqlalchemy.orm import Session
 from backend.db.models import RobotRow
 from backend.fleet.dispatcher import AVAILABLE_STATUSES
 from backend.fleet.store import Store
-from backend.schemas.robot import Robot
+from backend.schemas.robot import Robot, Vda5050Identity
 from backend.security import new_robot_token, sha256_hex
 from backend.states import RobotStatus
 from robot_agent import protocol as p
@@ -49,6 +49,9 @@ class RobotLive:
     disconnected_since: float | None = None  # monotonic seconds
     battery_alerted: bool = False
     dirty: bool = False
+    kind: str = "labfleet"  # or "vda5050" (backend/vda5050)
+    vda5050: dict[str, Any] | None = None  # manufacturer, serial_number, interface_name
+    factsheet: dict[str, Any] | None = None
 
     @property
     def battery_percent(self) -> float | None:
@@ -86,6 +89,9 @@ class RobotLive:
             last_seen=row.last_seen,
             payload=p.Payload.model_validate(row.payload) if row.payload else None,
             elevator=row.elevator,
+            kind=row.kind or "labfleet",
+            vda5050=row.vda5050,
+            factsheet=row.factsheet,
         )
 
     def soft_row(self, current_job: int | None) -> dict[str, Any]:
@@ -125,6 +131,9 @@ class RobotLive:
             charger=self.charger,
             payload=self.payload,
             elevator=self.elevator,
+            kind=self.kind,
+            vda5050=Vda5050Identity.model_validate(self.vda5050) if self.vda5050 else None,
+            factsheet=self.factsheet,
         )
 
 
@@ -192,8 +201,16 @@ class Roster:
             return None
         return self._token_robot.get(sha256_hex(token))
 
-    def register(self, robot_id: str, name: str, charger: str | None) -> str:
-        """Create robot `robot_id`, or rotate its token if it exists; returns the new token."""
+    def register(
+        self,
+        robot_id: str,
+        name: str,
+        charger: str | None,
+        vda5050: dict[str, Any] | None = None,
+    ) -> str:
+        """Create robot `robot_id`, or rotate its token if it exists; returns the new token.
+
+        With `vda5050` (its identity) the robot is of kind vda5050 (backend/vda5050)."""
         token = new_robot_token(robot_id)
         token_hash = sha256_hex(token)
         self._token_robot = {h: r for h, r in self._token_robot.items() if r != robot_id}
@@ -205,6 +222,7 @@ class Roster:
         if robot is None:
             robot = self.live[robot_id] = RobotLive(id=robot_id, name=name or robot_id)
             robot.charger = charger
+            robot.kind, robot.vda5050 = ("vda5050", vda5050) if vda5050 else ("labfleet", None)
             self.store.insert(
                 ROBOTS,
                 {
@@ -214,11 +232,15 @@ class Roster:
                     "charger": charger,
                     "batteries": [],
                     "created_at": datetime.now(UTC),
+                    "kind": robot.kind,
+                    "vda5050": vda5050,
                 },
             )
         else:
             robot.name = name or robot.name
             robot.charger = charger or robot.charger
+            if vda5050:
+                robot.kind, robot.vda5050 = "vda5050", vda5050
             self.store.update(
                 ROBOTS,
                 {
@@ -226,10 +248,21 @@ class Roster:
                     "name": robot.name,
                     "charger": robot.charger,
                     "token_hash": token_hash,
+                    "kind": robot.kind,
+                    "vda5050": robot.vda5050,
                 },
             )
         self.on_change(robot)
         return token
+
+    def take_factsheet(self, robot_id: str, factsheet: dict[str, Any]) -> None:
+        """A VDA 5050 vehicle's factsheet (validated by the bridge), kept with the robot."""
+        robot = self.live.get(robot_id)
+        if robot is None or robot.factsheet == factsheet:
+            return
+        robot.factsheet = factsheet
+        self.store.update(ROBOTS, {"id": robot_id, "factsheet": factsheet})
+        self.on_change(robot)
 
     # ------------------------------------------------------------ connections
 

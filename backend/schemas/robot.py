@@ -3,12 +3,31 @@
 from __future__ import annotations
 
 from datetime import datetime
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
 from backend.schemas import Text
 from backend.states import RobotStatus
 from robot_agent.protocol import Battery, Payload, Pose
+
+RobotKind = Literal["labfleet", "vda5050"]
+# VDA 5050 topic levels: no MQTT wildcards or separators (topics are
+# <interface>/v2/<manufacturer>/<serial>/<topic>).
+TopicLevel = Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9._-]+$")]
+
+
+class Vda5050Identity(BaseModel):
+    """Who a VDA 5050 vehicle is on MQTT (its topics' manufacturer and serial number)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    manufacturer: TopicLevel
+    serial_number: TopicLevel
+    interface_name: TopicLevel | None = Field(
+        None,
+        description="the topics' first level; default: the server's LABFLEET_VDA5050_INTERFACE",
+    )
 
 
 class Robot(BaseModel):
@@ -31,6 +50,13 @@ class Robot(BaseModel):
     charger: str | None = None
     payload: Payload | None = Field(None, description="the plate on board, if any")
     elevator: str | None = Field(None, description="the car the robot stands in, if any")
+    kind: RobotKind = Field(
+        "labfleet", description="labfleet: runs the LabFleet agent; vda5050: a VDA 5050 vehicle"
+    )
+    vda5050: Vda5050Identity | None = Field(None, description="a VDA 5050 vehicle's identity")
+    factsheet: dict[str, Any] | None = Field(
+        None, description="a VDA 5050 vehicle's last factsheet, as it sent it"
+    )
 
 
 class RobotCreate(BaseModel):
@@ -38,6 +64,9 @@ class RobotCreate(BaseModel):
     name: Text = Field("", max_length=128)
     charger: Text | None = Field(
         None, max_length=64, description="station id of the robot's home charger"
+    )
+    vda5050: Vda5050Identity | None = Field(
+        None, description="register a VDA 5050 vehicle (kind vda5050) instead of an agent"
     )
 
 

@@ -14,8 +14,10 @@ import contextlib
 import json
 import signal
 import sys
+from urllib.parse import urlsplit
 
 from robot_agent.sim.settings import SimSettings
+from robot_agent.sim.vda5050 import SimVehicle, VehicleSpec
 from robot_agent.sim.world import RobotSpec, World
 
 
@@ -44,6 +46,18 @@ def add_sim_commands(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--view-radius", type=float, default=1.25, help="StarGazer view radius, m")
     p.add_argument("--dock-tolerance", type=float, default=0.05, help="m from the charger node")
     p.add_argument("--battery-scale", type=float, default=1.0, help="multiplies drain rates")
+    v = p.add_argument_group("VDA 5050 vehicles (issue 22; need the server extra's aiomqtt)")
+    v.add_argument(
+        "--vda5050", default="", help="serial numbers of VDA 5050 vehicles, comma-separated"
+    )
+    v.add_argument("--vda5050-broker", default="mqtt://127.0.0.1:1883", help="MQTT broker URL")
+    v.add_argument("--vda5050-interface", default="uagv", help="interface name (topic prefix)")
+    v.add_argument("--vda5050-manufacturer", default="SimVendor")
+    v.add_argument("--vda5050-chargers", default="", help="home charger per vehicle")
+    v.add_argument("--vda5050-batteries", default="", help="initial battery %% per vehicle")
+    v.add_argument(
+        "--vda5050-state-interval", type=float, default=1.0, help="real s between states"
+    )
     p.set_defaults(func=run_sim)
 
 
@@ -66,6 +80,34 @@ def specs_from_args(args: argparse.Namespace) -> list[RobotSpec]:
         )
         for i, robot_id in enumerate(ids)
     ]
+
+
+def vehicles_from_args(args: argparse.Namespace) -> list[VehicleSpec]:
+    """VDA 5050 vehicle specs from --vda5050 and its options (ValueError naming the problem)."""
+    serials = _csv(args.vda5050)
+    chargers = _csv(args.vda5050_chargers)
+    batteries = [float(b) for b in _csv(args.vda5050_batteries)]
+    if len(chargers) > len(serials) or len(batteries) > len(serials):
+        raise ValueError("--vda5050-chargers/--vda5050-batteries: more values than vehicles")
+    if any(not 0 <= b <= 100 for b in batteries):
+        raise ValueError("--vda5050-batteries: percentages must be 0..100")
+    return [
+        VehicleSpec(
+            serial,
+            manufacturer=args.vda5050_manufacturer,
+            charger=chargers[i] if i < len(chargers) else None,
+            battery=batteries[i] if i < len(batteries) else 100.0,
+        )
+        for i, serial in enumerate(serials)
+    ]
+
+
+def broker_address(url: str) -> tuple[str, int]:
+    """(host, port) of an `mqtt://host:port` URL (ValueError naming the problem)."""
+    parsed = urlsplit(url)
+    if parsed.scheme not in ("mqtt", "tcp") or not parsed.hostname:
+        raise ValueError(f"broker URL {url!r}: expected mqtt://host[:port]")
+    return parsed.hostname, parsed.port or 1883
 
 
 def settings_from_args(args: argparse.Namespace) -> SimSettings:
@@ -91,14 +133,31 @@ def run_sim(args: argparse.Namespace) -> int:
 
     try:
         building = load_building(args.map or default_building_path())
-        world = World(building, specs_from_args(args), settings_from_args(args))
+        vehicles = vehicles_from_args(args)
+        broker = broker_address(args.vda5050_broker)
+        robots = specs_from_args(args)
+        robots += [RobotSpec(v.serial, charger=v.charger, battery=v.battery) for v in vehicles]
+        world = World(building, robots, settings_from_args(args))
     except (ValueError, OSError) as exc:
         print(f"labfleet sim: {exc}", file=sys.stderr)
         return 2
-    return asyncio.run(_serve(world, args.host, args.port_base))
+    fleet = [
+        SimVehicle(
+            world,
+            world.robots[v.serial],
+            v,
+            args.vda5050_interface,
+            broker,
+            args.vda5050_state_interval,
+        )
+        for v in vehicles
+    ]
+    return asyncio.run(_serve(world, args.host, args.port_base, fleet))
 
 
-async def _serve(world: World, host: str, port_base: int) -> int:
+async def _serve(
+    world: World, host: str, port_base: int, vehicles: list[SimVehicle] | None = None
+) -> int:
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGTERM, signal.SIGINT):
@@ -110,8 +169,22 @@ async def _serve(world: World, host: str, port_base: int) -> int:
         print(f"labfleet sim: cannot listen: {exc}", file=sys.stderr)
         await world.close()
         return 2
+    vda5050: dict[str, dict[str, object]] = {}
+    for vehicle in vehicles or []:
+        server = await vehicle.serve_control(host, 0)
+        robot = info["robots"].pop(vehicle.spec.serial)
+        vda5050[vehicle.spec.serial] = {
+            **robot,
+            "control_port": server.sockets[0].getsockname()[1],
+            "manufacturer": vehicle.spec.manufacturer,
+            "interface": vehicle.interface,
+        }
+        vehicle.start()
+    info["vda5050"] = vda5050
     print(json.dumps(info), flush=True)
     await stop.wait()
+    for vehicle in vehicles or []:
+        await vehicle.close()
     await world.close()
     return 0
 

@@ -17,6 +17,7 @@ from backend.api.routes import (
     robots,
     stations,
     users,
+    vda5050,
     webhooks,
 )
 
@@ -40,6 +41,7 @@ ROUTERS = [
         users,
         api_keys,
         webhooks,
+        vda5050,
     )
 ]
 for router in ROUTERS:

@@ -5,7 +5,7 @@ from typing import Annotated
 from fastapi import APIRouter, HTTPException, Query, status
 from sqlalchemy import select
 
-from backend.api.deps import Admin, CurrentUser, HubDep, SessionDep
+from backend.api.deps import Admin, CurrentUser, HubDep, SessionDep, SettingsDep
 from backend.api.responses import errors
 from backend.db.models import JobEventRow
 from backend.fleet.hub import NotFound
@@ -29,10 +29,34 @@ async def get_robot(robot_id: str, hub: HubDep, _: CurrentUser) -> Robot:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"no robot {robot_id!r}") from None
 
 
-@router.post("", response_model=RobotWithToken, status_code=status.HTTP_201_CREATED)
-async def create_robot(body: RobotCreate, hub: HubDep, _: Admin) -> RobotWithToken:
-    """Register a robot (or rotate its token); the token is shown once."""
-    robot, token = await hub.call(hub.create_robot, body.id, body.name, body.charger)
+@router.post(
+    "", response_model=RobotWithToken, status_code=status.HTTP_201_CREATED, responses=errors(409)
+)
+async def create_robot(
+    body: RobotCreate, hub: HubDep, settings: SettingsDep, _: Admin
+) -> RobotWithToken:
+    """Register a robot (or rotate its token); the token is shown once. With `vda5050` the
+    robot is a VDA 5050 vehicle (docs/vda5050.md): the token is unused, the server's VDA 5050
+    master control drives it over MQTT."""
+    identity = None
+    if body.vda5050 is not None:
+        identity = body.vda5050.model_dump()
+        identity["interface_name"] = identity["interface_name"] or settings.vda5050_interface
+        for other in hub.robots.live.values():
+            if (
+                other.id != body.id
+                and other.vda5050 is not None
+                and all(
+                    other.vda5050.get(k) == identity[k]
+                    for k in ("manufacturer", "serial_number", "interface_name")
+                )
+            ):
+                raise HTTPException(
+                    status.HTTP_409_CONFLICT,
+                    f"robot {other.id!r} is already VDA 5050 vehicle "
+                    f"{identity['manufacturer']}/{identity['serial_number']}",
+                )
+    robot, token = await hub.call(hub.create_robot, body.id, body.name, body.charger, identity)
     return RobotWithToken(robot=robot, token=token)
 
 

@@ -1,0 +1,940 @@
+"""One VDA 5050 vehicle as a robot session of the fleet hub (issue 22).
+
+To the hub a vehicle is a robot like one that runs the LabFleet agent: a `Connection`
+whose outbox the session drains (instead of a websocket writer), a `hello` when the
+vehicle comes ONLINE, `state` reports made from its VDA 5050 state, job events, lease
+requests and releases — so dispatch (highest battery), leases, disconnect timeouts, alerts
+and webhooks treat both kinds the same. The session plays the MFS for the vehicle (paper 2):
+the hub's `assign_job` becomes one order (`orders.Plan`: charger -> source (pick) ->
+destination (drop) -> charger, 3.3.2 a-f) whose base it releases gate by gate, opening
+doors through their controllers and riding elevators through the AEC under the same lease
+LabFleet robots take (3.4); `cancel_job` becomes `cancelOrder`.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import itertools
+import logging
+import math
+import time
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Literal
+
+from pydantic import ValidationError
+
+from backend.fleet.robots import Connection
+from backend.vda5050.orders import Gate, Plan, Planner, StationAction, Stop
+from maps.routing import NoRoute, nearest_node
+from robot_agent import protocol as p
+from robot_agent.localization import normalize_angle
+from robot_agent.rmc import (
+    DoorControllerClient,
+    ElevatorControllerClient,
+    RmcConnectionError,
+    RmcError,
+)
+
+if TYPE_CHECKING:
+    from backend.vda5050.bridge import Vda5050Bridge
+
+log = logging.getLogger("labfleet.vda5050")
+
+POLL_S = 0.05  # real seconds between controller status reads
+WAKE_S = 0.5  # a waiting job looks again at least this often (cancel, hub state)
+DOOR_TRIES = 3
+ONLINE = "ONLINE"
+
+
+@dataclass(frozen=True, slots=True)
+class Identity:
+    manufacturer: str
+    serial: str
+
+    def __str__(self) -> str:
+        return f"{self.manufacturer}/{self.serial}"
+
+
+class Stopped(Exception):
+    """The job ends early: `kind` failed or cancelled (with a reason and detail), or `ended`
+    when the fleet ended it meanwhile (failed after a disconnect: nothing to report)."""
+
+    def __init__(
+        self,
+        kind: Literal["failed", "cancelled", "ended"],
+        reason: p.ProblemReason | None = None,
+        detail: str = "",
+    ) -> None:
+        super().__init__(detail)
+        self.kind = kind
+        self.reason = reason
+        self.detail = detail
+
+
+@dataclass
+class Run:
+    """What the session does for the hub: a job (or a plate return, or the way home)."""
+
+    job_id: int | None
+    order_id: str
+    phase: p.Phase | None = None
+    leg: p.Phase = "to_source"  # the leg's phase, again after a ride
+    reported_end: bool = False  # finished, failed or cancelled was sent
+    cancel_requested: bool = False
+    in_car: str | None = None  # between entering and leaving a car: no cancel there
+    task: asyncio.Task[None] | None = None
+    aec: ElevatorControllerClient | None = None
+    door_holder: asyncio.Task[None] | None = None
+
+
+@dataclass
+class Progress:
+    """The order being followed: its plan, id, update id and how far the base goes."""
+
+    plan: Plan
+    order_id: str
+    update_id: int = 0
+    base_end: int = 0
+
+
+class VehicleSession:
+    """The fleet's side of one VDA 5050 vehicle (see the module's docstring)."""
+
+    def __init__(self, bridge: Vda5050Bridge, robot_id: str, identity: Identity) -> None:
+        self.bridge = bridge
+        self.hub = bridge.hub
+        self.robot_id = robot_id
+        self.identity = identity
+        self.conn: Connection | None = None
+        self.state: dict[str, Any] | None = None
+        self.invalid: Counter[str] = Counter()
+        self.headers: dict[str, int] = {}  # topic -> last headerId accepted
+        self.run: Run | None = None
+        self.progress: Progress | None = None
+        self.map_version: int | None = None
+        self.payload: p.Payload | None = None  # the plate on board, as the fleet knows it
+        self.inside: str | None = None  # the car the vehicle stands in
+        self.leases: set[str] = set()  # cars whose lease the vehicle holds
+        self.granted: set[str] = set()
+        self._seq = itertools.count(int(time.time() * 1000))
+        self._event_seqs: dict[int, int] = {}
+        self._unsent: list[p.Message] = []  # job events while detached (hard state)
+        self._attach_lock = asyncio.Lock()
+        self._drain: asyncio.Task[None] | None = None
+        self._wake = asyncio.Event()
+        self._home_orders = itertools.count(1)
+
+    @property
+    def order_id(self) -> str | None:
+        return self.progress.order_id if self.progress else None
+
+    def __repr__(self) -> str:
+        return f"VehicleSession({self.robot_id}, {self.identity})"
+
+    # ------------------------------------------------------------ checks
+
+    def check_header(self, topic: str, body: dict[str, Any]) -> None:
+        """Refuse a headerId not above the last one of its topic; ONLINE starts anew."""
+        from backend.vda5050.bridge import Refused
+
+        header_id = int(body["headerId"])
+        if topic == "connection" and body.get("connectionState") == ONLINE:
+            self.headers = {}
+        last = self.headers.get(topic)
+        if last is not None and header_id <= last:
+            raise Refused(
+                "out_of_order", f"$.headerId {header_id} is not after {last} ({topic})", self
+            )
+        self.headers[topic] = header_id
+
+    # ------------------------------------------------------------ from the vehicle
+
+    async def on_connection(self, body: dict[str, Any]) -> None:
+        state = body["connectionState"]
+        if state == ONLINE:
+            await self._attach()
+        else:
+            await self._detach(f"VDA 5050 connection {state}")
+
+    async def on_state(self, body: dict[str, Any]) -> None:
+        try:
+            report = self._report(body)
+        except (ValidationError, ValueError) as exc:
+            from backend.vda5050.bridge import Refused
+
+            raise Refused("schema", f"state does not fit the map: {exc}"[:300], self) from None
+        self.state = body
+        left = self._track_car(body)
+        report.elevator = self.inside
+        self._wake.set()
+        if self.conn is None:
+            await self._attach()
+        conn = self.conn
+        if conn is not None:
+            conn.last_heard = time.monotonic()
+            self.hub.state_report(conn, report)
+        if left is not None:
+            await self._send(p.LeaseRelease(seq=next(self._seq), elevator_id=left))
+
+    async def on_factsheet(self, body: dict[str, Any]) -> None:
+        await self.hub.submit(self.hub.robots.take_factsheet, self.robot_id, body)
+
+    def _report(self, body: dict[str, Any]) -> p.State:
+        """The vehicle's VDA 5050 state as the fleet's soft state (`protocol.State`)."""
+        pose = None
+        position = body.get("agvPosition")
+        if position is not None and position.get("positionInitialized", True):
+            floor = _floor_of(position["mapId"])
+            current = self.hub.map
+            if current is None or floor not in current.index.floors:
+                raise ValueError(f"$.agvPosition.mapId {position['mapId']!r} is no floor")
+            reference = current.index.floors[floor].reference
+            pose = p.Pose(
+                x=position["x"] + reference.x,
+                y=position["y"] + reference.y,
+                theta=normalize_angle(math.degrees(position["theta"])),
+                floor=floor,
+            )
+        battery = body["batteryState"]
+        batteries = [
+            p.Battery(
+                name="main",
+                percent=max(0.0, min(100.0, float(battery["batteryCharge"]))),
+                charging=bool(battery["charging"]),
+            )
+        ]
+        fatal = any(e["errorLevel"] == "FATAL" for e in body["errors"])
+        if fatal:
+            status: p.RobotStatus = "error"
+        elif self.run is not None or body["driving"]:
+            status = "executing"
+        elif battery["charging"]:
+            status = "charging"
+        else:
+            status = "idle"
+        payload = None
+        if body.get("loads"):
+            payload = self.payload or p.Payload()
+        return p.State(
+            seq=next(self._seq),
+            status=status,
+            pose=pose,
+            batteries=batteries,
+            job_id=self.run.job_id if self.run else None,
+            phase=self.run.phase if self.run else None,
+            map_version=self.map_version,
+            payload=payload,
+            elevator=self.inside,
+        )
+
+    def _track_car(self, body: dict[str, Any]) -> str | None:
+        """In a car while its last node is a cabin node; the car it left, if its lease
+        is to end now."""
+        current = self.hub.map
+        inside = None
+        if current is not None:
+            floor = _floor_of((body.get("agvPosition") or {}).get("mapId", ""))
+            for elevator in current.building.elevators:
+                if elevator.cabins.get(floor) == body["lastNodeId"]:
+                    inside = elevator.id
+        was, self.inside = self.inside, inside
+        if was is not None and inside is None:
+            if self.run is not None:
+                self.run.in_car = None
+                if self.run.door_holder is not None:
+                    self.run.door_holder.cancel()
+            if was in self.leases:
+                self.leases.discard(was)
+                self.granted.discard(was)
+                return was
+        return None
+
+    # ------------------------------------------------------------ the hub's session
+
+    def _hello(self) -> p.Hello:
+        return p.Hello(
+            seq=next(self._seq),
+            robot_id=self.robot_id,
+            agent_version=f"vda5050 {self.identity}",
+            map_version=self.map_version,
+            active_jobs=[self.run.job_id] if self.run and self.run.job_id is not None else [],
+            payload=self.payload if self.state and self.state.get("loads") else None,
+            elevator=self.inside,
+            leases=sorted(self.leases),
+        )
+
+    async def _attach(self) -> None:
+        async with self._attach_lock:
+            if self.conn is not None:
+                return
+            conn = Connection(robot_id=self.robot_id, ip=f"vda5050 {self.identity}"[:64])
+            self.conn = conn
+            self._drain = asyncio.create_task(self._drain_outbox(conn), name=f"vda5050 {self}")
+            await self.hub.call(self.hub.robot_connected, conn, self._hello())
+            unsent, self._unsent = self._unsent, []
+            for message in unsent:
+                await self._send(message)
+            self._wake.set()
+            robot = self.hub.robots.live.get(self.robot_id)
+            if robot is not None and robot.factsheet is None:
+                # Its retained factsheet came before it was registered (or never).
+                await self.instant(
+                    {
+                        "actionType": "factsheetRequest",
+                        "actionId": f"factsheet-{next(self._seq)}",
+                        "blockingType": "NONE",
+                    }
+                )
+
+    async def _detach(self, why: str) -> None:
+        conn, self.conn = self.conn, None
+        if conn is None:
+            return
+        log.info("robot %s (VDA 5050 %s): %s", self.robot_id, self.identity, why)
+        conn.close()
+        self._wake.set()
+        await self.hub.submit(self.hub.robot_disconnected, conn, why)
+
+    async def close(self) -> None:
+        if self.run is not None and self.run.task is not None:
+            self.run.task.cancel()
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await self.run.task
+        if self.conn is not None:
+            self.conn.close()
+        if self._drain is not None:
+            self._drain.cancel()
+
+    async def _send(self, message: p.Message) -> None:
+        """To the hub, as the robot's websocket would; job events wait for a session."""
+        conn = self.conn
+        if conn is None:
+            if isinstance(message, p.JobEvent):
+                self._unsent.append(message)
+            return
+        await self.hub.submit(self.hub.on_message, message, conn)
+
+    async def _drain_outbox(self, conn: Connection) -> None:
+        """The hub's messages to this robot (what a websocket writer would send)."""
+        while True:
+            text = await conn.outbox.get()
+            if text is None:  # the hub closed the session (replaced, silent, revoked)
+                if self.conn is conn:
+                    self.conn = None
+                return
+            try:
+                message = p.parse_to_agent(text)
+                await self._on_hub(message)
+            except Exception:  # a bug must not stop the session
+                log.exception("robot %s: hub message failed: %s", self.robot_id, text[:200])
+
+    async def _on_hub(self, message: p.Message) -> None:
+        if isinstance(message, p.MapUpdate):
+            self.map_version = message.map_version
+            await self._send(p.MapAck(seq=next(self._seq), map_version=message.map_version))
+        elif isinstance(message, p.AssignJob):
+            await self._on_assign(message)
+        elif isinstance(message, p.CancelJob):
+            await self._send(p.Ack(seq=next(self._seq), ack_seq=message.seq))
+            if self.run is not None and self.run.job_id == message.job_id:
+                self.run.cancel_requested = True
+                self._wake.set()
+        elif isinstance(message, p.ReturnPayload):
+            await self._on_return(message)
+        elif isinstance(message, p.LeaseGranted):
+            self.granted.add(message.elevator_id)
+            self.leases.add(message.elevator_id)
+            self._wake.set()
+        elif isinstance(message, p.ErrorReply):
+            log.warning(
+                "robot %s: the hub refused %s: %s", self.robot_id, message.ref_seq, message.message
+            )
+
+    async def _on_assign(self, message: p.AssignJob) -> None:
+        if self.run is not None and self.run.job_id == message.job_id:
+            await self._send(p.Ack(seq=next(self._seq), ack_seq=message.seq))  # retransmission
+            return
+        busy = None
+        if self.run is not None:
+            busy = f"busy with order {self.run.order_id}"
+        elif self.state is None:
+            busy = "no state from the vehicle yet"
+        elif self.state.get("loads"):
+            busy = "a load is on the vehicle"
+        if busy is not None:
+            await self._send(
+                p.ErrorReply(seq=next(self._seq), code="busy", message=busy, ref_seq=message.seq)
+            )
+            return
+        self.run = Run(message.job_id, message.order_id)
+        await self._send(p.Ack(seq=next(self._seq), ack_seq=message.seq))
+        await self._emit("accepted")
+        self.run.task = asyncio.create_task(
+            self._job(message), name=f"vda5050 job {message.job_id}"
+        )
+
+    async def _on_return(self, message: p.ReturnPayload) -> None:
+        await self._send(p.Ack(seq=next(self._seq), ack_seq=message.seq))
+        if self.run is not None:
+            return  # the hub asks again when the vehicle is free
+        self._event_seqs[message.job_id] = message.event_seq_from - 1
+        self.run = Run(message.job_id, f"job-{message.job_id}-return")
+        self.run.task = asyncio.create_task(
+            self._return(message), name=f"vda5050 return {message.job_id}"
+        )
+
+    # ------------------------------------------------------------ events
+
+    async def _emit(
+        self,
+        kind: p.JobEventKind,
+        phase: p.Phase | None = None,
+        reason: p.ProblemReason | None = None,
+        detail: str = "",
+    ) -> None:
+        run = self.run
+        if run is None or run.job_id is None:
+            return
+        seq = self._event_seqs.get(run.job_id, 0) + 1
+        self._event_seqs[run.job_id] = seq
+        if kind in ("finished", "failed", "cancelled"):
+            run.reported_end = True
+        await self._send(
+            p.JobEvent(
+                seq=next(self._seq),
+                job_id=run.job_id,
+                event_seq=seq,
+                kind=kind,
+                phase=phase,
+                reason=reason,
+                detail=detail,
+                map_version=self.map_version,
+            )
+        )
+
+    async def _phase(self, phase: p.Phase, detail: str = "") -> None:
+        run = self.run
+        if run is not None and run.phase != phase:
+            run.phase = phase
+            if phase in ("to_source", "to_destination", "to_charger"):
+                run.leg = phase
+            await self._emit("phase", phase=phase, detail=detail)
+
+    # ------------------------------------------------------------ jobs
+
+    async def _job(self, job: p.AssignJob) -> None:
+        """Charger -> source (pick) -> destination (drop) -> charger (3.3.2 a-f)."""
+        run = self.run
+        assert run is not None
+        home_after = True
+        try:
+            planner = self._planner()
+            pick = StationAction(f"{job.order_id}-pick", "pick", job.source, f"job-{job.job_id}")
+            drop = StationAction(
+                f"{job.order_id}-drop", "drop", job.destination, f"job-{job.job_id}"
+            )
+            stops = [
+                planner.station_stop(job.source, pick),
+                planner.station_stop(job.destination, drop),
+            ]
+            charger = self._charger_stop(planner)
+            plan = planner.plan(self._start(planner), stops + ([charger] if charger else []))
+            await self._emit("started", detail=f"VDA 5050 order {job.order_id}")
+            await self._phase("to_source")
+
+            async def at_action(action: StationAction, status: str) -> None:
+                if status == "RUNNING":
+                    await self._phase("grasping" if action is pick else "placing")
+                elif action is pick:
+                    self.payload = p.Payload(job_id=job.job_id, station=job.source)
+                    await self._phase("to_destination")
+                else:
+                    self.payload = None
+                    await self._emit("finished", detail=f"placed at {job.destination}")
+                    await self._phase("to_charger")
+
+            await self._follow(Progress(plan, job.order_id), at_action)
+            home_after = False
+        except Stopped as stop:
+            await self._stop_vehicle()
+            if stop.kind == "failed" and not run.reported_end:
+                await self._emit("problem", reason=stop.reason, detail=stop.detail)
+            if stop.kind != "ended" and not run.reported_end:
+                await self._emit(stop.kind, reason=stop.reason, detail=stop.detail)
+            home_after = stop.reason != "vehicle_error"
+        except (LookupError, NoRoute) as exc:
+            await self._emit("problem", reason="wrong_points", detail=str(exc))
+            await self._emit("failed", reason="wrong_points", detail=str(exc))
+            home_after = False
+        except asyncio.CancelledError:
+            raise
+        except Exception:
+            log.exception("robot %s: job %s crashed", self.robot_id, job.job_id)
+            await self._emit(
+                "failed", reason="lost", detail="VDA 5050 bridge error; see the server log"
+            )
+            home_after = False
+        finally:
+            await self._end_car_work()
+        if home_after:
+            await self._go_home()
+        self.run = None
+        self._push_state()
+
+    async def _return(self, message: p.ReturnPayload) -> None:
+        """Put the plate of an ended job down at `message.station`, then go home."""
+        try:
+            planner = self._planner()
+            drop = StationAction(
+                f"{self.run.order_id if self.run else ''}-drop",
+                "drop",
+                message.station,
+                f"job-{message.job_id}",
+            )
+            plan = planner.plan(self._start(planner), [planner.station_stop(message.station, drop)])
+            await self._phase("to_source", detail=f"returning the plate to {message.station}")
+
+            async def at_action(action: StationAction, status: str) -> None:
+                if status == "RUNNING":
+                    await self._phase("placing")
+                else:
+                    self.payload = None
+                    await self._emit("returned", detail=f"plate put down at {message.station}")
+
+            await self._follow(Progress(plan, f"job-{message.job_id}-return"), at_action)
+        except Stopped as stop:
+            await self._stop_vehicle()
+            await self._emit("problem", reason=stop.reason or "arm_failure", detail=stop.detail)
+        except (LookupError, NoRoute) as exc:
+            await self._emit("problem", reason="wrong_points", detail=str(exc))
+        finally:
+            await self._end_car_work()
+        await self._go_home()
+        self.run = None
+        self._push_state()
+
+    async def _go_home(self) -> None:
+        """After a job ended early (or a return): an order of its own to the charger."""
+        try:
+            planner = self._planner()
+            charger = self._charger_stop(planner)
+            if charger is None:
+                return
+            await self._until(lambda: not self._base_left(), "the vehicle to stop")
+            start = self._start(planner)
+            if start == (charger.floor, charger.node):
+                return
+            if self.run is not None:
+                self.run.cancel_requested = False
+                await self._phase("to_charger")
+            order_id = (
+                f"{self.run.order_id if self.run else self.robot_id}-home-{next(self._home_orders)}"
+            )
+            await self._follow(Progress(planner.plan(start, [charger]), order_id), None)
+        except (Stopped, LookupError, NoRoute) as exc:
+            log.warning("robot %s: cannot go home: %s", self.robot_id, exc)
+        finally:
+            await self._end_car_work()
+
+    def _planner(self) -> Planner:
+        planner = self.bridge.planner(self.map_version)
+        if planner is None:
+            raise LookupError("no map is loaded")
+        return planner
+
+    def _charger_stop(self, planner: Planner) -> Stop | None:
+        robot = self.hub.robots.live.get(self.robot_id)
+        charger = robot.charger if robot else None
+        return planner.station_stop(charger) if charger else None
+
+    def _start(self, planner: Planner) -> tuple[int, str]:
+        """Where the vehicle stands: its last node if it is there, else the nearest node."""
+        state = self.state
+        if state is None or state.get("agvPosition") is None:
+            raise LookupError(f"vehicle {self.identity} has not said where it is")
+        position = state["agvPosition"]
+        floor = _floor_of(position["mapId"])
+        node = planner.index.node(floor, state["lastNodeId"])
+        if (
+            node is not None
+            and math.dist((node.node.x, node.node.y), (position["x"], position["y"])) < 0.3
+        ):
+            return floor, node.node.id
+        reference = planner.index.floors[floor].reference
+        return floor, nearest_node(
+            planner.index, floor, position["x"] + reference.x, position["y"] + reference.y
+        )
+
+    # ------------------------------------------------------------ following an order
+
+    async def _follow(
+        self,
+        progress: Progress,
+        at_action: Callable[[StationAction, str], Any] | None,
+    ) -> None:
+        """Release the plan gate by gate until the vehicle has traversed its last node."""
+        plan = progress.plan
+        self.progress = progress
+        progress.base_end = plan.next_gate(0)
+        await self._send_order(progress, 0)
+        await self._until(
+            lambda: self._on_order(progress), f"the vehicle to take {progress.order_id}"
+        )
+        i = progress.base_end
+        while True:
+            gate = plan.edges[i].gate if i < len(plan.edges) else None
+            if gate is not None and gate.kind == "enter_car":
+                await self._claim_car(gate)
+            await self._until(
+                lambda i=i, gate=gate: self._reached(progress, i) or self._door_near(plan, i, gate),
+                f"node {plan.nodes[i].node_id}",
+            )
+            for action in plan.nodes[i].actions:
+                await self._until(
+                    lambda i=i: self._reached(progress, i), f"node {plan.nodes[i].node_id}"
+                )
+                await self._await_action(action, at_action)
+            if i == len(plan.nodes) - 1:
+                return
+            if gate is not None:
+                await self._open(gate, progress, i)
+            stitch = i
+            progress.base_end = plan.next_gate(i + 1)
+            progress.update_id += 1
+            await self._send_order(progress, stitch)
+            i = progress.base_end
+
+    async def _send_order(self, progress: Progress, stitch: int) -> None:
+        header = self.bridge.header(self.identity, "order")
+        body = progress.plan.order(
+            header, progress.order_id, progress.update_id, stitch, progress.base_end
+        )
+        await self.bridge.publish(self.identity, "order", body)
+
+    async def _until(self, done: Callable[[], bool], what: str, cancellable: bool = True) -> None:
+        """Wait until `done()`; raise Stopped on a cancel (outside a car), a FATAL vehicle
+        error, a refused order, or a job the hub ended meanwhile."""
+        while True:
+            self._check_stop(cancellable)
+            if done():
+                return
+            self._wake.clear()
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(self._wake.wait(), WAKE_S)
+
+    def _check_stop(self, cancellable: bool) -> None:
+        run = self.run
+        if run is None:
+            return
+        if cancellable and run.cancel_requested and run.in_car is None:
+            raise Stopped("cancelled", "cancelled", "cancelled at a safe point (cancelOrder)")
+        if run.job_id is not None and not run.reported_end and run.task is not None:
+            job = self.hub.jobs.get(run.job_id)
+            if job is not None and job.ended and not run.order_id.endswith("-return"):
+                raise Stopped("ended", None, f"the fleet ended job {run.job_id} ({job.status})")
+        state = self.state
+        if state is None:
+            return
+        fatal = [e for e in state["errors"] if e["errorLevel"] == "FATAL"]
+        if fatal:
+            e = fatal[0]
+            raise Stopped(
+                "failed",
+                "vehicle_error",
+                f"vehicle error {e['errorType']}: {e.get('errorDescription', '')}"[:300],
+            )
+        progress = self.progress
+        if progress is not None:
+            for e in state["errors"]:
+                if e["errorType"] in ("orderError", "orderUpdateError", "validationError") and any(
+                    r.get("referenceValue") == progress.order_id
+                    for r in e.get("errorReferences", [])
+                ):
+                    raise Stopped(
+                        "failed",
+                        "wrong_points",
+                        f"the vehicle refused order {progress.order_id}: "
+                        f"{e.get('errorDescription', e['errorType'])}",
+                    )
+
+    def _on_order(self, progress: Progress) -> bool:
+        state = self.state
+        return (
+            state is not None
+            and state["orderId"] == progress.order_id
+            and state["orderUpdateId"] >= progress.update_id
+        )
+
+    def _reached(self, progress: Progress, i: int) -> bool:
+        state = self.state
+        return (
+            state is not None
+            and state["orderId"] == progress.order_id
+            and state["lastNodeSequenceId"] >= progress.plan.node_seq(i)
+        )
+
+    def _door_near(self, plan: Plan, i: int, gate: Gate | None) -> bool:
+        """Open a door ahead while the vehicle is still driving to it (lookahead)."""
+        state = self.state
+        if gate is None or gate.kind != "door" or gate.door is None or state is None:
+            return False
+        position = state.get("agvPosition")
+        if position is None:
+            return False
+        a, b = plan.nodes[i], plan.nodes[i + 1]
+        if _floor_of(position["mapId"]) != a.floor:
+            return False
+        centre = ((a.x + b.x) / 2, (a.y + b.y) / 2)
+        near = math.dist(centre, (position["x"], position["y"]))
+        return near <= self.bridge.settings.vda5050_door_lookahead_m
+
+    def _base_left(self) -> bool:
+        """Whether released nodes are still ahead of the vehicle (or it is driving)."""
+        state = self.state
+        return state is not None and (
+            state["driving"] or any(n["released"] for n in state["nodeStates"])
+        )
+
+    async def _await_action(
+        self, action: StationAction, at_action: Callable[[StationAction, str], Any] | None
+    ) -> None:
+        running = False
+        while True:
+            status = self._action_status(action.action_id)
+            if status in ("RUNNING", "INITIALIZING") and not running:
+                running = True
+                if at_action is not None:
+                    await at_action(action, "RUNNING")
+            if status == "FINISHED":
+                if at_action is not None:
+                    await at_action(action, "FINISHED")
+                return
+            if status == "FAILED":
+                why = self._action_result(action.action_id)
+                raise Stopped(
+                    "failed",
+                    "arm_failure",
+                    f"{action.action_type} at {action.station} failed: {why}"[:300],
+                )
+            await self._until(
+                lambda status=status: self._action_status(action.action_id) != status,
+                f"{action.action_type}",
+            )
+
+    def _action_status(self, action_id: str) -> str | None:
+        for state in (self.state or {}).get("actionStates", []):
+            if state["actionId"] == action_id:
+                return str(state["actionStatus"])
+        return None
+
+    def _action_result(self, action_id: str) -> str:
+        for state in (self.state or {}).get("actionStates", []):
+            if state["actionId"] == action_id:
+                return str(state.get("resultDescription", "no reason given"))
+        return "no reason given"
+
+    # ------------------------------------------------------------ gates
+
+    async def _open(self, gate: Gate, progress: Progress, i: int) -> None:
+        if gate.kind == "door":
+            await self._open_door(gate)
+        elif gate.kind == "enter_car":
+            await self._enter_car(gate)
+        elif gate.kind == "ride":
+            await self._ride(gate)
+
+    async def _open_door(self, gate: Gate) -> None:
+        """OPEN through the door's controller until its STATUS says open (doors, paper 2)."""
+        door = gate.door
+        assert door is not None
+        address = self.bridge.controller(door.id, door.controller)
+        if address is None:
+            raise Stopped("failed", "door_failure", f"door {door.id} has no controller address")
+        timeout = self.bridge.settings.vda5050_door_timeout_s
+        for attempt in range(1, DOOR_TRIES + 1):
+            client = DoorControllerClient()
+            try:
+                await client.connect(*address)
+                await client.open()
+                deadline = time.monotonic() + timeout
+                while time.monotonic() < deadline:
+                    if await client.status() == "open":
+                        return
+                    self._check_stop(cancellable=True)
+                    await asyncio.sleep(POLL_S)
+            except (OSError, RmcError, RmcConnectionError) as exc:
+                log.warning("door %s controller (try %d): %s", door.id, attempt, exc)
+            finally:
+                await client.close()
+        raise Stopped(
+            "failed",
+            "door_failure",
+            f"door {door.id} stayed shut: {DOOR_TRIES} tries of {timeout:g} s",
+        )
+
+    async def _claim_car(self, gate: Gate) -> None:
+        """Ask the hub for the car's lease, as an agent does before it drives in (3.4)."""
+        assert gate.elevator is not None and gate.from_floor is not None
+        if gate.elevator in self.leases:
+            return
+        run = self.run
+        await self._send(
+            p.LeaseRequest(
+                seq=next(self._seq),
+                elevator_id=gate.elevator,
+                job_id=run.job_id if run else None,
+                from_floor=gate.from_floor,
+                to_floor=gate.to_floor if gate.to_floor is not None else gate.from_floor,
+            )
+        )
+
+    def _aec(self, elevator_id: str) -> tuple[str, int]:
+        current = self.hub.map
+        elevator = current.index.elevators.get(elevator_id) if current else None
+        address = self.bridge.controller(elevator_id, elevator.controller if elevator else None)
+        if address is None:
+            raise Stopped("failed", "elevator_failure", f"elevator {elevator_id} has no controller")
+        return address
+
+    async def _enter_car(self, gate: Gate) -> None:
+        """Lease held, the car called through the AEC and open at the floor: drive in."""
+        assert gate.elevator is not None and gate.from_floor is not None
+        run = self.run
+        assert run is not None
+        await self._until(lambda: gate.elevator in self.granted, f"the lease of {gate.elevator}")
+        run.in_car = gate.elevator  # from here until out of the car, a cancel waits
+        try:
+            aec = ElevatorControllerClient()
+            await aec.connect(*self._aec(gate.elevator))
+            run.aec = aec
+            await aec.call(gate.from_floor)
+            await self._car_at(aec, gate.from_floor)
+            occupants = set((await aec.occupants()).inside) - {self.identity.serial, self.robot_id}
+            if occupants:
+                raise Stopped(
+                    "failed",
+                    "elevator_failure",
+                    f"the car of {gate.elevator} holds {', '.join(sorted(occupants))}",
+                )
+        except (OSError, RmcError, RmcConnectionError) as exc:
+            run.in_car = None
+            raise Stopped("failed", "elevator_failure", f"elevator controller: {exc}") from None
+        except Stopped:
+            run.in_car = None
+            raise
+        await self._phase("elevator_entry", detail=f"the car of {gate.elevator} is open (AEC)")
+        run.door_holder = asyncio.create_task(self._hold_door(aec, gate.elevator))
+
+    async def _ride(self, gate: Gate) -> None:
+        """In the car: send it to the target floor; release the way out once it is there."""
+        assert gate.to_floor is not None and gate.elevator is not None
+        run = self.run
+        assert run is not None and run.aec is not None
+        if run.door_holder is not None:
+            run.door_holder.cancel()
+        await self._phase("elevator_ride", detail=f"to floor {gate.to_floor}")
+        try:
+            await run.aec.goto(gate.to_floor)
+            await self._car_at(run.aec, gate.to_floor)
+        except (OSError, RmcError, RmcConnectionError) as exc:
+            raise Stopped("failed", "elevator_failure", f"elevator controller: {exc}") from None
+        run.door_holder = asyncio.create_task(self._hold_door(run.aec, gate.elevator))
+        await self._until(
+            lambda: (
+                _floor_of(((self.state or {}).get("agvPosition") or {}).get("mapId", ""))
+                == gate.to_floor
+            ),
+            f"the vehicle on floor {gate.to_floor}",
+            cancellable=False,
+        )
+        await self._phase(self._leg_phase(), detail=f"out of {gate.elevator}")
+
+    def _leg_phase(self) -> p.Phase:
+        return self.run.leg if self.run is not None else "to_charger"
+
+    async def _car_at(self, aec: ElevatorControllerClient, floor: int) -> None:
+        deadline = time.monotonic() + self.bridge.settings.vda5050_car_timeout_s
+        calls = 0
+        while time.monotonic() < deadline:
+            status = await aec.status()
+            if status.floor == floor and status.door == "open" and not status.moving:
+                await aec.hold(10.0)
+                return
+            calls += 1
+            if calls % 100 == 0:  # a stop lost to a stuck door: call again
+                await aec.call(floor)
+            await asyncio.sleep(POLL_S)
+        raise Stopped(
+            "failed", "elevator_failure", f"the car did not open at floor {floor} in time"
+        )
+
+    async def _hold_door(self, aec: ElevatorControllerClient, elevator_id: str) -> None:
+        """Keep the car's doors open while the vehicle drives through them."""
+        with contextlib.suppress(OSError, RmcError, RmcConnectionError):
+            while True:
+                await aec.hold(10.0)
+                await asyncio.sleep(0.2)
+
+    async def _end_car_work(self) -> None:
+        run = self.run
+        if run is None:
+            return
+        if run.door_holder is not None:
+            run.door_holder.cancel()
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await run.door_holder
+            run.door_holder = None
+        if run.aec is not None and run.in_car is None:
+            await run.aec.close()
+            run.aec = None
+        if self.inside is None:
+            for elevator_id in sorted(self.leases | self.granted):
+                await self._send(p.LeaseRelease(seq=next(self._seq), elevator_id=elevator_id))
+            self.leases.clear()
+            self.granted.clear()
+
+    async def _stop_vehicle(self) -> None:
+        """cancelOrder, then wait until the vehicle has stopped (at its next node)."""
+        progress = self.progress
+        state = self.state
+        if progress is None or state is None or state["orderId"] != progress.order_id:
+            return
+        if not state["nodeStates"] and not state["driving"]:
+            return  # nothing left to cancel: the order is done
+        action_id = f"{progress.order_id}-cancel-{next(self._seq)}"
+        await self.instant(
+            {"actionType": "cancelOrder", "actionId": action_id, "blockingType": "HARD"}
+        )
+        await self._until(
+            lambda: self._action_status(action_id) in ("FINISHED", "FAILED"),
+            "cancelOrder",
+            cancellable=False,
+        )
+
+    async def instant(self, *actions: dict[str, Any]) -> None:
+        body = {**self.bridge.header(self.identity, "instantActions"), "actions": list(actions)}
+        await self.bridge.publish(self.identity, "instantActions", body)
+
+    async def pause(self, paused: bool) -> None:
+        """startPause / stopPause (an operator's pause of the vehicle)."""
+        kind = "startPause" if paused else "stopPause"
+        await self.instant(
+            {"actionType": kind, "actionId": f"{kind}-{next(self._seq)}", "blockingType": "HARD"}
+        )
+
+    def _push_state(self) -> None:
+        """Report the state again now (status idle once the run ended)."""
+        if self.state is not None and self.conn is not None:
+            with contextlib.suppress(ValidationError, ValueError):
+                self.hub.state_report(self.conn, self._report(self.state))
+
+
+def _floor_of(map_id: Any) -> int:
+    """The floor number a VDA 5050 mapId names (mapId = the floor, as a string)."""
+    try:
+        return int(str(map_id))
+    except ValueError:
+        return -(10**9)  # no floor
