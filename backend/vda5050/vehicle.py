@@ -46,6 +46,8 @@ log = logging.getLogger("labfleet.vda5050")
 POLL_S = 0.05  # real seconds between controller status reads
 WAKE_S = 0.5  # a waiting job looks again at least this often (cancel, hub state)
 DOOR_TRIES = 3
+CANCEL_RESEND_S = 5.0  # real seconds; cancelOrder is sent again if not confirmed by then
+CANCEL_WAIT_S = 120.0
 ONLINE = "ONLINE"
 
 
@@ -83,6 +85,7 @@ class Run:
     phase: p.Phase | None = None
     leg: p.Phase = "to_source"  # the leg's phase, again after a ride
     reported_end: bool = False  # finished, failed or cancelled was sent
+    stopping: bool = False  # ending early: no cancel or fleet check stops that again
     cancel_requested: bool = False
     in_car: str | None = None  # between entering and leaving a car: no cancel there
     task: asyncio.Task[None] | None = None
@@ -459,7 +462,11 @@ class VehicleSession:
             await self._follow(Progress(plan, job.order_id), at_action)
             home_after = False
         except Stopped as stop:
+            run.stopping = True
             await self._stop_vehicle()
+            if self._action_status(f"{job.order_id}-pick") == "FINISHED" and self._loaded():
+                # Picked while the fleet was not looking (offline): the plate is this job's.
+                self.payload = p.Payload(job_id=job.job_id, station=job.source)
             if stop.kind == "failed" and not run.reported_end:
                 await self._emit("problem", reason=stop.reason, detail=stop.detail)
             if stop.kind != "ended" and not run.reported_end:
@@ -479,17 +486,21 @@ class VehicleSession:
             home_after = False
         finally:
             await self._end_car_work()
-        if home_after:
-            await self._go_home()
-        self.run = None
+        try:
+            if home_after:
+                await self._go_home()
+        finally:
+            self.run = None
         self._push_state()
 
     async def _return(self, message: p.ReturnPayload) -> None:
         """Put the plate of an ended job down at `message.station`, then go home."""
+        run = self.run
+        assert run is not None
         try:
             planner = self._planner()
             drop = StationAction(
-                f"{self.run.order_id if self.run else ''}-drop",
+                f"{run.order_id}-drop",
                 "drop",
                 message.station,
                 f"job-{message.job_id}",
@@ -506,14 +517,17 @@ class VehicleSession:
 
             await self._follow(Progress(plan, f"job-{message.job_id}-return"), at_action)
         except Stopped as stop:
+            run.stopping = True
             await self._stop_vehicle()
             await self._emit("problem", reason=stop.reason or "arm_failure", detail=stop.detail)
         except (LookupError, NoRoute) as exc:
             await self._emit("problem", reason="wrong_points", detail=str(exc))
         finally:
             await self._end_car_work()
-        await self._go_home()
-        self.run = None
+        try:
+            await self._go_home()
+        finally:
+            self.run = None
         self._push_state()
 
     async def _go_home(self) -> None:
@@ -523,12 +537,13 @@ class VehicleSession:
             charger = self._charger_stop(planner)
             if charger is None:
                 return
+            if self.run is not None:
+                self.run.stopping = True  # the way home is not cancelled
             await self._until(lambda: not self._base_left(), "the vehicle to stop")
             start = self._start(planner)
             if start == (charger.floor, charger.node):
                 return
             if self.run is not None:
-                self.run.cancel_requested = False
                 await self._phase("to_charger")
             order_id = (
                 f"{self.run.order_id if self.run else self.robot_id}-home-{next(self._home_orders)}"
@@ -629,9 +644,11 @@ class VehicleSession:
         run = self.run
         if run is None:
             return
-        if cancellable and run.cancel_requested and run.in_car is None:
+        if run.stopping:
+            pass
+        elif cancellable and run.cancel_requested and run.in_car is None:
             raise Stopped("cancelled", "cancelled", "cancelled at a safe point (cancelOrder)")
-        if run.job_id is not None and not run.reported_end and run.task is not None:
+        elif run.job_id is not None and not run.reported_end and run.task is not None:
             job = self.hub.jobs.get(run.job_id)
             if job is not None and job.ended and not run.order_id.endswith("-return"):
                 raise Stopped("ended", None, f"the fleet ended job {run.job_id} ({job.status})")
@@ -905,14 +922,24 @@ class VehicleSession:
         if not state["nodeStates"] and not state["driving"]:
             return  # nothing left to cancel: the order is done
         action_id = f"{progress.order_id}-cancel-{next(self._seq)}"
-        await self.instant(
-            {"actionType": "cancelOrder", "actionId": action_id, "blockingType": "HARD"}
-        )
-        await self._until(
-            lambda: self._action_status(action_id) in ("FINISHED", "FAILED"),
-            "cancelOrder",
-            cancellable=False,
-        )
+        cancel = {"actionType": "cancelOrder", "actionId": action_id, "blockingType": "HARD"}
+        deadline = time.monotonic() + CANCEL_WAIT_S
+        while time.monotonic() < deadline:
+            # Instant actions are not queued for an offline vehicle: send once it is back.
+            await self._until(lambda: self.conn is not None, "the vehicle online", False)
+            await self.instant(cancel)
+            resend = time.monotonic() + CANCEL_RESEND_S
+            await self._until(
+                lambda: (
+                    self._action_status(action_id) in ("FINISHED", "FAILED")
+                    or time.monotonic() > resend  # noqa: B023 (read at once)
+                ),
+                "cancelOrder",
+                cancellable=False,
+            )
+            if self._action_status(action_id) in ("FINISHED", "FAILED"):
+                return
+        log.warning("robot %s: cancelOrder %s not confirmed", self.robot_id, action_id)
 
     async def instant(self, *actions: dict[str, Any]) -> None:
         body = {**self.bridge.header(self.identity, "instantActions"), "actions": list(actions)}
@@ -924,6 +951,9 @@ class VehicleSession:
         await self.instant(
             {"actionType": kind, "actionId": f"{kind}-{next(self._seq)}", "blockingType": "HARD"}
         )
+
+    def _loaded(self) -> bool:
+        return bool((self.state or {}).get("loads"))
 
     def _push_state(self) -> None:
         """Report the state again now (status idle once the run ended)."""
