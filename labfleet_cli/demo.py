@@ -21,6 +21,7 @@ from labfleet_cli.stack import Stack
 DEMO_ROBOTS = ["1A", "2B", "3C"]
 DEMO_BATTERIES = [95.0, 80.0, 65.0]
 STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)  # beside Ctrl-C
+DEMO_VEHICLE = "V1"  # --vda5050: one simulated VDA 5050 vehicle (docs/vda5050.md)
 
 
 def add_demo_command(subparsers: argparse._SubParsersAction) -> None:
@@ -33,6 +34,17 @@ def add_demo_command(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--speed", type=float, default=2.0, help="simulation time factor")
     parser.add_argument("--dir", type=Path, default=Path("var/demo"), help="data folder")
     parser.add_argument("--duration", type=float, default=0, help="stop after N s (0: never)")
+    parser.add_argument(
+        "--vda5050",
+        action="store_true",
+        help="also run one simulated VDA 5050 vehicle (V1) through the server's master control",
+    )
+    parser.add_argument(
+        "--vda5050-broker", default="mqtt://127.0.0.1:1883", help="MQTT broker for --vda5050"
+    )
+    parser.add_argument(
+        "--vda5050-interface", default="uagv", help="VDA 5050 interface name (topic prefix)"
+    )
     parser.set_defaults(func=_run)
 
 
@@ -83,6 +95,22 @@ def _run(args: argparse.Namespace) -> int:
         return 1
 
 
+def _start_sim(stack: Stack, args: argparse.Namespace, robots: list[str]) -> None:
+    extra = []
+    if args.vda5050:
+        extra = [
+            "--vda5050",
+            DEMO_VEHICLE,
+            "--vda5050-broker",
+            args.vda5050_broker,
+            "--vda5050-interface",
+            args.vda5050_interface,
+            "--vda5050-batteries",
+            "75",
+        ]
+    stack.start_sim(robots, speed=args.speed, batteries=DEMO_BATTERIES[: len(robots)], extra=extra)
+
+
 def _can_listen(port: int) -> bool:
     """Whether a server could listen on 127.0.0.1:`port` now (as servers do, past
     closed connections' TIME_WAIT)."""
@@ -102,12 +130,28 @@ def _serve(args: argparse.Namespace, folder: Path, password: str, robots: list[s
         folder, port=args.port, live_view_port=args.live_view_port, admin_password=password
     ) as stack:
         print(f"starting LabFleet in {folder} ...", flush=True)
-        stack.start_server()
-        stack.start_sim(robots, speed=args.speed, batteries=DEMO_BATTERIES[: len(robots)])
+        vehicles = [DEMO_VEHICLE] if args.vda5050 else []
+        if vehicles:  # the simulator first: the server's master control needs its controllers
+            stack.env.update(
+                {
+                    "LABFLEET_VDA5050_BROKER_URL": args.vda5050_broker,
+                    "LABFLEET_VDA5050_INTERFACE": args.vda5050_interface,
+                }
+            )
+            _start_sim(stack, args, robots)
+            stack.env.update(stack.controllers_env())
+            stack.start_server()
+            for serial in vehicles:
+                stack.add_vda5050_vehicle(serial)
+        else:
+            stack.start_server()
+            _start_sim(stack, args, robots)
         for robot_id in robots:
             stack.start_agent(robot_id)  # registers the robot (or rotates its token) first
         stack.wait_for(
-            lambda: all(r["connected"] for r in stack.api("GET", "/robots") if r["id"] in robots),
+            lambda: all(
+                r["connected"] for r in stack.api("GET", "/robots") if r["id"] in robots + vehicles
+            ),
             timeout=60,
         )
         print(
@@ -116,7 +160,7 @@ def _serve(args: argparse.Namespace, folder: Path, password: str, robots: list[s
             f"  live view:  the web app's Live page (behind the login)\n"
             f"  API docs:   {stack.base_url}/docs\n"
             f"  log in as:  admin / {password}\n"
-            f"  robots:     {', '.join(robots)} (simulated, time x{args.speed:g})\n"
+            f"  robots:     {', '.join(robots + vehicles)} (simulated, time x{args.speed:g})\n"
             f"  logs:       {folder}/*.log\n"
             f"Press Ctrl-C to stop.",
             flush=True,

@@ -79,6 +79,38 @@ function battery(b: Battery | undefined) {
   );
 }
 
+/** A VDA 5050 vehicle's identity on MQTT and what its factsheet says (docs/vda5050.md). */
+function Vda5050Facts({ robot }: { robot: Robot }) {
+  const id = robot.vda5050!;
+  const sheet = (robot.factsheet ?? {}) as {
+    typeSpecification?: { seriesName?: string; agvKinematic?: string };
+    physicalParameters?: { speedMax?: number };
+    protocolFeatures?: { agvActions?: { actionType: string }[] };
+  };
+  const actions = (sheet.protocolFeatures?.agvActions ?? []).map((a) => a.actionType).join(", ");
+  return (
+    <>
+      <dt>Kind</dt>
+      <dd data-testid="robot-kind">
+        VDA 5050 vehicle {id.manufacturer}/{id.serial_number} on {id.interface_name ?? "uagv"}
+      </dd>
+      <dt>Factsheet</dt>
+      <dd data-testid="robot-factsheet">
+        {robot.factsheet
+          ? [
+              sheet.typeSpecification?.seriesName,
+              sheet.typeSpecification?.agvKinematic,
+              sheet.physicalParameters?.speedMax !== undefined ? `${sheet.physicalParameters.speedMax} m/s` : null,
+              actions ? `actions: ${actions}` : null,
+            ]
+              .filter(Boolean)
+              .join(" · ")
+          : "not received yet"}
+      </dd>
+    </>
+  );
+}
+
 function RobotDetail({ robot, lease, onClose }: { robot: Robot; lease: string; onClose: () => void }) {
   useEscape(onClose);
   const { data: events, error } = useApi<RobotEvent[]>(`/robots/${encodeURIComponent(robot.id)}/events?limit=50`, [
@@ -117,6 +149,7 @@ function RobotDetail({ robot, lease, onClose }: { robot: Robot; lease: string; o
         <dd>{robot.map_version ?? "—"}</dd>
         <dt>Charger</dt>
         <dd>{robot.charger ?? "—"}</dd>
+        {robot.kind === "vda5050" && robot.vda5050 ? <Vda5050Facts robot={robot} /> : null}
       </dl>
       <h3>Recent events</h3>
       {error && <p class="error">{error}</p>}
