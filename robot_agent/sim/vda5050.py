@@ -124,7 +124,7 @@ class SimVehicle:
         self.order_update_id = 0
         self.nodes: list[_OrderNode] = []  # not yet traversed, in order
         self.edges: list[_OrderEdge] = []
-        self.last_node_id = ""
+        self.last_node_id = world.start_nodes.get(robot.id, "")
         self.last_node_seq = 0
         self.action_states: dict[str, dict[str, Any]] = {}
         self.errors: list[dict[str, Any]] = []
@@ -141,6 +141,7 @@ class SimVehicle:
         self._tasks: list[asyncio.Task[None]] = []
         self._here: _OrderNode | None = None  # the first node of a new order
         self._factsheet_due = False
+        self._on_edge = False  # between two nodes (driving, or paused on the way)
 
     # ------------------------------------------------------------------ lifecycle
 
@@ -409,6 +410,7 @@ class SimVehicle:
                 self._warn("orderError", f"the order starts at {first.node_id}, not here", refs)
                 return
             self.order_id = order_id
+            self.errors = [e for e in self.errors if e["errorType"] != "actionFailed"]
             self.last_node_id = first.node_id
             self.last_node_seq = first.sequence_id
             self.action_states = {}
@@ -443,7 +445,7 @@ class SimVehicle:
         kind, action_id = action.get("actionType"), str(action.get("actionId", ""))
         status = "FINISHED"
         if kind == "cancelOrder":
-            if not self.order_id or not (self.nodes or self.driving):
+            if not self.order_id or not (self.nodes or self._on_edge):
                 self._warn(
                     "noOrderToCancel",
                     "no order to cancel",
@@ -452,7 +454,7 @@ class SimVehicle:
                 status = "FAILED"
             else:
                 self._cancel_order()
-                if self.driving:
+                if self._on_edge:  # it stops at the node it is driving to
                     self.cancelling, status = action_id, "RUNNING"
         elif kind == "startPause":
             self.paused = True
@@ -471,8 +473,9 @@ class SimVehicle:
         }
 
     def _cancel_order(self) -> None:
-        """Drop everything after the node being driven to; its pending actions fail."""
-        keep = 1 if self.driving and self.nodes else 0
+        """Drop everything after the node being driven to (a vehicle paused on an edge
+        finishes it once unpaused); the dropped nodes' waiting actions fail."""
+        keep = 1 if self._on_edge and self.nodes else 0
         for node in self.nodes[keep:]:
             for action in node.actions:
                 state = self.action_states.get(action["actionId"])
@@ -496,14 +499,16 @@ class SimVehicle:
                 self._work.clear()
                 await self._work.wait()
                 continue
-            self.driving = True
+            self.driving = self._on_edge = True
             self.changed()
             try:
                 arrived = await self._traverse(node)
             finally:
                 self.driving = False
             if not arrived:
+                self.changed()
                 continue  # paused on the way: go on once unpaused
+            self._on_edge = False
             if self.nodes and self.nodes[0] is node:
                 self.nodes.pop(0)
                 self.edges.pop(0)

@@ -111,6 +111,14 @@ def orders_of(fleet: Fleet, order_id: str) -> list[dict]:
     return [b for b in bodies if b["orderId"] == order_id]
 
 
+def instant_actions(fleet: Fleet) -> list[str]:
+    return [
+        a["actionType"]
+        for m in fleet.recorder.on("/V1/instantActions")
+        for a in json.loads(m.payload)["actions"]
+    ]
+
+
 def events(job: dict, kind: str | None = None) -> list[dict]:
     return [e for e in job["events"] if kind is None or e["kind"] == kind]
 
@@ -207,22 +215,21 @@ def test_mixed_fleet_by_battery_single_floor_and_multifloor_with_both_riding(
 
 def test_pause_cancel_bad_input_and_last_will(fleet: Fleet, tmp_path: Path) -> None:
     stack = fleet.stack
-    # Pause on the way to the source, cancel: cancelOrder, then the job is cancelled.
+    # Pause on the way to the source, cancel, resume: cancelOrder, and the job is cancelled
+    # at the next node (a safe point), from where the vehicle drives home.
     job = stack.api("POST", "/jobs", FAR_ON_FLOOR_2)
     stack.wait_for(
         lambda: stack.api("GET", f"/jobs/{job['id']}")["phase"] == "to_source", timeout=30
     )
     stack.api("POST", "/vda5050/vehicles/V1/pause", {"paused": True})
     stack.api("POST", f"/jobs/{job['id']}/cancel")
+    stack.wait_for(lambda: "cancelOrder" in instant_actions(fleet), timeout=30)
+    stack.api("POST", "/vda5050/vehicles/V1/pause", {"paused": False})
     cancelled = stack.wait_for(lambda: job_done(stack, job["id"]), timeout=60)
     assert cancelled["status"] == "cancelled"
-    actions = [
-        a["actionType"]
-        for m in fleet.recorder.on("/V1/instantActions")
-        for a in json.loads(m.payload)["actions"]
-    ]
-    assert actions.index("startPause") < actions.index("cancelOrder")
-    stack.api("POST", "/vda5050/vehicles/V1/pause", {"paused": False})
+    actions = instant_actions(fleet)
+    assert actions.index("startPause") < actions.index("cancelOrder") < actions.index("stopPause")
+    assert "grasping" not in [e["phase"] for e in cancelled["events"]]
     stack.wait_for(lambda: on_charger(stack, "V1"), timeout=60)
 
     # Bad input while both robots run jobs: counted, logged, ignored.
@@ -256,6 +263,18 @@ def test_pause_cancel_bad_input_and_last_will(fleet: Fleet, tmp_path: Path) -> N
     assert re.search(r"robot V1.*schema: not a valid state: \$: 'batteryState'", log), log[-2000:]
     assert "robot V1" in log and "out_of_order" in log and "too_large" in log
     stack.wait_for(lambda: all(on_charger(stack, r) for r in ROBOTS), timeout=60)
+
+    # A pick that fails: the job fails with arm_failure and the vehicle drives home.
+    assert fleet.control("FAIL pick") == "FAILING"
+    job = stack.api("POST", "/jobs", SINGLE_FLOOR)
+    failed = stack.wait_for(lambda: job_done(stack, job["id"]), timeout=60)
+    assert (failed["robot_id"], failed["status"], failed["reason"]) == (
+        "V1",
+        "failed",
+        "arm_failure",
+    )
+    assert "pick at st_sample_prep failed" in events(failed, "problem")[0]["detail"]
+    stack.wait_for(lambda: on_charger(stack, "V1"), timeout=60)
 
     # The connection drops without a DISCONNECT: the broker's last will says so; the robot is
     # disconnected and its job fails after the disconnect timeout, as for a LabFleet robot.
