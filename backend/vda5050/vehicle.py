@@ -430,6 +430,15 @@ class VehicleSession:
 
     async def _job(self, job: p.AssignJob) -> None:
         """Charger -> source (pick) -> destination (drop) -> charger (3.3.2 a-f)."""
+        try:
+            await self._transport(job)
+        except Exception:  # a bug must not leave the vehicle busy for ever
+            log.exception("robot %s: job %s crashed", self.robot_id, job.job_id)
+        finally:
+            self.run = None
+            self._push_state()
+
+    async def _transport(self, job: p.AssignJob) -> None:
         run = self.run
         assert run is not None
         home_after = True
@@ -486,15 +495,20 @@ class VehicleSession:
             home_after = False
         finally:
             await self._end_car_work()
-        try:
-            if home_after:
-                await self._go_home()
-        finally:
-            self.run = None
-        self._push_state()
+        if home_after:
+            await self._go_home()
 
     async def _return(self, message: p.ReturnPayload) -> None:
         """Put the plate of an ended job down at `message.station`, then go home."""
+        try:
+            await self._put_back(message)
+        except Exception:  # a bug must not leave the vehicle busy for ever
+            log.exception("robot %s: returning job %s crashed", self.robot_id, message.job_id)
+        finally:
+            self.run = None
+            self._push_state()
+
+    async def _put_back(self, message: p.ReturnPayload) -> None:
         run = self.run
         assert run is not None
         try:
@@ -524,11 +538,7 @@ class VehicleSession:
             await self._emit("problem", reason="wrong_points", detail=str(exc))
         finally:
             await self._end_car_work()
-        try:
-            await self._go_home()
-        finally:
-            self.run = None
-        self._push_state()
+        await self._go_home()
 
     async def _go_home(self) -> None:
         """After a job ended early (or a return): an order of its own to the charger."""
@@ -629,11 +639,15 @@ class VehicleSession:
         )
         await self.bridge.publish(self.identity, "order", body)
 
-    async def _until(self, done: Callable[[], bool], what: str, cancellable: bool = True) -> None:
+    async def _until(
+        self, done: Callable[[], bool], what: str, cancellable: bool = True, checks: bool = True
+    ) -> None:
         """Wait until `done()`; raise Stopped on a cancel (outside a car), a FATAL vehicle
-        error, a refused order, or a job the hub ended meanwhile."""
+        error, a refused order, or a job the hub ended meanwhile (none of them if not
+        `checks`: while stopping the vehicle)."""
         while True:
-            self._check_stop(cancellable)
+            if checks:
+                self._check_stop(cancellable)
             if done():
                 return
             self._wake.clear()
@@ -926,7 +940,7 @@ class VehicleSession:
         deadline = time.monotonic() + CANCEL_WAIT_S
         while time.monotonic() < deadline:
             # Instant actions are not queued for an offline vehicle: send once it is back.
-            await self._until(lambda: self.conn is not None, "the vehicle online", False)
+            await self._until(lambda: self.conn is not None, "the vehicle online", checks=False)
             await self.instant(cancel)
             resend = time.monotonic() + CANCEL_RESEND_S
             await self._until(
@@ -935,7 +949,7 @@ class VehicleSession:
                     or time.monotonic() > resend  # noqa: B023 (read at once)
                 ),
                 "cancelOrder",
-                cancellable=False,
+                checks=False,
             )
             if self._action_status(action_id) in ("FINISHED", "FAILED"):
                 return

@@ -14,7 +14,8 @@ retained; the broker's last will says CONNECTIONBROKEN), `factsheet` (retained) 
 every `state_interval_s` real seconds and at once on every change.
 
 A control port (TCP lines, like the RMC's) lets tests steer faults: `FAIL <pick|drop>` makes
-the next such action fail, `DROP` cuts the connection without a DISCONNECT (the broker then
+the next such action fail, `FATAL <errorType>` reports a FATAL error (it stops at the next
+node until `CLEAR`), `DROP` cuts the connection without a DISCONNECT (the broker then
 publishes the last will), `RECONNECT` connects again, `STATUS` answers `OK STATUS <online>
 <orderId>`.
 """
@@ -142,6 +143,7 @@ class SimVehicle:
         self._here: _OrderNode | None = None  # the first node of a new order
         self._factsheet_due = False
         self._on_edge = False  # between two nodes (driving, or paused on the way)
+        self.fatal = False  # a FATAL error: it stops at the next node until CLEAR
 
     # ------------------------------------------------------------------ lifecycle
 
@@ -495,7 +497,8 @@ class SimVehicle:
                 continue
             node = self.nodes[0] if self.nodes else None
             edge = self.edges[0] if self.edges else None
-            if node is None or edge is None or not (node.released and edge.released) or self.paused:
+            blocked = self.paused or self.fatal
+            if node is None or edge is None or not (node.released and edge.released) or blocked:
                 self._work.clear()
                 await self._work.wait()
                 continue
@@ -598,6 +601,22 @@ class SimVehicle:
                 raise BadRequest("FAIL takes pick or drop")
             self.fail_next.add(words[1])
             return "OK FAILING"
+        if command == "FATAL":
+            arity(words, 1, "FATAL <errorType>")
+            self.fatal = True
+            self.errors = [
+                *self.errors,
+                {"errorType": words[1][:64], "errorLevel": "FATAL", "errorDescription": "injected"},
+            ]
+            self.changed()
+            return "OK FATAL"
+        if command == "CLEAR":
+            arity(words, 0, "CLEAR")
+            self.fatal = False
+            self.errors = [e for e in self.errors if e["errorLevel"] != "FATAL"]
+            self._work.set()
+            self.changed()
+            return "OK CLEARED"
         if command == "DROP":
             arity(words, 0, "DROP")
             self.drop_connection()
@@ -611,7 +630,9 @@ class SimVehicle:
             return f"OK STATUS {int(self.online)} {self.order_id or '-'}"
         if command == "PING":
             return "OK PONG"
-        raise BadRequest(f"unknown request {words[0][:20]!r} (FAIL|DROP|RECONNECT|STATUS)")
+        raise BadRequest(
+            f"unknown request {words[0][:20]!r} (FAIL|FATAL|CLEAR|DROP|RECONNECT|STATUS)"
+        )
 
     async def serve_control(self, host: str, port: int) -> asyncio.Server:
         return await serve_lines(self.control, host, port, self.world.connections)

@@ -276,6 +276,19 @@ def test_pause_cancel_bad_input_and_last_will(fleet: Fleet, tmp_path: Path) -> N
     assert "pick at st_sample_prep failed" in events(failed, "problem")[0]["detail"]
     stack.wait_for(lambda: on_charger(stack, "V1"), timeout=60)
 
+    # A FATAL vehicle error: the job fails (vehicle_error), the vehicle stops and shows error.
+    job = stack.api("POST", "/jobs", FAR_ON_FLOOR_2)
+    stack.wait_for(
+        lambda: stack.api("GET", f"/jobs/{job['id']}")["phase"] == "to_source", timeout=30
+    )
+    assert fleet.control("FATAL laserScannerDirty") == "FATAL"
+    failed = stack.wait_for(lambda: job_done(stack, job["id"]), timeout=60)
+    assert (failed["status"], failed["reason"]) == ("failed", "vehicle_error")
+    assert "laserScannerDirty" in events(failed, "problem")[0]["detail"]
+    stack.wait_for(lambda: stack.api("GET", "/robots/V1")["status"] == "error", timeout=30)
+    assert fleet.control("CLEAR") == "CLEARED"
+    stack.wait_for(lambda: stack.api("GET", "/robots/V1")["status"] == "idle", timeout=30)
+
     # The connection drops without a DISCONNECT: the broker's last will says so; the robot is
     # disconnected and its job fails after the disconnect timeout, as for a LabFleet robot.
     job = stack.api("POST", "/jobs", UP)
