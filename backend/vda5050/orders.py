@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from maps.index import BuildingIndex
-from maps.model import Door
+from maps.model import Building, Door
 from maps.routing import DriveLeg, RideLeg, Router
 
 GateKind = Literal["door", "enter_car", "ride"]
@@ -255,3 +255,12 @@ def distance_to(plan: Plan, i: int, floor: int, x: float, y: float) -> float:
     """Metres from (x, y) on `floor` (map frame) to node i (infinite on another floor)."""
     node = plan.nodes[i]
     return math.dist((node.x, node.y), (x, y)) if node.floor == floor else math.inf
+
+
+def cabin_of(building: Building, node_id: str) -> str | None:
+    """The elevator whose cabin node (on any floor) `node_id` is: a vehicle whose last node
+    it is stands in that car, also after the car carried it to another floor's map."""
+    for elevator in building.elevators:
+        if node_id in elevator.cabins.values():
+            return elevator.id
+    return None

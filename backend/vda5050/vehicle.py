@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Any, Literal
 from pydantic import ValidationError
 
 from backend.fleet.robots import Connection
-from backend.vda5050.orders import Gate, Plan, Planner, StationAction, Stop
+from backend.vda5050.orders import Gate, Plan, Planner, StationAction, Stop, cabin_of
 from maps.routing import NoRoute, nearest_node
 from robot_agent import protocol as p
 from robot_agent.localization import normalize_angle
@@ -48,6 +48,7 @@ WAKE_S = 0.5  # a waiting job looks again at least this often (cancel, hub state
 DOOR_TRIES = 3
 CANCEL_RESEND_S = 5.0  # real seconds; cancelOrder is sent again if not confirmed by then
 CANCEL_WAIT_S = 120.0
+ORDER_RESEND_S = 5.0  # real seconds; an order (update) not in the vehicle's state is resent
 ONLINE = "ONLINE"
 
 
@@ -237,12 +238,7 @@ class VehicleSession:
         """In a car while its last node is a cabin node; the car it left, if its lease
         is to end now."""
         current = self.hub.map
-        inside = None
-        if current is not None:
-            floor = _floor_of((body.get("agvPosition") or {}).get("mapId", ""))
-            for elevator in current.building.elevators:
-                if elevator.cabins.get(floor) == body["lastNodeId"]:
-                    inside = elevator.id
+        inside = cabin_of(current.building, body["lastNodeId"]) if current else None
         was, self.inside = self.inside, inside
         if was is not None and inside is None:
             if self.run is not None:
@@ -633,11 +629,21 @@ class VehicleSession:
             i = progress.base_end
 
     async def _send_order(self, progress: Progress, stitch: int) -> None:
-        header = self.bridge.header(self.identity, "order")
-        body = progress.plan.order(
-            header, progress.order_id, progress.update_id, stitch, progress.base_end
-        )
-        await self.bridge.publish(self.identity, "order", body)
+        """Publish the order (update) and wait until the vehicle's state shows it; QoS 0 and
+        a vehicle offline lose messages, so it is sent again every `ORDER_RESEND_S`."""
+        while True:
+            header = self.bridge.header(self.identity, "order")
+            body = progress.plan.order(
+                header, progress.order_id, progress.update_id, stitch, progress.base_end
+            )
+            await self.bridge.publish(self.identity, "order", body)
+            resend = time.monotonic() + ORDER_RESEND_S
+            await self._until(
+                lambda: self._on_order(progress) or time.monotonic() > resend,  # noqa: B023
+                f"the vehicle to take {progress.order_id}/{progress.update_id}",
+            )
+            if self._on_order(progress):
+                return
 
     async def _until(
         self, done: Callable[[], bool], what: str, cancellable: bool = True, checks: bool = True

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from backend.vda5050 import schemas
-from backend.vda5050.orders import Plan, Planner, StationAction
+from backend.vda5050.orders import Plan, Planner, StationAction, cabin_of
 from maps.index import BuildingIndex
 from maps.io import default_building_path, load_building
 from maps.routing import NoRoute, Router
@@ -121,3 +121,12 @@ def job_order_with_bad_node() -> dict:
         "nodes": [{"nodeId": "a", "sequenceId": -1, "released": True, "actions": []}],
         "edges": [],
     }
+
+
+def test_a_vehicle_on_either_cabin_node_is_in_the_car(planner: Planner) -> None:
+    building = planner.index.building
+    # After the ride the vehicle's map is floor 3 while its last node is still floor 2's
+    # cabin node: it is in the car until it has left the cabin (the lease is held).
+    assert cabin_of(building, "f2_cabin") == "E1"
+    assert cabin_of(building, "f3_cabin") == "E1"
+    assert cabin_of(building, "f3_lift") is None
