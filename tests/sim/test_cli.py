@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import signal
 import socket
 import subprocess
 import sys
 
+import pytest
+
 from maps.io import save_building
+from robot_agent.sim.cli import add_sim_commands
 from tests.sim.conftest import small_building
 
 
@@ -61,3 +65,17 @@ def test_sim_refuses_an_unknown_charger(tmp_path) -> None:
         timeout=30,
     )
     assert result.returncode == 2 and "nope" in result.stderr
+
+
+def test_bad_vda5050_options_are_named_and_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
+    parser = argparse.ArgumentParser(prog="labfleet")
+    add_sim_commands(parser.add_subparsers(dest="command", required=True))
+    for options, problem in (
+        (["--vda5050", "V1", "--vda5050-broker", "http://x"], "expected mqtt://host"),
+        (["--vda5050", "V1", "--vda5050-batteries", "120"], "--vda5050-batteries"),
+        (["--vda5050", "V1", "--vda5050-chargers", "ch_2a,ch_2b"], "more values than vehicles"),
+        (["--vda5050", "V1", "--vda5050-chargers", "nowhere"], "no charger station 'nowhere'"),
+    ):
+        args = parser.parse_args(["sim", "--robots", "1A", *options])
+        assert args.func(args) == 2
+        assert problem in capsys.readouterr().err
