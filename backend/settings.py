@@ -6,8 +6,9 @@ import secrets
 from dataclasses import replace
 from pathlib import Path
 from typing import Literal
+from urllib.parse import urlsplit
 
-from pydantic import Field
+from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from backend.data_dir import write_private
@@ -141,6 +142,16 @@ class Settings(BaseSettings):
     # Reading an uploaded map file or sheet (maps.limits; the other caps: LABFLEET_MAP_MAX_*).
     map_time_limit_s: float = Limits.time_limit_s
     map_memory_limit_mb: int = Limits.memory_limit_mb
+
+    @field_validator("vda5050_broker_url")
+    @classmethod
+    def _mqtt_url(cls, url: str | None) -> str | None:
+        if url:
+            parsed = urlsplit(url)
+            if parsed.scheme not in ("mqtt", "tcp") or not parsed.hostname:
+                raise ValueError(f"{url!r}: expected mqtt://host[:port]")
+            _ = parsed.port  # ValueError for a port that is not a number
+        return url or None
 
     def map_limits(self) -> Limits:
         """The caps on one map file or sheet: `LABFLEET_MAP_*`, with this class's two fields."""
