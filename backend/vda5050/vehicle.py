@@ -123,6 +123,7 @@ class VehicleSession:
         self.inside: str | None = None  # the car the vehicle stands in
         self.leases: set[str] = set()  # cars whose lease the vehicle holds
         self.granted: set[str] = set()
+        self.claims: set[str] = set()  # cars asked for (granted or queued)
         self._seq = itertools.count(int(time.time() * 1000))
         self._event_seqs: dict[int, int] = {}
         self._unsent: list[p.Message] = []  # job events while detached (hard state)
@@ -248,6 +249,7 @@ class VehicleSession:
             if was in self.leases:
                 self.leases.discard(was)
                 self.granted.discard(was)
+                self.claims.discard(was)
                 return was
         return None
 
@@ -817,6 +819,7 @@ class VehicleSession:
         assert gate.elevator is not None and gate.from_floor is not None
         if gate.elevator in self.leases:
             return
+        self.claims.add(gate.elevator)
         run = self.run
         await self._send(
             p.LeaseRequest(
@@ -924,14 +927,16 @@ class VehicleSession:
             with contextlib.suppress(asyncio.CancelledError, Exception):
                 await run.door_holder
             run.door_holder = None
-        if run.aec is not None and run.in_car is None:
+        if run.aec is not None:
             await run.aec.close()
             run.aec = None
-        if self.inside is None:
-            for elevator_id in sorted(self.leases | self.granted):
+        if self.inside is None:  # never while the vehicle may be in a car (paper 3.4)
+            for elevator_id in sorted(self.leases | self.granted | self.claims):
+                # A release also ends a place in the car's queue.
                 await self._send(p.LeaseRelease(seq=next(self._seq), elevator_id=elevator_id))
             self.leases.clear()
             self.granted.clear()
+            self.claims.clear()
 
     async def _stop_vehicle(self) -> None:
         """cancelOrder, then wait until the vehicle has stopped (at its next node)."""
