@@ -8,6 +8,7 @@ import asyncio
 import json
 import math
 import re
+import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -204,6 +205,37 @@ def test_mixed_fleet_by_battery_single_floor_and_multifloor_with_both_riding(
     up_orders = orders_of(fleet, f"job-{up['id']}")
     maps = [n["nodePosition"]["mapId"] for n in up_orders[0]["nodes"]]
     assert "2" in maps and "3" in maps  # the ride's edge joins the floors' lift nodes
+
+    # A cancel while the vehicle is in the car waits until it is out (never stop in a car).
+    stack.wait_for(lambda: all(on_charger(stack, r) for r in ROBOTS), timeout=60)
+    job = stack.api("POST", "/jobs", UP)
+    stack.wait_for(
+        lambda: stack.api("GET", f"/jobs/{job['id']}")["phase"] == "elevator_entry",
+        timeout=60,
+        interval=0.02,
+    )
+    asked = time.monotonic()
+    stack.api("POST", f"/jobs/{job['id']}/cancel")
+    cancelled = stack.wait_for(lambda: job_done(stack, job["id"]), timeout=60)
+    assert cancelled["status"] == "cancelled"
+    assert "elevator_ride" in [e["phase"] for e in events(cancelled, "phase")]
+    out = next(  # the vehicle out of the car on floor 3, in this job's order
+        m.at
+        for m in fleet.recorder.on("/V1/state")
+        if (state := json.loads(m.payload))["orderId"] == f"job-{job['id']}"
+        and state["lastNodeId"] == "f3_lift"
+    )
+    assert asked < out, "the cancel came after the vehicle had left the car"
+    cancel = next(
+        m.at
+        for m in fleet.recorder.on("/V1/instantActions")
+        if m.at > asked
+        and any(a["actionType"] == "cancelOrder" for a in json.loads(m.payload)["actions"])
+    )
+    assert cancel > out, "cancelOrder went out before the vehicle had left the car"
+    stack.wait_for(lambda: on_charger(stack, "V1"), timeout=60)  # home again, by the car
+    assert max_occupants(stack) == 1
+    assert all(e["holder"] is None for e in stack.api("GET", "/elevators"))
 
     robot = stack.api("GET", "/robots/V1")
     assert robot["kind"] == "vda5050"
