@@ -264,3 +264,12 @@ def cabin_of(building: Building, node_id: str) -> str | None:
         if node_id in elevator.cabins.values():
             return elevator.id
     return None
+
+
+def floor_of(map_id: Any) -> int:
+    """The floor number a VDA 5050 mapId names (mapId = the floor, as text); a number no
+    floor has for anything else."""
+    try:
+        return int(str(map_id))
+    except ValueError:
+        return -(10**9)
