@@ -18,7 +18,7 @@ import itertools
 import logging
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -128,17 +128,18 @@ class OrderRunner:
 
     # ------------------------------------------------------------ jobs
 
-    async def _job(self, job: p.AssignJob) -> None:
-        """Charger -> source (pick) -> destination (drop) -> charger (3.3.2 a-f)."""
+    async def _guarded(self, work: Awaitable[None], what: str) -> None:
+        """Run a job (or a return); whatever happens, the vehicle is free afterwards."""
         try:
-            await self._transport(job)
+            await work
         except Exception:  # a bug must not leave the vehicle busy for ever
-            log.exception("robot %s: job %s crashed", self.robot_id, job.job_id)
+            log.exception("robot %s: %s crashed", self.robot_id, what)
         finally:
             self.run = None
             self._push_state()
 
     async def _transport(self, job: p.AssignJob) -> None:
+        """Charger -> source (pick) -> destination (drop) -> charger (3.3.2 a-f)."""
         run = self.run
         assert run is not None
         home_after = True
@@ -198,17 +199,8 @@ class OrderRunner:
         if home_after:
             await self._go_home()
 
-    async def _return(self, message: p.ReturnPayload) -> None:
-        """Put the plate of an ended job down at `message.station`, then go home."""
-        try:
-            await self._put_back(message)
-        except Exception:  # a bug must not leave the vehicle busy for ever
-            log.exception("robot %s: returning job %s crashed", self.robot_id, message.job_id)
-        finally:
-            self.run = None
-            self._push_state()
-
     async def _put_back(self, message: p.ReturnPayload) -> None:
+        """Put the plate of an ended job down at `message.station`, then go home."""
         run = self.run
         assert run is not None
         try:

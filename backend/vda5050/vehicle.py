@@ -318,7 +318,8 @@ class VehicleSession(OrderRunner):
         await self._send(p.Ack(seq=next(self._seq), ack_seq=message.seq))
         await self._emit("accepted")
         self.run.task = asyncio.create_task(
-            self._job(message), name=f"vda5050 job {message.job_id}"
+            self._guarded(self._transport(message), f"job {message.job_id}"),
+            name=f"vda5050 job {message.job_id}",
         )
 
     async def _on_return(self, message: p.ReturnPayload) -> None:
@@ -328,7 +329,8 @@ class VehicleSession(OrderRunner):
         self._event_seqs[message.job_id] = message.event_seq_from - 1
         self.run = Run(message.job_id, f"job-{message.job_id}-return")
         self.run.task = asyncio.create_task(
-            self._return(message), name=f"vda5050 return {message.job_id}"
+            self._guarded(self._put_back(message), f"return of job {message.job_id}"),
+            name=f"vda5050 return {message.job_id}",
         )
 
     # ------------------------------------------------------------ events
