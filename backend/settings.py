@@ -6,8 +6,9 @@ import secrets
 from dataclasses import replace
 from pathlib import Path
 from typing import Literal
+from urllib.parse import urlsplit
 
-from pydantic import Field
+from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from backend.data_dir import write_private
@@ -145,9 +146,39 @@ class Settings(BaseSettings):
     # The agents' leg check (issue 4): LABFLEET_AGENT_BATTERY_PER_METRE / _RESERVE_PERCENT.
     eta_battery_per_metre: float = Field(0.05, ge=0)
     eta_battery_reserve_percent: float = Field(10.0, ge=0)
+    # VDA 5050 master control (backend/vda5050, docs/vda5050.md): runs when a broker is set.
+    vda5050_broker_url: str | None = Field(
+        None, description="mqtt://host[:port] of the broker the VDA 5050 vehicles use"
+    )
+    vda5050_interface: str = Field(
+        "uagv", pattern=r"^[A-Za-z0-9._-]{1,64}$", description="interface name: topics' first level"
+    )
+    vda5050_max_message_bytes: int = Field(
+        256 * 1024, gt=0, description="a larger incoming VDA 5050 message is counted and ignored"
+    )
+    # Element id (elevator, door) -> host:port of its controller, overriding the map's
+    # `controller` (a JSON object in the environment), as the agent's --controller.
+    vda5050_controllers: dict[str, str] = Field(default_factory=dict)
+    vda5050_door_lookahead_m: float = Field(
+        3.0, ge=0, description="a door is opened when the vehicle is this close to it"
+    )
+    vda5050_door_timeout_s: float = Field(30.0, gt=0, description="to see a door open, per try")
+    vda5050_car_timeout_s: float = Field(
+        180.0, gt=0, description="for the car to come, open, or carry the vehicle"
+    )
     # Reading an uploaded map file or sheet (maps.limits; the other caps: LABFLEET_MAP_MAX_*).
     map_time_limit_s: float = Limits.time_limit_s
     map_memory_limit_mb: int = Limits.memory_limit_mb
+
+    @field_validator("vda5050_broker_url")
+    @classmethod
+    def _mqtt_url(cls, url: str | None) -> str | None:
+        if url:
+            parsed = urlsplit(url)
+            if parsed.scheme not in ("mqtt", "tcp") or not parsed.hostname:
+                raise ValueError(f"{url!r}: expected mqtt://host[:port]")
+            _ = parsed.port  # ValueError for a port that is not a number
+        return url or None
 
     def map_limits(self) -> Limits:
         """The caps on one map file or sheet: `LABFLEET_MAP_*`, with this class's two fields."""

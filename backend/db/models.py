@@ -41,6 +41,12 @@ class RobotRow(Base):
     service_reason: Mapped[str | None] = mapped_column(String(256))
     service_by: Mapped[str | None] = mapped_column(String(128))
     service_since: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    # "labfleet" (runs the agent) or "vda5050" (a vendor vehicle behind backend/vda5050):
+    # then `vda5050` is {"manufacturer", "serial_number", "interface_name"} and
+    # `factsheet` the vehicle's last VDA 5050 factsheet.
+    kind: Mapped[str] = mapped_column(String(16), default="labfleet", server_default="labfleet")
+    vda5050: Mapped[dict[str, Any] | None] = mapped_column(JSON)
+    factsheet: Mapped[dict[str, Any] | None] = mapped_column(JSON)
 
 
 class JobRow(Base):
