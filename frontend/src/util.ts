@@ -124,6 +124,36 @@ const STATUS_WORDS: Record<string, string> = {
   admin: msg("admin"),
 };
 
+// A job's timeline events (the hub's and the robots', robot_agent/protocol.py) in words.
+const EVENT_WORDS: Record<string, string> = {
+  created: msg("created"),
+  assigned: msg("assigned"),
+  accepted: msg("accepted"),
+  started: msg("started"),
+  phase: msg("phase"),
+  problem: msg("problem"),
+  picked_up: msg("picked up"),
+  delivered: msg("delivered"),
+  finished: msg("finished"),
+  completed: msg("completed"),
+  failed: msg("failed"),
+  cancelled: msg("cancelled"),
+  cancel_requested: msg("cancel requested"),
+  returned: msg("plate returned"),
+  landmark_unknown: msg("unknown landmark"),
+  reconnected: msg("reconnected"),
+  withdrawn: msg("withdrawn"),
+  paused: msg("paused"),
+  resumed: msg("resumed"),
+  held: msg("held"),
+  released: msg("released"),
+};
+
+/** A job event's kind in the user's language. */
+export function eventWords(kind: string): string {
+  return t(EVENT_WORDS[kind] ?? kind.replace(/_/g, " "));
+}
+
 /** A job's or robot's status, or a role, in the user's language. */
 export function statusWords(status: string | null | undefined): string {
   return status ? t(STATUS_WORDS[status] ?? status.replace(/_/g, " ")) : "—";

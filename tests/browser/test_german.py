@@ -99,6 +99,10 @@ def test_a_german_browser_gets_the_app_in_german(stack: Stack, german_page: Page
     expect(page.get_by_role("heading", name="Grundriss")).to_be_visible()
     assert english_left(page) == []
 
+    page.goto(stack.base_url + "/#/robots")
+    expect(page.get_by_role("heading", name="Flotte")).to_be_visible()
+    assert english_left(page) == []
+
     page.goto(stack.base_url + "/#/elevators")
     expect(page.get_by_role("heading", name="Aufzug E1")).to_be_visible()
     assert english_left(page) == []

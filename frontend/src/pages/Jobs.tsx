@@ -2,40 +2,16 @@
 // a job's timeline (Escape closes it), cancel with confirmation.
 
 import { useCallback, useEffect, useMemo, useState } from "preact/hooks";
-import { msg, t } from "../i18n.ts";
+import { t } from "../i18n.ts";
 import { api, apiResponse, can, download, errorMessage, type Session } from "../api.ts";
 import { mergeJobs, useLive } from "../live.ts";
 import { ACTIVE_JOB_STATUSES, JOB_STATUSES, type Job, type JobSummary, type Station } from "../types.ts";
 import { ConfirmButton } from "../confirm.tsx";
 import { ChoiceField, EmptyRow } from "../fields.tsx";
-import { floorLabel, focusLater, formatTime, phaseWords, statusWords, useApi, useEscape, useMap, useMapChanges } from "../util.ts";
+import { eventWords, floorLabel, focusLater, formatTime, phaseWords, statusWords, useApi, useEscape, useMap, useMapChanges } from "../util.ts";
 
 type StationIndex = Map<string, Station>;
 
-// A job's timeline events (backend/fleet/events.py) in words.
-const EVENT_WORDS: Record<string, string> = {
-  created: msg("created"),
-  assigned: msg("assigned"),
-  accepted: msg("accepted"),
-  started: msg("started"),
-  phase: msg("phase"),
-  problem: msg("problem"),
-  picked_up: msg("picked up"),
-  delivered: msg("delivered"),
-  finished: msg("finished"),
-  completed: msg("completed"),
-  failed: msg("failed"),
-  cancelled: msg("cancelled"),
-  cancel_requested: msg("cancel requested"),
-  returned: msg("plate returned"),
-  landmark_unknown: msg("unknown landmark"),
-  reconnected: msg("reconnected"),
-  withdrawn: msg("withdrawn"),
-  paused: msg("paused"),
-  resumed: msg("resumed"),
-  held: msg("held"),
-  released: msg("released"),
-};
 
 /** What a cancelled-but-still-running job is doing: with the plate on board the robot
  * first takes it back to the source (robot_agent/itms.py), then drives home. */
@@ -320,7 +296,7 @@ function JobTimeline(props: {
       <ol class="events" aria-label={t("Events")}>
         {(job?.events ?? []).map((ev) => (
           <li key={ev.seq} data-kind={ev.kind}>
-            <time dateTime={ev.ts}>{formatTime(ev.ts)}</time> <strong>{t(EVENT_WORDS[ev.kind] ?? ev.kind)}</strong>
+            <time dateTime={ev.ts}>{formatTime(ev.ts)}</time> <strong>{eventWords(ev.kind)}</strong>
             {ev.phase ? ` · ${phaseWords(ev.phase)}` : ""}
             {ev.reason ? ` · ${ev.reason}` : ""}
             {typeof ev.detail === "string" && ev.detail ? <span class="muted"> · {ev.detail}</span> : null}

@@ -4,12 +4,13 @@
 // robot's detail with its recent events (Escape closes it).
 
 import { useCallback, useEffect, useState } from "preact/hooks";
+import { t } from "../i18n.ts";
 import { api, can, errorMessage, type Session } from "../api.ts";
 import { mergeElevators, mergeRobots, useLive, type LiveState } from "../live.ts";
 import type { Battery, ElevatorState, Robot, RobotEvent } from "../types.ts";
 import { EmptyRow } from "../fields.tsx";
 import { ServiceControl, serviceWords } from "../service.tsx";
-import { focusLater, formatTime, phaseWords, useApi, useEscape, useMap } from "../util.ts";
+import { eventWords, focusLater, formatTime, phaseWords, statusWords, useApi, useEscape, useMap } from "../util.ts";
 
 /** The robot's elevator lease, else its place in an elevator's queue. */
 function leaseText(r: Robot, elevators: ElevatorState[]): { held: string | null; text: string } {
@@ -17,7 +18,7 @@ function leaseText(r: Robot, elevators: ElevatorState[]): { held: string | null;
   if (held) return { held, text: held };
   for (const e of elevators) {
     const k = (e.queue ?? []).indexOf(r.id);
-    if (k >= 0) return { held: null, text: `waiting for ${e.id} (#${k + 1} in queue)` };
+    if (k >= 0) return { held: null, text: t("waiting for {elevator} (#{n} in queue)", { elevator: e.id, n: k + 1 }) };
   }
   return { held: null, text: "—" };
 }
@@ -28,15 +29,15 @@ function ElevatorsCard({ live }: { live: LiveState }) {
   const elevators = Object.values(live.elevators).sort((a, b) => a.id.localeCompare(b.id));
   return (
     <section class="card" aria-labelledby="elevators-title">
-      <h2 id="elevators-title">Elevators</h2>
+      <h2 id="elevators-title">{t("Elevators")}</h2>
       <div class="table-wrap">
         <table data-testid="elevators-table">
           <thead>
             <tr>
-              <th scope="col">Elevator</th>
-              <th scope="col">Lease held by</th>
-              <th scope="col">Since</th>
-              <th scope="col">Queue</th>
+              <th scope="col">{t("Elevator")}</th>
+              <th scope="col">{t("Lease held by")}</th>
+              <th scope="col">{t("Since")}</th>
+              <th scope="col">{t("Queue")}</th>
             </tr>
           </thead>
           <tbody>
@@ -46,23 +47,27 @@ function ElevatorsCard({ live }: { live: LiveState }) {
                   {e.id}
                   {names.get(e.id) && names.get(e.id) !== e.id ? <span class="muted"> · {names.get(e.id)}</span> : null}
                 </td>
-                <td>{e.holder ? `robot ${e.holder}${e.job_id != null ? ` · job ${e.job_id}` : ""}` : "free"}</td>
+                <td>
+                  {e.holder
+                    ? `${t("robot {id}", { id: e.holder })}${e.job_id != null ? ` · ${t("job {id}", { id: e.job_id })}` : ""}`
+                    : t("free")}
+                </td>
                 <td>{e.holder ? <time dateTime={e.since ?? undefined}>{formatTime(e.since)}</time> : "—"}</td>
                 <td>
                   {e.queue?.length ? (
-                    <ol class="queue" aria-label={`Queue of ${e.id}`}>
+                    <ol class="queue" aria-label={t("Queue of {id}", { id: e.id })}>
                       {e.queue.map((id) => (
-                        <li key={id}>robot {id}</li>
+                        <li key={id}>{t("robot {id}", { id })}</li>
                       ))}
                     </ol>
                   ) : (
-                    <span class="muted">empty</span>
+                    <span class="muted">{t("empty")}</span>
                   )}
                 </td>
               </tr>
             ))}
             {!elevators.length && (
-              <EmptyRow columns={4}>No elevators in the map.</EmptyRow>
+              <EmptyRow columns={4}>{t("No elevators in the map.")}</EmptyRow>
             )}
           </tbody>
         </table>
@@ -75,13 +80,13 @@ function ElevatorsCard({ live }: { live: LiveState }) {
 function stargazerText(r: Robot): string {
   switch (r.stargazer) {
     case "connected":
-      return "serial port: connected";
+      return t("serial port: connected");
     case "silent":
-      return "serial port: open, but the sensor sends nothing";
+      return t("serial port: open, but the sensor sends nothing");
     case "disconnected":
-      return "serial port: disconnected (the robot keeps reopening it)";
+      return t("serial port: disconnected (the robot keeps reopening it)");
     default:
-      return "through the robot's RMC";
+      return t("through the robot's RMC");
   }
 }
 
@@ -114,25 +119,25 @@ function RobotCommands({ robot }: { robot: Robot }) {
 
   return (
     <section aria-labelledby="robot-commands-title" data-testid="robot-commands">
-      <h3 id="robot-commands-title">Commands</h3>
+      <h3 id="robot-commands-title">{t("Commands")}</h3>
       <div class="actions">
         {robot.paused ? (
-          <button type="button" disabled={busy} onClick={() => void command("resume", `Robot ${robot.id} goes on.`)}>
-            Resume
+          <button type="button" disabled={busy} onClick={() => void command("resume", t("Robot {id} goes on.", { id: robot.id }))}>
+            {t("Resume")}
           </button>
         ) : (
-          <button type="button" class="secondary" disabled={busy} onClick={() => void command("pause", `Robot ${robot.id} stops after its step.`)}>
-            Pause
+          <button type="button" class="secondary" disabled={busy} onClick={() => void command("pause", t("Robot {id} stops after its step.", { id: robot.id }))}>
+            {t("Pause")}
           </button>
         )}
         <button
           type="button"
           class="secondary"
           disabled={busy || !robot.connected || robot.paused || robot.current_job != null}
-          title={robot.current_job != null ? "it has a job: cancel the job instead" : undefined}
-          onClick={() => void command("go-charge", `Robot ${robot.id} drives to its charger.`)}
+          title={robot.current_job != null ? t("it has a job: cancel the job instead") : undefined}
+          onClick={() => void command("go-charge", t("Robot {id} drives to its charger.", { id: robot.id }))}
         >
-          Send to charger
+          {t("Send to charger")}
         </button>
         {message && (
           <span role="status" class={message.ok ? "ok" : "error"} data-testid="robot-command-result">
@@ -142,11 +147,11 @@ function RobotCommands({ robot }: { robot: Robot }) {
       </div>
       <ServiceControl
         id="robot"
-        subject={`robot ${robot.id}`}
+        subject={t("robot {id}", { id: robot.id })}
         state={robot}
         allowed
-        onTake={(reason) => command("out-of-service", `Robot ${robot.id} is out of service.`, { reason })}
-        onBack={() => command("in-service", `Robot ${robot.id} takes jobs again.`)}
+        onTake={(reason) => command("out-of-service", t("Robot {id} is out of service.", { id: robot.id }), { reason })}
+        onBack={() => command("in-service", t("Robot {id} takes jobs again.", { id: robot.id }))}
       />
     </section>
   );
@@ -154,7 +159,7 @@ function RobotCommands({ robot }: { robot: Robot }) {
 
 /** What an operator set on the robot: paused, out of service (with the reason). */
 function operatorState(r: Robot): string | null {
-  const words = [r.paused ? "paused" : null, serviceWords(r)].filter(Boolean);
+  const words = [r.paused ? t("paused") : null, serviceWords(r)].filter(Boolean);
   return words.length ? words.join(" · ") : null;
 }
 
@@ -169,22 +174,26 @@ function Vda5050Facts({ robot }: { robot: Robot }) {
   const actions = (sheet.protocolFeatures?.agvActions ?? []).map((a) => a.actionType).join(", ");
   return (
     <>
-      <dt>Kind</dt>
+      <dt>{t("Kind")}</dt>
       <dd data-testid="robot-kind">
-        VDA 5050 vehicle {id.manufacturer}/{id.serial_number} on {id.interface_name ?? "uagv"}
+        {t("VDA 5050 vehicle {manufacturer}/{serial} on {interface}", {
+          manufacturer: id.manufacturer,
+          serial: id.serial_number,
+          interface: id.interface_name ?? "uagv",
+        })}
       </dd>
-      <dt>Factsheet</dt>
+      <dt>{t("Factsheet")}</dt>
       <dd data-testid="robot-factsheet">
         {robot.factsheet
           ? [
               sheet.typeSpecification?.seriesName,
               sheet.typeSpecification?.agvKinematic,
               sheet.physicalParameters?.speedMax !== undefined ? `${sheet.physicalParameters.speedMax} m/s` : null,
-              actions ? `actions: ${actions}` : null,
+              actions ? t("actions: {list}", { list: actions }) : null,
             ]
               .filter(Boolean)
               .join(" · ")
-          : "not received yet"}
+          : t("not received yet")}
       </dd>
     </>
   );
@@ -201,56 +210,60 @@ function RobotDetail(props: { robot: Robot; lease: string; operator: boolean; on
   return (
     <section class="card detail" aria-labelledby="robot-title" data-testid="robot-detail" data-robot-id={robot.id}>
       <div class="card-head">
-        <h2 id="robot-title">Robot {robot.id}</h2>
+        <h2 id="robot-title">{t("Robot {id}", { id: robot.id })}</h2>
         <button type="button" class="secondary" onClick={onClose}>
-          Close
+          {t("Close")}
         </button>
       </div>
       <dl class="facts">
-        <dt>Name</dt>
+        <dt>{t("Name")}</dt>
         <dd>{robot.name ?? "—"}</dd>
-        <dt>Status</dt>
-        <dd>{robot.connected ? robot.status : `unknown: disconnected (last reported ${robot.status})`}</dd>
-        <dt>Set by an operator</dt>
+        <dt>{t("Status")}</dt>
+        <dd>
+          {robot.connected
+            ? statusWords(robot.status)
+            : t("unknown: disconnected (last reported {status})", { status: statusWords(robot.status) })}
+        </dd>
+        <dt>{t("Set by an operator")}</dt>
         <dd data-testid="robot-operator-state">{operatorState(robot) ?? "—"}</dd>
-        <dt>Phase</dt>
+        <dt>{t("Phase")}</dt>
         <dd>{phaseWords(robot.phase)}</dd>
-        <dt>Pose</dt>
+        <dt>{t("Pose")}</dt>
         <dd>
           {robot.pose
             ? `x ${robot.pose.x.toFixed(2)} m, y ${robot.pose.y.toFixed(2)} m, θ ${robot.pose.theta.toFixed(0)}°` +
-              (robot.pose.landmark !== null && robot.pose.landmark !== undefined ? `, landmark ${robot.pose.landmark}` : "") +
-              (robot.pose.inferred ? " (inferred)" : "")
+              (robot.pose.landmark !== null && robot.pose.landmark !== undefined ? `, ${t("landmark {id}", { id: robot.pose.landmark })}` : "") +
+              (robot.pose.inferred ? ` (${t("inferred")})` : "")
             : "—"}
         </dd>
-        <dt>Batteries</dt>
-        <dd>{robot.batteries.map((b) => `${b.name} ${Math.round(b.percent)}%${b.charging ? " charging" : ""}`).join(", ") || "—"}</dd>
-        <dt>StarGazer</dt>
+        <dt>{t("Batteries")}</dt>
+        <dd>{robot.batteries.map((b) => `${b.name} ${Math.round(b.percent)}%${b.charging ? ` ${t("charging")}` : ""}`).join(", ") || "—"}</dd>
+        <dt>{t("StarGazer")}</dt>
         <dd data-testid="robot-stargazer-link" data-stargazer={robot.stargazer ?? ""}>
           {stargazerText(robot)}
         </dd>
-        <dt>Elevator lease</dt>
+        <dt>{t("Elevator lease")}</dt>
         <dd data-testid="robot-lease">{lease}</dd>
-        <dt>Map version</dt>
+        <dt>{t("Map version")}</dt>
         <dd>{robot.map_version ?? "—"}</dd>
-        <dt>Charger</dt>
+        <dt>{t("Charger")}</dt>
         <dd>{robot.charger ?? "—"}</dd>
         {robot.kind === "vda5050" && robot.vda5050 ? <Vda5050Facts robot={robot} /> : null}
       </dl>
       {props.operator && <RobotCommands robot={robot} />}
-      <h3>Recent events</h3>
+      <h3>{t("Recent events")}</h3>
       {error && <p class="error">{error}</p>}
-      <ol class="events" aria-label="Recent events">
+      <ol class="events" aria-label={t("Recent events")}>
         {(events ?? []).map((ev, i) => (
           <li key={`${ev.job_id}-${ev.seq}-${i}`} data-kind={ev.kind}>
-            <time dateTime={ev.ts}>{formatTime(ev.ts)}</time> {ev.job_id != null ? `job ${ev.job_id} · ` : ""}
-            <strong>{ev.kind}</strong>
+            <time dateTime={ev.ts}>{formatTime(ev.ts)}</time> {ev.job_id != null ? `${t("job {id}", { id: ev.job_id })} · ` : ""}
+            <strong>{eventWords(ev.kind)}</strong>
             {ev.phase ? ` · ${phaseWords(ev.phase)}` : ""}
             {ev.reason ? ` · ${ev.reason}` : ""}
             {typeof ev.detail === "string" && ev.detail ? <span class="muted"> · {ev.detail}</span> : null}
           </li>
         ))}
-        {events && !events.length && <li class="muted">No events yet.</li>}
+        {events && !events.length && <li class="muted">{t("No events yet.")}</li>}
       </ol>
     </section>
   );
@@ -288,30 +301,30 @@ export function RobotsPage(_props: { session: Session }) {
   const chosen = selected ? live.robots[selected] : undefined;
   // Closing (button or Escape) gives the focus back to the robot's "Show robot X" button.
   const closeDetail = useCallback(() => {
-    if (selected !== null) focusLater(`button[aria-label="Show robot ${selected}"]`);
+    if (selected !== null) focusLater(`button[aria-label="${t("Show robot {id}", { id: selected })}"]`);
     setSelected(null);
   }, [selected]);
 
   return (
     <div class="page robots-page">
-      <h1>Robots</h1>
+      <h1>{t("Robots")}</h1>
       <div class="stack">
         <section class="card grow" aria-labelledby="fleet-title">
-          <h2 id="fleet-title">Fleet</h2>
+          <h2 id="fleet-title">{t("Fleet")}</h2>
           <div class="table-wrap">
             <table data-testid="robots-table">
               <thead>
                 <tr>
-                  <th scope="col">Robot ID</th>
-                  <th scope="col">Robot IP</th>
-                  <th scope="col">Connection status</th>
-                  <th scope="col">Transportation status</th>
-                  <th scope="col">Battery 1</th>
-                  <th scope="col">Battery 2</th>
-                  <th scope="col">Floor</th>
-                  <th scope="col">Current job</th>
-                  <th scope="col">Elevator lease</th>
-                  <th scope="col">Last seen</th>
+                  <th scope="col">{t("Robot ID")}</th>
+                  <th scope="col">{t("Robot IP")}</th>
+                  <th scope="col">{t("Connection status")}</th>
+                  <th scope="col">{t("Transportation status")}</th>
+                  <th scope="col">{t("Battery 1")}</th>
+                  <th scope="col">{t("Battery 2")}</th>
+                  <th scope="col">{t("Floor")}</th>
+                  <th scope="col">{t("Current job")}</th>
+                  <th scope="col">{t("Elevator lease")}</th>
+                  <th scope="col">{t("Last seen")}</th>
                 </tr>
               </thead>
               <tbody>
@@ -324,34 +337,38 @@ export function RobotsPage(_props: { session: Session }) {
                     class={selected === r.id ? "selected" : ""}
                   >
                     <td>
-                      <button type="button" class="link" onClick={() => setSelected(r.id)} aria-label={`Show robot ${r.id}`}>
+                      <button type="button" class="link" onClick={() => setSelected(r.id)} aria-label={t("Show robot {id}", { id: r.id })}>
                         {r.id}
                       </button>
                     </td>
                     <td>{r.ip ?? "—"}</td>
                     <td>
                       <span class={`status ${r.connected ? "status-connected" : "status-disconnected"}`}>
-                        {r.connected ? "connected" : "disconnected"}
+                        {r.connected ? t("connected") : t("disconnected")}
                       </span>
                       {r.connected && (r.stargazer === "disconnected" || r.stargazer === "silent") ? (
                         // Without its sensor the robot only dead-reckons: say so where it shows.
                         <span class="low" data-testid="robot-stargazer" data-stargazer={r.stargazer}>
                           {" "}
-                          · StarGazer {r.stargazer}
+                          · {r.stargazer === "silent" ? t("StarGazer silent") : t("StarGazer disconnected")}
                         </span>
                       ) : null}
                     </td>
                     <td data-testid="robot-transport">
                       {r.connected ? (
                         <>
-                          <span class={`status status-${r.status}`}>{r.status}</span>
+                          <span class={`status status-${r.status}`}>{statusWords(r.status)}</span>
                           {r.phase ? <span class="muted"> · {phaseWords(r.phase)}</span> : null}
                         </>
                       ) : (
                         // What it last said is history, not what it is doing now.
                         <>
-                          <span class="status status-unknown">unknown</span>
-                          <span class="muted"> · last reported {r.status}{r.phase ? ` · ${phaseWords(r.phase)}` : ""}</span>
+                          <span class="status status-unknown">{t("unknown")}</span>
+                          <span class="muted">
+                            {" "}
+                            · {t("last reported {status}", { status: statusWords(r.status) })}
+                            {r.phase ? ` · ${phaseWords(r.phase)}` : ""}
+                          </span>
                         </>
                       )}
                       {operatorState(r) && (
@@ -371,7 +388,7 @@ export function RobotsPage(_props: { session: Session }) {
                   </tr>
                 ))}
                 {!robots.length && (
-                  <EmptyRow columns={10}>No robots known yet.</EmptyRow>
+                  <EmptyRow columns={10}>{t("No robots known yet.")}</EmptyRow>
                 )}
               </tbody>
             </table>
