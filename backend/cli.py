@@ -137,6 +137,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     private_umask()  # the database, its journal and a generated key: 0600
     settings = Settings(**overrides)
     app = create_app(settings)
+    app.state.serves_robot_gateways = True
     # What is loaded by now (modules, the app, its routes and schemas) lives as long as the
     # server: out of the collector's way, a full collection pauses requests for a few
     # milliseconds instead of ~100 (measured on a page of GET /jobs).
@@ -160,6 +161,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
             max_connections=settings.max_connections,
             blocked=app.state.offenders.is_blocked,
             trusted=frozenset(settings.trusted_proxies),
+            robot_gateways=lambda: app.state.robot_gateways,
         ),
         proxy_headers=True,
         forwarded_allow_ips=settings.trusted_proxies,

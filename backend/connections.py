@@ -16,6 +16,9 @@ uvicorn would pick) so that each connection
 A connection upgraded to a websocket leaves both counts (robots and browsers hold one each
 for hours; their handshake and messages are the websocket routes' business). The request
 *body* has its own deadline in `backend.middleware.RequestGuard`.
+
+With robot gateways running (`backend.gateway`), a connection whose first request head is
+`GET /api/v1/robots/ws` is handed over to one, socket and head, before HTTP sees the head.
 """
 
 from __future__ import annotations
@@ -25,7 +28,9 @@ import contextlib
 import socket
 from collections import Counter
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Protocol
+
+from backend.gateway.rules import ROBOT_SOCKET_PATH
 
 WEBSOCKET_SEND_BUFFER = 128 * 1024  # bytes of kernel send buffer per websocket
 BLOCKED_DELAY_S = 1.0  # a blocked address waits this long for its refusal
@@ -42,6 +47,30 @@ _TIMED_OUT = (
     b"HTTP/1.1 408 Request Timeout\r\ncontent-type: application/json\r\n"
     b"connection: close\r\ncontent-length: %d\r\n\r\n%s"
 )
+
+
+_ROBOT_HEADS = (
+    b"GET " + ROBOT_SOCKET_PATH.encode() + b" ",
+    b"GET " + ROBOT_SOCKET_PATH.encode() + b"?",
+)
+MAX_ROBOT_HEAD = 16 * 1024  # a longer head is left to HTTP (which refuses it)
+
+
+class RobotHandOver(Protocol):
+    def hand_over(self, fd: int, peer: str, head: bytes) -> bool: ...
+
+
+def robot_head(data: bytes) -> bool | None:
+    """Whether `data`, the start of a connection, is a robot socket's request head: True
+    once the whole head is there, False as soon as it cannot be one, None while unsure."""
+    start = data[: len(_ROBOT_HEADS[0])]
+    if not any(head.startswith(start) for head in _ROBOT_HEADS):
+        return False
+    if len(data) < len(_ROBOT_HEADS[0]):
+        return None
+    if b"\r\n\r\n" in data:
+        return True
+    return None if len(data) <= MAX_ROBOT_HEAD else False
 
 
 def _response(template: bytes, detail: str) -> bytes:
@@ -72,11 +101,13 @@ def guarded_protocol(
     blocked: Callable[[str], bool] = lambda address: False,
     trusted: frozenset[str] = frozenset(),
     base: type[asyncio.Protocol] | None = None,
+    robot_gateways: Callable[[], RobotHandOver | None] = lambda: None,
 ) -> type[asyncio.Protocol]:
     """A uvicorn HTTP protocol class with the head deadline and caps (0 = no cap).
 
     A connection from an address `blocked` says is refused (429) as soon as it is made.
-    `trusted` proxies (which speak for many clients) have no per-address cap.
+    `trusted` proxies (which speak for many clients) have no per-address cap. While
+    `robot_gateways()` gives gateways, robot sockets go to them.
     """
     parent: Any = base or base_protocol()
     open_per_address: Counter[str] = Counter()
@@ -86,6 +117,7 @@ def guarded_protocol(
         _head_timer: asyncio.TimerHandle | None = None
         _head_bytes = 0
         _held = False  # a blocked address's connection, waiting for its refusal
+        _sniffed: bytes | None = None  # the first bytes, while they may be a robot's head
 
         def connection_made(self, transport: asyncio.Transport) -> None:  # type: ignore[override]
             peer = transport.get_extra_info("peername")  # asyncio's copy: no system call
@@ -116,6 +148,8 @@ def guarded_protocol(
                 self._refuse(f"the server has more than {max_connections} connections")
             else:
                 self._arm_head_timer()
+                if robot_gateways() is not None:
+                    self._sniffed = b""
 
         def connection_lost(self, exc: Exception | None) -> None:
             if self._held:
@@ -126,11 +160,42 @@ def guarded_protocol(
         def data_received(self, data: bytes) -> None:
             if self._held:
                 return
+            if self._sniffed is not None:
+                data = self._sniff(data)
+                if not data:
+                    return
             self._head_bytes += len(data)
             cycle = self.cycle
             super().data_received(data)
             if self.cycle is not cycle:  # a request head was parsed: its ASGI cycle began
                 self._disarm_head_timer()
+
+        def _sniff(self, data: bytes) -> bytes:
+            """Hand a robot's connection over (nothing left for HTTP), or give back the
+            bytes HTTP is to parse."""
+            assert self._sniffed is not None
+            data = self._sniffed + data
+            verdict = robot_head(data)
+            if verdict is None:
+                self._sniffed = data
+                return b""
+            self._sniffed = None
+            if verdict and self._hand_over(data):
+                return b""
+            return data
+
+        def _hand_over(self, head: bytes) -> bool:
+            gateways = robot_gateways()
+            sock = self.transport.get_extra_info("socket")
+            if gateways is None or sock is None:
+                return False
+            self._small_send_buffer()
+            if not gateways.hand_over(sock.fileno(), self.client[0] if self.client else "", head):
+                return False
+            # The gateway has its own descriptor of the connection: closing ours ends
+            # nothing for the robot.
+            self.transport.abort()
+            return True
 
         def on_response_complete(self) -> None:
             super().on_response_complete()

@@ -79,6 +79,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         limit=settings.offender_failures, trusted=frozenset(settings.trusted_proxies)
     )
     app.state.tickets = Tickets()
+    # Set by `labfleet serve`, whose connections can be handed to robot gateways.
+    app.state.serves_robot_gateways = False
+    app.state.robot_gateways = None
     app.state.login_throttle = LoginThrottle(offenders=app.state.offenders)
     app.add_exception_handler(RequestValidationError, validation_failed)
     app.add_exception_handler(Overloaded, _unavailable)
@@ -142,6 +145,14 @@ async def _start_fleet(app: FastAPI, settings: Settings, fleet: contextlib.Async
     app.state.hub = hub
     await hub.start()
     fleet.push_async_callback(hub.stop)
+    if settings.robot_gateway_processes and app.state.serves_robot_gateways:
+        from backend.gateway.link import RobotGateways
+
+        gateways = RobotGateways(hub, app.state.offenders, settings)
+        await gateways.start()
+        fleet.push_async_callback(gateways.stop)  # before the hub stops
+        app.state.robot_gateways = gateways
+        fleet.callback(setattr, app.state, "robot_gateways", None)
     loop = asyncio.get_running_loop()
 
     def webhook_failing(text: str) -> None:  # called on the sender's thread

@@ -65,6 +65,15 @@ class Settings(BaseSettings):
     state_flush_interval_s: float = 1.0
     dispatch_interval_s: float = 2.0
     events_interval_s: float = Field(0.04, gt=0, description="events stream frame interval")
+    # Robot websockets served by processes of their own (backend.gateway; `labfleet serve`
+    # only): 0 = on the server's event loop. A gateway sends each robot's newest state to
+    # the hub once per tick.
+    robot_gateway_processes: int = Field(
+        0, ge=0, le=8, description="processes serving robot websockets; 0 = in the server"
+    )
+    robot_gateway_tick_s: float = Field(
+        0.02, gt=0, le=1, description="a gateway sends robot states this often"
+    )
     hub_inbox_size: int = Field(10_000, ge=100, description="commands waiting for the hub")
     hub_call_timeout_s: float = Field(10.0, gt=0, description="REST waits this long (503)")
     drop_station: str | None = Field(

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 from typing import Annotated
-from urllib.parse import urlsplit
 
 from fastapi import Depends, HTTPException, Request, WebSocket, status
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
@@ -16,11 +15,11 @@ from backend.api.principals import Principal, Principals
 from backend.api.tickets import Tickets
 from backend.db.models import RobotRow
 from backend.fleet.hub import FleetHub
+from backend.gateway.rules import CLOSE_FORBIDDEN, bearer_token, is_foreign_origin
 from backend.security import sha256_hex
 from backend.states import Role
 
 _bearer = HTTPBearer(auto_error=False)
-CLOSE_FORBIDDEN = 4403
 
 
 # Plain getters are `async def`: FastAPI runs a sync dependency on a worker thread, a
@@ -52,11 +51,7 @@ def authenticate_robot(session: Session, token: str | None) -> str | None:
 def websocket_credential(websocket: WebSocket) -> str | None:
     """The `Authorization: Bearer ...` of a websocket handshake (never a URL's query: URLs
     are logged)."""
-    header = websocket.headers.get("authorization", "")
-    scheme, _, value = header.partition(" ")
-    if scheme.lower() == "bearer" and value:
-        return value.strip()
-    return None
+    return bearer_token(websocket.headers.get("authorization"))
 
 
 def foreign_origin(websocket: WebSocket) -> str | None:
@@ -67,13 +62,8 @@ def foreign_origin(websocket: WebSocket) -> str | None:
     websocket hijacking). Programs send no Origin. Allowed: the host the request was sent
     to, and `LABFLEET_ALLOWED_ORIGINS` (a proxy that rewrites Host)."""
     origin = websocket.headers.get("origin")
-    if origin is None:
-        return None
     allowed = websocket.app.state.settings.allowed_origins
-    host = websocket.headers.get("host", "")
-    if origin in allowed or (urlsplit(origin).netloc == host and host):
-        return None
-    return origin
+    return origin if is_foreign_origin(origin, websocket.headers.get("host", ""), allowed) else None
 
 
 async def refuse_foreign_origin(websocket: WebSocket) -> bool:

@@ -17,7 +17,9 @@ from typing import Any
 
 from fastapi import WebSocket
 
-CLOSE_UNAUTHORIZED = 4401
+from backend.gateway.rules import CLOSE_UNAUTHORIZED
+
+__all__ = ["CLOSE_UNAUTHORIZED", "OpenSockets", "serve_until_revoked"]
 
 
 class OpenSockets:

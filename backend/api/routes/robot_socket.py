@@ -1,10 +1,11 @@
 """The robot websocket: one per robot, authenticated by the robot's own token.
 
-Close codes: 4401 no or bad token; 4403 first message not a `hello` from this token's
-robot; 4408 nothing received for `LABFLEET_ROBOT_HEARTBEAT_TIMEOUT_S` (the robot is then
-shown disconnected at once, with an alert); 1009 a frame larger than the server accepts
-(smaller oversized messages get an `error` reply instead). Every message is parsed with
+Close codes as `backend.gateway.rules` says (4401 bad token, 4403 no hello from this
+token's robot, 4408 silent, 1009 oversized frame). Every message is parsed with
 `robot_agent.protocol`; a bad one gets an `error` reply and the connection stays up.
+`labfleet serve` with `LABFLEET_ROBOT_GATEWAY_PROCESSES` > 0 hands robot connections to
+gateway processes before this route sees them (`backend.gateway`); this route serves the
+others (behind a trusted proxy, in-process test clients, while no gateway runs).
 
 Tokens are checked against the hub's memory (no database, no thread), so connections with
 bad tokens cost almost nothing. State reports go to the hub's per-robot slot (newest wins);
@@ -19,26 +20,21 @@ import logging
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
-from backend.api.deps import (
-    CLOSE_FORBIDDEN,
-    client_address,
-    refuse_foreign_origin,
-    websocket_credential,
-)
-from backend.api.sockets import CLOSE_UNAUTHORIZED
+from backend.api.deps import client_address, refuse_foreign_origin, websocket_credential
 from backend.fleet.hub import Connection, FleetHub
+from backend.gateway.rules import (
+    CLOSE_FORBIDDEN,
+    CLOSE_UNAUTHORIZED,
+    HELLO_TIMEOUT_S,
+    MessageBudget,
+    error_text,
+    hello_problem,
+)
 from backend.security import sha256_hex
 from robot_agent import protocol as p
 
 router = APIRouter(prefix="/robots", tags=["robots"])
 log = logging.getLogger(__name__)
-
-HELLO_TIMEOUT_S = 10.0
-MESSAGES_PER_S = 200.0  # non-state messages per robot; more get a `rate_limited` error
-
-
-def _error(code: str, message: str, ref_seq: int | None = None) -> str:
-    return p.dump(p.ErrorReply(seq=0, code=code, message=message, ref_seq=ref_seq))
 
 
 async def _receive(websocket: WebSocket) -> str | bytes:
@@ -95,31 +91,22 @@ async def _hello(websocket: WebSocket, robot_id: str) -> p.Hello | None:
     try:
         message = p.parse_to_server(raw)
     except p.ProtocolError as exc:
-        await websocket.send_text(_error(exc.code, exc.message, exc.ref_seq))
+        await websocket.send_text(error_text(exc.code, exc.message, exc.ref_seq))
         await websocket.close(CLOSE_FORBIDDEN, "first message must be hello")
         return None
-    if not isinstance(message, p.Hello):
-        await websocket.send_text(
-            _error("hello_expected", "first message must be hello", message.seq)
-        )
-        await websocket.close(CLOSE_FORBIDDEN, "first message must be hello")
+    problem = hello_problem(message, robot_id)
+    if problem is not None:
+        code, text, reason = problem
+        await websocket.send_text(error_text(code, text, message.seq))
+        await websocket.close(CLOSE_FORBIDDEN, reason)
         return None
-    if message.robot_id != robot_id:
-        await websocket.send_text(
-            _error(
-                "wrong_robot",
-                f"this token belongs to {robot_id}, not {message.robot_id}",
-                message.seq,
-            )
-        )
-        await websocket.close(CLOSE_FORBIDDEN, "token is for another robot")
-        return None
+    assert isinstance(message, p.Hello)
     return message
 
 
 async def _read(websocket: WebSocket, hub: FleetHub, conn: Connection) -> None:
     loop = asyncio.get_running_loop()
-    budget, last = MESSAGES_PER_S, loop.time()
+    budget = MessageBudget(loop.time())
     while True:
         raw = await _receive(websocket)
         conn.last_heard = loop.time()  # the loop's clock is time.monotonic
@@ -127,20 +114,16 @@ async def _read(websocket: WebSocket, hub: FleetHub, conn: Connection) -> None:
             message = p.parse_to_server(raw)
         except p.ProtocolError as exc:
             log.info("robot %s sent a bad message: %s", conn.robot_id, exc.message)
-            conn.outbox.put_nowait(_error(exc.code, exc.message, exc.ref_seq))
+            conn.outbox.put_nowait(error_text(exc.code, exc.message, exc.ref_seq))
             continue
         if isinstance(message, p.State):
             hub.state_report(conn, message)
             continue
-        now = loop.time()
-        budget = min(MESSAGES_PER_S, budget + (now - last) * MESSAGES_PER_S)
-        last = now
-        if budget < 1:
+        if not budget.take(loop.time()):
             conn.outbox.put_nowait(
-                _error("rate_limited", f"more than {MESSAGES_PER_S:g} messages/s", message.seq)
+                error_text("rate_limited", f"more than {budget.per_s:g} messages/s", message.seq)
             )
             continue
-        budget -= 1
         await hub.submit(hub.on_message, message, conn)
 
 
