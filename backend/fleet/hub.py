@@ -376,7 +376,9 @@ class FleetHub:
         self.bus.changed(("robot", robot.id), lambda: self._robot_event(robot.id))
 
     def _robot_event(self, robot_id: str) -> str:
-        return '{"type":"robot","robot":' + self.robot_view(robot_id).model_dump_json() + "}"
+        robot = self.robots.live[robot_id]
+        view = robot.view_json(self._current_job_id(robot_id), self.leases.holder_of(robot_id))
+        return '{"type":"robot","robot":' + view + "}"
 
     def _job_changed(self, job: JobRecord) -> None:
         self.bus.changed(

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any
 
+from pydantic_core import to_json
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
@@ -107,25 +108,34 @@ class RobotLive:
             "elevator": self.elevator,
         }
 
+    def view_fields(self, current_job: int | None, elevator_lease: str | None) -> dict[str, Any]:
+        """The fields of its `Robot` view, in the schema's order (one list for both views)."""
+        return {
+            "id": self.id,
+            "name": self.name,
+            "ip": self.ip,
+            "connected": self.connected,
+            "status": self.status,
+            "batteries": self.batteries,
+            "floor": self.floor,
+            "pose": self.pose,
+            "current_job": current_job,
+            "phase": self.phase,
+            "map_version": self.map_version,
+            "elevator_lease": elevator_lease,
+            "last_seen": self.last_seen,
+            "charger": self.charger,
+            "payload": self.payload,
+            "elevator": self.elevator,
+        }
+
     def view(self, current_job: int | None, elevator_lease: str | None) -> Robot:
-        return Robot.model_construct(
-            id=self.id,
-            name=self.name,
-            ip=self.ip,
-            connected=self.connected,
-            status=self.status,
-            batteries=self.batteries,
-            floor=self.floor,
-            pose=self.pose,
-            current_job=current_job,
-            phase=self.phase,
-            map_version=self.map_version,
-            elevator_lease=elevator_lease,
-            last_seen=self.last_seen,
-            charger=self.charger,
-            payload=self.payload,
-            elevator=self.elevator,
-        )
+        return Robot.model_construct(**self.view_fields(current_job, elevator_lease))
+
+    def view_json(self, current_job: int | None, elevator_lease: str | None) -> str:
+        """`view(...).model_dump_json()` in half the time (no model is built): every
+        robot's view is rendered for the events stream up to ten times a second."""
+        return to_json(self.view_fields(current_job, elevator_lease)).decode()
 
 
 CLOSE_SILENT = 4408  # the robot sent nothing for `robot_heartbeat_timeout_s`

@@ -21,6 +21,8 @@ from collections.abc import Coroutine
 from dataclasses import dataclass, field
 from typing import Any
 
+from pydantic import TypeAdapter, ValidationError
+
 from backend.api.throttle import Offenders
 from backend.fleet.hub import FleetHub, Overloaded
 from backend.fleet.robots import Connection
@@ -32,6 +34,7 @@ from robot_agent import protocol as p
 
 log = logging.getLogger(__name__)
 
+STATE: TypeAdapter[p.State] = TypeAdapter(p.State)  # no union to pick from: cheaper
 RESTART_DELAY_S = 1.0  # a gateway that died is started again after this
 STOP_WAIT_S = 3.0
 CLOSE_OVERLOADED = 1013
@@ -163,6 +166,7 @@ class GatewayProcess:
                 return
             if kind == wire.STATES:
                 self._states(body, loop.time())
+                await asyncio.sleep(0)  # a batch is hundreds of reports: others' turn now
             elif kind == wire.MESSAGE:
                 await self._message(conn_id, body, loop.time())
             elif kind == wire.AUTH:
@@ -230,11 +234,9 @@ class GatewayProcess:
             session.conn.last_heard = now
             if not raw:
                 continue
-            try:
-                state = p.parse_to_server(raw)  # the gateway checked it; the hub needs a model
-            except p.ProtocolError:
-                continue
-            if not isinstance(state, p.State):
+            try:  # the gateway checked it; the hub needs the model
+                state = STATE.validate_json(raw)
+            except ValidationError:
                 continue
             if session.ready:
                 self.hub.state_report(session.conn, state)

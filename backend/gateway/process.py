@@ -24,18 +24,18 @@ import sys
 from dataclasses import dataclass, field
 from urllib.parse import urlsplit
 
-from websockets.frames import Opcode
 from websockets.http11 import Request
 from websockets.protocol import State as WsState
 from websockets.server import ServerProtocol
 
-from backend.gateway import rules, wire
+from backend.gateway import frames, rules, wire
 from robot_agent import protocol as p
 
 log = logging.getLogger("backend.gateway")
 
 CLOSE_WAIT_S = 5.0  # a robot that does not answer our close frame is cut off after this
 MAX_WRITE_BUFFER = 4 * 1024 * 1024  # unread bytes to one robot before it is cut off
+DATA_SEND_BUFFER = 64 * 1024  # kernel buffer of the data socket towards the server
 
 
 @dataclass(frozen=True)
@@ -58,15 +58,19 @@ class GatewayConfig:
 
 
 class RobotSocket(asyncio.Protocol):
-    """One robot's websocket in the gateway: handshake, hello, then its messages."""
+    """One robot's websocket in the gateway: handshake, hello, then its messages.
+
+    The handshake is websockets' sans-I/O protocol; the frames after it are read by
+    `frames.FrameReader` (a fraction of the cost per frame)."""
 
     def __init__(self, gateway: Gateway, conn_id: int, peer: str, head: bytes) -> None:
         self.gateway = gateway
         self.conn_id = conn_id
         self.peer = peer
-        self.ws = ServerProtocol(max_size=gateway.config.max_frame_bytes)
+        self.handshake = ServerProtocol(max_size=gateway.config.max_frame_bytes)
+        self.frames: frames.FrameReader | None = None  # once the handshake is answered
         self.transport: asyncio.Transport | None = None
-        self.phase = "handshake"  # -> auth -> hello -> open -> closed
+        self.phase = "handshake"  # -> auth -> hello -> open -> closing -> closed
         self.robot_id: str | None = None
         self._head = head
         self._request: Request | None = None
@@ -83,39 +87,43 @@ class RobotSocket(asyncio.Protocol):
         self.data_received(head)
 
     def data_received(self, data: bytes) -> None:
-        self.ws.receive_data(data)
-        for event in self.ws.events_received():
-            if isinstance(event, Request):
-                self._on_request(event)
-            elif event.opcode in (Opcode.TEXT, Opcode.BINARY, Opcode.CONT):
-                self._on_fragment(event.data, event.fin)
-            # pings are answered and close frames returned by `ws` itself
-        self._flush()
-
-    def eof_received(self) -> bool | None:
-        self.ws.receive_eof()
-        self._flush()
-        return None
+        if self.frames is None:
+            self._handshake_data(data)
+            return
+        try:
+            received = self.frames.feed(data)
+        except frames.FrameError as exc:
+            self.close(exc.code, exc.reason)
+            return
+        for opcode, fin, payload in received:
+            if self.phase not in ("hello", "open"):
+                if opcode == frames.CLOSE and self.transport is not None:
+                    self.transport.close()  # the answer to our close frame
+                return
+            if opcode in (frames.TEXT, frames.BINARY, frames.CONT):
+                self._on_fragment(opcode, payload, fin)
+            elif opcode == frames.PING:
+                self._write(frames.encode(frames.PONG, payload))
+            elif opcode == frames.CLOSE:
+                code = int.from_bytes(payload[:2], "big") if len(payload) >= 2 else 1000
+                self._write(frames.encode(frames.CLOSE, frames.close_payload(code, "")))
+                self.phase = "closing"
+                if self.transport is not None:
+                    self.transport.close()
+                return
 
     def connection_lost(self, exc: Exception | None) -> None:
         self._cancel_timer()
-        was_open = self.phase in ("hello", "open")
+        announce = self.phase in ("open", "closing") and self.robot_id is not None
         self.phase = "closed"
-        self.gateway.forget(self, announce=was_open and self.robot_id is not None)
+        self.gateway.forget(self, announce=announce)
 
-    def _flush(self) -> None:
-        if self.transport is None or self.transport.is_closing():
-            self.ws.data_to_send()  # nothing can be sent any more
+    def _write(self, data: bytes) -> None:
+        transport = self.transport
+        if transport is None or transport.is_closing():
             return
-        for data in self.ws.data_to_send():
-            if data:
-                self.transport.write(data)
-            else:  # the websocket is closed: the server closes the TCP connection
-                self.transport.close()
-                return
-        if self.ws.close_expected() and self._timer is None:
-            self._timer = self.gateway.loop.call_later(CLOSE_WAIT_S, self.abort)
-        if self.transport.get_write_buffer_size() > MAX_WRITE_BUFFER:
+        transport.write(data)
+        if transport.get_write_buffer_size() > MAX_WRITE_BUFFER:
             log.warning("robot %s reads nothing; cutting it off", self.robot_id)
             self.abort()
 
@@ -129,6 +137,20 @@ class RobotSocket(asyncio.Protocol):
             self._timer = None
 
     # ------------------------------------------------------------ handshake and hello
+
+    def _handshake_data(self, data: bytes) -> None:
+        self.handshake.receive_data(data)
+        for event in self.handshake.events_received():
+            if isinstance(event, Request) and self.phase == "handshake":
+                self._on_request(event)
+        self._send_handshake()
+
+    def _send_handshake(self) -> None:
+        for data in self.handshake.data_to_send():
+            if data:
+                self._write(data)
+            elif self.transport is not None:  # refused: the server closes the connection
+                self.transport.close()
 
     def _on_request(self, request: Request) -> None:
         if urlsplit(request.path).path != rules.ROBOT_SOCKET_PATH:
@@ -150,34 +172,40 @@ class RobotSocket(asyncio.Protocol):
         )
 
     def _reject(self, status: int, text: str) -> None:
-        self.ws.send_response(self.ws.reject(status, text))
-        self._flush()
+        self.phase = "closing"
+        self.handshake.send_response(self.handshake.reject(status, text))
+        self._send_handshake()
 
     def authenticated(self, robot_id: str | None) -> None:
         """The server's answer to `AUTH`: accept the handshake, then close 4401 if refused."""
         if self.phase != "auth" or self._request is None:
             return
         request, self._request = self._request, None
-        self.ws.send_response(self.ws.accept(request))
-        if self.ws.state is not WsState.OPEN:  # not a valid websocket handshake (400)
-            self._flush()
+        self.handshake.send_response(self.handshake.accept(request))
+        if self.handshake.state is not WsState.OPEN:  # not a valid websocket handshake (400)
+            self.phase = "closing"
+            self._send_handshake()
             return
+        for data in self.handshake.data_to_send():  # the 101 response
+            self._write(data)
+        self.frames = frames.FrameReader(self.gateway.config.max_frame_bytes)
+        self.phase = "hello"
         if robot_id is None:
             self.close(rules.CLOSE_UNAUTHORIZED, "missing or invalid robot token")
             return
         self.robot_id = robot_id
-        self.phase = "hello"
         self._timer = self.gateway.loop.call_later(
             self.gateway.config.hello_timeout_s, self.close, rules.CLOSE_FORBIDDEN, "no hello"
         )
-        self._flush()
 
-    def _on_fragment(self, data: bytes, fin: bool) -> None:
+    def _on_fragment(self, opcode: int, data: bytes, fin: bool) -> None:
+        if (opcode == frames.CONT) != bool(self._parts):
+            self.close(frames.CLOSE_PROTOCOL_ERROR, "unexpected continuation frame")
+            return
         self._parts.append(data)
         self._size += len(data)
         if self._size > self.gateway.config.max_frame_bytes:
-            self._parts, self._size = [], 0
-            self.close(1009, "message too big")
+            self.close(frames.CLOSE_TOO_BIG, "message too big")
             return
         if not fin:
             return
@@ -185,7 +213,7 @@ class RobotSocket(asyncio.Protocol):
         self._parts, self._size = [], 0
         if self.phase == "hello":
             self._on_hello(raw)
-        elif self.phase == "open":
+        else:
             self._on_message(raw)
 
     def _on_hello(self, raw: bytes) -> None:
@@ -230,16 +258,18 @@ class RobotSocket(asyncio.Protocol):
         gateway.send(wire.frame(wire.MESSAGE, self.conn_id, raw))
 
     def send_text(self, text: str) -> None:
-        if self.ws.state is WsState.OPEN:
-            self.ws.send_text(text.encode())
-            self._flush()
+        if self.phase in ("hello", "open"):
+            self._write(frames.encode(frames.TEXT, text.encode()))
 
     def close(self, code: int, reason: str) -> None:
+        """Send a close frame (the robot answers it, then we close), or end the TCP
+        connection before the handshake is done."""
         self._cancel_timer()
-        if self.ws.state is WsState.OPEN:
-            self.ws.send_close(code, reason)
-            self._flush()
-        elif self.transport is not None:
+        if self.frames is not None and self.phase in ("hello", "open"):
+            self._write(frames.encode(frames.CLOSE, frames.close_payload(code, reason)))
+            self.phase = "closing"
+            self._timer = self.gateway.loop.call_later(CLOSE_WAIT_S, self.abort)
+        elif self.phase != "closing" and self.transport is not None:
             self.transport.close()
 
 
@@ -270,6 +300,9 @@ class Gateway:
             self.send(wire.frame(wire.GONE, robot_socket.conn_id))
 
     async def run(self, data: socket.socket, handover: socket.socket) -> None:
+        # A small kernel buffer towards the server: what it has not read yet waits here,
+        # where the next tick can still replace it (`_tick`).
+        data.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, DATA_SEND_BUFFER)
         reader, self._writer = await asyncio.open_unix_connection(sock=data)
         handover.setblocking(False)
         self.loop.add_reader(handover.fileno(), self._take_over, handover)
@@ -308,10 +341,16 @@ class Gateway:
             sock.close()
 
     async def _tick(self) -> None:
-        """Every `tick_s`: the newest state of each robot heard, in one frame."""
+        """Every `tick_s`: the newest state of each robot heard, in one frame.
+
+        While the server has not read the previous frame, states are kept (newest wins)
+        instead of queued: a server that falls behind gets fewer, fresher states, never a
+        backlog of stale ones."""
+        assert self._writer is not None
+        transport = self._writer.transport
         while True:
             await asyncio.sleep(self.config.tick_s)
-            if not self._heard:
+            if not self._heard or transport.get_write_buffer_size() > 0:
                 continue
             heard, self._heard = self._heard, set()
             states, self.states = self.states, {}
