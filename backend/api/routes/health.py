@@ -31,9 +31,12 @@ async def health(request: Request, response: Response) -> dict[str, object]:
         response.headers["Retry-After"] = "1"
         return {"status": "standby", "version": VERSION, "detail": STANDBY_DETAIL}
     hub: FleetHub = request.app.state.hub
+    gateways = request.app.state.robot_gateways
     return {
         "status": "ok",
         "version": VERSION,
         "map_version": hub.map.version if hub.map else None,
         **hub.health(),
+        # robots served by gateway processes (backend.gateway); null: none run
+        "robot_gateway_sessions": gateways.sessions() if gateways is not None else None,
     }
