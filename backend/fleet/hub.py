@@ -110,6 +110,10 @@ class CurrentMap:
 TOKEN_RELOAD_S = 1.0  # unknown robot tokens reload the tokens at most this often
 SNAPSHOT_REUSE_S = 1.0  # a snapshot serves the subscribers connecting this long
 SNAPSHOT_QUEUED = 100  # waiting jobs in a snapshot (front of the queue)
+# Robots' soft state is written in this many parts per `state_flush_interval_s`: with 1,000
+# robots one batch of all of them kept a job's commit (and so its dispatch) waiting for it.
+FLUSH_SLICES = 10
+MIN_FLUSH_SLICE_S = 0.1  # shorter intervals (tests) are not sliced further
 Command = tuple[Callable[..., Any], tuple[Any, ...], asyncio.Future[Any] | None]
 _APPLY_STATES: Command = (lambda: None, (), None)
 
@@ -146,7 +150,6 @@ class FleetHub:
         self._dispatch_due = False
         self._stopping = False
         self._last_dispatch = 0.0
-        self._last_flush = 0.0
         self._snapshot: tuple[float, int, str] | None = None  # when, position, JSON
         self._token_reload: tuple[float, asyncio.Future[None]] | None = None
         self._returning: dict[str, int] = {}  # robot -> job whose plate it was told to return
@@ -167,6 +170,7 @@ class FleetHub:
         self._tasks = [
             asyncio.create_task(self._run(), name="fleet-hub"),
             asyncio.create_task(self._tick_loop(), name="fleet-tick"),
+            asyncio.create_task(self._flush_loop(), name="fleet-flush"),
         ]
         await self.call(self.dispatch)
 
@@ -251,11 +255,21 @@ class FleetHub:
             with contextlib.suppress(asyncio.QueueFull):
                 self._inbox.put_nowait((self.tick, (), None))
 
+    async def _flush_loop(self) -> None:
+        interval = self.settings.state_flush_interval_s
+        parts = max(1, min(FLUSH_SLICES, int(interval / MIN_FLUSH_SLICE_S)))
+        part = 0
+        while True:
+            await asyncio.sleep(interval / parts)
+            with contextlib.suppress(asyncio.QueueFull):
+                self._inbox.put_nowait(
+                    (self.robots.flush, (self._current_job_id, part, parts), None)
+                )
+            part = (part + 1) % parts
+
     def tick(self) -> None:
-        """Periodic work: batch-write soft state, time out disconnects, overdue leases."""
+        """Periodic work: time out disconnects, overdue leases, dispatch."""
         now = time.monotonic()
-        if now - self._last_flush >= self.settings.state_flush_interval_s:
-            self._flush_robots()
         self._drop_silent(now)
         self._fail_disconnected(now)
         for lease in self.leases.overdue(now):
@@ -270,8 +284,7 @@ class FleetHub:
             self.dispatch()
 
     def _flush_robots(self) -> None:
-        self._last_flush = time.monotonic()
-        self.robots.flush(self._current_job_id)
+        self.robots.flush(self._current_job_id, 0, 1)
 
     def _after_durable(self, value: T) -> asyncio.Future[T]:
         """A future of `value` that resolves once everything recorded so far is written."""

@@ -308,9 +308,12 @@ class Roster:
         robot.dirty = True
         self.on_change(robot)
 
-    def flush(self, current_job: Callable[[str], int | None]) -> int:
-        """Record the soft state of every changed robot (one batch); how many."""
-        dirty = [robot for robot in self.live.values() if robot.dirty]
+    def flush(self, current_job: Callable[[str], int | None], part: int, parts: int) -> int:
+        """Record the soft state of the changed robots of part `part` of `parts` (the
+        robots in turn); how many."""
+        dirty = [
+            robot for n, robot in enumerate(self.live.values()) if robot.dirty and n % parts == part
+        ]
         for robot in dirty:
             robot.dirty = False
             self.store.update(ROBOTS, robot.soft_row(current_job(robot.id)))
