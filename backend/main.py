@@ -144,15 +144,18 @@ async def _start_fleet(app: FastAPI, settings: Settings, fleet: contextlib.Async
     app.state.bus = bus
     app.state.hub = hub
     await hub.start()
-    fleet.push_async_callback(hub.stop)
     if settings.robot_gateway_processes and app.state.serves_robot_gateways:
         from backend.gateway.link import RobotGateways
 
         gateways = RobotGateways(hub, app.state.offenders, settings)
         await gateways.start()
-        fleet.push_async_callback(gateways.stop)  # before the hub stops
+        # Stopped after the hub, which says goodbye to each robot through them first.
+        fleet.push_async_callback(gateways.stop)
+        fleet.push_async_callback(hub.stop)
         app.state.robot_gateways = gateways
-        fleet.callback(setattr, app.state, "robot_gateways", None)
+        fleet.callback(setattr, app.state, "robot_gateways", None)  # no more hand-overs
+    else:
+        fleet.push_async_callback(hub.stop)
     loop = asyncio.get_running_loop()
 
     def webhook_failing(text: str) -> None:  # called on the sender's thread

@@ -266,8 +266,9 @@ class GatewayProcess:
         if session.opened is not None:
             with contextlib.suppress(BaseException):
                 await session.opened
-        with contextlib.suppress(Exception):
-            await self.hub.submit(self.hub.robot_disconnected, session.conn)
+        if not self._stopping:  # else the hub has stopped (and said goodbye) already
+            with contextlib.suppress(Exception):
+                await self.hub.submit(self.hub.robot_disconnected, session.conn)
         session.conn.close()
         if session.writer is not None:
             session.writer.cancel()

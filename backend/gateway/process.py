@@ -35,6 +35,7 @@ log = logging.getLogger("backend.gateway")
 
 CLOSE_WAIT_S = 5.0  # a robot that does not answer our close frame is cut off after this
 MAX_WRITE_BUFFER = 4 * 1024 * 1024  # unread bytes to one robot before it is cut off
+EXIT_FLUSH_S = 0.3  # for the last frames to the robots when the server goes
 DATA_SEND_BUFFER = 64 * 1024  # kernel buffer of the data socket towards the server
 
 
@@ -312,8 +313,11 @@ class Gateway:
         finally:
             ticker.cancel()
             self.loop.remove_reader(handover.fileno())
+            # What the server sent last (its close frames) still goes out.
             for robot_socket in list(self.sockets.values()):
-                robot_socket.abort()
+                if robot_socket.transport is not None:
+                    robot_socket.transport.close()
+            await asyncio.sleep(EXIT_FLUSH_S)
 
     def _take_over(self, handover: socket.socket) -> None:
         while True:
