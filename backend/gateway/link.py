@@ -258,6 +258,7 @@ class GatewayProcess:
             session.backlog.append(message)
 
     def _gone(self, conn_id: int) -> None:
+        self._authed.pop(conn_id, None)  # closed before its hello
         session = self.sessions.pop(conn_id, None)
         if session is not None:
             self._spawn(self._close_session(session))

@@ -115,9 +115,8 @@ class RobotSocket(asyncio.Protocol):
 
     def connection_lost(self, exc: Exception | None) -> None:
         self._cancel_timer()
-        announce = self.phase in ("open", "closing") and self.robot_id is not None
         self.phase = "closed"
-        self.gateway.forget(self, announce=announce)
+        self.gateway.forget(self, announce=self.robot_id is not None)  # it passed AUTH
 
     def _write(self, data: bytes) -> None:
         transport = self.transport

@@ -22,7 +22,7 @@ AUTH = b"A"  # token (UTF-8, may be empty) NUL peer address: who is this?
 HELLO = b"H"  # the robot's hello, raw, checked against the robot the token belongs to
 MESSAGE = b"M"  # a hard message (job event, lease, ack, ...), raw and valid, in order
 STATES = b"S"  # a batch: per robot connection heard this tick, its id and newest state
-GONE = b"D"  # the connection closed (after a HELLO)
+GONE = b"D"  # the connection closed (once AUTH named its robot)
 # server -> gateway
 AUTHED = b"a"  # the robot id of the token (empty: refused)
 SEND = b"o"  # text to send to the robot

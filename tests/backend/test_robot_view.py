@@ -1,12 +1,15 @@
-"""A robot's view rendered for the events stream is exactly its API view."""
+"""A robot's view rendered for the events stream is exactly its API view; its soft state is
+written in parts."""
 
 from __future__ import annotations
 
 from datetime import UTC, datetime
 
 import pytest
+from sqlalchemy import create_engine
 
-from backend.fleet.robots import RobotLive
+from backend.fleet.robots import RobotLive, Roster
+from backend.fleet.store import Store
 from backend.states import RobotStatus
 from robot_agent import protocol as p
 
@@ -35,3 +38,16 @@ from robot_agent import protocol as p
 def test_view_json_is_the_views_json(robot: RobotLive) -> None:
     for job, lease in [(None, None), (17, "E1")]:
         assert robot.view_json(job, lease) == robot.view(job, lease).model_dump_json()
+
+
+def test_soft_state_is_written_in_parts_that_cover_every_robot_once() -> None:
+    store = Store(create_engine("sqlite://"))  # records only: nothing is written here
+    roster = Roster(store)
+    for n in range(25):
+        robot = roster.live[f"r{n}"] = RobotLive(id=f"r{n}")
+        robot.dirty = n != 7  # one robot reported nothing new
+    written = [roster.flush(lambda robot_id: None, part, 10) for part in range(10)]
+    assert sum(written) == 24 and max(written) <= 3
+    recorded = store._batch.updates["robots"]  # what the next batch writes, by robot id
+    assert sorted(recorded) == sorted(f"r{n}" for n in range(25) if n != 7)
+    assert roster.flush(lambda robot_id: None, 0, 1) == 0  # nothing changed since
