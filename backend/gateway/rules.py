@@ -8,6 +8,8 @@ This module imports only the wire protocol: the gateway process loads nothing el
 
 from __future__ import annotations
 
+import contextlib
+import ipaddress
 from urllib.parse import urlsplit
 
 from robot_agent import protocol as p
@@ -44,12 +46,30 @@ def is_foreign_origin(origin: str | None, host: str, allowed: list[str]) -> bool
 
 
 def forwarded_client(peer: str, forwarded_for: str | None, trusted: list[str]) -> str:
-    """The client's address as uvicorn's proxy headers give it: a trusted proxy's
-    `X-Forwarded-For`, the nearest entry that is not itself a trusted proxy."""
-    if peer not in trusted or not forwarded_for:
+    """The client's address as uvicorn's proxy headers give it (`forwarded_allow_ips`:
+    addresses, networks, "*"): a trusted proxy's `X-Forwarded-For`, the nearest entry that
+    is not itself a trusted proxy."""
+    if not forwarded_for or not _is_trusted(peer, trusted):
         return peer
     hosts = [host.strip() for host in forwarded_for.split(",")]
-    return next((host for host in reversed(hosts) if host not in trusted), hosts[0])
+    if "*" in trusted:
+        return hosts[0]
+    return next((host for host in reversed(hosts) if not _is_trusted(host, trusted)), hosts[0])
+
+
+def _is_trusted(host: str, trusted: list[str]) -> bool:
+    if "*" in trusted or host in trusted:
+        return True
+    try:
+        address = ipaddress.ip_address(host)
+    except ValueError:
+        return False
+    for entry in trusted:
+        if "/" in entry:
+            with contextlib.suppress(ValueError):
+                if address in ipaddress.ip_network(entry, strict=False):
+                    return True
+    return False
 
 
 def hello_problem(message: p.Message, robot_id: str) -> tuple[str, str, str] | None:

@@ -1,4 +1,5 @@
-"""The gateway's frame reader, the server<->gateway frames and the hand-over of a socket."""
+"""The gateway's frame reader, the server<->gateway frames, the hand-over of a socket, and the
+client address behind proxies."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from websockets.server import ServerProtocol
 from websockets.uri import parse_uri
 
 from backend.connections import robot_head
-from backend.gateway import frames, wire
+from backend.gateway import frames, rules, wire
 
 MAX = 4096
 
@@ -121,3 +122,19 @@ def test_a_handed_over_socket_is_the_same_connection() -> None:
 )
 def test_which_request_heads_go_to_a_gateway(data: bytes, verdict: bool | None) -> None:
     assert robot_head(data) is verdict
+
+
+@pytest.mark.parametrize(
+    ("peer", "forwarded", "client"),
+    [
+        ("203.0.113.7", "192.0.2.9", "203.0.113.7"),  # not a proxy: its header is not believed
+        ("127.0.0.1", None, "127.0.0.1"),
+        ("127.0.0.1", "192.0.2.9", "192.0.2.9"),
+        ("127.0.0.1", "198.51.100.1, 192.0.2.9, 10.0.0.5", "192.0.2.9"),  # via a second proxy
+        ("10.0.0.5", "192.0.2.9", "192.0.2.9"),  # a proxy in a trusted network
+        ("127.0.0.1", "10.0.0.6, 10.0.0.5", "10.0.0.6"),  # all proxies: the first
+    ],
+)
+def test_the_client_address_is_uvicorns(peer: str, forwarded: str | None, client: str) -> None:
+    trusted = ["127.0.0.1", "::1", "10.0.0.0/8"]
+    assert rules.forwarded_client(peer, forwarded, trusted) == client
