@@ -178,7 +178,9 @@ def test_hostile_robot_sockets_get_what_the_route_gives(gateway_stack: Stack) ->
     assert stack.health()["status"] == "ok"
 
 
-def test_a_killed_gateway_comes_back_and_its_robots_reconnect(gateway_stack: Stack) -> None:
+def test_a_killed_gateway_comes_back_and_its_robots_reconnect_until_revoked(
+    gateway_stack: Stack,
+) -> None:
     stack = gateway_stack
     stack.add_robot("1A", "ch_2a")
 
@@ -195,6 +197,7 @@ def test_a_killed_gateway_comes_back_and_its_robots_reconnect(gateway_stack: Sta
         ws = await say_hello(stack, "1A")
         await ws.send(state(2, 14.0))
         poll(stack, lambda: pose_x(stack, "1A") == 14.0)
-        await ws.close()
+        stack.add_robot("1A", "ch_2a")  # its token rotated: the old one speaks no more
+        assert await closed_with(ws) == 4401
 
     asyncio.run(run())
