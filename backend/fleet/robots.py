@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any
 
+from pydantic_core import to_json
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
@@ -125,36 +126,45 @@ class RobotLive:
             "last_seen": self.last_seen,
             "payload": self.payload.model_dump() if self.payload else None,
             "elevator": self.elevator,
+            "stargazer": self.stargazer,
+            "paused": self.paused,
+            "out_of_service": self.out_of_service,
+            "service_reason": self.service_reason,
+            "service_by": self.service_by,
+            "service_since": self.service_since,
+            "kind": self.kind,
+            "vda5050": Vda5050Identity.model_validate(self.vda5050) if self.vda5050 else None,
+            "factsheet": self.factsheet,
+        }
+
+    def view_fields(self, current_job: int | None, elevator_lease: str | None) -> dict[str, Any]:
+        """The fields of its `Robot` view, in the schema's order (one list for both views)."""
+        return {
+            "id": self.id,
+            "name": self.name,
+            "ip": self.ip,
+            "connected": self.connected,
+            "status": self.status,
+            "batteries": self.batteries,
+            "floor": self.floor,
+            "pose": self.pose,
+            "current_job": current_job,
+            "phase": self.phase,
+            "map_version": self.map_version,
+            "elevator_lease": elevator_lease,
+            "last_seen": self.last_seen,
+            "charger": self.charger,
+            "payload": self.payload,
+            "elevator": self.elevator,
         }
 
     def view(self, current_job: int | None, elevator_lease: str | None) -> Robot:
-        return Robot.model_construct(
-            id=self.id,
-            name=self.name,
-            ip=self.ip,
-            connected=self.connected,
-            status=self.status,
-            batteries=self.batteries,
-            floor=self.floor,
-            pose=self.pose,
-            current_job=current_job,
-            phase=self.phase,
-            map_version=self.map_version,
-            elevator_lease=elevator_lease,
-            last_seen=self.last_seen,
-            charger=self.charger,
-            payload=self.payload,
-            elevator=self.elevator,
-            stargazer=self.stargazer,
-            paused=self.paused,
-            out_of_service=self.out_of_service,
-            service_reason=self.service_reason,
-            service_by=self.service_by,
-            service_since=self.service_since,
-            kind=self.kind,
-            vda5050=Vda5050Identity.model_validate(self.vda5050) if self.vda5050 else None,
-            factsheet=self.factsheet,
-        )
+        return Robot.model_construct(**self.view_fields(current_job, elevator_lease))
+
+    def view_json(self, current_job: int | None, elevator_lease: str | None) -> str:
+        """`view(...).model_dump_json()` in half the time (no model is built): every
+        robot's view is rendered for the events stream up to ten times a second."""
+        return to_json(self.view_fields(current_job, elevator_lease)).decode()
 
 
 CLOSE_SILENT = 4408  # the robot sent nothing for `robot_heartbeat_timeout_s`
@@ -378,9 +388,12 @@ class Roster:
         robot.dirty = True
         self.on_change(robot)
 
-    def flush(self, current_job: Callable[[str], int | None]) -> int:
-        """Record the soft state of every changed robot (one batch); how many."""
-        dirty = [robot for robot in self.live.values() if robot.dirty]
+    def flush(self, current_job: Callable[[str], int | None], part: int, parts: int) -> int:
+        """Record the soft state of the changed robots of part `part` of `parts` (the
+        robots in turn); how many."""
+        dirty = [
+            robot for n, robot in enumerate(self.live.values()) if robot.dirty and n % parts == part
+        ]
         for robot in dirty:
             robot.dirty = False
             self.store.update(ROBOTS, robot.soft_row(current_job(robot.id)))
