@@ -126,15 +126,6 @@ class RobotLive:
             "last_seen": self.last_seen,
             "payload": self.payload.model_dump() if self.payload else None,
             "elevator": self.elevator,
-            "stargazer": self.stargazer,
-            "paused": self.paused,
-            "out_of_service": self.out_of_service,
-            "service_reason": self.service_reason,
-            "service_by": self.service_by,
-            "service_since": self.service_since,
-            "kind": self.kind,
-            "vda5050": Vda5050Identity.model_validate(self.vda5050) if self.vda5050 else None,
-            "factsheet": self.factsheet,
         }
 
     def view_fields(self, current_job: int | None, elevator_lease: str | None) -> dict[str, Any]:
@@ -156,6 +147,15 @@ class RobotLive:
             "charger": self.charger,
             "payload": self.payload,
             "elevator": self.elevator,
+            "stargazer": self.stargazer,
+            "paused": self.paused,
+            "out_of_service": self.out_of_service,
+            "service_reason": self.service_reason,
+            "service_by": self.service_by,
+            "service_since": self.service_since,
+            "kind": self.kind,
+            "vda5050": Vda5050Identity.model_validate(self.vda5050) if self.vda5050 else None,
+            "factsheet": self.factsheet,
         }
 
     def view(self, current_job: int | None, elevator_lease: str | None) -> Robot:
