@@ -86,3 +86,50 @@ def test_the_measurements_table_fits_its_panel(stack: Stack, page: Page) -> None
         }"""
     )
     assert panel[0] <= panel[1] + 1, panel
+
+
+# Every page of the app, by the name its screenshots have in docs/screenshots/.
+PAGES = {
+    "jobs": "#/jobs",
+    "robots": "#/robots",
+    "elevators": "#/elevators",
+    "live": "#/live",
+    "alert-history": "#/alerts",
+    "map-editor": "#/map",
+    "admin": "#/admin",
+}
+
+
+@pytest.mark.parametrize("name", ["login", *PAGES])
+def test_every_page_fits_a_tablet(stack: Stack, tablet: Page, name: str) -> None:
+    """Nothing sticks out past the right edge at 768x1024 (no sideways scrolling), and
+    the page's screenshot for the user guide is written."""
+    if name == "login":
+        tablet.goto(stack.base_url + "/")
+        expect(tablet.get_by_role("button", name="Log in")).to_be_visible()
+    else:
+        login(tablet, stack)
+        expect(tablet.get_by_test_id("whoami")).to_be_visible()
+        tablet.goto(f"{stack.base_url}/{PAGES[name]}")
+        expect(tablet.locator("main h1, main h2").first).to_be_visible()
+        tablet.wait_for_load_state("networkidle")
+    overflow = tablet.evaluate(
+        """() => {
+            // Inside a box that scrolls or clips on its own is not off screen.
+            const clipped = (e) => {
+                for (let p = e.parentElement; p && p !== document.body; p = p.parentElement)
+                    if (getComputedStyle(p).overflowX !== "visible") return true;
+                return false;
+            };
+            return [...document.querySelectorAll("body *")]
+                .filter((e) => e.getClientRects().length
+                    && getComputedStyle(e).visibility !== "hidden"
+                    && e.getBoundingClientRect().right > window.innerWidth + 1
+                    && !clipped(e))
+                .map((e) => `${e.tagName.toLowerCase()}.${e.className}`);
+        }"""
+    )
+    assert overflow == [], f"past the right edge of a tablet: {overflow[:8]}"
+    width = tablet.evaluate("() => document.documentElement.scrollWidth")
+    assert width <= TABLET["width"], f"the {name} page scrolls sideways ({width} px wide)"
+    screenshot(tablet, f"tablet-{name}")
