@@ -39,13 +39,15 @@ from robot_agent.localization import normalize_angle
 from robot_agent.navigation import NavigationError
 from robot_agent.rmc import ElevatorControllerClient, RmcConnectionError, RmcError
 from robot_agent.settings import AgentSettings, controller_address
+from robot_agent.vision.panel_profile import ReadingProfile, elevator_profile
 
 log = logging.getLogger("labfleet.elevator")
 
 Point = tuple[float, float]
 XYZ = tuple[float, float, float]
-# (PNG bytes, .npy depth bytes, floor label or None for the entry button) -> arm-frame XYZ
-ButtonFinder = Callable[[bytes, bytes, str | None], XYZ | None]
+# (PNG bytes, .npy depth bytes, floor label or None for the entry button, the panel's
+# reading profile or None) -> arm-frame XYZ
+ButtonFinder = Callable[[bytes, bytes, str | None, ReadingProfile | None], XYZ | None]
 
 
 @dataclass(frozen=True)
@@ -64,6 +66,7 @@ class ElevatorSettings:
     # button within the arm's reach (about 1 m) only a few centimetres further back.
     depth_backoff_margin_m: float = 0.04
     depth_backoffs: int = 2  # looks again after backing off, per press
+    arm_reach_m: float = 1.0  # the arm's reach, horizontal from the robot centre
 
 
 def heading(a: Point, b: Point) -> float:
@@ -150,6 +153,24 @@ class DepthTooClose(Exception):
             f"depth {depth_m:.3f} m is below the {minimum_m:.3f} m the depth sensor needs"
         )
         self.depth_m = depth_m
+
+
+def backoff_m(
+    target: XYZ, depth_m: float, minimum_m: float, margin_m: float, reach_m: float
+) -> float:
+    """How far to back off from a button seen at `depth_m`, nearer than `minimum_m`: to
+    `margin_m` beyond the minimum, or less where that would take the button (`target`, arm
+    frame, x forward) out of the arm's reach: then to the middle of the distances at which
+    the depth sensor reads it and the arm still reaches it."""
+    wanted = minimum_m + margin_m - depth_m
+    lateral = abs(target[1])
+    if lateral >= reach_m:
+        return wanted  # out of reach from anywhere straight back: nothing better to do
+    least = minimum_m - depth_m  # for the depth sensor
+    room = math.sqrt(reach_m**2 - lateral**2) - target[0]  # for the arm
+    if least < room < wanted:
+        return (least + room) / 2
+    return wanted
 
 
 def camera_depth(target: XYZ, camera_to_arm: np.ndarray) -> float:
@@ -305,7 +326,7 @@ class ElevatorHandler(ElevatorRide):
                     await nav.drive_to(*cabin, job.settings.waypoint_tolerance_m)
                     pose = await nav.fix()
                     await nav.rotate(normalize_angle(heading(entry, cabin) - pose.theta))
-                    if not await self._press(job, "panel", label, report=None):
+                    if not await self._press(job, "panel", label, None, elevator_profile(elevator)):
                         continue
                 await self._wait_arrival(
                     job, elevator, floor, aec, entry, cabin, wait_s=self.settings.door_wait_s
@@ -452,10 +473,11 @@ class ElevatorHandler(ElevatorRide):
             errors=(RmcError, NavigationError),
             # Too near for good depth: no press here; the paper's retries below back off.
             may_press=lambda xyz: self._depth_ok(xyz, job.settings.depth_min_m),
+            min_depth_m=job.settings.depth_min_m,
         ):
             return
         for _ in range(self.settings.presses):
-            if await self._press(job, "panel", label, report):
+            if await self._press(job, "panel", label, report, elevator_profile(elevator)):
                 return
         if aec is not None:
             await report(
@@ -512,9 +534,15 @@ class ElevatorHandler(ElevatorRide):
         log.warning("no cabin landmark reading on floor %d in %s", floor, elevator.id)
 
     async def _press(
-        self, job: JobContext, camera: str, label: str | None, report: Report | None
+        self,
+        job: JobContext,
+        camera: str,
+        label: str | None,
+        report: Report | None,
+        profile: ReadingProfile | None = None,
     ) -> bool:
         """Find a button in a camera frame and press it; False when not found or missed.
+        Floor buttons are read with the elevator's panel `profile` where it has one.
 
         A button nearer than `depth_min_m` is not pressed on that XYZ: the robot backs off
         to `depth_min_m + depth_backoff_margin_m` and looks again (`depth_backoffs` times).
@@ -528,13 +556,13 @@ class ElevatorHandler(ElevatorRide):
                 return False
             # Off the loop: reading a panel takes up to a second (the first, loading the OCR
             # models, several), and the state reports that are the robot's heartbeat go on.
-            target = await asyncio.to_thread(self.find, png, depth_npy, label)
+            target = await asyncio.to_thread(self.find, png, depth_npy, label, profile)
             if target is None:
                 return False
             try:
                 self._check_depth(target, job.settings.depth_min_m)
             except DepthTooClose as exc:
-                await self._back_off(job, exc, camera, report)
+                await self._back_off(job, target, exc, camera, report)
                 continue
             try:
                 await rmc.arm_press(*target)
@@ -557,9 +585,20 @@ class ElevatorHandler(ElevatorRide):
             raise DepthTooClose(depth, minimum_m)
 
     async def _back_off(
-        self, job: JobContext, too_close: DepthTooClose, camera: str, report: Report | None
+        self,
+        job: JobContext,
+        target: XYZ,
+        too_close: DepthTooClose,
+        camera: str,
+        report: Report | None,
     ) -> None:
-        metres = job.settings.depth_min_m + self.settings.depth_backoff_margin_m - too_close.depth_m
+        metres = backoff_m(
+            target,
+            too_close.depth_m,
+            job.settings.depth_min_m,
+            self.settings.depth_backoff_margin_m,
+            self.settings.arm_reach_m,
+        )
         detail = f"{camera} button: {too_close}; backing off {metres:.2f} m and looking again"
         log.warning(detail)
         if report is not None:
@@ -572,7 +611,7 @@ class ElevatorHandler(ElevatorRide):
 
 
 def find_button(
-    png: bytes, depth_npy: bytes, label: str | None
+    png: bytes, depth_npy: bytes, label: str | None, profile: ReadingProfile | None = None
 ) -> tuple[float, float, float] | None:
     """Arm-frame position of the entry button (label None) or of the `label` floor button."""
     import cv2
@@ -586,6 +625,6 @@ def find_button(
     found = (
         buttons.entry_button_xyz(bgr, depth)
         if label is None
-        else buttons.floor_button_xyz(bgr, depth, label)
+        else buttons.floor_button_xyz(bgr, depth, label, profile=profile)
     )
     return None if found is None else (float(found[0]), float(found[1]), float(found[2]))

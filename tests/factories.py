@@ -49,7 +49,11 @@ def create_robot(client: TestClient, robot_id: str, charger: str = "ch_2a") -> s
 
 
 class FakeRobot:
-    """A robot agent reduced to the wire protocol, over a TestClient websocket."""
+    """A robot agent reduced to the wire protocol, over a TestClient websocket.
+
+    Use it as a context manager (`with FakeRobot(...) as robot:`) or call `close()`: a
+    TestClient waits on exit for every websocket still open, so a test that failed with
+    its robot connected would otherwise hang instead of reporting the failure."""
 
     def __init__(self, client: TestClient, robot_id: str, token: str) -> None:
         self.client = client
@@ -82,6 +86,12 @@ class FakeRobot:
         if self._cm is not None:
             self._cm.__exit__(None, None, None)
             self._cm = None
+
+    def __enter__(self) -> FakeRobot:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
     def send(self, message: p.Message) -> None:
         self.seq += 1

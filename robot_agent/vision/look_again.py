@@ -26,7 +26,7 @@ import numpy as np
 from maps.model import Elevator
 from robot_agent.vision.panel import PanelReader, reader_for
 from robot_agent.vision.panel_answer import PanelAnswer, read_panel
-from robot_agent.vision.panel_profile import ProfileError, ReadingProfile
+from robot_agent.vision.panel_profile import ProfileError, ReadingProfile, elevator_profile
 
 log = logging.getLogger(__name__)
 
@@ -128,11 +128,6 @@ def decode_frame(png: bytes, depth_npy: bytes, mirrored: bool = True) -> Frame |
     return Frame(bgr, depth, mirrored)
 
 
-def elevator_profile(elevator: Elevator) -> ReadingProfile | None:
-    """The reading profile of a map elevator's panel (None: it has none)."""
-    return None if elevator.panel is None else ReadingProfile.from_map(elevator.panel)
-
-
 async def press_floor_button(
     rmc: _Camera,
     nav: _Mover,
@@ -141,28 +136,39 @@ async def press_floor_button(
     looks: Sequence[Look] = LOOKS,
     errors: tuple[type[BaseException], ...] = (Exception,),
     may_press: Callable[[tuple[float, float, float]], bool] = lambda xyz: True,
+    min_depth_m: float | None = None,
 ) -> bool:
     """Find `floor`'s button on the cabin panel, looking again from the `looks`, and press
     it; True when pressed. The label comes from the elevator's panel profile (issue 18).
 
     Moves are made with the navigator: forward, and sideways as a turn, a short move and
-    a turn back. `errors` are the RMC/motion errors that make a look (or the press) fail
-    instead of raising.
+    a turn back. A look closer is shortened so that the panel stays at least `min_depth_m`
+    (plus `DEPTH_MARGIN_M`) away by the last frame's depth: nearer, the depth camera reads
+    badly and the button could not be pressed from there. `errors` are the RMC/motion
+    errors that make a look (or the press) fail instead of raising.
     """
     label = elevator.panel_label(floor)
     profile = elevator_profile(elevator)
     at = Look()
+    last: Frame | None = None
 
     async def capture(look: Look) -> Frame | None:
-        nonlocal at
+        nonlocal at, last
+        ahead = look.forward_m - at.forward_m
+        if ahead > 0 and min_depth_m is not None and last is not None:
+            room = panel_depth_m(last)
+            if room is not None:
+                ahead = min(ahead, max(0.0, room - min_depth_m - DEPTH_MARGIN_M))
+        there = Look(at.forward_m + ahead, look.left_m)
         try:
-            await _step(nav, at, look)
-            at = look
+            await _step(nav, at, there)
+            at = there
             png, depth = await rmc.camera("panel")
         except errors as exc:
             log.warning("panel look %s: %s", look, exc)
             return None
-        return decode_frame(png, depth)
+        last = decode_frame(png, depth)
+        return last
 
     result = await read_panel_with_retries(capture, label, profile, looks=looks)
     match = result.answer.match
@@ -177,6 +183,23 @@ async def press_floor_button(
         log.info("press missed: %s", exc)
         return False
     return True
+
+
+DEPTH_MARGIN_M = 0.02
+
+
+def panel_depth_m(frame: Frame) -> float | None:
+    """The median depth (metres) of the middle of `frame`, where the panel is; None
+    without a depth image or valid readings there (depth in millimetres is converted)."""
+    if frame.depth is None or frame.depth.ndim != 2:
+        return None
+    h, w = frame.depth.shape
+    middle = frame.depth[h // 3 : 2 * h // 3, w // 3 : 2 * w // 3].astype(float)
+    valid = middle[np.isfinite(middle) & (middle > 0)]
+    if valid.size == 0:
+        return None
+    depth = float(np.median(valid))
+    return depth / 1000.0 if depth > 20.0 else depth  # no panel is 20 m away: millimetres
 
 
 async def _step(nav: _Mover, here: Look, there: Look) -> None:

@@ -16,7 +16,7 @@ from typing import Any, Literal
 import yaml
 from pydantic import ValidationError
 
-from maps.model import PanelProfile
+from maps.model import Elevator, PanelProfile
 from robot_agent.vision.labels import normalise_label
 
 LabelSide = Literal["left", "right", "on"]
@@ -103,3 +103,8 @@ def load_profile(path: str | Path) -> ReadingProfile:
         where = ".".join(str(p) for p in problem["loc"]) or "profile"
         raise ProfileError(f"{path}: {where}: {problem['msg']}") from None
     return ReadingProfile.from_map(panel)
+
+
+def elevator_profile(elevator: Elevator) -> ReadingProfile | None:
+    """The reading profile of a map elevator's panel (None: it has none)."""
+    return None if elevator.panel is None else ReadingProfile.from_map(elevator.panel)

@@ -10,7 +10,7 @@ import pytest
 
 from maps.index import BuildingIndex
 from maps.routing import RideLeg
-from robot_agent.elevator import ElevatorHandler, camera_depth
+from robot_agent.elevator import ElevatorHandler, backoff_m, camera_depth
 from robot_agent.itms import JobContext, MapContext, Problem
 from robot_agent.leases import Claim
 from robot_agent.vision.settings import DEFAULT_CAMERA_TO_ARM
@@ -92,6 +92,17 @@ def test_a_button_seen_nearer_than_0_5_m_is_not_pressed_the_robot_backs_off_and_
         ]
 
     run(scenario())
+
+
+def test_the_back_off_keeps_a_button_beside_the_robot_within_the_arms_reach() -> None:
+    # Straight ahead: to 0.04 m beyond the 0.5 m minimum (0.50 + 0.04 - 0.35).
+    assert backoff_m((0.55, 0.0, 1.1), 0.35, 0.5, 0.04, 1.0) == pytest.approx(0.19)
+    # 0.676 m to the side the 1.0 m reach ends at x = sqrt(1 - 0.676^2) = 0.7369: from
+    # x = 0.68 the robot may back off 0.0569 m and must (depth 0.476) 0.024 m; 0.064 m would
+    # leave the button out of reach, so it backs off to the middle, 0.0405 m.
+    assert backoff_m((0.68, -0.676, 1.1), 0.476, 0.5, 0.04, 1.0) == pytest.approx(0.04045, abs=1e-4)
+    # No distance serves both (0.0069 m of room, 0.024 m needed): the usual back-off.
+    assert backoff_m((0.73, -0.676, 1.1), 0.476, 0.5, 0.04, 1.0) == pytest.approx(0.064)
 
 
 def test_a_button_always_too_near_is_not_pressed_at_all() -> None:

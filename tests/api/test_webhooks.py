@@ -6,9 +6,10 @@ A real HTTP receiver (tests/webhook_receiver.py) verifies each delivery with the
 
 from __future__ import annotations
 
+import contextlib
 import statistics
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 import pytest
 from fastapi.testclient import TestClient
@@ -289,15 +290,19 @@ def test_dispatch_is_not_slowed_while_1000_deliveries_retry(server_settings) -> 
     from backend.db.models import WebhookDeliveryRow
     from robot_agent import protocol as p
 
-    with make_client(server_settings, webhook_retry_base_s=1.0, webhook_retry_max_s=5.0) as client:
+    with (
+        make_client(server_settings, webhook_retry_base_s=1.0, webhook_retry_max_s=5.0) as client,
+        contextlib.ExitStack() as stack,
+    ):
         headers = login(client)
-        robot = FakeRobot(client, "1A", create_robot(client, "1A"))
+        robot = stack.enter_context(FakeRobot(client, "1A", create_robot(client, "1A")))
         robot.connect()
         hook = subscribe(client, "http://127.0.0.1:9/hook", ["job.failed"])
 
-        def dispatch_ms(count: int) -> float:
-            times = []
-            for _ in range(count):
+        def dispatch_ms(count: int, until: Callable[[], bool] = lambda: True) -> float:
+            """The median of `count` or more dispatches: more while `until()` is false."""
+            times: list[float] = []
+            while len(times) < count or (not until() and len(times) < 20 * count):
                 start = time.perf_counter()
                 client.post("/api/v1/jobs", json=JOB, headers=headers)
                 assign = robot.recv_until(p.AssignJob)
@@ -335,10 +340,11 @@ def test_dispatch_is_not_slowed_while_1000_deliveries_retry(server_settings) -> 
         sender = client.app.state.webhooks
         eventually(lambda: sender.pending() == 1000 and sender.attempts_made > 100, timeout=20)
         attempts = sender.attempts_made
-        during = dispatch_ms(40)
+        # Dispatches go on until the sender has made 40 attempts meanwhile (the retries
+        # are spread over their 1-5 s backoff, the 40 dispatches may take less).
+        during = dispatch_ms(40, until=lambda: sender.attempts_made - attempts >= 40)
         assert sender.attempts_made - attempts >= 40, "the deliveries were not retrying"
         assert sender.pending() == 1000
-        robot.close()
     assert during <= before * 1.5 + 10, (before, during)
 
 

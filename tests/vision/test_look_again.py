@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import asyncio
+import io
 
 import numpy as np
+import pytest
 
+from maps.model import PanelProfile
 from robot_agent.sim.panel_render import Lighting, render_panel_frame
 from robot_agent.vision.look_again import LOOKS, Frame, Look, read_panel_with_retries
 from robot_agent.vision.panel import PanelReader
@@ -62,3 +65,41 @@ def test_a_floor_not_on_the_panel_takes_no_look(panel_reader: PanelReader) -> No
     profile = ReadingProfile(tuple(FLOORS))
     result = asyncio.run(read_panel_with_retries(capture, "7", profile, panel_reader))
     assert not result.answer.found and "not on this panel" in result.answer.reason
+
+
+def test_the_closer_look_stops_where_the_depth_camera_still_reads_the_panel() -> None:
+    # The first frame (occluded) shows the panel 0.55 m away; with the depth camera's 0.5 m
+    # minimum the 10 cm closer look is cut to 0.55 - 0.5 - 0.02 = 0.03 m, so the button it
+    # then finds can be pressed from there.
+    import cv2
+
+    from robot_agent.vision.look_again import press_floor_button
+    from tests.sim.conftest import small_building
+
+    bgr, depth, _ = render_panel_frame(11, ["2", "3"], mirrored=True, distance_m=0.53)
+    elevator = small_building().elevators[0]
+    elevator.panel = PanelProfile(labels={2: "2", 3: "3"}, label_side="left")
+    frames = [(occluded(bgr), np.full_like(depth, 0.55)), (bgr, depth)]
+    moves: list[float] = []
+    presses: list[tuple[float, float, float]] = []
+
+    class Robot:
+        async def camera(self, name: str) -> tuple[bytes, bytes]:
+            image, frame_depth = frames.pop(0)
+            buffer = io.BytesIO()
+            np.save(buffer, frame_depth)
+            return cv2.imencode(".png", image)[1].tobytes(), buffer.getvalue()
+
+        async def arm_press(self, x: float, y: float, z: float) -> None:
+            presses.append((x, y, z))
+
+        async def move(self, metres: float) -> None:
+            moves.append(metres)
+
+        async def rotate(self, degrees: float) -> None:
+            raise AssertionError("no look aside is needed")
+
+    robot = Robot()
+    assert asyncio.run(press_floor_button(robot, robot, elevator, 3, min_depth_m=0.5))
+    assert moves == [pytest.approx(0.03)]
+    assert len(presses) == 1
