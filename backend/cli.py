@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import gc
 import sqlite3
 import sys
 from pathlib import Path
 from typing import Any
 
+from backend import heap
 from backend.data_dir import private_umask
 from backend.settings import Settings
 from backend.states import Role
@@ -138,11 +138,10 @@ def cmd_serve(args: argparse.Namespace) -> int:
     settings = Settings(**overrides)
     app = create_app(settings)
     app.state.serves_robot_gateways = True
-    # What is loaded by now (modules, the app, its routes and schemas) lives as long as the
-    # server: out of the collector's way, a full collection pauses requests for a few
-    # milliseconds instead of ~100 (measured on a page of GET /jobs).
-    gc.collect()
-    gc.freeze()
+    # What is loaded by now (modules, the app, its routes and schemas) and, once it runs,
+    # the fleet live as long as the server: out of the collector's way (backend/heap.py).
+    app.state.settles_heap = True
+    heap.settle()
     uvicorn.run(
         app,
         host=settings.host,

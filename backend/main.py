@@ -14,6 +14,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.middleware.gzip import DEFAULT_EXCLUDED_CONTENT_TYPES, GZipMiddleware
 
+from backend import heap
 from backend.api.principals import Principals
 from backend.api.responses import document_errors, validation_failed
 from backend.api.routes import ROUTERS, api_router
@@ -83,6 +84,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.tickets = Tickets()
     # Set by `labfleet serve`, whose connections can be handed to robot gateways.
     app.state.serves_robot_gateways = False
+    app.state.settles_heap = False  # `labfleet serve`: its own process (backend/heap.py)
     app.state.robot_gateways = None
     app.state.login_throttle = LoginThrottle(offenders=app.state.offenders)
     app.add_exception_handler(RequestValidationError, validation_failed)
@@ -197,6 +199,8 @@ async def _start_fleet(app: FastAPI, settings: Settings, fleet: contextlib.Async
         await live_view.start()
         fleet.push_async_callback(live_view.stop)
         app.state.live_view = live_view
+    if app.state.settles_heap:
+        heap.settle()  # the fleet, as loaded, is out of the collector's way too
 
 
 async def _unavailable(request: Request, exc: Exception) -> JSONResponse:

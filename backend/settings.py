@@ -68,9 +68,16 @@ class Settings(BaseSettings):
     elevator_watch_interval_s: float = Field(2.0, gt=0)
     elevator_watch_timeout_s: float = Field(2.0, gt=0, description="a controller's answer")
     elevator_controllers: dict[str, str] = Field(default_factory=dict)
-    state_flush_interval_s: float = 1.0
+    # Robots' soft state (pose, battery, phase) on disk is only what a restarted server
+    # shows until each robot reports again: written every 5 s (1,000 rows a second at 1 s
+    # took the writer a fifth of the process's time at 1,000 robots).
+    state_flush_interval_s: float = Field(
+        5.0, gt=0, description="robots' reported state is written this often"
+    )
     dispatch_interval_s: float = 2.0
-    events_interval_s: float = Field(0.04, gt=0, description="events stream frame interval")
+    # Small batches, often: at 1,000 robots a 40 ms frame (20 ms gateway tick) made the
+    # loop's longest steps, and the latency tail, twice as long (docs/performance.md).
+    events_interval_s: float = Field(0.02, gt=0, description="events stream frame interval")
     # Robot websockets served by processes of their own (backend.gateway; `labfleet serve`
     # only): 0 = on the server's event loop. A gateway sends each robot's newest state to
     # the hub once per tick. One gateway serves 1,000 robots at 10 Hz on a third of a core.
@@ -78,7 +85,7 @@ class Settings(BaseSettings):
         1, ge=0, le=8, description="processes serving robot websockets; 0 = in the server"
     )
     robot_gateway_tick_s: float = Field(
-        0.02, gt=0, le=1, description="a gateway sends robot states this often"
+        0.01, gt=0, le=1, description="a gateway sends robot states this often"
     )
     hub_inbox_size: int = Field(10_000, ge=100, description="commands waiting for the hub")
     hub_call_timeout_s: float = Field(10.0, gt=0, description="REST waits this long (503)")

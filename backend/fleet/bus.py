@@ -43,7 +43,7 @@ class Gap(Exception):
 class EventBus:
     """Coalesces fleet changes into frames; created and closed in the app lifespan."""
 
-    def __init__(self, interval_s: float = 0.04, keep_frames: int = 50) -> None:
+    def __init__(self, interval_s: float = 0.02, keep_frames: int = 100) -> None:
         self.interval_s = interval_s
         self._pending: dict[Key, Render] = {}
         self._frames: deque[Frame] = deque(maxlen=keep_frames)

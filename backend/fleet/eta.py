@@ -742,25 +742,11 @@ class FleetEta:
             for position, (robot_id, _) in enumerate(car.queue, 1)
         }
         holds = {car.lease.holder: car_id for car_id, car in cars.items() if car.lease}
-        plans = [
-            RobotPlan(
-                id=robot.id,
-                available=robot.status != RobotStatus.error,  # a job goes on after a reconnect
-                battery_percent=robot.battery_percent or 0.0,
-                node=robot_node(index, robot),
-                charger=station_node(index, robot.charger),
-                holds=holds.get(robot.id),
-                queued_for=queued_for.get(robot.id),
-            )
-            for robot in robots.values()
-            if robot.battery_percent is not None
-        ]
         # A robot busy with something that is not a job here (a plate to put back, getting
         # out of a car) takes no queued job: it is left out of the queue's robots.
         on_robots = {
             job.robot_id for job in open_jobs if job.robot_id and job.status != JobStatus.queued
         }
-        plans = [p for p in plans if p.id in on_robots or robots[p.id].takes_work]
         running: list[JobPlan] = []
         for job in open_jobs:
             if job.status == JobStatus.queued or job.robot_id is None:
@@ -774,6 +760,24 @@ class FleetEta:
             plan
             for job in queued[: self.settings.eta_max_queued]
             if (plan := self._job_plan(job, index, cars, now, None)) is not None
+        ]
+        # With no job waiting only the running jobs' robots matter: a fleet of 1,000 idle
+        # robots is not planned on every refresh.
+        candidates = (
+            robots.values() if waiting else [robots[r] for r in sorted(on_robots) if r in robots]
+        )
+        plans = [
+            RobotPlan(
+                id=robot.id,
+                available=robot.status != RobotStatus.error,  # a job goes on after a reconnect
+                battery_percent=robot.battery_percent or 0.0,
+                node=robot_node(index, robot),
+                charger=station_node(index, robot.charger),
+                holds=holds.get(robot.id),
+                queued_for=queued_for.get(robot.id),
+            )
+            for robot in candidates
+            if robot.battery_percent is not None and (robot.id in on_robots or robot.takes_work)
         ]
         try:
             return self.estimator.estimate(plans, running, waiting)

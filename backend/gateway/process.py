@@ -28,6 +28,7 @@ from websockets.http11 import Request
 from websockets.protocol import State as WsState
 from websockets.server import ServerProtocol
 
+from backend import heap
 from backend.gateway import frames, rules, wire
 from robot_agent import protocol as p
 
@@ -385,6 +386,7 @@ def main(argv: list[str]) -> int:
     logging.basicConfig(level=logging.INFO, format="%(levelname)s gateway: %(message)s")
     logging.getLogger("websockets").setLevel(logging.WARNING)  # a line per connection
     config = GatewayConfig.from_json(config_json)
+    heap.settle()
     data = socket.socket(fileno=data_fd)
     handover = socket.socket(fileno=handover_fd)
     try:
