@@ -36,6 +36,26 @@ def _cheap_password_hashes() -> Iterator[None]:
 
 
 @pytest.fixture(autouse=True, scope="session")
+def _test_clients_close_their_fake_robots() -> Iterator[None]:
+    """A TestClient waits on exit for each websocket still open: a test that fails while
+    a `FakeRobot` is connected would hang there (until pytest-timeout, its failure hidden).
+    Each client closes the fake robots connected through it first."""
+    from fastapi.testclient import TestClient
+
+    exit_client = TestClient.__exit__
+
+    def exit_closing_robots(self: TestClient, *exc: object) -> None:
+        for robot in list(getattr(self, "fake_robots", ())):
+            robot.close()
+        exit_client(self, *exc)
+
+    patch = pytest.MonkeyPatch()
+    patch.setattr(TestClient, "__exit__", exit_closing_robots)
+    yield
+    patch.undo()
+
+
+@pytest.fixture(autouse=True, scope="session")
 def _first_start_map_read_once() -> Iterator[None]:
     """Reading the first-start map starts a limited worker interpreter (~0.8 s on this
     machine); the in-process servers of tests all start on the same sample file, so it is

@@ -51,9 +51,8 @@ def create_robot(client: TestClient, robot_id: str, charger: str = "ch_2a") -> s
 class FakeRobot:
     """A robot agent reduced to the wire protocol, over a TestClient websocket.
 
-    Use it as a context manager (`with FakeRobot(...) as robot:`) or call `close()`: a
-    TestClient waits on exit for every websocket still open, so a test that failed with
-    its robot connected would otherwise hang instead of reporting the failure."""
+    Close it (`close()`, or use it as a context manager); a TestClient closes the ones
+    still connected through it on exit (tests/conftest.py): it would wait for them."""
 
     def __init__(self, client: TestClient, robot_id: str, token: str) -> None:
         self.client = client
@@ -72,6 +71,8 @@ class FakeRobot:
             "/api/v1/robots/ws", headers={"Authorization": f"Bearer {self.token}"}
         )
         self.ws = self._cm.__enter__()
+        robots = self.client.__dict__.setdefault("fake_robots", [])
+        robots.append(self)  # closed on the client's exit (tests/conftest.py)
         self.send(p.Hello(seq=0, robot_id=self.robot_id, active_jobs=active_jobs or [], **hello))
         welcome = self.recv()
         assert isinstance(welcome, p.Welcome), welcome
@@ -84,8 +85,9 @@ class FakeRobot:
 
     def close(self) -> None:
         if self._cm is not None:
-            self._cm.__exit__(None, None, None)
-            self._cm = None
+            cm, self._cm = self._cm, None
+            self.client.__dict__.get("fake_robots", []).remove(self)
+            cm.__exit__(None, None, None)
 
     def __enter__(self) -> FakeRobot:
         return self
