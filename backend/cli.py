@@ -8,7 +8,6 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from backend import heap
 from backend.data_dir import private_umask
 from backend.settings import Settings
 from backend.states import Role
@@ -137,11 +136,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     private_umask()  # the database, its journal and a generated key: 0600
     settings = Settings(**overrides)
     app = create_app(settings)
-    app.state.serves_robot_gateways = True
-    # What is loaded by now (modules, the app, its routes and schemas) and, once it runs,
-    # the fleet live as long as the server: out of the collector's way (backend/heap.py).
-    app.state.settles_heap = True
-    heap.settle()
+    app.state.own_process = True
     uvicorn.run(
         app,
         host=settings.host,

@@ -82,9 +82,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         limit=settings.offender_failures, trusted=frozenset(settings.trusted_proxies)
     )
     app.state.tickets = Tickets()
-    # Set by `labfleet serve`, whose connections can be handed to robot gateways.
-    app.state.serves_robot_gateways = False
-    app.state.settles_heap = False  # `labfleet serve`: its own process (backend/heap.py)
+    # Set by `labfleet serve`, the app's own process: its connections can be handed to
+    # robot gateways, and its heap is settled once the fleet runs (backend/heap.py).
+    app.state.own_process = False
     app.state.robot_gateways = None
     app.state.login_throttle = LoginThrottle(offenders=app.state.offenders)
     app.add_exception_handler(RequestValidationError, validation_failed)
@@ -157,7 +157,7 @@ async def _start_fleet(app: FastAPI, settings: Settings, fleet: contextlib.Async
     app.state.bus = bus
     app.state.hub = hub
     await hub.start()
-    if settings.robot_gateway_processes and app.state.serves_robot_gateways:
+    if settings.robot_gateway_processes and app.state.own_process:
         from backend.gateway.link import RobotGateways
 
         gateways = RobotGateways(hub, app.state.offenders, settings)
@@ -199,8 +199,8 @@ async def _start_fleet(app: FastAPI, settings: Settings, fleet: contextlib.Async
         await live_view.start()
         fleet.push_async_callback(live_view.stop)
         app.state.live_view = live_view
-    if app.state.settles_heap:
-        heap.settle()  # the fleet, as loaded, is out of the collector's way too
+    if app.state.own_process:
+        heap.settle()  # modules, app and fleet, as loaded, out of the collector's way
 
 
 async def _unavailable(request: Request, exc: Exception) -> JSONResponse:

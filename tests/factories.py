@@ -51,8 +51,8 @@ def create_robot(client: TestClient, robot_id: str, charger: str = "ch_2a") -> s
 class FakeRobot:
     """A robot agent reduced to the wire protocol, over a TestClient websocket.
 
-    Close it (`close()`, or use it as a context manager); a TestClient closes the ones
-    still connected through it on exit (tests/conftest.py): it would wait for them."""
+    Close it with `close()`; a TestClient closes the ones still connected through it on
+    exit (tests/conftest.py): it would wait for them."""
 
     def __init__(self, client: TestClient, robot_id: str, token: str) -> None:
         self.client = client
@@ -88,12 +88,6 @@ class FakeRobot:
             cm, self._cm = self._cm, None
             self.client.__dict__.get("fake_robots", []).remove(self)
             cm.__exit__(None, None, None)
-
-    def __enter__(self) -> FakeRobot:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
     def send(self, message: p.Message) -> None:
         self.seq += 1

@@ -24,6 +24,7 @@ from typing import Protocol
 import numpy as np
 
 from maps.model import Elevator
+from robot_agent.vision.geometry import median_depth
 from robot_agent.vision.panel import PanelReader, reader_for
 from robot_agent.vision.panel_answer import PanelAnswer, read_panel
 from robot_agent.vision.panel_profile import ProfileError, ReadingProfile, elevator_profile
@@ -190,16 +191,11 @@ DEPTH_MARGIN_M = 0.02
 
 def panel_depth_m(frame: Frame) -> float | None:
     """The median depth (metres) of the middle of `frame`, where the panel is; None
-    without a depth image or valid readings there (depth in millimetres is converted)."""
+    without a depth image or valid readings there."""
     if frame.depth is None or frame.depth.ndim != 2:
         return None
     h, w = frame.depth.shape
-    middle = frame.depth[h // 3 : 2 * h // 3, w // 3 : 2 * w // 3].astype(float)
-    valid = middle[np.isfinite(middle) & (middle > 0)]
-    if valid.size == 0:
-        return None
-    depth = float(np.median(valid))
-    return depth / 1000.0 if depth > 20.0 else depth  # no panel is 20 m away: millimetres
+    return median_depth(frame.depth, w / 2, h / 2, window_px=min(h, w) // 3)
 
 
 async def _step(nav: _Mover, here: Look, there: Look) -> None:

@@ -6,7 +6,6 @@ A real HTTP receiver (tests/webhook_receiver.py) verifies each delivery with the
 
 from __future__ import annotations
 
-import contextlib
 import statistics
 import time
 from collections.abc import Callable, Iterator
@@ -290,12 +289,9 @@ def test_dispatch_is_not_slowed_while_1000_deliveries_retry(server_settings) -> 
     from backend.db.models import WebhookDeliveryRow
     from robot_agent import protocol as p
 
-    with (
-        make_client(server_settings, webhook_retry_base_s=1.0, webhook_retry_max_s=5.0) as client,
-        contextlib.ExitStack() as stack,
-    ):
+    with make_client(server_settings, webhook_retry_base_s=1.0, webhook_retry_max_s=5.0) as client:
         headers = login(client)
-        robot = stack.enter_context(FakeRobot(client, "1A", create_robot(client, "1A")))
+        robot = FakeRobot(client, "1A", create_robot(client, "1A"))
         robot.connect()
         hook = subscribe(client, "http://127.0.0.1:9/hook", ["job.failed"])
 
@@ -345,6 +341,7 @@ def test_dispatch_is_not_slowed_while_1000_deliveries_retry(server_settings) -> 
         during = dispatch_ms(40, until=lambda: sender.attempts_made - attempts >= 40)
         assert sender.attempts_made - attempts >= 40, "the deliveries were not retrying"
         assert sender.pending() == 1000
+        robot.close()
     assert during <= before * 1.5 + 10, (before, during)
 
 
