@@ -145,16 +145,6 @@ class CarWatch:
             await client.close()
 
 
-class DepthTooClose(Exception):
-    """The button was seen nearer than the depth sensor works; `depth_m` is how near."""
-
-    def __init__(self, depth_m: float, minimum_m: float) -> None:
-        super().__init__(
-            f"depth {depth_m:.3f} m is below the {minimum_m:.3f} m the depth sensor needs"
-        )
-        self.depth_m = depth_m
-
-
 def backoff_m(
     target: XYZ, depth_m: float, minimum_m: float, margin_m: float, reach_m: float
 ) -> float:
@@ -471,8 +461,9 @@ class ElevatorHandler(ElevatorRide):
             elevator,
             floor,
             errors=(RmcError, NavigationError),
-            # Too near for good depth: no press here; the paper's retries below back off.
-            may_press=lambda xyz: self._depth_ok(xyz, job.settings.depth_min_m),
+            # Too near for good depth: back off and read it again before pressing.
+            backed_off=lambda xyz: self._backed_off(job, xyz, "panel", report),
+            backoffs=self.settings.depth_backoffs,
             min_depth_m=job.settings.depth_min_m,
         ):
             return
@@ -559,10 +550,7 @@ class ElevatorHandler(ElevatorRide):
             target = await asyncio.to_thread(self.find, png, depth_npy, label, profile)
             if target is None:
                 return False
-            try:
-                self._check_depth(target, job.settings.depth_min_m)
-            except DepthTooClose as exc:
-                await self._back_off(job, target, exc, camera, report)
+            if await self._backed_off(job, target, camera, report):
                 continue
             try:
                 await rmc.arm_press(*target)
@@ -572,34 +560,26 @@ class ElevatorHandler(ElevatorRide):
             return True
         return False
 
-    def _depth_ok(self, target: XYZ, minimum_m: float) -> bool:
-        try:
-            self._check_depth(target, minimum_m)
-        except DepthTooClose:
-            return False
-        return True
-
-    def _check_depth(self, target: XYZ, minimum_m: float) -> None:
+    async def _backed_off(
+        self, job: JobContext, target: XYZ, camera: str, report: Report | None
+    ) -> bool:
+        """Whether `target` (arm frame) is nearer than the depth sensor works (paper 4, Fig.
+        18c): then the robot has backed off (`backoff_m`), reported why, and must look again."""
+        minimum = job.settings.depth_min_m
         depth = camera_depth(target, self.camera_to_arm())
-        if depth < minimum_m:
-            raise DepthTooClose(depth, minimum_m)
-
-    async def _back_off(
-        self,
-        job: JobContext,
-        target: XYZ,
-        too_close: DepthTooClose,
-        camera: str,
-        report: Report | None,
-    ) -> None:
+        if depth >= minimum:
+            return False
         metres = backoff_m(
             target,
-            too_close.depth_m,
-            job.settings.depth_min_m,
+            depth,
+            minimum,
             self.settings.depth_backoff_margin_m,
             self.settings.arm_reach_m,
         )
-        detail = f"{camera} button: {too_close}; backing off {metres:.2f} m and looking again"
+        detail = (
+            f"{camera} button: depth {depth:.3f} m is below the {minimum:.3f} m the depth "
+            f"sensor needs; backing off {metres:.2f} m and looking again"
+        )
         log.warning(detail)
         if report is not None:
             phase = "elevator_entry" if camera == "entry" else "elevator_ride"
@@ -608,6 +588,7 @@ class ElevatorHandler(ElevatorRide):
             await job.nav.move(-metres)
         except NavigationError as exc:
             log.warning("backing off failed: %s", exc)
+        return True
 
 
 def find_button(

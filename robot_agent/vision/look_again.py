@@ -136,7 +136,8 @@ async def press_floor_button(
     floor: int,
     looks: Sequence[Look] = LOOKS,
     errors: tuple[type[BaseException], ...] = (Exception,),
-    may_press: Callable[[tuple[float, float, float]], bool] = lambda xyz: True,
+    backed_off: Callable[[tuple[float, float, float]], Awaitable[bool]] | None = None,
+    backoffs: int = 2,
     min_depth_m: float | None = None,
 ) -> bool:
     """Find `floor`'s button on the cabin panel, looking again from the `looks`, and press
@@ -145,8 +146,10 @@ async def press_floor_button(
     Moves are made with the navigator: forward, and sideways as a turn, a short move and
     a turn back. A look closer is shortened so that the panel stays at least `min_depth_m`
     (plus `DEPTH_MARGIN_M`) away by the last frame's depth: nearer, the depth camera reads
-    badly and the button could not be pressed from there. `errors` are the RMC/motion
-    errors that make a look (or the press) fail instead of raising.
+    badly and the button could not be pressed from there. Where the button found is still
+    too near, `backed_off(xyz)` moves the robot back and answers True: the button is read
+    again from there (up to `backoffs` times) before it is pressed. `errors` are the
+    RMC/motion errors that make a look (or the press) fail instead of raising.
     """
     label = elevator.panel_label(floor)
     profile = elevator_profile(elevator)
@@ -172,18 +175,25 @@ async def press_floor_button(
         return last
 
     result = await read_panel_with_retries(capture, label, profile, looks=looks)
-    match = result.answer.match
-    if match is None or match.xyz_arm_m is None:
-        log.info("floor %s (%r) not found after %d looks", floor, label, len(result.looks))
-        return False
-    if not may_press(match.xyz_arm_m):  # e.g. nearer than the depth camera reads well
-        return False
-    try:
-        await rmc.arm_press(*match.xyz_arm_m)
-    except errors as exc:
-        log.info("press missed: %s", exc)
-        return False
-    return True
+    for attempt in range(backoffs + 1):
+        match = result.answer.match
+        if match is None or match.xyz_arm_m is None:
+            log.info("floor %s (%r) not found after %d looks", floor, label, len(result.looks))
+            return False
+        try:
+            if backed_off is not None and await backed_off(match.xyz_arm_m):
+                if attempt == backoffs:
+                    return False
+                # Too near for good depth (the panel's middle was farther than the button):
+                # read it again from where the robot now stands.
+                result = await read_panel_with_retries(capture, label, profile, looks=(at,))
+                continue
+            await rmc.arm_press(*match.xyz_arm_m)
+        except errors as exc:
+            log.info("press missed: %s", exc)
+            return False
+        return True
+    return False
 
 
 DEPTH_MARGIN_M = 0.02

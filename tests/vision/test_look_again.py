@@ -5,16 +5,24 @@ from __future__ import annotations
 import asyncio
 import io
 
+import cv2
 import numpy as np
 import pytest
 
-from maps.model import PanelProfile
+from maps.model import Elevator, PanelProfile
 from robot_agent.sim.panel_render import Lighting, render_panel_frame
-from robot_agent.vision.look_again import LOOKS, Frame, Look, read_panel_with_retries
+from robot_agent.vision.look_again import (
+    LOOKS,
+    Frame,
+    Look,
+    press_floor_button,
+    read_panel_with_retries,
+)
 from robot_agent.vision.panel import PanelReader
 from robot_agent.vision.panel_profile import ReadingProfile
 
 FLOORS = ["-1", "0", "1", "2"]
+XYZ = tuple[float, float, float]
 
 
 def occluded(bgr: np.ndarray) -> np.ndarray:
@@ -67,39 +75,87 @@ def test_a_floor_not_on_the_panel_takes_no_look(panel_reader: PanelReader) -> No
     assert not result.answer.found and "not on this panel" in result.answer.reason
 
 
+class PanelRobot:
+    """The camera, arm and moves press_floor_button uses: each frame taken is the next of
+    `frames` (BGR, depth), or the last one again; presses and moves are recorded."""
+
+    def __init__(self, frames: list[tuple[np.ndarray, np.ndarray]]) -> None:
+        self.frames = frames
+        self.taken = 0
+        self.presses: list[XYZ] = []
+        self.moves: list[float] = []
+        self.turns: list[float] = []
+
+    async def camera(self, name: str) -> tuple[bytes, bytes]:
+        image, depth = self.frames[min(self.taken, len(self.frames) - 1)]
+        self.taken += 1
+        buffer = io.BytesIO()
+        np.save(buffer, depth)
+        return cv2.imencode(".png", image)[1].tobytes(), buffer.getvalue()
+
+    async def arm_press(self, x: float, y: float, z: float) -> None:
+        self.presses.append((x, y, z))
+
+    async def move(self, metres: float) -> None:
+        self.moves.append(metres)
+
+    async def rotate(self, degrees: float) -> None:
+        self.turns.append(degrees)
+
+
+def two_floor_elevator() -> Elevator:
+    from tests.sim.conftest import small_building
+
+    elevator = small_building().elevators[0]
+    elevator.panel = PanelProfile(labels={2: "2", 3: "3"}, label_side="left")
+    return elevator
+
+
 def test_the_closer_look_stops_where_the_depth_camera_still_reads_the_panel() -> None:
     # The first frame (occluded) shows the panel 0.55 m away; with the depth camera's 0.5 m
     # minimum the 10 cm closer look is cut to 0.55 - 0.5 - 0.02 = 0.03 m, so the button it
     # then finds can be pressed from there.
-    import cv2
-
-    from robot_agent.vision.look_again import press_floor_button
-    from tests.sim.conftest import small_building
-
     bgr, depth, _ = render_panel_frame(11, ["2", "3"], mirrored=True, distance_m=0.53)
-    elevator = small_building().elevators[0]
-    elevator.panel = PanelProfile(labels={2: "2", 3: "3"}, label_side="left")
-    frames = [(occluded(bgr), np.full_like(depth, 0.55)), (bgr, depth)]
-    moves: list[float] = []
-    presses: list[tuple[float, float, float]] = []
+    robot = PanelRobot([(occluded(bgr), np.full_like(depth, 0.55)), (bgr, depth)])
+    assert asyncio.run(press_floor_button(robot, robot, two_floor_elevator(), 3, min_depth_m=0.5))
+    assert robot.moves == [pytest.approx(0.03)] and not robot.turns
+    assert robot.taken == 2 and len(robot.presses) == 1
 
-    class Robot:
-        async def camera(self, name: str) -> tuple[bytes, bytes]:
-            image, frame_depth = frames.pop(0)
-            buffer = io.BytesIO()
-            np.save(buffer, frame_depth)
-            return cv2.imencode(".png", image)[1].tobytes(), buffer.getvalue()
 
-        async def arm_press(self, x: float, y: float, z: float) -> None:
-            presses.append((x, y, z))
+def test_a_button_found_too_near_is_read_again_after_backing_off_and_pressed_from_there() -> None:
+    # The panel's middle reads 0.55 m, so the closer look is cut to 3 cm, yet the button
+    # found there is (by the caller's arm geometry) too near: the caller backs off and the
+    # button is read again from there; only that second reading's XYZ is pressed.
+    bgr, depth, _ = render_panel_frame(11, ["2", "3"], mirrored=True, distance_m=0.53)
+    far_bgr, far_depth, _ = render_panel_frame(11, ["2", "3"], mirrored=True, distance_m=0.6)
+    robot = PanelRobot(
+        [(occluded(bgr), np.full_like(depth, 0.55)), (bgr, depth), (far_bgr, far_depth)]
+    )
+    asked: list[XYZ] = []
 
-        async def move(self, metres: float) -> None:
-            moves.append(metres)
+    async def backed_off(xyz: XYZ) -> bool:
+        asked.append(xyz)
+        return len(asked) == 1  # the first XYZ is too near; the one after backing off is not
 
-        async def rotate(self, degrees: float) -> None:
-            raise AssertionError("no look aside is needed")
+    assert asyncio.run(
+        press_floor_button(
+            robot, robot, two_floor_elevator(), 3, backed_off=backed_off, min_depth_m=0.5
+        )
+    )
+    assert robot.taken == 3  # the button was read a third time, after backing off
+    assert len(asked) == 2 and robot.presses == [asked[1]]
+    assert asked[1][0] > asked[0][0]  # farther ahead in the arm frame: seen from farther
 
-    robot = Robot()
-    assert asyncio.run(press_floor_button(robot, robot, elevator, 3, min_depth_m=0.5))
-    assert moves == [pytest.approx(0.03)]
-    assert len(presses) == 1
+
+def test_a_button_still_too_near_after_every_back_off_is_not_pressed() -> None:
+    bgr, depth, _ = render_panel_frame(11, ["2", "3"], mirrored=True, distance_m=0.53)
+    robot = PanelRobot([(bgr, depth)])
+
+    async def always_near(xyz: XYZ) -> bool:
+        return True
+
+    pressed = asyncio.run(
+        press_floor_button(robot, robot, two_floor_elevator(), 3, backed_off=always_near)
+    )
+    assert not pressed and not robot.presses
+    assert robot.taken == 3  # the first reading and one after each of the 2 back-offs
