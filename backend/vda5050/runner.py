@@ -46,6 +46,7 @@ DOOR_TRIES = 3
 CANCEL_RESEND_S = 5.0  # real seconds; cancelOrder is sent again if not confirmed by then
 CANCEL_WAIT_S = 120.0
 ORDER_RESEND_S = 5.0  # real seconds; an order (update) not in the vehicle's state is resent
+HOME_TRIES = 3  # a refused order home is planned again from the newest state
 
 
 class Stopped(Exception):
@@ -101,6 +102,7 @@ class OrderRunner:
         identity: Identity
         conn: Connection | None
         state: dict[str, Any] | None
+        state_fresh: bool
         run: Run | None
         progress: Progress | None
         map_version: int | None
@@ -233,28 +235,47 @@ class OrderRunner:
         await self._go_home()
 
     async def _go_home(self) -> None:
-        """After a job ended early (or a return): an order of its own to the charger."""
+        """After a job ended early (or a return): an order of its own to the charger, from
+        where the vehicle's newest state says it is (planned again if it refuses it)."""
         try:
-            planner = self._planner()
-            charger = self._charger_stop(planner)
-            if charger is None:
-                return
-            if self.run is not None:
-                self.run.stopping = True  # the way home is not cancelled
-            await self._until(lambda: not self._base_left(), "the vehicle to stop")
-            start = self._start(planner)
-            if start == (charger.floor, charger.node):
-                return
-            if self.run is not None:
-                await self._phase("to_charger")
-            order_id = (
-                f"{self.run.order_id if self.run else self.robot_id}-home-{next(self._home_orders)}"
-            )
-            await self._follow(Progress(planner.plan(start, [charger]), order_id), None)
+            for attempt in range(1, HOME_TRIES + 1):
+                try:
+                    await self._go_home_once()
+                    return
+                except Stopped as exc:
+                    if exc.reason != "wrong_points" or attempt == HOME_TRIES:
+                        raise
+                    log.info(
+                        "robot %s: order home refused (%s); planning again", self.robot_id, exc
+                    )
         except (Stopped, LookupError, NoRoute) as exc:
             log.warning("robot %s: cannot go home: %s", self.robot_id, exc)
         finally:
             await self._end_car_work()
+
+    async def _go_home_once(self) -> None:
+        planner = self._planner()
+        charger = self._charger_stop(planner)
+        if charger is None:
+            return
+        if self.run is not None:
+            self.run.stopping = True  # the way home is not cancelled
+        # Where it stands: from a state it sent since it was last online, not before.
+        await self._until(self._online, "the vehicle online", checks=False)
+        await self._until(lambda: not self._base_left(), "the vehicle to stop")
+        start = self._start(planner)
+        if start == (charger.floor, charger.node):
+            return
+        if self.run is not None:
+            await self._phase("to_charger")
+        order_id = (
+            f"{self.run.order_id if self.run else self.robot_id}-home-{next(self._home_orders)}"
+        )
+        await self._follow(Progress(planner.plan(start, [charger]), order_id), None)
+
+    def _online(self) -> bool:
+        """Online, with a state sent since it came back (one from before may be stale)."""
+        return self.conn is not None and self.state_fresh
 
     def _planner(self) -> Planner:
         planner = self.bridge.planner(self.map_version)
@@ -633,10 +654,15 @@ class OrderRunner:
             self.claims.clear()
 
     async def _stop_vehicle(self) -> None:
-        """cancelOrder, then wait until the vehicle has stopped (at its next node)."""
+        """cancelOrder, then wait until the vehicle has stopped (at its next node). An
+        offline vehicle is waited for: whether it took the order (and where it went while
+        offline) only its first state after it is back can say."""
         progress = self.progress
+        if progress is None:
+            return
+        await self._until(self._online, "the vehicle online", checks=False)
         state = self.state
-        if progress is None or state is None or state["orderId"] != progress.order_id:
+        if state is None or state["orderId"] != progress.order_id:
             return
         if not state["nodeStates"] and not state["driving"]:
             return  # nothing left to cancel: the order is done
@@ -645,7 +671,7 @@ class OrderRunner:
         deadline = time.monotonic() + CANCEL_WAIT_S
         while time.monotonic() < deadline:
             # Instant actions are not queued for an offline vehicle: send once it is back.
-            await self._until(lambda: self.conn is not None, "the vehicle online", checks=False)
+            await self._until(self._online, "the vehicle online", checks=False)
             await self.instant(cancel)
             resend = time.monotonic() + CANCEL_RESEND_S
             await self._until(

@@ -58,6 +58,7 @@ class VehicleSession(OrderRunner):
         self.identity = identity
         self.conn: Connection | None = None
         self.state: dict[str, Any] | None = None
+        self.state_fresh = False  # a state came since the vehicle was last (re)connected
         self.invalid: Counter[str] = Counter()
         self.headers: dict[str, int] = {}  # topic -> last headerId accepted
         self.run: Run | None = None
@@ -104,6 +105,7 @@ class VehicleSession(OrderRunner):
     async def on_connection(self, body: dict[str, Any]) -> None:
         state = body["connectionState"]
         if state == ONLINE:
+            self.state_fresh = False  # back (perhaps without a last will): the state kept is old
             await self._attach()
         else:
             await self._detach(f"VDA 5050 connection {state}")
@@ -116,6 +118,7 @@ class VehicleSession(OrderRunner):
 
             raise Refused("schema", f"state does not fit the map: {exc}"[:300], self) from None
         self.state = body
+        self.state_fresh = True
         left = self._track_car(body)
         report.elevator = self.inside
         self._wake.set()
@@ -236,6 +239,7 @@ class VehicleSession(OrderRunner):
 
     async def _detach(self, why: str) -> None:
         conn, self.conn = self.conn, None
+        self.state_fresh = False
         if conn is None:
             return
         log.info("robot %s (VDA 5050 %s): %s", self.robot_id, self.identity, why)

@@ -15,9 +15,10 @@ every `state_interval_s` real seconds and at once on every change.
 
 A control port (TCP lines, like the RMC's) lets tests steer faults: `FAIL <pick|drop>` makes
 the next such action fail, `FATAL <errorType>` reports a FATAL error (it stops at the next
-node until `CLEAR`), `DROP` cuts the connection without a DISCONNECT (the broker then
-publishes the last will), `RECONNECT` connects again, `STATUS` answers `OK STATUS <online>
-<orderId>`.
+node until `CLEAR`), `MUTE` stops its state reports while it goes on taking orders and
+driving (a link that fails one way first), `DROP` cuts the connection without a DISCONNECT
+(the broker then publishes the last will), `RECONNECT` connects again (and reports again),
+`STATUS` answers `OK STATUS <online> <orderId>`.
 """
 
 from __future__ import annotations
@@ -135,6 +136,7 @@ class SimVehicle:
         self.fail_next: set[str] = set()  # action types whose next run fails
         self.online = False
         self.want_online = True
+        self.muted = False  # no state reports until RECONNECT
         self._client: Any = None
         self._changed = asyncio.Event()  # publish a state now
         self._work = asyncio.Event()  # the executor has something new to look at
@@ -221,7 +223,9 @@ class SimVehicle:
 
     def reconnect(self) -> None:
         self.want_online = True
+        self.muted = False
         self._reconnect.set()
+        self.changed()
 
     # ------------------------------------------------------------------ publishing
 
@@ -256,7 +260,8 @@ class SimVehicle:
             if self._factsheet_due:
                 self._factsheet_due = False
                 await self._publish("factsheet", self.factsheet(), retain=True)
-            await self._publish("state", self.state())
+            if not self.muted:
+                await self._publish("state", self.state())
 
     def changed(self) -> None:
         self._changed.set()
@@ -617,6 +622,10 @@ class SimVehicle:
             self._work.set()
             self.changed()
             return "OK CLEARED"
+        if command == "MUTE":
+            arity(words, 0, "MUTE")
+            self.muted = True
+            return "OK MUTED"
         if command == "DROP":
             arity(words, 0, "DROP")
             self.drop_connection()
@@ -631,7 +640,7 @@ class SimVehicle:
         if command == "PING":
             return "OK PONG"
         raise BadRequest(
-            f"unknown request {words[0][:20]!r} (FAIL|FATAL|CLEAR|DROP|RECONNECT|STATUS)"
+            f"unknown request {words[0][:20]!r} (FAIL|FATAL|CLEAR|MUTE|DROP|RECONNECT|STATUS)"
         )
 
     async def serve_control(self, host: str, port: int) -> asyncio.Server:

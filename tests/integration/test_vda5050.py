@@ -319,16 +319,26 @@ def test_pause_cancel_bad_input_and_last_will(fleet: Fleet, tmp_path: Path) -> N
     assert "laserScannerDirty" in events(failed, "problem")[0]["detail"]
     stack.wait_for(lambda: stack.api("GET", "/robots/V1")["status"] == "error", timeout=30)
     assert fleet.control("CLEAR") == "CLEARED"
-    stack.wait_for(lambda: stack.api("GET", "/robots/V1")["status"] == "idle", timeout=30)
+    # Out of error: idle, or charging where the error stopped it before it left the charger.
+    stack.wait_for(
+        lambda: stack.api("GET", "/robots/V1")["status"] in ("idle", "charging"), timeout=30
+    )
 
     # The connection drops without a DISCONNECT: the broker's last will says so; the robot is
     # disconnected and its job fails after the disconnect timeout, as for a LabFleet robot.
+    # Its reports stopped first: the fleet never saw it take the order, yet it drives it.
+    assert fleet.control("MUTE") == "MUTED"
     job = stack.api("POST", "/jobs", UP)
     stack.wait_for(lambda: stack.api("GET", f"/jobs/{job['id']}")["robot_id"] == "V1", timeout=30)
+    stack.wait_for(lambda: fleet.control("STATUS").endswith(f" job-{job['id']}"), timeout=30)
     assert fleet.control("DROP") == "DROPPED"
     stack.wait_for(lambda: not stack.api("GET", "/robots/V1")["connected"], timeout=30)
-    will = [json.loads(m.payload) for m in fleet.recorder.on("/V1/connection")]
-    assert will[-1]["connectionState"] == "CONNECTIONBROKEN"
+
+    def last_will() -> bool:  # the recorder hears the broker on its own subscription
+        said = [json.loads(m.payload) for m in fleet.recorder.on("/V1/connection")]
+        return said[-1]["connectionState"] == "CONNECTIONBROKEN"
+
+    stack.wait_for(last_will, timeout=10)
     failed = stack.wait_for(lambda: job_done(stack, job["id"]), timeout=60)
     assert failed["status"] == "failed" and failed["reason"] == "robot_disconnected"
     assert fleet.control("RECONNECT") == "RECONNECTING"
