@@ -8,6 +8,7 @@ jobs with robots. Policies are the small functions below and can be swapped.
 
 from __future__ import annotations
 
+import heapq
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from datetime import datetime
@@ -26,9 +27,10 @@ class WaitingJob:
     created_at: datetime
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Candidate:
-    """What the dispatcher needs to know about a robot."""
+    """What the dispatcher needs to know about a robot (a snapshot made for one pass: not
+    frozen, which would make building 1,000 of them per job three times slower)."""
 
     id: str
     connected: bool
@@ -95,16 +97,22 @@ class HighestBatteryDispatcher:
         self, queue: Sequence[WaitingJob], robots: Sequence[Candidate]
     ) -> list[Assignment]:
         jobs = self.order_queue(queue)
-        available = self.find_available(robots)
+        available = self.find_available(robots, len(jobs))
         return self.assign(jobs, available)
 
     def order_queue(self, queue: Sequence[WaitingJob]) -> list[WaitingJob]:
         return sorted(queue, key=self.job_order)
 
-    def find_available(self, robots: Sequence[Candidate]) -> list[Candidate]:
-        return sorted(
-            (r for r in robots if all(check(r) for check in self.filters)), key=self.robot_order
-        )
+    def find_available(
+        self, robots: Sequence[Candidate], wanted: int | None = None
+    ) -> list[Candidate]:
+        """The robots that pass every filter, best first; only the `wanted` best if given
+        (one job and 1,000 idle robots: no need to sort them all)."""
+        for check in self.filters:
+            robots = [r for r in robots if check(r)]
+        if wanted is not None and wanted < len(robots):
+            return heapq.nsmallest(wanted, robots, key=self.robot_order)
+        return sorted(robots, key=self.robot_order)
 
     def assign(self, jobs: list[WaitingJob], robots: list[Candidate]) -> list[Assignment]:
         return [Assignment(job.id, robot.id) for job, robot in zip(jobs, robots, strict=False)]

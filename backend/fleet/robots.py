@@ -63,7 +63,8 @@ class RobotLive:
     @property
     def battery_percent(self) -> float | None:
         """The weakest battery decides (the H20 needs both)."""
-        return min((b.percent for b in self.batteries), default=None)
+        batteries = self.batteries
+        return min([b.percent for b in batteries]) if batteries else None  # per robot per pass
 
     @property
     def floor(self) -> int | None:

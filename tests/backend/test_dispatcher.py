@@ -61,3 +61,18 @@ def test_phases_are_named_in_order() -> None:
         "find_available",
         "assign",
     ]
+
+
+def test_only_the_best_robots_are_picked_for_few_jobs_same_as_a_full_sort() -> None:
+    dispatcher = HighestBatteryDispatcher(20)
+    robots = [robot(f"r{i:03d}", float(30 + (i * 37) % 61)) for i in range(300)]
+    robots.append(robot("r999", 10))  # below the minimum: never picked
+    every = dispatcher.find_available(robots)
+    assert [r.id for r in dispatcher.find_available(robots, 3)] == [r.id for r in every[:3]]
+    assert every[0].battery_percent == 90 and every[0].id < every[1].id  # ties: lowest id
+    jobs = [WaitingJob(k, 0, T0 + timedelta(seconds=k)) for k in (1, 2)]
+    assert dispatcher.dispatch(jobs, robots) == [
+        Assignment(1, every[0].id),
+        Assignment(2, every[1].id),
+    ]
+    assert len(dispatcher.find_available(robots, 1000)) == 300
