@@ -63,8 +63,9 @@ class RobotLive:
     @property
     def battery_percent(self) -> float | None:
         """The weakest battery decides (the H20 needs both)."""
+        # A list, not a generator: this runs for every robot on each dispatch pass.
         batteries = self.batteries
-        return min([b.percent for b in batteries]) if batteries else None  # per robot per pass
+        return min([b.percent for b in batteries]) if batteries else None
 
     @property
     def floor(self) -> int | None:

@@ -182,11 +182,10 @@ async def press_floor_button(
             return False
         try:
             if backed_off is not None and await backed_off(match.xyz_arm_m):
-                if attempt == backoffs:
-                    return False
                 # Too near for good depth (the panel's middle was farther than the button):
                 # read it again from where the robot now stands.
-                result = await read_panel_with_retries(capture, label, profile, looks=(at,))
+                if attempt < backoffs:
+                    result = await read_panel_with_retries(capture, label, profile, looks=(at,))
                 continue
             await rmc.arm_press(*match.xyz_arm_m)
         except errors as exc:
