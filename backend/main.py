@@ -52,7 +52,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         if not settings.access_log:
             quiet_connections()
         # Blocking request work (sync routes, password hashing) runs on this many threads;
-        # the pool has a connection for each; the fleet's writer has its own engine.
+        # the pool has a connection for each; the fleet's writer is a process of its own.
         to_thread.current_default_thread_limiter().total_tokens = settings.worker_threads
         fleet = contextlib.AsyncExitStack()
         leadership: Leadership = app.state.leadership
@@ -137,8 +137,6 @@ async def _start_fleet(app: FastAPI, settings: Settings, fleet: contextlib.Async
     )
     fleet.callback(engine.dispose)
     sessions = make_session_factory(engine)
-    writer_engine = make_engine(settings.database_url, settings.sqlite_synchronous, 1)
-    fleet.callback(writer_engine.dispose)
     await asyncio.to_thread(ensure_admin, sessions, settings)
     await asyncio.to_thread(ensure_map, sessions, settings)
     bus = EventBus(settings.events_interval_s)
@@ -149,7 +147,6 @@ async def _start_fleet(app: FastAPI, settings: Settings, fleet: contextlib.Async
         bus,
         HighestBatteryDispatcher(settings.min_battery_percent),
         FifoLeaseScheduler(),
-        writer=writer_engine,
     )
     app.state.sessions = sessions
     app.state.principals = Principals(sessions, app.state.secret_key)

@@ -25,7 +25,7 @@ from datetime import UTC, datetime
 from functools import singledispatchmethod
 from typing import Any, TypeVar
 
-from sqlalchemy import Engine, select
+from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
 from backend.db.models import MapVersionRow
@@ -142,14 +142,13 @@ class FleetHub:
         bus: EventBus,
         dispatcher: Dispatcher,
         scheduler: LeaseScheduler,
-        writer: Engine | None = None,
     ) -> None:
         self.settings = settings
         self.sessions = sessions
         self.bus = bus
         self.dispatcher = dispatcher
-        # The writer has a connection of its own: it never waits for the request pool.
-        self.store = Store(writer or sessions.kw["bind"])
+        # The writer is a process of its own: it never waits for the request pool or the GIL.
+        self.store = Store(settings.database_url, settings.sqlite_synchronous)
         self.jobs = JobBook(self.store, dispatcher.job_order)
         self.robots = Roster(self.store)
         self.alerts = AlertBook(self.store)
@@ -180,7 +179,7 @@ class FleetHub:
     async def start(self) -> None:
         """Load the fleet from the database and start the owner task, store and bus."""
         await asyncio.to_thread(self._load)
-        self.store.start()
+        await self.store.start()
         self.bus.start()
         self._tasks = [
             asyncio.create_task(self._run(), name="fleet-hub"),
@@ -239,18 +238,26 @@ class FleetHub:
         while True:
             fn, args, future = await self._inbox.get()
             # A command's changes, and the dispatch pass it causes, are committed together
-            # (a job event and its webhook outbox rows are durable at once).
+            # (a job event and its webhook outbox rows are durable at once) and go to the
+            # writer before the robots' states and the ETAs are looked at: what the
+            # command's caller waits for is not held back by them.
             with self.store.atomic():
                 self._run_command(fn, args, future)
-                if self._states:
+                self._dispatch_if_due()
+            if self._states:
+                with self.store.atomic():
                     self._apply_states()
-                # Many commands in a row share one dispatch pass, but none waits long for it.
-                if self._dispatch_due and (
-                    self._inbox.empty() or time.monotonic() - self._last_dispatch > 0.005
-                ):
-                    self.dispatch()
-                if self.eta.due(time.monotonic(), len(self.jobs.open)):
+                    self._dispatch_if_due()
+            if self.eta.due(time.monotonic(), len(self.jobs.open)):
+                with self.store.atomic():
                     self._refresh_etas()
+
+    def _dispatch_if_due(self) -> None:
+        # Many commands in a row share one dispatch pass, but none waits long for it.
+        if self._dispatch_due and (
+            self._inbox.empty() or time.monotonic() - self._last_dispatch > 0.005
+        ):
+            self.dispatch()
 
     @staticmethod
     def _run_command(

@@ -1,16 +1,16 @@
 """The fleet database writer: hard state written in order, in batched transactions, off the loop.
 
 The hub changes fleet state in memory on its owner task and records each change here as
-plain values (`insert`, `update`, `upsert`). One writer thread takes everything recorded so
-far, writes it in one transaction (group commit: one statement per table, executemany) and
-commits. `durable()` returns a future that resolves on the event loop once everything
-recorded before the call is committed: whatever must follow hard state — an ack to a robot,
-an assignment sent, a REST answer — waits for it, and the event loop never waits for the
-database.
+plain values (`insert`, `update`, `upsert`). A writer process (backend/fleet/writer.py) takes
+everything recorded so far, writes it in one transaction (group commit: one statement per
+table, executemany) and commits; meanwhile the next batch gathers. `durable()` returns a
+future that resolves on the event loop once everything recorded before the call is
+committed: whatever must follow hard state — an ack to a robot, an assignment sent, a REST
+answer — waits for it, and the event loop never waits for the database.
 
 Updates of the same row within one batch are coalesced (the latest values win); rows are
 written table by table in `TABLE_ORDER`, so a row is always inserted before it is updated
-or referred to.
+or referred to. Changes may be recorded from any thread; batches are sent from the loop.
 """
 
 from __future__ import annotations
@@ -18,47 +18,25 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import pickle
+import socket
+import struct
+import sys
 import threading
-import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
-from sqlalchemy import Connection, Engine, Table, bindparam, delete, insert, update
-from sqlalchemy.exc import OperationalError
+from sqlalchemy import Table
 
-from backend.db.models import (
-    AlertRow,
-    ElevatorServiceRow,
-    JobEventRow,
-    JobRow,
-    LeaseRow,
-    MapVersionRow,
-    RobotRow,
-    WebhookDeliveryRow,
-    WebhookRow,
-)
+from backend.fleet.writer import PRIMARY_KEY, Tables, frame
 
 log = logging.getLogger(__name__)
 
 Row = dict[str, Any]
-
-# Tables in the order a batch writes them (parents before children).
-TABLE_ORDER: tuple[Table, ...] = tuple(
-    model.__table__  # type: ignore[misc]
-    for model in (
-        RobotRow,
-        MapVersionRow,
-        JobRow,
-        JobEventRow,
-        AlertRow,
-        LeaseRow,
-        ElevatorServiceRow,
-        WebhookRow,
-        WebhookDeliveryRow,  # the webhook outbox: in the batch of the job change it reports
-    )
-)
-_PRIMARY_KEY = {table.name: next(iter(table.primary_key.columns)).name for table in TABLE_ORDER}
+START_TIMEOUT_S = 30.0
+RESTART_DELAY_S = 0.5
+_LENGTH = struct.Struct("!I")
 
 
 @dataclass
@@ -80,67 +58,93 @@ class Batch:
             + sum(len(rows) for rows in self.puts.values())
         )
 
+    def tables(self) -> Tables:
+        return (self.inserts, self.updates, self.puts)
+
 
 class StoreFailed(RuntimeError):
     """A batch could not be written; the changes it held are not durable."""
 
 
 class Store:
-    """Records hard-state changes on the loop; one thread writes them in batches."""
+    """Records hard-state changes; a writer process commits them in batches, one at a time."""
 
-    def __init__(self, engine: Engine, retry_s: float = 0.5) -> None:
-        self.engine = engine
+    def __init__(
+        self, database_url: str, sqlite_synchronous: str = "FULL", retry_s: float = 0.5
+    ) -> None:
+        self.database_url = database_url
+        self.sqlite_synchronous = sqlite_synchronous
         self.retry_s = retry_s
         self._batch = Batch()
-        self._lock = threading.RLock()  # reentrant: `atomic()` holds it around records
-        self._wake = threading.Event()
-        self._stopping = False
-        self._thread: threading.Thread | None = None
+        self._lock = threading.RLock()  # records may come from other threads (webhooks)
+        self._depth = 0  # `atomic()` blocks open on the loop
+        self._kick_scheduled = False
+        self._in_flight: Batch | None = None  # sent to the writer, not yet answered
         self._loop: asyncio.AbstractEventLoop | None = None
+        self._writer: asyncio.StreamWriter | None = None
+        self._ready: asyncio.Future[None] | None = None
+        self._task: asyncio.Task[None] | None = None
+        self._stopping = False
         self.committed_batches = 0
         self.last_error: str | None = None
+        self.writer_pid: int | None = None
 
-    # ------------------------------------------------------------ on the loop
+    # ------------------------------------------------------------ lifecycle
 
-    def start(self) -> None:
+    async def start(self) -> None:
+        """Start the writer process; returns once it is ready for batches."""
         self._loop = asyncio.get_running_loop()
-        self._thread = threading.Thread(target=self._run, name="fleet-store", daemon=True)
-        self._thread.start()
+        self._ready = self._loop.create_future()
+        self._task = asyncio.create_task(self._run_forever(), name="fleet-store")
+        async with asyncio.timeout(START_TIMEOUT_S):
+            await asyncio.shield(self._ready)
 
     async def stop(self) -> None:
-        """Write what is recorded, then end the writer thread."""
-        if self._thread is None:
+        """Write what is recorded, then end the writer process."""
+        if self._task is None:
             return
         with contextlib.suppress(StoreFailed):
             await self.durable()
         self._stopping = True
-        self._wake.set()
-        await asyncio.to_thread(self._thread.join, 10.0)
-        self._thread = None
+        if self._writer is not None:
+            self._writer.close()  # the writer ends at the end of its input
+        with contextlib.suppress(TimeoutError, asyncio.CancelledError):
+            async with asyncio.timeout(10.0):
+                await self._task
+        self._task.cancel()
+        self._task = None
+
+    # ------------------------------------------------------------ recording
 
     @contextlib.contextmanager
     def atomic(self) -> Iterator[None]:
         """Everything recorded inside the block is committed in one transaction.
 
-        The writer cannot take the batch meanwhile, so a change and what follows from it
-        (a job event and its webhook outbox rows) are durable together or not at all. Keep
-        the block short and free of waiting: the writer waits for it.
+        No batch is sent meanwhile, so a change and what follows from it (a job event and
+        its webhook outbox rows) are durable together or not at all; the batch goes to the
+        writer as the outermost block ends. Use it on the loop, without waiting inside.
         """
         with self._lock:
-            yield
+            self._depth += 1
+            try:
+                yield
+            finally:
+                self._depth -= 1
+        if not self._depth:
+            self._send()
 
     def insert(self, table: Table, row: Row) -> None:
         with self._lock:
             self._batch.inserts.setdefault(table.name, []).append(row)
-        self._wake.set()
+        self._recorded()
 
     def update(self, table: Table, row: Row) -> None:
         """Set the given columns of the row with this primary key (latest values win)."""
-        key = row[_PRIMARY_KEY[table.name]]
+        key = row[PRIMARY_KEY[table.name]]
         with self._lock:
             rows = self._batch.updates.setdefault(table.name, {})
             rows[key] = {**rows[key], **row} if key in rows else dict(row)
-        self._wake.set()
+        self._recorded()
 
     def put(self, table: Table, key: Any, row: Row | None) -> None:
         """The row with primary key `key` is now `row`, or absent (None); latest wins.
@@ -149,7 +153,7 @@ class Store:
         """
         with self._lock:
             self._batch.puts.setdefault(table.name, {})[key] = row
-        self._wake.set()
+        self._recorded()
 
     def durable(self) -> asyncio.Future[None]:
         """A future that resolves once everything recorded so far is committed."""
@@ -157,7 +161,7 @@ class Store:
         future = self._loop.create_future()
         with self._lock:
             self._batch.waiters.append(future)
-        self._wake.set()
+        self._recorded()
         return future
 
     def then(self, effect: Callable[[], None]) -> None:
@@ -172,96 +176,125 @@ class Store:
     def pending(self) -> int:
         """Rows recorded and not yet committed (back-pressure and /health use it)."""
         with self._lock:
-            return self._batch.size()
+            flying = self._in_flight.size() if self._in_flight else 0
+            return self._batch.size() + flying
 
-    # ------------------------------------------------------------ the writer thread
+    # ------------------------------------------------------------ sending batches
 
-    def _run(self) -> None:
-        while True:
-            self._wake.wait()
-            with self._lock:
-                batch, self._batch = self._batch, Batch()
-                self._wake.clear()
-            if batch.empty():
-                if self._stopping:
-                    return
-                continue
-            error = self._write(batch)
-            self._resolve(batch.waiters, error)
+    def _recorded(self) -> None:
+        """Send the batch soon: after the current step of the loop (records made one after
+        another share a batch) or as the `atomic()` block around them ends."""
+        loop = self._loop
+        with self._lock:
+            if self._depth or self._kick_scheduled or loop is None:
+                return
+            self._kick_scheduled = True
+        try:
+            if _on_thread_of(loop):
+                loop.call_soon(self._send)
+            else:
+                loop.call_soon_threadsafe(self._send)
+        except RuntimeError:  # the loop closed meanwhile
+            pass
 
-    def _write(self, batch: Batch) -> Exception | None:
-        """Write one batch, retrying while the database is unavailable."""
-        delay = self.retry_s
-        while True:
-            try:
-                # Core statements on a connection of its own: no ORM work per row.
-                with self.engine.begin() as connection:
-                    self._apply(connection, batch)
-                self.committed_batches += 1
-                self.last_error = None
-                return None
-            except OperationalError as exc:
-                # Locked or unreachable: the fleet runs on in memory; try again.
-                self.last_error = str(exc.orig)
-                log.warning("database write failed (%s); retrying in %.1f s", exc.orig, delay)
-                if self._stopping:
-                    return exc
-                time.sleep(delay)
-                delay = min(delay * 2, 10.0)
-            except Exception as exc:
-                self.last_error = repr(exc)
-                log.exception("database write failed; %d rows are not durable", batch.size())
-                return exc
-
-    @staticmethod
-    def _apply(connection: Connection, batch: Batch) -> None:
-        for table in TABLE_ORDER:
-            name = table.name
-            key = table.c[_PRIMARY_KEY[name]]
-            rows = batch.inserts.get(name)
-            if rows:
-                connection.execute(insert(table), rows)
-            for columns, group in _by_columns(batch.updates.get(name, {})).items():
-                changed = [column for column in columns if column != key.name]
-                if not changed:
-                    continue
-                statement = (
-                    update(table)
-                    .where(key == bindparam("k_"))
-                    .values({column: bindparam(f"v_{column}") for column in changed})
-                )
-                params = [
-                    {"k_": row[key.name], **{f"v_{column}": row[column] for column in changed}}
-                    for row in group
-                ]
-                connection.execute(statement, params)
-            puts = batch.puts.get(name)
-            if puts:
-                connection.execute(delete(table).where(key.in_(list(puts))))
-                present = [row for row in puts.values() if row is not None]
-                if present:
-                    connection.execute(insert(table), present)
-
-    def _resolve(self, waiters: list[asyncio.Future[None]], error: Exception | None) -> None:
-        if not waiters or self._loop is None or self._loop.is_closed():
+    def _send(self) -> None:
+        """Hand the batch to the writer unless one is being written (then it waits)."""
+        with self._lock:
+            self._kick_scheduled = False
+            if self._depth or self._in_flight is not None or self._writer is None:
+                return
+            if self._batch.empty():
+                return
+            batch, self._batch = self._batch, Batch()
+            self._in_flight = batch
+        if not batch.size():  # only waiters: what they wait for is written already
+            self._done(None)
             return
+        self._writer.write(frame(batch.tables()))
 
-        def resolve() -> None:
-            for future in waiters:
+    def _done(self, error: str | None) -> None:
+        """The batch in flight is written (`error` None) or failed; send the next one."""
+        with self._lock:
+            batch, self._in_flight = self._in_flight, None
+        if batch is not None:
+            if error is None:
+                if batch.size():
+                    self.committed_batches += 1
+                    self.last_error = None
+            else:
+                self.last_error = error
+                log.error("database write failed; %d rows are not durable", batch.size())
+            for future in batch.waiters:
                 if future.done():
                     continue
                 if error is None:
                     future.set_result(None)
                 else:
                     future.set_exception(StoreFailed(f"not written: {error}"))
+        self._send()
 
-        with contextlib.suppress(RuntimeError):  # the loop closed meanwhile
-            self._loop.call_soon_threadsafe(resolve)
+    # ------------------------------------------------------------ the writer process
+
+    async def _run_forever(self) -> None:
+        while not self._stopping:
+            try:
+                await self._run_once()
+            except Exception:
+                log.exception("the database writer failed")
+            self._writer = None
+            if self._in_flight is not None:  # written or not: nobody can tell
+                self._done("the database writer stopped")
+            if not self._stopping:
+                log.error("the database writer stopped; starting it again")
+                await asyncio.sleep(RESTART_DELAY_S)
+
+    async def _run_once(self) -> None:
+        parent, child = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
+        try:
+            process = await asyncio.create_subprocess_exec(
+                sys.executable,
+                "-m",
+                "backend.fleet.writer",
+                str(child.fileno()),
+                pass_fds=(child.fileno(),),
+            )
+        finally:
+            child.close()
+        self.writer_pid = process.pid
+        try:
+            reader, writer = await asyncio.open_unix_connection(sock=parent)
+            # The URL goes over the socket, not the command line (it may hold a password).
+            writer.write(frame((self.database_url, self.sqlite_synchronous, self.retry_s)))
+            await self._read(reader, writer)
+        finally:
+            if self._stopping:  # it ends once it has written what it was sent
+                with contextlib.suppress(TimeoutError):
+                    await asyncio.wait_for(process.wait(), 10.0)
+            with contextlib.suppress(ProcessLookupError):
+                process.kill()
+            await process.wait()
+
+    async def _read(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+        while True:
+            try:
+                head = await reader.readexactly(_LENGTH.size)
+                kind, text = pickle.loads(await reader.readexactly(_LENGTH.unpack(head)[0]))
+            except asyncio.IncompleteReadError:
+                return
+            if kind == "ready":
+                self._writer = writer
+                if self._ready is not None and not self._ready.done():
+                    self._ready.set_result(None)
+                self._send()
+            elif kind == "retrying":
+                self.last_error = text
+                log.warning("database write failed (%s); retrying", text)
+            else:
+                self._done(text if kind == "failed" else None)
 
 
-def _by_columns(rows: dict[Any, Row]) -> dict[tuple[str, ...], list[Row]]:
-    """Rows grouped by the set of columns they change (one executemany per group)."""
-    groups: dict[tuple[str, ...], list[Row]] = {}
-    for row in rows.values():
-        groups.setdefault(tuple(sorted(row)), []).append(row)
-    return groups
+def _on_thread_of(loop: asyncio.AbstractEventLoop) -> bool:
+    try:
+        return asyncio.get_running_loop() is loop
+    except RuntimeError:
+        return False

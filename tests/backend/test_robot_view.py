@@ -6,7 +6,6 @@ from __future__ import annotations
 from datetime import UTC, datetime
 
 import pytest
-from sqlalchemy import create_engine
 
 from backend.fleet.robots import RobotLive, Roster
 from backend.fleet.store import Store
@@ -41,7 +40,7 @@ def test_view_json_is_the_views_json(robot: RobotLive) -> None:
 
 
 def test_soft_state_is_written_in_parts_that_cover_every_robot_once() -> None:
-    store = Store(create_engine("sqlite://"))  # records only: nothing is written here
+    store = Store("sqlite://")  # records only: nothing is written here
     roster = Roster(store)
     for n in range(25):
         robot = roster.live[f"r{n}"] = RobotLive(id=f"r{n}")

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
+import os
+import signal
 import sqlite3
 import threading
 import time
@@ -51,11 +54,11 @@ def run(coroutine):
 
 
 def test_rows_are_written_in_order_and_updates_coalesce(database) -> None:
-    _, engine, sessions = database
+    url, _, sessions = database
 
     async def scenario() -> None:
-        store = Store(engine)
-        store.start()
+        store = Store(url)
+        await store.start()
         store.insert(
             RobotRow.__table__, {"id": "1A", "name": "1A", "token_hash": "h", "batteries": []}
         )
@@ -77,12 +80,12 @@ def test_rows_are_written_in_order_and_updates_coalesce(database) -> None:
 
 
 def test_puts_replace_and_delete_rows(database) -> None:
-    _, engine, sessions = database
+    url, _, sessions = database
     lease = {"elevator_id": "E1", "holder": "1A", "job_id": None, "since": NOW, "occupants": []}
 
     async def scenario() -> None:
-        store = Store(engine)
-        store.start()
+        store = Store(url)
+        await store.start()
         store.put(LeaseRow.__table__, "E1", lease)
         await store.durable()
         store.put(LeaseRow.__table__, "E1", None)
@@ -96,14 +99,14 @@ def test_puts_replace_and_delete_rows(database) -> None:
 
 
 def test_a_locked_database_delays_the_write_and_loses_nothing(database) -> None:
-    url, engine, sessions = database
+    url, _, sessions = database
     blocker = sqlite3.connect(url.removeprefix("sqlite:///"), check_same_thread=False)
-    blocker.execute("BEGIN EXCLUSIVE")
-    threading.Timer(0.6, blocker.commit).start()  # another process holds the lock for 0.6 s
 
     async def scenario() -> float:
-        store = Store(engine, retry_s=0.05)
-        store.start()
+        store = Store(url, retry_s=0.05)
+        await store.start()
+        blocker.execute("BEGIN EXCLUSIVE")
+        threading.Timer(0.6, blocker.commit).start()  # another process holds the lock 0.6 s
         started = time.monotonic()
         store.insert(JobRow.__table__, job_row(1))
         await store.durable()
@@ -119,11 +122,11 @@ def test_a_locked_database_delays_the_write_and_loses_nothing(database) -> None:
 
 
 def test_a_batch_that_cannot_be_written_fails_its_waiters(database) -> None:
-    _, engine, sessions = database
+    url, _, sessions = database
 
     async def scenario() -> None:
-        store = Store(engine)
-        store.start()
+        store = Store(url)
+        await store.start()
         store.insert(JobRow.__table__, job_row(1))
         await store.durable()
         store.insert(JobRow.__table__, job_row(1))  # the same id again: a bug upstream
@@ -136,3 +139,31 @@ def test_a_batch_that_cannot_be_written_fails_its_waiters(database) -> None:
     run(scenario())
     with sessions() as session:
         assert sorted(session.scalars(select(JobRow.id))) == [1, 2]
+
+
+def test_a_killed_writer_process_is_started_again_and_the_next_batches_are_written(
+    database,
+) -> None:
+    url, _, sessions = database
+
+    async def scenario() -> None:
+        store = Store(url)
+        await store.start()
+        store.insert(JobRow.__table__, job_row(1))
+        await store.durable()
+        first = store.writer_pid
+        assert first is not None
+        os.kill(first, signal.SIGKILL)
+        store.insert(JobRow.__table__, job_row(2))
+        # Sent to a dead writer or to its successor: either failed (not known to be
+        # written) or written, never left waiting.
+        with contextlib.suppress(StoreFailed):
+            await asyncio.wait_for(store.durable(), 10.0)
+        store.insert(JobRow.__table__, job_row(3))
+        await asyncio.wait_for(store.durable(), 10.0)
+        assert store.writer_pid not in (None, first)
+        await store.stop()
+
+    run(scenario())
+    with sessions() as session:
+        assert {1, 3} <= set(session.scalars(select(JobRow.id)))

@@ -27,36 +27,27 @@ from tests.backend.test_store import job_row
 def database(tmp_path: Path):
     url = f"sqlite:///{tmp_path / 'fleet.db'}"
     upgrade_head(url)
-    engine = make_engine(url)
-    return engine, make_session_factory(engine)
+    return url, make_session_factory(make_engine(url))
 
 
 def test_records_inside_atomic_commit_in_one_transaction(database) -> None:
-    engine, sessions = database
+    url, sessions = database
 
     async def scenario() -> None:
-        store = Store(engine)
-        batches: list[set[str]] = []
-        apply = store._apply
-
-        def recording(connection, batch) -> None:
-            batches.append(set(batch.inserts))
-            apply(connection, batch)
-
-        store._apply = recording  # type: ignore[method-assign]
-        store.start()
+        store = Store(url)
+        await store.start()
         outbox = Outbox(store)
         outbox.subscriptions = {
             1: Subscription(1, "http://x/", frozenset({"job.created"}), None, signing.new_secret())
         }
         with store.atomic():
             store.insert(JobRow.__table__, job_row(1))
-            time.sleep(0.2)  # the writer wakes meanwhile; it must not take half the batch
-            before = store.committed_batches
+            # The loop runs meanwhile (a block must not wait; this one does, to prove that
+            # no half of it is sent): the job row alone must not be committed.
+            await asyncio.sleep(0.2)
             outbox.record(1, "job.created", 1, "{}", datetime.now(UTC))
         await store.durable()
-        assert before == 0
-        assert next(b for b in batches if b) == {"jobs", "webhook_deliveries"}
+        assert store.committed_batches == 1
         await store.stop()
 
     asyncio.run(scenario())
@@ -102,7 +93,7 @@ def test_the_signature_verifies_with_the_standard_webhooks_library() -> None:
 
 
 def test_deliveries_table_is_in_the_store_order() -> None:
-    from backend.fleet.store import TABLE_ORDER
+    from backend.fleet.writer import TABLE_ORDER
 
     names = [t.name for t in TABLE_ORDER]
     assert names.index("job_events") < names.index(DELIVERIES.name)
