@@ -60,12 +60,16 @@ class RobotLive:
     vda5050: dict[str, Any] | None = None  # manufacturer, serial_number, interface_name
     factsheet: dict[str, Any] | None = None
 
-    @property
-    def battery_percent(self) -> float | None:
-        """The weakest battery decides (the H20 needs both)."""
-        # A list, not a generator: this runs for every robot on each dispatch pass.
-        batteries = self.batteries
-        return min([b.percent for b in batteries]) if batteries else None
+    # The weakest battery decides (the H20 needs both). Kept with `batteries` (set them with
+    # `set_batteries`): it is read for every robot on each dispatch pass and state report.
+    battery_percent: float | None = field(init=False, default=None)
+
+    def __post_init__(self) -> None:
+        self.set_batteries(self.batteries)
+
+    def set_batteries(self, batteries: list[p.Battery]) -> None:
+        self.batteries = batteries
+        self.battery_percent = min([b.percent for b in batteries]) if batteries else None
 
     @property
     def floor(self) -> int | None:
@@ -369,7 +373,8 @@ class Roster:
         """Take a state report (the agent is the authority on its own status)."""
         robot.status = RobotStatus(state.status)
         robot.pose = state.pose or robot.pose
-        robot.batteries = state.batteries or robot.batteries
+        if state.batteries:
+            robot.set_batteries(state.batteries)
         robot.phase = state.phase
         if state.map_version is not None:
             robot.map_version = state.map_version
