@@ -4,7 +4,9 @@ A user's access token names its login session (`sid`) and user id (`uid`); it st
 the user only while that session exists and belongs to that user id, so logout, a
 password change or deleting the user ends it, and a user created again under the same name
 (a new id) never revives it. `Principals` remembers each answer for `ttl_s` seconds, so a
-request costs an HMAC check and a dictionary lookup, not a database query; the routes that
+request costs an HMAC check and a dictionary lookup, not a database query (an answer past
+half its life is looked up again in the background, so a busy client never waits for one);
+the routes that
 end sessions and keys tell it to forget at once (`forget_session`, `forget_user`,
 `forget_key`), and the short lifetime covers changes made outside the server (the CLI).
 Only found principals are remembered, at most `max_entries`.
@@ -12,6 +14,8 @@ Only found principals are remembered, at most `max_entries`.
 
 from __future__ import annotations
 
+import asyncio
+import logging
 import time
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -24,6 +28,8 @@ from starlette.concurrency import run_in_threadpool
 from backend.db.models import ApiKeyRow, SessionRow, UserRow
 from backend.security import API_KEY_PREFIX, read_token, sha256_hex
 from backend.states import Role
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -57,6 +63,8 @@ class Principals:
         self.ttl_s = ttl_s
         self.max_entries = max_entries
         self._known: OrderedDict[Key, tuple[float, Principal]] = OrderedDict()
+        self._forgotten = 0  # counts forgets: a lookup that began before one is not kept
+        self._refreshing: dict[Key, asyncio.Task[None]] = {}
 
     async def resolve(
         self, credential: str | None, audience: str | None = None
@@ -82,10 +90,30 @@ class Principals:
         if key is None:
             return None
         known = self._known.get(key)
-        if known is not None and time.monotonic() - known[0] < self.ttl_s:
-            return known[1]
-        principal = await run_in_threadpool(self._lookup, key)
-        if principal is not None:
+        if known is not None:
+            age = time.monotonic() - known[0]
+            if age < self.ttl_s:
+                if age > self.ttl_s / 2 and key not in self._refreshing:
+                    self._refreshing[key] = asyncio.create_task(self._refresh(key))
+                return known[1]
+        return await self._look_up(key)
+
+    async def _refresh(self, key: Key) -> None:
+        try:
+            await self._look_up(key)
+        except Exception as exc:  # the database is away: the answer ages out as before
+            log.warning("could not refresh a credential: %s", exc)
+
+    async def _look_up(self, key: Key) -> Principal | None:
+        """Read `key`'s principal from the database and remember the answer."""
+        forgotten = self._forgotten
+        try:
+            principal = await run_in_threadpool(self._lookup, key)
+        finally:
+            self._refreshing.pop(key, None)
+        if forgotten != self._forgotten:  # revoked meanwhile, maybe after this read
+            self._known.pop(key, None)
+        elif principal is not None:
             self._known[key] = (time.monotonic(), principal)
             self._known.move_to_end(key)
             while len(self._known) > self.max_entries:
@@ -95,15 +123,18 @@ class Principals:
         return principal
 
     def forget_session(self, session_id: str) -> None:
+        self._forgotten += 1
         self._known.pop(("session", session_id), None)
 
     def forget_user(self, user_id: int) -> None:
         """Forget every session of user `user_id` (deleted, or their password changed)."""
+        self._forgotten += 1
         for key, (_, principal) in list(self._known.items()):
             if principal.user_id == user_id:
                 self._known.pop(key, None)
 
     def forget_key(self, key_hash: str) -> None:
+        self._forgotten += 1
         self._known.pop(("key", key_hash), None)
 
     def _lookup(self, key: Key) -> Principal | None:
