@@ -6,9 +6,9 @@ password change or deleting the user ends it, and a user created again under the
 (a new id) never revives it. `Principals` remembers each answer for `ttl_s` seconds, so a
 request costs an HMAC check and a dictionary lookup, not a database query (an answer past
 half its life is looked up again in the background, so a busy client never waits for one);
-the routes that
-end sessions and keys tell it to forget at once (`forget_session`, `forget_user`,
-`forget_key`), and the short lifetime covers changes made outside the server (the CLI).
+the routes that end sessions and keys tell it to forget at once (`forget_session`,
+`forget_user`, `forget_key`), and the short lifetime covers changes made outside the server
+(the CLI).
 Only found principals are remembered, at most `max_entries`.
 """
 
