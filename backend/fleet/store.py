@@ -1,7 +1,7 @@
 """The fleet database writer: hard state written in order, in batched transactions, off the loop.
 
 The hub changes fleet state in memory on its owner task and records each change here as
-plain values (`insert`, `update`, `upsert`). A writer process (backend/fleet/writer.py) takes
+plain values (`insert`, `update`, `put`). A writer process (backend/fleet/writer.py) takes
 everything recorded so far, writes it in one transaction (group commit: one statement per
 table, executemany) and commits; meanwhile the next batch gathers. `durable()` returns a
 future that resolves on the event loop once everything recorded before the call is
@@ -20,7 +20,6 @@ import contextlib
 import logging
 import pickle
 import socket
-import struct
 import sys
 import threading
 from collections.abc import Callable, Iterator
@@ -29,14 +28,13 @@ from typing import Any
 
 from sqlalchemy import Table
 
-from backend.fleet.writer import PRIMARY_KEY, Tables, frame
+from backend.fleet.writer import LENGTH, PRIMARY_KEY, Tables, frame
 
 log = logging.getLogger(__name__)
 
 Row = dict[str, Any]
 START_TIMEOUT_S = 30.0
 RESTART_DELAY_S = 0.5
-_LENGTH = struct.Struct("!I")
 
 
 @dataclass
@@ -277,8 +275,8 @@ class Store:
     async def _read(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
         while True:
             try:
-                head = await reader.readexactly(_LENGTH.size)
-                kind, text = pickle.loads(await reader.readexactly(_LENGTH.unpack(head)[0]))
+                head = await reader.readexactly(LENGTH.size)
+                kind, text = pickle.loads(await reader.readexactly(LENGTH.unpack(head)[0]))
             except asyncio.IncompleteReadError:
                 return
             if kind == "ready":

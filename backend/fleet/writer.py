@@ -58,13 +58,13 @@ TABLE_ORDER: tuple[Table, ...] = tuple(
 )
 PRIMARY_KEY = {table.name: next(iter(table.primary_key.columns)).name for table in TABLE_ORDER}
 
-_LENGTH = struct.Struct("!I")
+LENGTH = struct.Struct("!I")  # the frame head: the pickle's length
 
 
 def frame(value: object) -> bytes:
     """`value` as one frame of the writer's protocol."""
     body = pickle.dumps(value, protocol=pickle.HIGHEST_PROTOCOL)
-    return _LENGTH.pack(len(body)) + body
+    return LENGTH.pack(len(body)) + body
 
 
 def apply(connection: Connection, tables: Tables) -> None:
@@ -112,10 +112,10 @@ def _by_columns(rows: dict[Any, Row]) -> dict[tuple[str, ...], list[Row]]:
 
 def _read(channel: socket.socket) -> Any:
     """The next frame's value; None once the parent has closed its end."""
-    head = _read_exactly(channel, _LENGTH.size)
+    head = _read_exactly(channel, LENGTH.size)
     if head is None:
         return None
-    body = _read_exactly(channel, _LENGTH.unpack(head)[0])
+    body = _read_exactly(channel, LENGTH.unpack(head)[0])
     return None if body is None else pickle.loads(body)
 
 
