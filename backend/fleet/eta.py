@@ -143,11 +143,15 @@ class RunningRatio:
 
 @dataclass
 class Learned:
-    """Observed / modelled duration per step kind, and the charging speed."""
+    """Observed / modelled duration per step kind, the battery drain per step kind, and the
+    charging speed."""
 
     ratios: dict[str, RunningRatio] = field(default_factory=dict)
     overall: RunningRatio = field(default_factory=RunningRatio)
     charge: RunningMean = field(default_factory=RunningMean)
+    # Percent of the weakest battery drained per metre of a drive, per model second of the
+    # other kinds (a robot drains with time and per arm operation too, not only per metre).
+    drains: dict[str, RunningRatio] = field(default_factory=dict)
 
     def observe(self, kind: str, model_s: float, observed_s: float) -> None:
         if model_s <= 0 or observed_s <= 0:
@@ -164,6 +168,21 @@ class Learned:
     def charge_rate(self, prior: float) -> float:
         """Percent per second on a charger."""
         return self.charge.mean if self.charge.count else prior
+
+    def observe_drain(self, kind: str, quantity: float, percent: float) -> None:
+        """A step of `kind` (`quantity`: metres of a drive, model seconds of the rest) took
+        `percent` of the weakest battery."""
+        if quantity <= 0 or percent < 0 or kind == "charging":
+            return
+        self.drains.setdefault(kind, RunningRatio()).add(quantity, percent)
+
+    def drain_rate(self, kind: str, prior_per_metre: float) -> float:
+        """Percent per unit of `kind` (see `observe_drain`); unobserved, the agents' own
+        rule: `prior_per_metre` for a drive, nothing for the rest."""
+        drain = self.drains.get(kind)
+        if drain is not None and drain.count and drain.model_s > 0:
+            return drain.ratio
+        return prior_per_metre if kind == "drive" else 0.0
 
 
 # ---------------------------------------------------------------- what the estimator is given
@@ -299,21 +318,38 @@ class EtaEstimator:
     def _metres(self, steps: Iterable[Step]) -> float:
         return sum(s.metres for s in steps)
 
+    def drain(self, steps: Iterable[Step]) -> float:
+        """Percent of the weakest battery the steps take, as learned (what is left of a
+        step under way, by the time left of it); charging is not drain."""
+        prior, learned = self.model.battery_per_metre, self.learned
+        total = 0.0
+        for step in steps:
+            quantity = step.metres if step.kind == "drive" else step.model_s
+            if quantity <= 0 or step.kind == "charging":
+                continue
+            if step.spent_s > 0:
+                full = step.model_s * learned.factor(step.kind)
+                quantity *= max(0.0, full - step.spent_s) / full if full > 0 else 0.0
+            total += quantity * learned.drain_rate(step.kind, prior)
+        return total
+
     def _checked_leg(
         self, start: Node, battery: float, target: Node, rest_metres: float, charger: Node
     ) -> tuple[list[Step], float]:
         """The leg to `target` after the agent's battery check (issue 4): if the battery
         does not cover it, `rest_metres` and the reserve, home and charge first."""
+        # The agent's rule counts metres only; what the battery really holds at the check
+        # is what was learned to drain (`drain`).
         direct = self.drive(start, target)
         needed = (self._metres(direct) + rest_metres) * self.model.battery_per_metre
         needed += self.model.battery_reserve_percent
         if battery >= needed:
-            return direct, battery - self._metres(direct) * self.model.battery_per_metre
+            return direct, battery - self.drain(direct)
         home = self.drive(start, charger)
-        battery -= self._metres(home) * self.model.battery_per_metre
+        battery -= self.drain(home)
         steps = [*home, *self._charge_stop("to_charger", 0.0, needed, battery)]
         leg = self.drive(charger, target)
-        return [*steps, *leg], needed - self._metres(leg) * self.model.battery_per_metre
+        return [*steps, *leg], max(battery, needed) - self.drain(leg)
 
     def _charge_stop(self, phase: str, spent_s: float, needed: float, battery: float) -> list[Step]:
         """What is left of a charging stop in `phase` (after its drive home)."""
@@ -328,10 +364,12 @@ class EtaEstimator:
         """From the source (plate on board): to the destination, place, home, dock."""
         home_m = self._metres(self.drive(destination, charger))
         leg, battery = self._checked_leg(source, battery, destination, home_m, charger)
-        home = self.drive(destination, charger)
-        steps = [*leg, Step("placing", self.model.arm_s, mark="delivery"), *home]
-        steps.append(Step("docking", self.model.docking_s, mark="free"))
-        return steps, battery - self._metres(home) * self.model.battery_per_metre
+        end = [
+            Step("placing", self.model.arm_s, mark="delivery"),
+            *self.drive(destination, charger),
+        ]
+        end.append(Step("docking", self.model.docking_s, mark="free"))
+        return [*leg, *end], battery - self.drain(end)
 
     def transport(
         self, start: Node, battery: float, source: Node, destination: Node, charger: Node
@@ -340,8 +378,11 @@ class EtaEstimator:
         rest = self._metres(self.drive(source, destination))
         rest += self._metres(self.drive(destination, charger))
         leg, battery = self._checked_leg(start, battery, source, rest, charger)
-        after, battery = self._after_pickup(source, battery, destination, charger)
-        return [*leg, Step("grasping", self.model.arm_s, mark="pickup"), *after], battery
+        grasp = Step("grasping", self.model.arm_s, mark="pickup")
+        after, battery = self._after_pickup(
+            source, battery - self.drain([grasp]), destination, charger
+        )
+        return [*leg, grasp, *after], battery
 
     def _from_here(
         self, start: Node, target: Node, phase: str | None, spent_s: float
@@ -358,26 +399,26 @@ class EtaEstimator:
         return steps
 
     def running(self, job: JobPlan, robot: RobotPlan) -> tuple[list[Step], float] | None:
-        """What is left of a job on `robot`, from its phase; None if it cannot be planned."""
+        """What is left of a job on `robot`, from its phase, and the battery left at its
+        end; None if it cannot be planned."""
         charger, here = robot.charger, robot.node or robot.charger
         if charger is None or here is None:
             return None
         battery, phase, spent = robot.battery_percent, job.phase, job.phase_spent_s
         src, dst = job.source, job.destination
-        k = self.model.battery_per_metre
+        arm_s, dock_s = self.model.arm_s, self.model.docking_s
         if job.delivered:
             steps = [] if phase == "docking" else self.drive(here, charger)
-            steps.append(Step("docking", self.model.docking_s, spent_s=spent, mark="free"))
-            return steps, battery - self._metres(steps) * k
+            steps.append(Step("docking", dock_s, spent_s=spent, mark="free"))
+            return steps, battery - self.drain(steps)
         if job.picked_up:
             if phase == "placing":
-                steps = [Step("placing", self.model.arm_s, spent_s=spent, mark="delivery")]
-                home = self.drive(dst, charger)
-                steps += [*home, Step("docking", self.model.docking_s, mark="free")]
-                return steps, battery - self._metres(home) * k
+                steps = [Step("placing", arm_s, spent_s=spent, mark="delivery")]
+                steps += [*self.drive(dst, charger), Step("docking", dock_s, mark="free")]
+                return steps, battery - self.drain(steps)
             if phase in STOP_PHASES and job.stop_needed_percent is not None:
                 stop = self.drive(here, charger) if phase == "to_charger" else []
-                battery -= self._metres(stop) * k
+                battery -= self.drain(stop)
                 stop += self._charge_stop(phase, spent, job.stop_needed_percent, battery)
                 after, battery = self._after_pickup(
                     charger, max(battery, job.stop_needed_percent), dst, charger
@@ -385,30 +426,29 @@ class EtaEstimator:
                 return [*stop, *after], battery
             if phase == "grasping":  # picked up, then short of charge for the next leg
                 return self._after_pickup(src, battery, dst, charger)
-            lead = self._from_here(here, dst, phase, spent)
-            battery -= self._metres(lead) * k
-            home = self.drive(dst, charger)
-            steps = [*lead, Step("placing", self.model.arm_s, mark="delivery"), *home]
-            steps.append(Step("docking", self.model.docking_s, mark="free"))
-            return steps, battery - self._metres(home) * k
+            steps = [*self._from_here(here, dst, phase, spent)]
+            steps.append(Step("placing", arm_s, mark="delivery"))
+            steps += [*self.drive(dst, charger), Step("docking", dock_s, mark="free")]
+            return steps, battery - self.drain(steps)
         if phase is None:
             return self.transport(here, battery, src, dst, charger)
+        grasp = Step("grasping", arm_s, mark="pickup")
         if phase == "grasping":
-            first = [Step("grasping", self.model.arm_s, spent_s=spent, mark="pickup")]
+            first = [replace(grasp, spent_s=spent)]
         elif phase in STOP_PHASES and job.stop_needed_percent is not None:
-            first = self.drive(here, charger) if phase == "to_charger" else []
-            battery -= self._metres(first) * k
-            first += self._charge_stop(phase, spent, job.stop_needed_percent, battery)
-            battery = max(battery, job.stop_needed_percent)
-            lead = self.drive(charger, src)
-            battery -= self._metres(lead) * k
-            first += [*lead, Step("grasping", self.model.arm_s, mark="pickup")]
+            home = self.drive(here, charger) if phase == "to_charger" else []
+            battery -= self.drain(home)
+            stop = [*home, *self._charge_stop(phase, spent, job.stop_needed_percent, battery)]
+            battery = max(battery, job.stop_needed_percent)  # charged to it: from here on
+            first = [*self.drive(charger, src), grasp]
+            battery -= self.drain(first)
+            after, battery = self._after_pickup(src, battery, dst, charger)
+            return [*stop, *first, *after], battery
         elif phase == "to_source" or phase in ELEVATOR_PHASES:
-            lead = self._from_here(here, src, phase, spent)
-            battery -= self._metres(lead) * k
-            first = [*lead, Step("grasping", self.model.arm_s, mark="pickup")]
+            first = [*self._from_here(here, src, phase, spent), grasp]
         else:
             return None
+        battery -= self.drain(first)
         after, battery = self._after_pickup(src, battery, dst, charger)
         return [*first, *after], battery
 
@@ -531,6 +571,8 @@ class Segment:
     model_s: float
     ride_model_s: float = 0.0  # an entry's ride, for the ride phase that follows
     elevator_id: str | None = None
+    metres: float = 0.0  # of a drive, to the first ride or the target
+    battery: float | None = None  # the weakest battery's percent when it began
 
 
 def station_node(index: BuildingIndex, station_id: str | None) -> Node | None:
@@ -574,10 +616,16 @@ class FleetEta:
 
     def figures(self) -> dict[str, object]:
         """What has been learned (for /health): observed / modelled seconds per kind of
-        phase, and the charging speed."""
+        phase, the drain (percent per metre of a drive, per model second of the rest),
+        and the charging speed."""
         learned = self.estimator.learned
         return {
             "factors": {kind: round(r.ratio, 4) for kind, r in sorted(learned.ratios.items())},
+            "drain": {
+                kind: round(r.ratio, 5)
+                for kind, r in sorted(learned.drains.items())
+                if r.model_s > 0
+            },
             "charge_percent_per_min": round(
                 60 * learned.charge_rate(self.estimator.model.charge_percent_per_s), 3
             ),
@@ -611,12 +659,15 @@ class FleetEta:
         if segment is not None:
             del self._segments[job.id]
             self._learn(segment, job, cars, now)
+            self._learn_drain(segment, robot)
         if kind == "problem" and job.last_event and job.last_event.reason == "battery_low":
             self._stops.pop(job.id, None)  # computed when its first stop phase begins
         if kind != "phase" or job.phase is None or job.ended or robot is None or router is None:
             return
         with contextlib.suppress(NoRoute):  # no route: this phase is not learned from
-            self._segments[job.id] = self._begin(job, robot, router, segment, now)
+            begun = self._begin(job, robot, router, segment, now)
+            begun.battery = robot.battery_percent
+            self._segments[job.id] = begun
 
     def _learn(self, segment: Segment, job: JobRecord, cars: dict[str, Car], now: float) -> None:
         started = segment.started
@@ -627,6 +678,17 @@ class FleetEta:
                 started = max(started, lease.since_monotonic)  # the wait for the car is not it
         if segment.kind != "charging":
             self.estimator.learned.observe(segment.kind, segment.model_s, now - started)
+
+    def _learn_drain(self, segment: Segment, robot: RobotLive | None) -> None:
+        """The weakest battery's drop over a phase (the one the agent's check reads); one on
+        its charger by the end (a dock, a charge) is not a drain."""
+        if robot is None or segment.battery is None or robot.battery_percent is None:
+            return
+        if any(b.charging for b in robot.batteries):
+            return
+        quantity = segment.metres if segment.kind == "drive" else segment.model_s
+        drop = segment.battery - robot.battery_percent
+        self.estimator.learned.observe_drain(segment.kind, quantity, drop)
 
     def _begin(
         self,
@@ -655,7 +717,12 @@ class FleetEta:
             raise NoRoute("the robot's place or target is unknown")
         if phase in TRAVEL_PHASES:
             drive_s, _, _ = est.first_stretch_s(here, target)
-            return Segment(phase, "drive", now, drive_s)
+            metres = 0.0
+            for step in est.drive(here, target):
+                if step.kind != "drive":
+                    break
+                metres += step.metres
+            return Segment(phase, "drive", now, drive_s, metres=metres)
         steps = est.drive(here, target)
         entry = next((s for s in steps if s.kind == "elevator_entry"), None)
         ride = next((s for s in steps if s.kind == "elevator_ride"), None)

@@ -23,11 +23,13 @@ from backend.fleet.eta import (
     RobotPlan,
     Step,
 )
-from backend.fleet.jobs import JobRecord
+from backend.fleet.jobs import JobEventRecord, JobRecord
+from backend.fleet.robots import RobotLive
 from backend.settings import Settings
 from backend.states import JobStatus
-from maps.model import Building, Elevator, Floor, Node, Path
+from maps.model import Building, Elevator, Floor, Node, Path, Station
 from maps.routing import Router
+from robot_agent import protocol as p
 
 CH, S, D, U = (0, "ch"), (0, "s"), (0, "d"), (1, "u")
 MODEL = EtaModel(arm_s=10.0, docking_s=20.0, charge_percent_per_s=1 / 60)
@@ -46,6 +48,11 @@ def building() -> Building:
         paths=[
             Path(id="bb0", kind="backbone", nodes=["ch", "s", "d", "lift"]),
             Path(id="el0", kind="elevator", nodes=["lift", "cab"]),
+        ],
+        stations=[
+            Station(id="st_ch", name="charger", kind="charger", node="ch"),
+            Station(id="s", name="source", node="s"),
+            Station(id="d", name="destination", node="d"),
         ],
     )
     upper = Floor(
@@ -196,6 +203,48 @@ def test_a_charging_stop_under_way_waits_for_its_charge(router: Router) -> None:
     assert (eta.pickup_s, eta.delivery_s) == pytest.approx((30.0 + 30.0, 90.0))
 
 
+def test_drain_is_learned_per_metre_of_a_drive_and_per_model_second_of_the_rest() -> None:
+    learned = Learned()
+    assert learned.drain_rate("drive", 0.05) == 0.05  # unobserved: the agents' own rule
+    assert learned.drain_rate("grasping", 0.05) == 0.0
+    learned.observe_drain("drive", 100.0, 6.0)
+    learned.observe_drain("drive", 50.0, 3.0)
+    learned.observe_drain("grasping", 10.0, 0.5)
+    learned.observe_drain("placing", 10.0, -0.2)  # a rise is no drain: not learned
+    learned.observe_drain("charging", 10.0, 1.0)
+    assert learned.drain_rate("drive", 0.05) == pytest.approx(9.0 / 150.0)
+    assert learned.drain_rate("grasping", 0.05) == pytest.approx(0.05)
+    assert learned.drain_rate("placing", 0.05) == 0.0
+    assert "charging" not in learned.drains
+
+
+def test_a_learned_drain_brings_a_charging_stop_the_metres_alone_do_not(router: Router) -> None:
+    est = estimator(router, min_battery_percent=5.0)
+    # The agent's rule at the charger: (10 + 10 + 20 m) x 0.05 % + 10 % = 12 %: 12.5 % go.
+    # Drained per metre only, 12 % is left at s, and the next leg needs (10 + 20 m) x 0.05
+    # + 10 = 11.5 %: no stop.
+    eta = est.estimate([robot(battery=12.5)], [], [JobPlan(1, S, D)])[1]
+    assert (eta.pickup_s, eta.delivery_s) == pytest.approx((30.0, 60.0))
+    # Learned: 0.1 % a metre, 0.1 % a model second of grasping. 12.5 - 1 - 1 = 10.5 % at
+    # s: home (20 s, to 9.5 %), dock 20, charge 2 % (120 s), drive to d 40, place 10.
+    est.learned.observe_drain("drive", 10.0, 1.0)
+    est.learned.observe_drain("grasping", 10.0, 1.0)
+    eta = est.estimate([robot(battery=12.5)], [], [JobPlan(1, S, D)])[1]
+    assert (eta.pickup_s, eta.delivery_s) == pytest.approx((30.0, 30 + 20 + 20 + 120 + 40 + 10))
+
+
+def test_the_battery_left_for_the_next_job_is_drained_as_learned(router: Router) -> None:
+    est = estimator(router, min_battery_percent=5.0)
+    est.learned.observe_drain("drive", 10.0, 0.1)  # 0.01 % a metre
+    est.learned.observe_drain("placing", 10.0, 0.5)  # 0.05 % a model second
+    running = JobPlan(1, S, D, "1A", "placing", 0.0, picked_up=True)
+    # Job 1: place (0.5 %) and 20 m home (0.2 %) leave 11.8 %; job 2 needs 12 %: its robot
+    # docks 20 and charges 0.2 % (12 s) before it leaves.
+    etas = est.estimate([robot(battery=12.5, node=D)], [running], [JobPlan(2, S, D)])
+    free = 10.0 + 40.0 + 20.0
+    assert etas[2].pickup_s == pytest.approx(free + 20.0 + 12.0 + 20.0 + 10.0)
+
+
 def test_a_robot_below_the_dispatch_minimum_charges_to_it_first(router: Router) -> None:
     est = estimator(router, min_battery_percent=20.0)
     eta = est.estimate([robot(battery=15.0)], [], [JobPlan(1, S, D)])[1]
@@ -215,6 +264,43 @@ def test_charging_speed_is_learned() -> None:
     learned.charge.add(0.5)
     learned.charge.add(0.3)
     assert learned.charge_rate(1 / 60) == pytest.approx(0.4)
+
+
+# ---------------------------------------------------------------- learning on the hub
+
+
+def live(battery: float, node_x: float = 0.0, charging: bool = False) -> RobotLive:
+    return RobotLive(
+        id="1A",
+        connected=True,
+        batteries=[
+            p.Battery(name="main", percent=battery + 5.0, charging=charging),
+            p.Battery(name="aux", percent=battery, charging=charging),
+        ],
+        pose=p.Pose(x=node_x, y=0.0, theta=0.0, floor=0),
+        charger="st_ch",
+    )
+
+
+def test_the_hub_learns_the_weakest_batterys_drain_per_phase(router: Router) -> None:
+    fleet = FleetEta(Settings())
+    job = job_record()
+    job.robot_id = "1A"
+
+    def event(phase: str, robot: RobotLive, now: float) -> None:
+        job.phase = phase
+        job.events.append(JobEventRecord(len(job.events), "phase", job.created_at, phase))
+        fleet.observe_event(job, "phase", robot, router, {}, now)
+
+    event("to_source", live(50.0), 0.0)  # from ch to s: 10 m
+    event("grasping", live(49.2, node_x=10.0), 20.0)
+    event("to_destination", live(48.7, node_x=10.0), 30.0)
+    drains = fleet.estimator.learned.drains
+    assert drains["drive"].ratio == pytest.approx(0.08)  # 0.8 % over 10 m
+    assert drains["grasping"].ratio == pytest.approx(0.05)  # 0.5 % over 10 model s
+    event("docking", live(48.0, node_x=0.0, charging=True), 40.0)  # on the charger: no drain
+    assert drains["drive"].count == 1
+    assert fleet.figures()["drain"] == {"drive": 0.08, "grasping": 0.05}
 
 
 # ---------------------------------------------------------------- publishing
