@@ -494,6 +494,23 @@ class EtaEstimator:
                 marks[step.mark] = t
         return marks, t
 
+    def _car_order(
+        self, job: JobPlan, robot: RobotPlan, steps: list[Step]
+    ) -> tuple[int, float, str]:
+        """The order running jobs book their rides in, as the FIFO lease queue serves them:
+        the holder of a car, then the robots queued for one by their place in the queue,
+        then the rest by when they reach their next car (`leases.py`)."""
+        if robot.holds:
+            return 0, 0.0, str(job.id)
+        if robot.queued_for:
+            return 1, float(robot.queued_for[1]), str(job.id)
+        t = 0.0
+        for step in steps:
+            if step.kind in ELEVATOR_PHASES:
+                return 2, t, str(job.id)
+            t += self.duration_s(step)
+        return 3, 0.0, str(job.id)  # no ride ahead: books nothing
+
     def hold_s(self) -> float:
         """A car's hold by a robot the estimate knows nothing more of (model: one ride)."""
         assert self._router is not None
@@ -511,24 +528,20 @@ class EtaEstimator:
             if robot.holds and robot.id not in busy:
                 cars.book(robot.holds, 0.0, self.hold_s())
 
-        def car_order(job: JobPlan) -> tuple[int, str]:
+        planned: list[tuple[tuple[int, float, str], JobPlan, RobotPlan, list[Step], float]] = []
+        for job in jobs:
             robot = by_id.get(job.robot_id or "")
-            if robot is not None and robot.holds:
-                return 0, str(job.id)
-            if robot is not None and robot.queued_for:
-                return robot.queued_for[1], str(job.id)
-            return 1_000_000, str(job.id)
-
-        free: list[tuple[float, float, str, Node, float]] = []
-        for job in sorted(jobs, key=car_order):
-            robot = by_id.get(job.robot_id or "")
-            planned = self.running(job, robot) if robot is not None and robot.available else None
-            if planned is None or robot is None or robot.charger is None:
+            plan = self.running(job, robot) if robot is not None and robot.available else None
+            if plan is None or robot is None or robot.charger is None:
                 out[job.id] = Eta(None, None)
                 continue
-            marks, end = self.time(planned[0], 0.0, cars)
+            planned.append((self._car_order(job, robot, plan[0]), job, robot, *plan))
+        free: list[tuple[float, float, str, Node, float]] = []
+        for _, job, robot, steps, left in sorted(planned, key=lambda p: p[0]):
+            marks, end = self.time(steps, 0.0, cars)
             out[job.id] = Eta(marks.get("pickup"), marks.get("delivery"))
-            free.append((end, -planned[1], robot.id, robot.charger, planned[1]))
+            assert robot.charger is not None
+            free.append((end, -left, robot.id, robot.charger, left))
         for robot in robots:
             if robot.available and robot.id not in busy and robot.charger is not None:
                 here = robot.node or robot.charger

@@ -179,6 +179,18 @@ def test_a_robot_waits_for_the_car_another_robot_holds(router: Router) -> None:
     assert etas[2].delivery_s == pytest.approx(27.0 + 20.0 + 7.0 + 22.0 + 10.0)
 
 
+def test_rides_are_booked_in_the_order_robots_reach_the_car(router: Router) -> None:
+    est = estimator(router)
+    far = JobPlan(1, S, U, "1A", "to_destination", 0.0, picked_up=True)  # at s: 42 s away
+    near = JobPlan(2, D, U, "2B", "to_destination", 0.0, picked_up=True)  # at d: 22 s away
+    robots = [robot("1A", node=S), robot("2B", node=D)]
+    etas = est.estimate(robots, [far, near], [])
+    # 2B rides 22-49 s, then 22 s on floor 1 and the place: 81. 1A reaches the car at 42,
+    # waits for it until 49: 49 + 27 + 22 + 10 = 108.
+    assert etas[2].delivery_s == pytest.approx(81.0)
+    assert etas[1].delivery_s == pytest.approx(108.0)
+
+
 def test_car_timeline_fills_the_first_gap() -> None:
     cars = CarTimeline()
     assert cars.book("E", 0.0, 10.0) == 0.0
