@@ -152,6 +152,7 @@ class Learned:
     # Percent of the weakest battery drained per metre of a drive, per model second of the
     # other kinds (a robot drains with time and per arm operation too, not only per metre).
     drains: dict[str, RunningRatio] = field(default_factory=dict)
+    overshoot: RunningMean = field(default_factory=RunningMean)  # percent above a stop's aim
 
     def observe(self, kind: str, model_s: float, observed_s: float) -> None:
         if model_s <= 0 or observed_s <= 0:
@@ -168,6 +169,10 @@ class Learned:
     def charge_rate(self, prior: float) -> float:
         """Percent per second on a charger."""
         return self.charge.mean if self.charge.count else prior
+
+    def overshoot_percent(self) -> float:
+        """Percent a charging stop ends above the charge it waited for (none unobserved)."""
+        return self.overshoot.mean if self.overshoot.count else 0.0
 
     def observe_drain(self, kind: str, quantity: float, percent: float) -> None:
         """A step of `kind` (`quantity`: metres of a drive, model seconds of the rest) took
@@ -349,11 +354,16 @@ class EtaEstimator:
         battery -= self.drain(home)
         steps = [*home, *self._charge_stop("to_charger", 0.0, needed, battery)]
         leg = self.drive(charger, target)
-        return [*steps, *leg], max(battery, needed) - self.drain(leg)
+        return [*steps, *leg], max(battery, self.charged_to(needed)) - self.drain(leg)
+
+    def charged_to(self, needed: float) -> float:
+        """The charge a stop that waits for `needed` ends with: the agent reads its battery
+        only every so often, so it leaves with more (as learned)."""
+        return needed + self.learned.overshoot_percent()
 
     def _charge_stop(self, phase: str, spent_s: float, needed: float, battery: float) -> list[Step]:
         """What is left of a charging stop in `phase` (after its drive home)."""
-        charge = Step("charging", percent=max(0.0, needed - battery))
+        charge = Step("charging", percent=max(0.0, self.charged_to(needed) - battery))
         if phase == "charging":
             return [charge]
         return [Step("docking", self.model.docking_s, spent_s=spent_s), charge]
@@ -421,7 +431,7 @@ class EtaEstimator:
                 battery -= self.drain(stop)
                 stop += self._charge_stop(phase, spent, job.stop_needed_percent, battery)
                 after, battery = self._after_pickup(
-                    charger, max(battery, job.stop_needed_percent), dst, charger
+                    charger, max(battery, self.charged_to(job.stop_needed_percent)), dst, charger
                 )
                 return [*stop, *after], battery
             if phase == "grasping":  # picked up, then short of charge for the next leg
@@ -439,7 +449,7 @@ class EtaEstimator:
             home = self.drive(here, charger) if phase == "to_charger" else []
             battery -= self.drain(home)
             stop = [*home, *self._charge_stop(phase, spent, job.stop_needed_percent, battery)]
-            battery = max(battery, job.stop_needed_percent)  # charged to it: from here on
+            battery = max(battery, self.charged_to(job.stop_needed_percent))
             first = [*self.drive(charger, src), grasp]
             battery -= self.drain(first)
             after, battery = self._after_pickup(src, battery, dst, charger)
@@ -453,11 +463,14 @@ class EtaEstimator:
         return [*first, *after], battery
 
     def stop_needed(self, job: JobPlan, charger: Node) -> float:
-        """The charge a stop of `job` waits for: its next leg from the charger, the rest of
-        the job and the way home, by the agent's rule (issue 4)."""
-        legs = [self.drive(charger, job.destination)] if job.picked_up else []
+        """The charge a stop of `job` waits for, by the agent's rule (issue 4): the metres of
+        its next leg from where the robot checked its battery, the rest of the job and the
+        way home. It checks before the leg to the source (at its charger: a robot takes work
+        only docked) and, plate on board, at the source."""
+        start = job.source if job.picked_up else charger
+        legs = [self.drive(start, job.destination)] if job.picked_up else []
         if not job.picked_up:
-            legs = [self.drive(charger, job.source), self.drive(job.source, job.destination)]
+            legs = [self.drive(start, job.source), self.drive(job.source, job.destination)]
         legs.append(self.drive(job.destination, charger))
         metres = sum(self._metres(leg) for leg in legs)
         return metres * self.model.battery_per_metre + self.model.battery_reserve_percent
@@ -639,6 +652,7 @@ class FleetEta:
                 for kind, r in sorted(learned.drains.items())
                 if r.model_s > 0
             },
+            "charge_overshoot_percent": round(learned.overshoot_percent(), 3),
             "charge_percent_per_min": round(
                 60 * learned.charge_rate(self.estimator.model.charge_percent_per_s), 3
             ),
@@ -673,6 +687,8 @@ class FleetEta:
             del self._segments[job.id]
             self._learn(segment, job, cars, now)
             self._learn_drain(segment, robot)
+            if segment.kind == "charging" and kind == "phase" and job.phase in TRAVEL_PHASES:
+                self._learn_overshoot(job, robot)
         if kind == "problem" and job.last_event and job.last_event.reason == "battery_low":
             self._stops.pop(job.id, None)  # computed when its first stop phase begins
         if kind != "phase" or job.phase is None or job.ended or robot is None or router is None:
@@ -691,6 +707,13 @@ class FleetEta:
                 started = max(started, lease.since_monotonic)  # the wait for the car is not it
         if segment.kind != "charging":
             self.estimator.learned.observe(segment.kind, segment.model_s, now - started)
+
+    def _learn_overshoot(self, job: JobRecord, robot: RobotLive | None) -> None:
+        """A charging stop ended (the robot drives on): how far above its aim it charged."""
+        needed = self._stops.get(job.id)
+        percent = robot.battery_percent if robot is not None else None
+        if needed is not None and percent is not None:
+            self.estimator.learned.overshoot.add(max(0.0, percent - needed))
 
     def _learn_drain(self, segment: Segment, robot: RobotLive | None) -> None:
         """The weakest battery's drop over a phase (the one the agent's check reads); one on

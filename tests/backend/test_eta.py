@@ -257,6 +257,25 @@ def test_the_battery_left_for_the_next_job_is_drained_as_learned(router: Router)
     assert etas[2].pickup_s == pytest.approx(free + 20.0 + 12.0 + 20.0 + 10.0)
 
 
+def test_a_stop_waits_for_the_charge_the_agent_asked_for_where_it_checked(
+    router: Router,
+) -> None:
+    est = estimator(router)
+    # Before the leg to the source, at the charger: (10 + 10 + 20 m) x 0.05 % + 10 %.
+    assert est.stop_needed(JobPlan(1, S, D, "1A", "to_charger"), CH) == pytest.approx(12.0)
+    # Plate on board, at the source: (10 m to d + 20 m home) x 0.05 % + 10 %.
+    picked = JobPlan(1, S, D, "1A", "to_charger", picked_up=True)
+    assert est.stop_needed(picked, CH) == pytest.approx(11.5)
+
+
+def test_a_stop_charges_past_its_aim_as_learned(router: Router) -> None:
+    est = estimator(router, min_battery_percent=5.0)
+    est.learned.overshoot.add(0.5)  # the agent reads its battery every so often
+    eta = est.estimate([robot(battery=11.0)], [], [JobPlan(1, S, D)])[1]
+    # Dock 20, charge 12.5 - 11 = 1.5 % (90 s), drive 20, grasp 10.
+    assert eta.pickup_s == pytest.approx(140.0)
+
+
 def test_a_robot_below_the_dispatch_minimum_charges_to_it_first(router: Router) -> None:
     est = estimator(router, min_battery_percent=20.0)
     eta = est.estimate([robot(battery=15.0)], [], [JobPlan(1, S, D)])[1]
@@ -313,6 +332,18 @@ def test_the_hub_learns_the_weakest_batterys_drain_per_phase(router: Router) -> 
     event("docking", live(48.0, node_x=0.0, charging=True), 40.0)  # on the charger: no drain
     assert drains["drive"].count == 1
     assert fleet.figures()["drain"] == {"drive": 0.08, "grasping": 0.05}
+
+
+def test_the_hub_learns_how_far_a_charging_stop_overshoots(router: Router) -> None:
+    fleet = FleetEta(Settings())
+    job = job_record()
+    job.robot_id = "1A"
+    fleet._stops[job.id] = 12.0  # the stop's aim, fixed when it began
+    for phase, percent, now in (("charging", 9.0, 0.0), ("to_source", 12.4, 200.0)):
+        job.phase = phase
+        job.events.append(JobEventRecord(len(job.events), "phase", job.created_at, phase))
+        fleet.observe_event(job, "phase", live(percent, charging=True), router, {}, now)
+    assert fleet.estimator.learned.overshoot_percent() == pytest.approx(0.4)
 
 
 # ---------------------------------------------------------------- publishing
