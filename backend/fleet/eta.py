@@ -16,19 +16,25 @@ the fleet has been observed to take:
   (`Router.ride_phases_s`: the router's elevator wait, and the map's travel time per floor
   and door time). A running job goes on from its robot's pose and phase; time already spent
   in a grasp, place, dock or elevator phase counts.
-- **The elevator's queue.** A ride holds its car through both phases. Rides are booked on
-  each car's timeline (the lease holder first, then the robots queued for the car, then the
-  others), so a robot that reaches a car another robot holds waits for it (`leases.py`).
+- **The elevator's queue.** A ride holds its car through both phases. All robots' work is
+  played forward together in time order, so each car serves the robots in the order they
+  reach it (the FIFO lease: the holder first, then the robots queued for it), and a robot
+  that reaches a car another robot holds waits for it (`leases.py`).
 - **Charging stops.** Before the leg to the source and before the leg to the destination
-  the agent checks that its battery covers that leg, the rest of the job and the way home
-  (issue 4: `battery_per_metre` per metre plus a reserve); short, it drives home, docks and
-  charges to that, then goes on from its charger.
+  the agent checks that its weakest battery covers that leg, the rest of the job and the
+  way home (issue 4: `battery_per_metre` per metre plus a reserve); short, it drives home,
+  docks and charges to that (a little more: it re-reads its battery only every so often),
+  then goes on from its charger. The rule counts metres, but a robot drains with time and
+  arm work too: the battery at each check is the one now less what was learned to drain.
 - **What is learned.** Model seconds are not the fleet's seconds (robots stop to localize,
   turn, wait for doors; a simulator runs faster than real time). For each kind of phase a
   running mean of observed / modelled duration scales the model: drives, elevator entry (the
   wait for the lease taken out), ride, grasp, place, dock. A kind not observed yet uses the
   mean over all observations, and none at all 1.0. Charging speed is a running mean of the
-  percent per second robots report on their chargers.
+  percent per second robots report on their chargers. The drain is the weakest battery's
+  drop over each phase, per metre of a drive and per model second of the other kinds
+  (unobserved: `battery_per_metre` for drives, nothing for the rest); the overshoot is how
+  far above its aim a charging stop ended.
 
 `EtaEstimator` is pure (plain data in, seconds from now out); `FleetEta` adapts it to the
 hub: it learns from job events, re-estimates at a bounded rate, and publishes a job's ETA
@@ -507,23 +513,6 @@ class EtaEstimator:
                 marks[step.mark] = t
         return marks, t
 
-    def _car_order(
-        self, job: JobPlan, robot: RobotPlan, steps: list[Step]
-    ) -> tuple[int, float, str]:
-        """The order running jobs book their rides in, as the FIFO lease queue serves them:
-        the holder of a car, then the robots queued for one by their place in the queue,
-        then the rest by when they reach their next car (`leases.py`)."""
-        if robot.holds:
-            return 0, 0.0, str(job.id)
-        if robot.queued_for:
-            return 1, float(robot.queued_for[1]), str(job.id)
-        t = 0.0
-        for step in steps:
-            if step.kind in ELEVATOR_PHASES:
-                return 2, t, str(job.id)
-            t += self.duration_s(step)
-        return 3, 0.0, str(job.id)  # no ride ahead: books nothing
-
     def hold_s(self) -> float:
         """A car's hold by a robot the estimate knows nothing more of (model: one ride)."""
         assert self._router is not None
@@ -532,43 +521,50 @@ class EtaEstimator:
     def estimate(
         self, robots: list[RobotPlan], jobs: list[JobPlan], queue: list[JobPlan]
     ) -> dict[str | int, Eta]:
-        """ETAs of the running `jobs` and of the `queue` (in dispatch order)."""
-        cars = CarTimeline()
+        """ETAs of the running `jobs` and of the `queue` (in dispatch order).
+
+        All robots' work is played forward together in time order, as the fleet lives it:
+        a robot that reaches a car asks for it, and the car serves the robots in the order
+        they asked (the FIFO lease, `leases.py`: the holder first, then its queue); a robot
+        that is free again takes the front of the queue (`dispatcher.py`)."""
         by_id = {r.id: r for r in robots}
         out: dict[str | int, Eta] = {}
+        cars: dict[str, float] = {}  # when each car is free again
         busy = {j.robot_id for j in jobs if j.robot_id}
         for robot in robots:  # a car held by a robot without a job here (leaving it)
             if robot.holds and robot.id not in busy:
-                cars.book(robot.holds, 0.0, self.hold_s())
-
-        planned: list[tuple[tuple[int, float, str], JobPlan, RobotPlan, list[Step], float]] = []
+                cars[robot.holds] = max(cars.get(robot.holds, 0.0), self.hold_s())
+        agenda = _Agenda()
         for job in jobs:
             robot = by_id.get(job.robot_id or "")
             plan = self.running(job, robot) if robot is not None and robot.available else None
             if plan is None or robot is None or robot.charger is None:
                 out[job.id] = Eta(None, None)
                 continue
-            planned.append((self._car_order(job, robot, plan[0]), job, robot, *plan))
-        free: list[tuple[float, float, str, Node, float]] = []
-        for _, job, robot, steps, left in sorted(planned, key=lambda p: p[0]):
-            marks, end = self.time(steps, 0.0, cars)
-            out[job.id] = Eta(marks.get("pickup"), marks.get("delivery"))
-            assert robot.charger is not None
-            free.append((end, -left, robot.id, robot.charger, left))
+            rank = QUEUE_RANK
+            if robot.holds:
+                rank = 0
+            elif robot.queued_for:
+                rank = robot.queued_for[1]
+            self._walk(_Walk(robot, robot.charger, plan[0], plan[1], job.id, rank), agenda, out)
         for robot in robots:
             if robot.available and robot.id not in busy and robot.charger is not None:
-                here = robot.node or robot.charger
-                free.append((0.0, -robot.battery_percent, robot.id, here, robot.battery_percent))
-        heapq.heapify(free)
-        for job in queue:
-            if not free:
-                out[job.id] = Eta(None, None)
+                agenda.free(0.0, robot, robot.node or robot.charger, robot.battery_percent)
+        waiting = iter(queue)
+        while agenda.heap:
+            t, event = agenda.pop()
+            if isinstance(event, _Walk):
+                self._ride(event, t, cars)
+                self._walk(event, agenda, out)
                 continue
-            at, _, robot_id, here, battery = heapq.heappop(free)
-            charger = by_id[robot_id].charger
+            robot, here, battery = event
+            job = next(waiting, None)
+            if job is None:
+                continue  # nothing left for this robot; the others may still ride
+            charger = robot.charger
             assert charger is not None
             if battery < self.model.min_battery_percent:  # the dispatcher's filter
-                at += self.duration_s(
+                t += self.duration_s(
                     Step("charging", percent=self.model.min_battery_percent - battery)
                 )
                 battery = self.model.min_battery_percent
@@ -576,12 +572,85 @@ class EtaEstimator:
                 steps, left = self.transport(here, battery, job.source, job.destination, charger)
             except NoRoute:
                 out[job.id] = Eta(None, None)
-                heapq.heappush(free, (at, -battery, robot_id, here, battery))
+                agenda.free(t, robot, here, battery)
                 continue
-            marks, end = self.time(steps, at, cars)
-            out[job.id] = Eta(marks.get("pickup"), marks.get("delivery"))
-            heapq.heappush(free, (end, -left, robot_id, charger, left))
+            self._walk(_Walk(robot, charger, steps, left, job.id, QUEUE_RANK, t), agenda, out)
+        for job in waiting:  # no robot to take them
+            out[job.id] = Eta(None, None)
         return out
+
+    def _walk(self, walk: _Walk, agenda: _Agenda, out: dict[str | int, Eta]) -> None:
+        """Go on with `walk` up to its next ride (it asks for the car) or its end (its job's
+        ETA is known, its robot is free)."""
+        steps = walk.steps
+        while walk.k < len(steps):
+            step = steps[walk.k]
+            if step.kind in ELEVATOR_PHASES and step.elevator_id:
+                agenda.ask(walk)
+                return
+            walk.t += self.duration_s(step)
+            if step.mark is not None:
+                walk.marks[step.mark] = walk.t
+            walk.k += 1
+        out[walk.job_id] = Eta(walk.marks.get("pickup"), walk.marks.get("delivery"))
+        agenda.free(walk.t, walk.robot, walk.home, walk.left)
+
+    def _ride(self, walk: _Walk, asked: float, cars: dict[str, float]) -> None:
+        """The car `walk` asked for at `asked` is its own once free: it holds it through the
+        entry and the ride (a robot riding now: for what is left of the ride)."""
+        steps = walk.steps
+        step = steps[walk.k]
+        assert step.elevator_id is not None
+        hold = self.duration_s(step)
+        walk.k += 1
+        if step.kind == "elevator_entry" and walk.k < len(steps):
+            ride = steps[walk.k]
+            if ride.kind == "elevator_ride":
+                hold += self.duration_s(ride)
+                walk.k += 1
+        start = max(asked, cars.get(step.elevator_id, 0.0))
+        walk.t = cars[step.elevator_id] = start + hold
+
+
+QUEUE_RANK = 1_000_000  # who asks for a car at the same moment: holder 0, its queue 1, 2...
+
+
+@dataclass(slots=True)
+class _Walk:
+    """A robot's steps of one job as the estimate plays them forward."""
+
+    robot: RobotPlan
+    home: Node  # where the robot is free again (its charger)
+    steps: list[Step]
+    left: float  # the battery at the end
+    job_id: str | int
+    rank: int  # its place among robots asking for a car at the same moment
+    t: float = 0.0
+    k: int = 0  # the next step
+    marks: dict[Mark, float] = field(default_factory=dict)
+
+
+@dataclass
+class _Agenda:
+    """What happens next, earliest first: a robot asks for a car, or a robot is free (robots
+    free at once: the most charge first, then the lowest id, as the dispatcher picks)."""
+
+    heap: list[tuple[float, int, float, str, int, object]] = field(default_factory=list)
+    seq: int = 0
+
+    def ask(self, walk: _Walk) -> None:
+        self._push(walk.t, 0, walk.rank, str(walk.job_id), walk)
+
+    def free(self, t: float, robot: RobotPlan, here: Node, battery: float) -> None:
+        self._push(t, 1, -battery, robot.id, (robot, here, battery))
+
+    def _push(self, t: float, kind: int, rank: float, name: str, event: object) -> None:
+        self.seq += 1
+        heapq.heappush(self.heap, (t, kind, rank, name, self.seq, event))
+
+    def pop(self) -> tuple[float, _Walk | tuple[RobotPlan, Node, float]]:
+        t, *_, event = heapq.heappop(self.heap)
+        return t, event  # type: ignore[return-value]
 
 
 # ---------------------------------------------------------------- on the hub

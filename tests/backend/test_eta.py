@@ -191,6 +191,19 @@ def test_rides_are_booked_in_the_order_robots_reach_the_car(router: Router) -> N
     assert etas[1].delivery_s == pytest.approx(108.0)
 
 
+def test_a_queued_jobs_ride_is_not_put_behind_a_later_ride_of_a_running_job(
+    router: Router,
+) -> None:
+    est = estimator(router)
+    running = JobPlan(1, S, U, "1A", "to_source")  # 1A at ch: 20 + 10 + 42, at the car at 72
+    robots = [robot("1A", node=CH), robot("2B", battery=80.0, node=S)]
+    etas = est.estimate(robots, [running], [JobPlan(2, S, U)])
+    # 2B is at s: grasp 10, drive 42, at the car at 52: it rides first (52-79), 22 s on
+    # floor 1 and the place: 111. 1A waits from 72 to 79: 79 + 27 + 22 + 10 = 138.
+    assert (etas[2].pickup_s, etas[2].delivery_s) == pytest.approx((10.0, 111.0))
+    assert (etas[1].pickup_s, etas[1].delivery_s) == pytest.approx((30.0, 138.0))
+
+
 def test_car_timeline_fills_the_first_gap() -> None:
     cars = CarTimeline()
     assert cars.book("E", 0.0, 10.0) == 0.0
