@@ -46,6 +46,7 @@ from __future__ import annotations
 import bisect
 import contextlib
 import heapq
+import itertools
 import math
 import time
 from collections.abc import Callable, Iterable
@@ -256,6 +257,10 @@ class CarTimeline:
         return start
 
 
+def _length(points: list[tuple[float, float]]) -> float:
+    return sum(math.dist(a, b) for a, b in itertools.pairwise(points))
+
+
 # ---------------------------------------------------------------- the estimator
 
 
@@ -298,15 +303,38 @@ class EtaEstimator:
         drives = sum(isinstance(leg, DriveLeg) for leg in route.legs)
         steps: list[Step] = []
         ride_no = 0
-        for leg in route.legs:
-            if isinstance(leg, DriveLeg):
-                share = leg.length_m / length if length > 0 else 1 / drives
-                steps.append(Step("drive", drive_s * share, metres=leg.length_m))
-            else:
+        approach = (0.0, 0.0)  # (model s, m) of the drive into the next car
+        for k, leg in enumerate(route.legs):
+            if isinstance(leg, RideLeg):
                 entry_s, ride_s = phases[ride_no]
                 ride_no += 1
-                steps.append(Step("elevator_entry", entry_s, elevator_id=leg.elevator_id))
+                steps.append(
+                    Step(
+                        "elevator_entry",
+                        entry_s + approach[0],
+                        metres=approach[1],
+                        elevator_id=leg.elevator_id,
+                    )
+                )
                 steps.append(Step("elevator_ride", ride_s, elevator_id=leg.elevator_id))
+                continue
+            leg_m = leg.length_m
+            leg_s = drive_s * (leg_m / length if length > 0 else 1 / drives)
+            # The ITMS drives a leg only up to the node before a car's entry point and from
+            # the car's exit point on; the elevator handler drives the rest in its phases,
+            # holding the car (robot_agent.itms `_drive`): so do their seconds and metres.
+            into = k + 1 < len(route.legs) and isinstance(route.legs[k + 1], RideLeg)
+            out_of = k > 0 and isinstance(route.legs[k - 1], RideLeg)
+            tail = _length(leg.points[-3:]) if into and leg_m > 0 else 0.0
+            head = min(_length(leg.points[:2]), leg_m - tail) if out_of and leg_m > 0 else 0.0
+            per_m = leg_s / leg_m if leg_m > 0 else 0.0
+            if out_of and head > 0:
+                ride = steps[-1]
+                steps[-1] = replace(ride, model_s=ride.model_s + head * per_m, metres=head)
+            own_m = leg_m - tail - head
+            if own_m > 0 or not (into or out_of):
+                steps.append(Step("drive", leg_s - (tail + head) * per_m, metres=own_m))
+            approach = (tail * per_m, tail)
         return steps
 
     def first_stretch_s(self, start: Node, goal: Node) -> tuple[float, float, float]:

@@ -3,8 +3,11 @@
 The building: floor 0 is a straight backbone charger `ch` (x=0) - source `s` (10) -
 destination `d` (20) - elevator entry `lift` (30) - cabin `cab` (31); floor 1 has `cab`,
 `lift` and `u` (x=20). The router drives 0.5 m/s (2 model seconds a metre); a ride is
-`elevator_wait_s` 20 s of entry and 4 s per floor + 3 s of doors of ride (27 s). Priors:
-10 s per grasp or place, 20 s to dock, 1 % charge a minute.
+`elevator_wait_s` 20 s of entry and 4 s per floor + 3 s of doors of ride (27 s). The agent
+drives a leg into a car only up to the node before its entry point, and a leg out of it from
+the exit point on (the elevator handler drives the rest, holding the car): from s, the drive
+is s-d (20 s), the entry 20 s + d-lift-cab (22 s), the ride 7 s + cab-lift on floor 1 (2 s).
+Priors: 10 s per grasp or place, 20 s to dock, 1 % charge a minute.
 """
 
 from __future__ import annotations
@@ -92,11 +95,11 @@ def test_a_drive_is_the_route_cost_less_its_rides_split_by_length(router: Router
     est = estimator(router)
     assert est.drive(CH, S) == [Step("drive", 20.0, metres=10.0)]
     steps = est.drive(S, U)  # 21 m on floor 0, the ride, 11 m on floor 1: 91 s in all
-    assert [(s.kind, round(s.model_s, 6)) for s in steps] == [
-        ("drive", 42.0),
-        ("elevator_entry", 20.0),
-        ("elevator_ride", 7.0),
-        ("drive", 22.0),
+    assert [(s.kind, round(s.model_s, 6), round(s.metres, 6)) for s in steps] == [
+        ("drive", 20.0, 10.0),  # s-d: the agent stops before the entry point
+        ("elevator_entry", 42.0, 11.0),  # the handler drives d-lift-cab
+        ("elevator_ride", 9.0, 1.0),  # and out of the cabin to the exit point
+        ("drive", 20.0, 10.0),
     ]
     assert sum(s.model_s for s in steps) == pytest.approx(router.route(S, U).cost_s)
 
@@ -160,10 +163,11 @@ def test_a_robot_in_the_elevator_goes_on_from_its_ride(router: Router) -> None:
     at_lift = robot(node=(0, "lift"), holds="E")
     job = JobPlan(1, S, U, "1A", "elevator_entry", 5.0, picked_up=True)
     eta = est.estimate([at_lift], [job], [])[1]
-    assert eta.delivery_s == pytest.approx(15.0 + 7.0 + 22.0 + 10.0)
+    # At the entry point: entry 20 + lift-cab 2 s, 5 s spent; ride 7 + 2, 20 s on, place.
+    assert eta.delivery_s == pytest.approx(17.0 + 9.0 + 20.0 + 10.0)
     riding = JobPlan(1, S, U, "1A", "elevator_ride", 3.0, picked_up=True)
     eta = est.estimate([robot(node=(0, "cab"), holds="E")], [riding], [])[1]
-    assert eta.delivery_s == pytest.approx(4.0 + 22.0 + 10.0)
+    assert eta.delivery_s == pytest.approx(6.0 + 20.0 + 10.0)
 
 
 def test_a_robot_waits_for_the_car_another_robot_holds(router: Router) -> None:
@@ -175,33 +179,34 @@ def test_a_robot_waits_for_the_car_another_robot_holds(router: Router) -> None:
         robot("2B", node=(0, "lift"), queued_for=("E", 1)),
     ]
     etas = est.estimate(robots, [waiting, holder], [])
-    assert etas[1].delivery_s == pytest.approx(20.0 + 7.0 + 22.0 + 10.0)
-    assert etas[2].delivery_s == pytest.approx(27.0 + 20.0 + 7.0 + 22.0 + 10.0)
+    # Each holds the car 22 + 9 = 31 s (from the entry point).
+    assert etas[1].delivery_s == pytest.approx(31.0 + 20.0 + 10.0)
+    assert etas[2].delivery_s == pytest.approx(31.0 + 31.0 + 20.0 + 10.0)
 
 
 def test_rides_are_booked_in_the_order_robots_reach_the_car(router: Router) -> None:
     est = estimator(router)
-    far = JobPlan(1, S, U, "1A", "to_destination", 0.0, picked_up=True)  # at s: 42 s away
-    near = JobPlan(2, D, U, "2B", "to_destination", 0.0, picked_up=True)  # at d: 22 s away
+    far = JobPlan(1, S, U, "1A", "to_destination", 0.0, picked_up=True)  # at s: 20 s away
+    near = JobPlan(2, D, U, "2B", "to_destination", 0.0, picked_up=True)  # at d: there
     robots = [robot("1A", node=S), robot("2B", node=D)]
     etas = est.estimate(robots, [far, near], [])
-    # 2B rides 22-49 s, then 22 s on floor 1 and the place: 81. 1A reaches the car at 42,
-    # waits for it until 49: 49 + 27 + 22 + 10 = 108.
+    # 2B holds the car 0-51 s (entry 42, ride 9), then 20 s on floor 1 and the place: 81.
+    # 1A asks at 20, waits until 51: 51 + 51 + 20 + 10 = 132.
     assert etas[2].delivery_s == pytest.approx(81.0)
-    assert etas[1].delivery_s == pytest.approx(108.0)
+    assert etas[1].delivery_s == pytest.approx(132.0)
 
 
 def test_a_queued_jobs_ride_is_not_put_behind_a_later_ride_of_a_running_job(
     router: Router,
 ) -> None:
     est = estimator(router)
-    running = JobPlan(1, S, U, "1A", "to_source")  # 1A at ch: 20 + 10 + 42, at the car at 72
+    running = JobPlan(1, S, U, "1A", "to_source")  # 1A at ch: 20 + 10 + 20, asks at 50
     robots = [robot("1A", node=CH), robot("2B", battery=80.0, node=S)]
     etas = est.estimate(robots, [running], [JobPlan(2, S, U)])
-    # 2B is at s: grasp 10, drive 42, at the car at 52: it rides first (52-79), 22 s on
-    # floor 1 and the place: 111. 1A waits from 72 to 79: 79 + 27 + 22 + 10 = 138.
+    # 2B is at s: grasp 10, drive 20, asks at 30: it holds the car 30-81, then 20 s on
+    # floor 1 and the place: 111. 1A waits from 50 to 81: 81 + 51 + 20 + 10 = 162.
     assert (etas[2].pickup_s, etas[2].delivery_s) == pytest.approx((10.0, 111.0))
-    assert (etas[1].pickup_s, etas[1].delivery_s) == pytest.approx((30.0, 138.0))
+    assert (etas[1].pickup_s, etas[1].delivery_s) == pytest.approx((30.0, 162.0))
 
 
 def test_car_timeline_fills_the_first_gap() -> None:
