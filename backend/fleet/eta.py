@@ -16,19 +16,25 @@ the fleet has been observed to take:
   (`Router.ride_phases_s`: the router's elevator wait, and the map's travel time per floor
   and door time). A running job goes on from its robot's pose and phase; time already spent
   in a grasp, place, dock or elevator phase counts.
-- **The elevator's queue.** A ride holds its car through both phases. Rides are booked on
-  each car's timeline (the lease holder first, then the robots queued for the car, then the
-  others), so a robot that reaches a car another robot holds waits for it (`leases.py`).
+- **The elevator's queue.** A ride holds its car through both phases. All robots' work is
+  played forward together in time order, so each car serves the robots in the order they
+  reach it (the FIFO lease: the holder first, then the robots queued for it), and a robot
+  that reaches a car another robot holds waits for it (`leases.py`).
 - **Charging stops.** Before the leg to the source and before the leg to the destination
-  the agent checks that its battery covers that leg, the rest of the job and the way home
-  (issue 4: `battery_per_metre` per metre plus a reserve); short, it drives home, docks and
-  charges to that, then goes on from its charger.
+  the agent checks that its weakest battery covers that leg, the rest of the job and the
+  way home (issue 4: `battery_per_metre` per metre plus a reserve); short, it drives home,
+  docks and charges to that (a little more: it re-reads its battery only every so often),
+  then goes on from its charger. The rule counts metres, but a robot drains with time and
+  arm work too: the battery at each check is the one now less what was learned to drain.
 - **What is learned.** Model seconds are not the fleet's seconds (robots stop to localize,
   turn, wait for doors; a simulator runs faster than real time). For each kind of phase a
   running mean of observed / modelled duration scales the model: drives, elevator entry (the
   wait for the lease taken out), ride, grasp, place, dock. A kind not observed yet uses the
   mean over all observations, and none at all 1.0. Charging speed is a running mean of the
-  percent per second robots report on their chargers.
+  percent per second robots report on their chargers. The drain is the weakest battery's
+  drop over each phase, per metre of a drive and per model second of the other kinds
+  (unobserved: `battery_per_metre` for drives, nothing for the rest); the overshoot is how
+  far above its aim a charging stop ended.
 
 `EtaEstimator` is pure (plain data in, seconds from now out); `FleetEta` adapts it to the
 hub: it learns from job events, re-estimates at a bounded rate, and publishes a job's ETA
@@ -40,6 +46,7 @@ from __future__ import annotations
 import bisect
 import contextlib
 import heapq
+import itertools
 import math
 import time
 from collections.abc import Callable, Iterable
@@ -143,11 +150,16 @@ class RunningRatio:
 
 @dataclass
 class Learned:
-    """Observed / modelled duration per step kind, and the charging speed."""
+    """Observed / modelled duration per step kind, the battery drain per step kind, and the
+    charging speed."""
 
     ratios: dict[str, RunningRatio] = field(default_factory=dict)
     overall: RunningRatio = field(default_factory=RunningRatio)
     charge: RunningMean = field(default_factory=RunningMean)
+    # Percent of the weakest battery drained per metre of a drive, per model second of the
+    # other kinds (a robot drains with time and per arm operation too, not only per metre).
+    drains: dict[str, RunningRatio] = field(default_factory=dict)
+    overshoot: RunningMean = field(default_factory=RunningMean)  # percent above a stop's aim
 
     def observe(self, kind: str, model_s: float, observed_s: float) -> None:
         if model_s <= 0 or observed_s <= 0:
@@ -164,6 +176,25 @@ class Learned:
     def charge_rate(self, prior: float) -> float:
         """Percent per second on a charger."""
         return self.charge.mean if self.charge.count else prior
+
+    def overshoot_percent(self) -> float:
+        """Percent a charging stop ends above the charge it waited for (none unobserved)."""
+        return self.overshoot.mean if self.overshoot.count else 0.0
+
+    def observe_drain(self, kind: str, quantity: float, percent: float) -> None:
+        """A step of `kind` (`quantity`: metres of a drive, model seconds of the rest) took
+        `percent` of the weakest battery."""
+        if quantity <= 0 or percent < 0 or kind == "charging":
+            return
+        self.drains.setdefault(kind, RunningRatio()).add(quantity, percent)
+
+    def drain_rate(self, kind: str, prior_per_metre: float) -> float:
+        """Percent per unit of `kind` (see `observe_drain`); unobserved, the agents' own
+        rule: `prior_per_metre` for a drive, nothing for the rest."""
+        drain = self.drains.get(kind)
+        if drain is not None and drain.count and drain.model_s > 0:
+            return drain.ratio
+        return prior_per_metre if kind == "drive" else 0.0
 
 
 # ---------------------------------------------------------------- what the estimator is given
@@ -226,6 +257,10 @@ class CarTimeline:
         return start
 
 
+def _length(points: list[tuple[float, float]]) -> float:
+    return sum(math.dist(a, b) for a, b in itertools.pairwise(points))
+
+
 # ---------------------------------------------------------------- the estimator
 
 
@@ -268,15 +303,38 @@ class EtaEstimator:
         drives = sum(isinstance(leg, DriveLeg) for leg in route.legs)
         steps: list[Step] = []
         ride_no = 0
-        for leg in route.legs:
-            if isinstance(leg, DriveLeg):
-                share = leg.length_m / length if length > 0 else 1 / drives
-                steps.append(Step("drive", drive_s * share, metres=leg.length_m))
-            else:
+        approach = (0.0, 0.0)  # (model s, m) of the drive into the next car
+        for k, leg in enumerate(route.legs):
+            if isinstance(leg, RideLeg):
                 entry_s, ride_s = phases[ride_no]
                 ride_no += 1
-                steps.append(Step("elevator_entry", entry_s, elevator_id=leg.elevator_id))
+                steps.append(
+                    Step(
+                        "elevator_entry",
+                        entry_s + approach[0],
+                        metres=approach[1],
+                        elevator_id=leg.elevator_id,
+                    )
+                )
                 steps.append(Step("elevator_ride", ride_s, elevator_id=leg.elevator_id))
+                continue
+            leg_m = leg.length_m
+            leg_s = drive_s * (leg_m / length if length > 0 else 1 / drives)
+            # The ITMS drives a leg only up to the node before a car's entry point and from
+            # the car's exit point on; the elevator handler drives the rest in its phases,
+            # holding the car (robot_agent.itms `_drive`): so do their seconds and metres.
+            into = k + 1 < len(route.legs) and isinstance(route.legs[k + 1], RideLeg)
+            out_of = k > 0 and isinstance(route.legs[k - 1], RideLeg)
+            tail = _length(leg.points[-3:]) if into and leg_m > 0 else 0.0
+            head = min(_length(leg.points[:2]), leg_m - tail) if out_of and leg_m > 0 else 0.0
+            per_m = leg_s / leg_m if leg_m > 0 else 0.0
+            if out_of and head > 0:
+                ride = steps[-1]
+                steps[-1] = replace(ride, model_s=ride.model_s + head * per_m, metres=head)
+            own_m = leg_m - tail - head
+            if own_m > 0 or not (into or out_of):
+                steps.append(Step("drive", leg_s - (tail + head) * per_m, metres=own_m))
+            approach = (tail * per_m, tail)
         return steps
 
     def first_stretch_s(self, start: Node, goal: Node) -> tuple[float, float, float]:
@@ -299,25 +357,47 @@ class EtaEstimator:
     def _metres(self, steps: Iterable[Step]) -> float:
         return sum(s.metres for s in steps)
 
+    def drain(self, steps: Iterable[Step]) -> float:
+        """Percent of the weakest battery the steps take, as learned (what is left of a
+        step under way, by the time left of it); charging is not drain."""
+        prior, learned = self.model.battery_per_metre, self.learned
+        total = 0.0
+        for step in steps:
+            quantity = step.metres if step.kind == "drive" else step.model_s
+            if quantity <= 0 or step.kind == "charging":
+                continue
+            if step.spent_s > 0:
+                full = step.model_s * learned.factor(step.kind)
+                quantity *= max(0.0, full - step.spent_s) / full if full > 0 else 0.0
+            total += quantity * learned.drain_rate(step.kind, prior)
+        return total
+
     def _checked_leg(
         self, start: Node, battery: float, target: Node, rest_metres: float, charger: Node
     ) -> tuple[list[Step], float]:
         """The leg to `target` after the agent's battery check (issue 4): if the battery
         does not cover it, `rest_metres` and the reserve, home and charge first."""
+        # The agent's rule counts metres only; what the battery really holds at the check
+        # is what was learned to drain (`drain`).
         direct = self.drive(start, target)
         needed = (self._metres(direct) + rest_metres) * self.model.battery_per_metre
         needed += self.model.battery_reserve_percent
         if battery >= needed:
-            return direct, battery - self._metres(direct) * self.model.battery_per_metre
+            return direct, battery - self.drain(direct)
         home = self.drive(start, charger)
-        battery -= self._metres(home) * self.model.battery_per_metre
+        battery -= self.drain(home)
         steps = [*home, *self._charge_stop("to_charger", 0.0, needed, battery)]
         leg = self.drive(charger, target)
-        return [*steps, *leg], needed - self._metres(leg) * self.model.battery_per_metre
+        return [*steps, *leg], max(battery, self.charged_to(needed)) - self.drain(leg)
+
+    def charged_to(self, needed: float) -> float:
+        """The charge a stop that waits for `needed` ends with: the agent reads its battery
+        only every so often, so it leaves with more (as learned)."""
+        return needed + self.learned.overshoot_percent()
 
     def _charge_stop(self, phase: str, spent_s: float, needed: float, battery: float) -> list[Step]:
         """What is left of a charging stop in `phase` (after its drive home)."""
-        charge = Step("charging", percent=max(0.0, needed - battery))
+        charge = Step("charging", percent=max(0.0, self.charged_to(needed) - battery))
         if phase == "charging":
             return [charge]
         return [Step("docking", self.model.docking_s, spent_s=spent_s), charge]
@@ -328,10 +408,12 @@ class EtaEstimator:
         """From the source (plate on board): to the destination, place, home, dock."""
         home_m = self._metres(self.drive(destination, charger))
         leg, battery = self._checked_leg(source, battery, destination, home_m, charger)
-        home = self.drive(destination, charger)
-        steps = [*leg, Step("placing", self.model.arm_s, mark="delivery"), *home]
-        steps.append(Step("docking", self.model.docking_s, mark="free"))
-        return steps, battery - self._metres(home) * self.model.battery_per_metre
+        end = [
+            Step("placing", self.model.arm_s, mark="delivery"),
+            *self.drive(destination, charger),
+        ]
+        end.append(Step("docking", self.model.docking_s, mark="free"))
+        return [*leg, *end], battery - self.drain(end)
 
     def transport(
         self, start: Node, battery: float, source: Node, destination: Node, charger: Node
@@ -340,8 +422,11 @@ class EtaEstimator:
         rest = self._metres(self.drive(source, destination))
         rest += self._metres(self.drive(destination, charger))
         leg, battery = self._checked_leg(start, battery, source, rest, charger)
-        after, battery = self._after_pickup(source, battery, destination, charger)
-        return [*leg, Step("grasping", self.model.arm_s, mark="pickup"), *after], battery
+        grasp = Step("grasping", self.model.arm_s, mark="pickup")
+        after, battery = self._after_pickup(
+            source, battery - self.drain([grasp]), destination, charger
+        )
+        return [*leg, grasp, *after], battery
 
     def _from_here(
         self, start: Node, target: Node, phase: str | None, spent_s: float
@@ -358,66 +443,68 @@ class EtaEstimator:
         return steps
 
     def running(self, job: JobPlan, robot: RobotPlan) -> tuple[list[Step], float] | None:
-        """What is left of a job on `robot`, from its phase; None if it cannot be planned."""
+        """What is left of a job on `robot`, from its phase, and the battery left at its
+        end; None if it cannot be planned."""
         charger, here = robot.charger, robot.node or robot.charger
         if charger is None or here is None:
             return None
         battery, phase, spent = robot.battery_percent, job.phase, job.phase_spent_s
         src, dst = job.source, job.destination
-        k = self.model.battery_per_metre
+        arm_s, dock_s = self.model.arm_s, self.model.docking_s
         if job.delivered:
             steps = [] if phase == "docking" else self.drive(here, charger)
-            steps.append(Step("docking", self.model.docking_s, spent_s=spent, mark="free"))
-            return steps, battery - self._metres(steps) * k
+            steps.append(Step("docking", dock_s, spent_s=spent, mark="free"))
+            return steps, battery - self.drain(steps)
         if job.picked_up:
             if phase == "placing":
-                steps = [Step("placing", self.model.arm_s, spent_s=spent, mark="delivery")]
-                home = self.drive(dst, charger)
-                steps += [*home, Step("docking", self.model.docking_s, mark="free")]
-                return steps, battery - self._metres(home) * k
+                steps = [Step("placing", arm_s, spent_s=spent, mark="delivery")]
+                steps += [*self.drive(dst, charger), Step("docking", dock_s, mark="free")]
+                return steps, battery - self.drain(steps)
             if phase in STOP_PHASES and job.stop_needed_percent is not None:
                 stop = self.drive(here, charger) if phase == "to_charger" else []
-                battery -= self._metres(stop) * k
+                battery -= self.drain(stop)
                 stop += self._charge_stop(phase, spent, job.stop_needed_percent, battery)
                 after, battery = self._after_pickup(
-                    charger, max(battery, job.stop_needed_percent), dst, charger
+                    charger, max(battery, self.charged_to(job.stop_needed_percent)), dst, charger
                 )
                 return [*stop, *after], battery
             if phase == "grasping":  # picked up, then short of charge for the next leg
                 return self._after_pickup(src, battery, dst, charger)
-            lead = self._from_here(here, dst, phase, spent)
-            battery -= self._metres(lead) * k
-            home = self.drive(dst, charger)
-            steps = [*lead, Step("placing", self.model.arm_s, mark="delivery"), *home]
-            steps.append(Step("docking", self.model.docking_s, mark="free"))
-            return steps, battery - self._metres(home) * k
+            steps = [*self._from_here(here, dst, phase, spent)]
+            steps.append(Step("placing", arm_s, mark="delivery"))
+            steps += [*self.drive(dst, charger), Step("docking", dock_s, mark="free")]
+            return steps, battery - self.drain(steps)
         if phase is None:
             return self.transport(here, battery, src, dst, charger)
+        grasp = Step("grasping", arm_s, mark="pickup")
         if phase == "grasping":
-            first = [Step("grasping", self.model.arm_s, spent_s=spent, mark="pickup")]
+            first = [replace(grasp, spent_s=spent)]
         elif phase in STOP_PHASES and job.stop_needed_percent is not None:
-            first = self.drive(here, charger) if phase == "to_charger" else []
-            battery -= self._metres(first) * k
-            first += self._charge_stop(phase, spent, job.stop_needed_percent, battery)
-            battery = max(battery, job.stop_needed_percent)
-            lead = self.drive(charger, src)
-            battery -= self._metres(lead) * k
-            first += [*lead, Step("grasping", self.model.arm_s, mark="pickup")]
+            home = self.drive(here, charger) if phase == "to_charger" else []
+            battery -= self.drain(home)
+            stop = [*home, *self._charge_stop(phase, spent, job.stop_needed_percent, battery)]
+            battery = max(battery, self.charged_to(job.stop_needed_percent))
+            first = [*self.drive(charger, src), grasp]
+            battery -= self.drain(first)
+            after, battery = self._after_pickup(src, battery, dst, charger)
+            return [*stop, *first, *after], battery
         elif phase == "to_source" or phase in ELEVATOR_PHASES:
-            lead = self._from_here(here, src, phase, spent)
-            battery -= self._metres(lead) * k
-            first = [*lead, Step("grasping", self.model.arm_s, mark="pickup")]
+            first = [*self._from_here(here, src, phase, spent), grasp]
         else:
             return None
+        battery -= self.drain(first)
         after, battery = self._after_pickup(src, battery, dst, charger)
         return [*first, *after], battery
 
     def stop_needed(self, job: JobPlan, charger: Node) -> float:
-        """The charge a stop of `job` waits for: its next leg from the charger, the rest of
-        the job and the way home, by the agent's rule (issue 4)."""
-        legs = [self.drive(charger, job.destination)] if job.picked_up else []
+        """The charge a stop of `job` waits for, by the agent's rule (issue 4): the metres of
+        its next leg from where the robot checked its battery, the rest of the job and the
+        way home. It checks before the leg to the source (at its charger: a robot takes work
+        only docked) and, plate on board, at the source."""
+        start = job.source if job.picked_up else charger
+        legs = [self.drive(start, job.destination)] if job.picked_up else []
         if not job.picked_up:
-            legs = [self.drive(charger, job.source), self.drive(job.source, job.destination)]
+            legs = [self.drive(start, job.source), self.drive(job.source, job.destination)]
         legs.append(self.drive(job.destination, charger))
         metres = sum(self._metres(leg) for leg in legs)
         return metres * self.model.battery_per_metre + self.model.battery_reserve_percent
@@ -462,47 +549,50 @@ class EtaEstimator:
     def estimate(
         self, robots: list[RobotPlan], jobs: list[JobPlan], queue: list[JobPlan]
     ) -> dict[str | int, Eta]:
-        """ETAs of the running `jobs` and of the `queue` (in dispatch order)."""
-        cars = CarTimeline()
+        """ETAs of the running `jobs` and of the `queue` (in dispatch order).
+
+        All robots' work is played forward together in time order, as the fleet lives it:
+        a robot that reaches a car asks for it, and the car serves the robots in the order
+        they asked (the FIFO lease, `leases.py`: the holder first, then its queue); a robot
+        that is free again takes the front of the queue (`dispatcher.py`)."""
         by_id = {r.id: r for r in robots}
         out: dict[str | int, Eta] = {}
+        cars: dict[str, float] = {}  # when each car is free again
         busy = {j.robot_id for j in jobs if j.robot_id}
         for robot in robots:  # a car held by a robot without a job here (leaving it)
             if robot.holds and robot.id not in busy:
-                cars.book(robot.holds, 0.0, self.hold_s())
-
-        def car_order(job: JobPlan) -> tuple[int, str]:
+                cars[robot.holds] = max(cars.get(robot.holds, 0.0), self.hold_s())
+        agenda = _Agenda()
+        for job in jobs:
             robot = by_id.get(job.robot_id or "")
-            if robot is not None and robot.holds:
-                return 0, str(job.id)
-            if robot is not None and robot.queued_for:
-                return robot.queued_for[1], str(job.id)
-            return 1_000_000, str(job.id)
-
-        free: list[tuple[float, float, str, Node, float]] = []
-        for job in sorted(jobs, key=car_order):
-            robot = by_id.get(job.robot_id or "")
-            planned = self.running(job, robot) if robot is not None and robot.available else None
-            if planned is None or robot is None or robot.charger is None:
+            plan = self.running(job, robot) if robot is not None and robot.available else None
+            if plan is None or robot is None or robot.charger is None:
                 out[job.id] = Eta(None, None)
                 continue
-            marks, end = self.time(planned[0], 0.0, cars)
-            out[job.id] = Eta(marks.get("pickup"), marks.get("delivery"))
-            free.append((end, -planned[1], robot.id, robot.charger, planned[1]))
+            rank = QUEUE_RANK
+            if robot.holds:
+                rank = 0
+            elif robot.queued_for:
+                rank = robot.queued_for[1]
+            self._walk(_Walk(robot, robot.charger, plan[0], plan[1], job.id, rank), agenda, out)
         for robot in robots:
             if robot.available and robot.id not in busy and robot.charger is not None:
-                here = robot.node or robot.charger
-                free.append((0.0, -robot.battery_percent, robot.id, here, robot.battery_percent))
-        heapq.heapify(free)
-        for job in queue:
-            if not free:
-                out[job.id] = Eta(None, None)
+                agenda.free(0.0, robot, robot.node or robot.charger, robot.battery_percent)
+        waiting = iter(queue)
+        while agenda.heap:
+            t, event = agenda.pop()
+            if isinstance(event, _Walk):
+                self._ride(event, t, cars)
+                self._walk(event, agenda, out)
                 continue
-            at, _, robot_id, here, battery = heapq.heappop(free)
-            charger = by_id[robot_id].charger
+            robot, here, battery = event
+            job = next(waiting, None)
+            if job is None:
+                continue  # nothing left for this robot; the others may still ride
+            charger = robot.charger
             assert charger is not None
             if battery < self.model.min_battery_percent:  # the dispatcher's filter
-                at += self.duration_s(
+                t += self.duration_s(
                     Step("charging", percent=self.model.min_battery_percent - battery)
                 )
                 battery = self.model.min_battery_percent
@@ -510,12 +600,85 @@ class EtaEstimator:
                 steps, left = self.transport(here, battery, job.source, job.destination, charger)
             except NoRoute:
                 out[job.id] = Eta(None, None)
-                heapq.heappush(free, (at, -battery, robot_id, here, battery))
+                agenda.free(t, robot, here, battery)
                 continue
-            marks, end = self.time(steps, at, cars)
-            out[job.id] = Eta(marks.get("pickup"), marks.get("delivery"))
-            heapq.heappush(free, (end, -left, robot_id, charger, left))
+            self._walk(_Walk(robot, charger, steps, left, job.id, QUEUE_RANK, t), agenda, out)
+        for job in waiting:  # no robot to take them
+            out[job.id] = Eta(None, None)
         return out
+
+    def _walk(self, walk: _Walk, agenda: _Agenda, out: dict[str | int, Eta]) -> None:
+        """Go on with `walk` up to its next ride (it asks for the car) or its end (its job's
+        ETA is known, its robot is free)."""
+        steps = walk.steps
+        while walk.k < len(steps):
+            step = steps[walk.k]
+            if step.kind in ELEVATOR_PHASES and step.elevator_id:
+                agenda.ask(walk)
+                return
+            walk.t += self.duration_s(step)
+            if step.mark is not None:
+                walk.marks[step.mark] = walk.t
+            walk.k += 1
+        out[walk.job_id] = Eta(walk.marks.get("pickup"), walk.marks.get("delivery"))
+        agenda.free(walk.t, walk.robot, walk.home, walk.left)
+
+    def _ride(self, walk: _Walk, asked: float, cars: dict[str, float]) -> None:
+        """The car `walk` asked for at `asked` is its own once free: it holds it through the
+        entry and the ride (a robot riding now: for what is left of the ride)."""
+        steps = walk.steps
+        step = steps[walk.k]
+        assert step.elevator_id is not None
+        hold = self.duration_s(step)
+        walk.k += 1
+        if step.kind == "elevator_entry" and walk.k < len(steps):
+            ride = steps[walk.k]
+            if ride.kind == "elevator_ride":
+                hold += self.duration_s(ride)
+                walk.k += 1
+        start = max(asked, cars.get(step.elevator_id, 0.0))
+        walk.t = cars[step.elevator_id] = start + hold
+
+
+QUEUE_RANK = 1_000_000  # who asks for a car at the same moment: holder 0, its queue 1, 2...
+
+
+@dataclass(slots=True)
+class _Walk:
+    """A robot's steps of one job as the estimate plays them forward."""
+
+    robot: RobotPlan
+    home: Node  # where the robot is free again (its charger)
+    steps: list[Step]
+    left: float  # the battery at the end
+    job_id: str | int
+    rank: int  # its place among robots asking for a car at the same moment
+    t: float = 0.0
+    k: int = 0  # the next step
+    marks: dict[Mark, float] = field(default_factory=dict)
+
+
+@dataclass
+class _Agenda:
+    """What happens next, earliest first: a robot asks for a car, or a robot is free (robots
+    free at once: the most charge first, then the lowest id, as the dispatcher picks)."""
+
+    heap: list[tuple[float, int, float, str, int, object]] = field(default_factory=list)
+    seq: int = 0
+
+    def ask(self, walk: _Walk) -> None:
+        self._push(walk.t, 0, walk.rank, str(walk.job_id), walk)
+
+    def free(self, t: float, robot: RobotPlan, here: Node, battery: float) -> None:
+        self._push(t, 1, -battery, robot.id, (robot, here, battery))
+
+    def _push(self, t: float, kind: int, rank: float, name: str, event: object) -> None:
+        self.seq += 1
+        heapq.heappush(self.heap, (t, kind, rank, name, self.seq, event))
+
+    def pop(self) -> tuple[float, _Walk | tuple[RobotPlan, Node, float]]:
+        t, *_, event = heapq.heappop(self.heap)
+        return t, event  # type: ignore[return-value]
 
 
 # ---------------------------------------------------------------- on the hub
@@ -531,6 +694,8 @@ class Segment:
     model_s: float
     ride_model_s: float = 0.0  # an entry's ride, for the ride phase that follows
     elevator_id: str | None = None
+    metres: float = 0.0  # of a drive, to the first ride or the target
+    battery: float | None = None  # the weakest battery's percent when it began
 
 
 def station_node(index: BuildingIndex, station_id: str | None) -> Node | None:
@@ -574,10 +739,17 @@ class FleetEta:
 
     def figures(self) -> dict[str, object]:
         """What has been learned (for /health): observed / modelled seconds per kind of
-        phase, and the charging speed."""
+        phase, the drain (percent per metre of a drive, per model second of the rest),
+        and the charging speed."""
         learned = self.estimator.learned
         return {
             "factors": {kind: round(r.ratio, 4) for kind, r in sorted(learned.ratios.items())},
+            "drain": {
+                kind: round(r.ratio, 5)
+                for kind, r in sorted(learned.drains.items())
+                if r.model_s > 0
+            },
+            "charge_overshoot_percent": round(learned.overshoot_percent(), 3),
             "charge_percent_per_min": round(
                 60 * learned.charge_rate(self.estimator.model.charge_percent_per_s), 3
             ),
@@ -611,12 +783,17 @@ class FleetEta:
         if segment is not None:
             del self._segments[job.id]
             self._learn(segment, job, cars, now)
+            self._learn_drain(segment, robot)
+            if segment.kind == "charging" and kind == "phase" and job.phase in TRAVEL_PHASES:
+                self._learn_overshoot(job, robot)
         if kind == "problem" and job.last_event and job.last_event.reason == "battery_low":
             self._stops.pop(job.id, None)  # computed when its first stop phase begins
         if kind != "phase" or job.phase is None or job.ended or robot is None or router is None:
             return
         with contextlib.suppress(NoRoute):  # no route: this phase is not learned from
-            self._segments[job.id] = self._begin(job, robot, router, segment, now)
+            begun = self._begin(job, robot, router, segment, now)
+            begun.battery = robot.battery_percent
+            self._segments[job.id] = begun
 
     def _learn(self, segment: Segment, job: JobRecord, cars: dict[str, Car], now: float) -> None:
         started = segment.started
@@ -627,6 +804,24 @@ class FleetEta:
                 started = max(started, lease.since_monotonic)  # the wait for the car is not it
         if segment.kind != "charging":
             self.estimator.learned.observe(segment.kind, segment.model_s, now - started)
+
+    def _learn_overshoot(self, job: JobRecord, robot: RobotLive | None) -> None:
+        """A charging stop ended (the robot drives on): how far above its aim it charged."""
+        needed = self._stops.get(job.id)
+        percent = robot.battery_percent if robot is not None else None
+        if needed is not None and percent is not None:
+            self.estimator.learned.overshoot.add(max(0.0, percent - needed))
+
+    def _learn_drain(self, segment: Segment, robot: RobotLive | None) -> None:
+        """The weakest battery's drop over a phase (the one the agent's check reads); one on
+        its charger by the end (a dock, a charge) is not a drain."""
+        if robot is None or segment.battery is None or robot.battery_percent is None:
+            return
+        if any(b.charging for b in robot.batteries):
+            return
+        quantity = segment.metres if segment.kind == "drive" else segment.model_s
+        drop = segment.battery - robot.battery_percent
+        self.estimator.learned.observe_drain(segment.kind, quantity, drop)
 
     def _begin(
         self,
@@ -655,7 +850,12 @@ class FleetEta:
             raise NoRoute("the robot's place or target is unknown")
         if phase in TRAVEL_PHASES:
             drive_s, _, _ = est.first_stretch_s(here, target)
-            return Segment(phase, "drive", now, drive_s)
+            metres = 0.0
+            for step in est.drive(here, target):
+                if step.kind != "drive":
+                    break
+                metres += step.metres
+            return Segment(phase, "drive", now, drive_s, metres=metres)
         steps = est.drive(here, target)
         entry = next((s for s in steps if s.kind == "elevator_entry"), None)
         ride = next((s for s in steps if s.kind == "elevator_ride"), None)

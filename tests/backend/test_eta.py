@@ -3,8 +3,11 @@
 The building: floor 0 is a straight backbone charger `ch` (x=0) - source `s` (10) -
 destination `d` (20) - elevator entry `lift` (30) - cabin `cab` (31); floor 1 has `cab`,
 `lift` and `u` (x=20). The router drives 0.5 m/s (2 model seconds a metre); a ride is
-`elevator_wait_s` 20 s of entry and 4 s per floor + 3 s of doors of ride (27 s). Priors:
-10 s per grasp or place, 20 s to dock, 1 % charge a minute.
+`elevator_wait_s` 20 s of entry and 4 s per floor + 3 s of doors of ride (27 s). The agent
+drives a leg into a car only up to the node before its entry point, and a leg out of it from
+the exit point on (the elevator handler drives the rest, holding the car): from s, the drive
+is s-d (20 s), the entry 20 s + d-lift-cab (22 s), the ride 7 s + cab-lift on floor 1 (2 s).
+Priors: 10 s per grasp or place, 20 s to dock, 1 % charge a minute.
 """
 
 from __future__ import annotations
@@ -23,11 +26,13 @@ from backend.fleet.eta import (
     RobotPlan,
     Step,
 )
-from backend.fleet.jobs import JobRecord
+from backend.fleet.jobs import JobEventRecord, JobRecord
+from backend.fleet.robots import RobotLive
 from backend.settings import Settings
 from backend.states import JobStatus
-from maps.model import Building, Elevator, Floor, Node, Path
+from maps.model import Building, Elevator, Floor, Node, Path, Station
 from maps.routing import Router
+from robot_agent import protocol as p
 
 CH, S, D, U = (0, "ch"), (0, "s"), (0, "d"), (1, "u")
 MODEL = EtaModel(arm_s=10.0, docking_s=20.0, charge_percent_per_s=1 / 60)
@@ -46,6 +51,11 @@ def building() -> Building:
         paths=[
             Path(id="bb0", kind="backbone", nodes=["ch", "s", "d", "lift"]),
             Path(id="el0", kind="elevator", nodes=["lift", "cab"]),
+        ],
+        stations=[
+            Station(id="st_ch", name="charger", kind="charger", node="ch"),
+            Station(id="s", name="source", node="s"),
+            Station(id="d", name="destination", node="d"),
         ],
     )
     upper = Floor(
@@ -85,11 +95,11 @@ def test_a_drive_is_the_route_cost_less_its_rides_split_by_length(router: Router
     est = estimator(router)
     assert est.drive(CH, S) == [Step("drive", 20.0, metres=10.0)]
     steps = est.drive(S, U)  # 21 m on floor 0, the ride, 11 m on floor 1: 91 s in all
-    assert [(s.kind, round(s.model_s, 6)) for s in steps] == [
-        ("drive", 42.0),
-        ("elevator_entry", 20.0),
-        ("elevator_ride", 7.0),
-        ("drive", 22.0),
+    assert [(s.kind, round(s.model_s, 6), round(s.metres, 6)) for s in steps] == [
+        ("drive", 20.0, 10.0),  # s-d: the agent stops before the entry point
+        ("elevator_entry", 42.0, 11.0),  # the handler drives d-lift-cab
+        ("elevator_ride", 9.0, 1.0),  # and out of the cabin to the exit point
+        ("drive", 20.0, 10.0),
     ]
     assert sum(s.model_s for s in steps) == pytest.approx(router.route(S, U).cost_s)
 
@@ -153,10 +163,11 @@ def test_a_robot_in_the_elevator_goes_on_from_its_ride(router: Router) -> None:
     at_lift = robot(node=(0, "lift"), holds="E")
     job = JobPlan(1, S, U, "1A", "elevator_entry", 5.0, picked_up=True)
     eta = est.estimate([at_lift], [job], [])[1]
-    assert eta.delivery_s == pytest.approx(15.0 + 7.0 + 22.0 + 10.0)
+    # At the entry point: entry 20 + lift-cab 2 s, 5 s spent; ride 7 + 2, 20 s on, place.
+    assert eta.delivery_s == pytest.approx(17.0 + 9.0 + 20.0 + 10.0)
     riding = JobPlan(1, S, U, "1A", "elevator_ride", 3.0, picked_up=True)
     eta = est.estimate([robot(node=(0, "cab"), holds="E")], [riding], [])[1]
-    assert eta.delivery_s == pytest.approx(4.0 + 22.0 + 10.0)
+    assert eta.delivery_s == pytest.approx(6.0 + 20.0 + 10.0)
 
 
 def test_a_robot_waits_for_the_car_another_robot_holds(router: Router) -> None:
@@ -168,8 +179,34 @@ def test_a_robot_waits_for_the_car_another_robot_holds(router: Router) -> None:
         robot("2B", node=(0, "lift"), queued_for=("E", 1)),
     ]
     etas = est.estimate(robots, [waiting, holder], [])
-    assert etas[1].delivery_s == pytest.approx(20.0 + 7.0 + 22.0 + 10.0)
-    assert etas[2].delivery_s == pytest.approx(27.0 + 20.0 + 7.0 + 22.0 + 10.0)
+    # Each holds the car 22 + 9 = 31 s (from the entry point).
+    assert etas[1].delivery_s == pytest.approx(31.0 + 20.0 + 10.0)
+    assert etas[2].delivery_s == pytest.approx(31.0 + 31.0 + 20.0 + 10.0)
+
+
+def test_rides_are_booked_in_the_order_robots_reach_the_car(router: Router) -> None:
+    est = estimator(router)
+    far = JobPlan(1, S, U, "1A", "to_destination", 0.0, picked_up=True)  # at s: 20 s away
+    near = JobPlan(2, D, U, "2B", "to_destination", 0.0, picked_up=True)  # at d: there
+    robots = [robot("1A", node=S), robot("2B", node=D)]
+    etas = est.estimate(robots, [far, near], [])
+    # 2B holds the car 0-51 s (entry 42, ride 9), then 20 s on floor 1 and the place: 81.
+    # 1A asks at 20, waits until 51: 51 + 51 + 20 + 10 = 132.
+    assert etas[2].delivery_s == pytest.approx(81.0)
+    assert etas[1].delivery_s == pytest.approx(132.0)
+
+
+def test_a_queued_jobs_ride_is_not_put_behind_a_later_ride_of_a_running_job(
+    router: Router,
+) -> None:
+    est = estimator(router)
+    running = JobPlan(1, S, U, "1A", "to_source")  # 1A at ch: 20 + 10 + 20, asks at 50
+    robots = [robot("1A", node=CH), robot("2B", battery=80.0, node=S)]
+    etas = est.estimate(robots, [running], [JobPlan(2, S, U)])
+    # 2B is at s: grasp 10, drive 20, asks at 30: it holds the car 30-81, then 20 s on
+    # floor 1 and the place: 111. 1A waits from 50 to 81: 81 + 51 + 20 + 10 = 162.
+    assert (etas[2].pickup_s, etas[2].delivery_s) == pytest.approx((10.0, 111.0))
+    assert (etas[1].pickup_s, etas[1].delivery_s) == pytest.approx((30.0, 162.0))
 
 
 def test_car_timeline_fills_the_first_gap() -> None:
@@ -196,6 +233,67 @@ def test_a_charging_stop_under_way_waits_for_its_charge(router: Router) -> None:
     assert (eta.pickup_s, eta.delivery_s) == pytest.approx((30.0 + 30.0, 90.0))
 
 
+def test_drain_is_learned_per_metre_of_a_drive_and_per_model_second_of_the_rest() -> None:
+    learned = Learned()
+    assert learned.drain_rate("drive", 0.05) == 0.05  # unobserved: the agents' own rule
+    assert learned.drain_rate("grasping", 0.05) == 0.0
+    learned.observe_drain("drive", 100.0, 6.0)
+    learned.observe_drain("drive", 50.0, 3.0)
+    learned.observe_drain("grasping", 10.0, 0.5)
+    learned.observe_drain("placing", 10.0, -0.2)  # a rise is no drain: not learned
+    learned.observe_drain("charging", 10.0, 1.0)
+    assert learned.drain_rate("drive", 0.05) == pytest.approx(9.0 / 150.0)
+    assert learned.drain_rate("grasping", 0.05) == pytest.approx(0.05)
+    assert learned.drain_rate("placing", 0.05) == 0.0
+    assert "charging" not in learned.drains
+
+
+def test_a_learned_drain_brings_a_charging_stop_the_metres_alone_do_not(router: Router) -> None:
+    est = estimator(router, min_battery_percent=5.0)
+    # The agent's rule at the charger: (10 + 10 + 20 m) x 0.05 % + 10 % = 12 %: 12.5 % go.
+    # Drained per metre only, 12 % is left at s, and the next leg needs (10 + 20 m) x 0.05
+    # + 10 = 11.5 %: no stop.
+    eta = est.estimate([robot(battery=12.5)], [], [JobPlan(1, S, D)])[1]
+    assert (eta.pickup_s, eta.delivery_s) == pytest.approx((30.0, 60.0))
+    # Learned: 0.1 % a metre, 0.1 % a model second of grasping. 12.5 - 1 - 1 = 10.5 % at
+    # s: home (20 s, to 9.5 %), dock 20, charge 2 % (120 s), drive to d 40, place 10.
+    est.learned.observe_drain("drive", 10.0, 1.0)
+    est.learned.observe_drain("grasping", 10.0, 1.0)
+    eta = est.estimate([robot(battery=12.5)], [], [JobPlan(1, S, D)])[1]
+    assert (eta.pickup_s, eta.delivery_s) == pytest.approx((30.0, 30 + 20 + 20 + 120 + 40 + 10))
+
+
+def test_the_battery_left_for_the_next_job_is_drained_as_learned(router: Router) -> None:
+    est = estimator(router, min_battery_percent=5.0)
+    est.learned.observe_drain("drive", 10.0, 0.1)  # 0.01 % a metre
+    est.learned.observe_drain("placing", 10.0, 0.5)  # 0.05 % a model second
+    running = JobPlan(1, S, D, "1A", "placing", 0.0, picked_up=True)
+    # Job 1: place (0.5 %) and 20 m home (0.2 %) leave 11.8 %; job 2 needs 12 %: its robot
+    # docks 20 and charges 0.2 % (12 s) before it leaves.
+    etas = est.estimate([robot(battery=12.5, node=D)], [running], [JobPlan(2, S, D)])
+    free = 10.0 + 40.0 + 20.0
+    assert etas[2].pickup_s == pytest.approx(free + 20.0 + 12.0 + 20.0 + 10.0)
+
+
+def test_a_stop_waits_for_the_charge_the_agent_asked_for_where_it_checked(
+    router: Router,
+) -> None:
+    est = estimator(router)
+    # Before the leg to the source, at the charger: (10 + 10 + 20 m) x 0.05 % + 10 %.
+    assert est.stop_needed(JobPlan(1, S, D, "1A", "to_charger"), CH) == pytest.approx(12.0)
+    # Plate on board, at the source: (10 m to d + 20 m home) x 0.05 % + 10 %.
+    picked = JobPlan(1, S, D, "1A", "to_charger", picked_up=True)
+    assert est.stop_needed(picked, CH) == pytest.approx(11.5)
+
+
+def test_a_stop_charges_past_its_aim_as_learned(router: Router) -> None:
+    est = estimator(router, min_battery_percent=5.0)
+    est.learned.overshoot.add(0.5)  # the agent reads its battery every so often
+    eta = est.estimate([robot(battery=11.0)], [], [JobPlan(1, S, D)])[1]
+    # Dock 20, charge 12.5 - 11 = 1.5 % (90 s), drive 20, grasp 10.
+    assert eta.pickup_s == pytest.approx(140.0)
+
+
 def test_a_robot_below_the_dispatch_minimum_charges_to_it_first(router: Router) -> None:
     est = estimator(router, min_battery_percent=20.0)
     eta = est.estimate([robot(battery=15.0)], [], [JobPlan(1, S, D)])[1]
@@ -215,6 +313,55 @@ def test_charging_speed_is_learned() -> None:
     learned.charge.add(0.5)
     learned.charge.add(0.3)
     assert learned.charge_rate(1 / 60) == pytest.approx(0.4)
+
+
+# ---------------------------------------------------------------- learning on the hub
+
+
+def live(battery: float, node_x: float = 0.0, charging: bool = False) -> RobotLive:
+    return RobotLive(
+        id="1A",
+        connected=True,
+        batteries=[
+            p.Battery(name="main", percent=battery + 5.0, charging=charging),
+            p.Battery(name="aux", percent=battery, charging=charging),
+        ],
+        pose=p.Pose(x=node_x, y=0.0, theta=0.0, floor=0),
+        charger="st_ch",
+    )
+
+
+def test_the_hub_learns_the_weakest_batterys_drain_per_phase(router: Router) -> None:
+    fleet = FleetEta(Settings())
+    job = job_record()
+    job.robot_id = "1A"
+
+    def event(phase: str, robot: RobotLive, now: float) -> None:
+        job.phase = phase
+        job.events.append(JobEventRecord(len(job.events), "phase", job.created_at, phase))
+        fleet.observe_event(job, "phase", robot, router, {}, now)
+
+    event("to_source", live(50.0), 0.0)  # from ch to s: 10 m
+    event("grasping", live(49.2, node_x=10.0), 20.0)
+    event("to_destination", live(48.7, node_x=10.0), 30.0)
+    drains = fleet.estimator.learned.drains
+    assert drains["drive"].ratio == pytest.approx(0.08)  # 0.8 % over 10 m
+    assert drains["grasping"].ratio == pytest.approx(0.05)  # 0.5 % over 10 model s
+    event("docking", live(48.0, node_x=0.0, charging=True), 40.0)  # on the charger: no drain
+    assert drains["drive"].count == 1
+    assert fleet.figures()["drain"] == {"drive": 0.08, "grasping": 0.05}
+
+
+def test_the_hub_learns_how_far_a_charging_stop_overshoots(router: Router) -> None:
+    fleet = FleetEta(Settings())
+    job = job_record()
+    job.robot_id = "1A"
+    fleet._stops[job.id] = 12.0  # the stop's aim, fixed when it began
+    for phase, percent, now in (("charging", 9.0, 0.0), ("to_source", 12.4, 200.0)):
+        job.phase = phase
+        job.events.append(JobEventRecord(len(job.events), "phase", job.created_at, phase))
+        fleet.observe_event(job, "phase", live(percent, charging=True), router, {}, now)
+    assert fleet.estimator.learned.overshoot_percent() == pytest.approx(0.4)
 
 
 # ---------------------------------------------------------------- publishing
