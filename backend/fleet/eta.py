@@ -43,7 +43,6 @@ only when it moves by more than `eta_min_change_s`.
 
 from __future__ import annotations
 
-import bisect
 import contextlib
 import heapq
 import itertools
@@ -234,27 +233,6 @@ class Eta:
 
     pickup_s: float | None
     delivery_s: float | None
-
-
-@dataclass
-class CarTimeline:
-    """When each elevator car is booked: disjoint (start, end) pairs in seconds from now,
-    sorted (so by end as well: a booking is found by bisection, not a scan)."""
-
-    booked: dict[str, list[tuple[float, float]]] = field(default_factory=dict)
-
-    def book(self, elevator_id: str, at: float, hold_s: float) -> float:
-        """Book the car for `hold_s` at the first free time from `at`; that start time."""
-        slots = self.booked.setdefault(elevator_id, [])
-        k = bisect.bisect_right(slots, (at, math.inf))
-        if k and slots[k - 1][1] > at:
-            k -= 1  # the booking under way at `at`
-        start = at
-        while k < len(slots) and start + hold_s > slots[k][0]:
-            start = max(start, slots[k][1])
-            k += 1
-        slots.insert(k, (start, start + hold_s))
-        return start
 
 
 def _length(points: list[tuple[float, float]]) -> float:
@@ -515,31 +493,6 @@ class EtaEstimator:
         if step.kind == "charging":
             return step.percent / self.learned.charge_rate(self.model.charge_percent_per_s)
         return max(0.0, step.model_s * self.learned.factor(step.kind) - step.spent_s)
-
-    def time(
-        self, steps: list[Step], start_s: float, cars: CarTimeline
-    ) -> tuple[dict[Mark, float], float]:
-        """When each mark is reached and when the steps end, in seconds from now; rides are
-        booked on `cars` (a robot waits for a car booked by another)."""
-        t = start_s
-        marks: dict[Mark, float] = {}
-        booked_ride = False
-        for k, step in enumerate(steps):
-            took = self.duration_s(step)
-            if step.kind == "elevator_entry" and step.elevator_id:
-                after = steps[k + 1] if k + 1 < len(steps) else None
-                ride = self.duration_s(after) if after and after.kind == "elevator_ride" else 0.0
-                t = cars.book(step.elevator_id, t, took + ride) + took
-                booked_ride = True
-            elif step.kind == "elevator_ride" and step.elevator_id:
-                # Booked with its entry; a robot riding now holds the car for what is left.
-                t = (t if booked_ride else cars.book(step.elevator_id, t, took)) + took
-                booked_ride = False
-            else:
-                t += took
-            if step.mark is not None:
-                marks[step.mark] = t
-        return marks, t
 
     def hold_s(self) -> float:
         """A car's hold by a robot the estimate knows nothing more of (model: one ride)."""

@@ -17,7 +17,6 @@ from datetime import UTC, datetime, timedelta
 import pytest
 
 from backend.fleet.eta import (
-    CarTimeline,
     EtaEstimator,
     EtaModel,
     FleetEta,
@@ -207,14 +206,6 @@ def test_a_queued_jobs_ride_is_not_put_behind_a_later_ride_of_a_running_job(
     # floor 1 and the place: 111. 1A waits from 50 to 81: 81 + 51 + 20 + 10 = 162.
     assert (etas[2].pickup_s, etas[2].delivery_s) == pytest.approx((10.0, 111.0))
     assert (etas[1].pickup_s, etas[1].delivery_s) == pytest.approx((30.0, 162.0))
-
-
-def test_car_timeline_fills_the_first_gap() -> None:
-    cars = CarTimeline()
-    assert cars.book("E", 0.0, 10.0) == 0.0
-    assert cars.book("E", 30.0, 10.0) == 30.0
-    assert cars.book("E", 5.0, 10.0) == 10.0  # between the two
-    assert cars.book("E", 12.0, 15.0) == 40.0  # 20-30 is too short
 
 
 def test_a_battery_short_of_the_job_charges_first(router: Router) -> None:
