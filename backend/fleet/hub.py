@@ -23,7 +23,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from functools import singledispatchmethod
-from typing import Any, TypeVar
+from typing import Any
 
 from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
@@ -55,7 +55,6 @@ from robot_agent import protocol as p
 __all__ = ["Conflict", "Connection", "FleetHub", "JobRejected", "NotFound", "Overloaded"]
 
 log = logging.getLogger(__name__)
-T = TypeVar("T")
 
 # What a robot's job event does to the job (accepted/started -> running, ...).
 EVENT_STATUS: dict[str, JobStatus] = {
@@ -311,21 +310,6 @@ class FleetHub:
     def _flush_robots(self) -> None:
         self.robots.flush(self._current_job_id, 0, 1)
 
-    def _after_durable(self, value: T) -> asyncio.Future[T]:
-        """A future of `value` that resolves once everything recorded so far is written."""
-        result: asyncio.Future[T] = asyncio.get_running_loop().create_future()
-
-        def done(durable: asyncio.Future[None]) -> None:
-            if result.done():
-                return
-            if durable.exception() is not None:
-                result.set_exception(durable.exception())  # type: ignore[arg-type]
-            else:
-                result.set_result(value)
-
-        self.store.durable().add_done_callback(done)
-        return result
-
     def _send_durable(self, robot_id: str, message: p.Message) -> None:
         """Send `message` once the state it reports is written."""
         self.store.then(lambda: self.robots.send(robot_id, message))
@@ -465,7 +449,7 @@ class FleetHub:
         """Create robot `robot_id`, or rotate its token; (robot, new token) once durable.
         With `vda5050` (manufacturer, serial number, interface) it is a VDA 5050 vehicle."""
         token = self.robots.register(robot_id, name, charger, vda5050)
-        return self._after_durable((self.robot_view(robot_id), token))
+        return self.store.durable((self.robot_view(robot_id), token))
 
     async def authenticate_robot(self, token: str | None) -> str | None:
         """The robot a token belongs to, from memory; an unknown token makes the hub reload
@@ -950,7 +934,7 @@ class FleetHub:
             holder,
             car.lease.job_id if car.lease else None,
         )
-        return self._after_durable(self.leases.view(elevator_id))
+        return self.store.durable(self.leases.view(elevator_id))
 
     def _elevator_views_changed(self) -> None:
         for elevator_id in self.leases.scheduler.cars():
@@ -982,7 +966,7 @@ class FleetHub:
         )
         self._hold_jobs([job])
         self._dispatch_due = True
-        return self._after_durable((job.id, True))
+        return self.store.durable((job.id, True))
 
     def _check_stations(self, spec: JobCreate) -> tuple[int, int]:
         if self.map is None:
@@ -1028,7 +1012,7 @@ class FleetHub:
                     job.robot_id,
                     p.CancelJob(seq=self._next_seq(), job_id=job.id, reason=f"cancelled by {by}"),
                 )
-        return self._after_durable(job.view())
+        return self.store.durable(job.view())
 
     def dispatch(self) -> None:
         """Place waiting jobs on available robots (the dispatcher decides, the hub applies)."""
@@ -1113,7 +1097,7 @@ class FleetHub:
         for elevator in building.elevators:
             self._elevator_changed(elevator.id)
         self._hold_jobs(self.jobs.queued(self.jobs.queued_count()))  # routes may differ
-        return self._after_durable(row)
+        return self.store.durable(row)
 
     # ------------------------------------------------------------ alerts
 
@@ -1121,7 +1105,7 @@ class FleetHub:
         alert = self.alerts.acknowledge(alert_id, by)
         if alert is None:
             raise NotFound(alert_id)
-        return self._after_durable(alert.view())
+        return self.store.durable(alert.view())
 
     # ------------------------------------------------------------ operators' commands
 
@@ -1149,7 +1133,7 @@ class FleetHub:
                 self.jobs.add_event(job, words, detail=f"{words} by {by}" + _why(reason))
         message = p.RobotCommand(seq=self._next_seq(), command=command, reason=reason)
         self._send_durable(robot_id, message)  # type: ignore[arg-type]
-        return self._after_durable(self.robot_view(robot_id))
+        return self.store.durable(self.robot_view(robot_id))
 
     def set_robot_service(
         self, robot_id: str, reason: str | None, by: str
@@ -1161,7 +1145,7 @@ class FleetHub:
             raise NotFound(robot_id)
         self.robots.set_service(robot, reason, by)
         self._dispatch_due = True
-        return self._after_durable(self.robot_view(robot_id))
+        return self.store.durable(self.robot_view(robot_id))
 
     def set_elevator_service(
         self, elevator_id: str, reason: str | None, by: str
@@ -1175,7 +1159,7 @@ class FleetHub:
             self._send_grants(self.leases.grant_waiting(elevator_id, time.monotonic()))
         self._hold_jobs(self.jobs.queued(self.jobs.queued_count()))
         self._dispatch_due = True
-        return self._after_durable(self.leases.view(elevator_id))
+        return self.store.durable(self.leases.view(elevator_id))
 
     def _elevator_failed(self, job: JobRecord, robot_id: str, detail: str) -> None:
         """A robot's ride failed: the panel lists it under the car it held or was to ride."""

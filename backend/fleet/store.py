@@ -24,7 +24,7 @@ import sys
 import threading
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeVar
 
 from sqlalchemy import Table
 
@@ -33,6 +33,7 @@ from backend.fleet.writer import LENGTH, PRIMARY_KEY, Tables, frame
 log = logging.getLogger(__name__)
 
 Row = dict[str, Any]
+T = TypeVar("T")
 START_TIMEOUT_S = 30.0
 RESTART_DELAY_S = 0.5
 
@@ -44,10 +45,11 @@ class Batch:
     inserts: dict[str, list[Row]] = field(default_factory=dict)
     updates: dict[str, dict[Any, Row]] = field(default_factory=dict)
     puts: dict[str, dict[Any, Row | None]] = field(default_factory=dict)
-    waiters: list[asyncio.Future[None]] = field(default_factory=list)
+    waiters: list[tuple[asyncio.Future[Any], Any]] = field(default_factory=list)  # and value
+    effects: list[Callable[[], None]] = field(default_factory=list)
 
     def empty(self) -> bool:
-        return not (self.inserts or self.updates or self.puts or self.waiters)
+        return not (self.inserts or self.updates or self.puts or self.waiters or self.effects)
 
     def size(self) -> int:
         return (
@@ -79,7 +81,7 @@ class Store:
         self._kick_scheduled = False
         self._in_flight: Batch | None = None  # sent to the writer, not yet answered
         self._loop: asyncio.AbstractEventLoop | None = None
-        self._writer: asyncio.StreamWriter | None = None
+        self._writer: asyncio.Transport | None = None
         self._ready: asyncio.Future[None] | None = None
         self._task: asyncio.Task[None] | None = None
         self._stopping = False
@@ -153,23 +155,23 @@ class Store:
             self._batch.puts.setdefault(table.name, {})[key] = row
         self._recorded()
 
-    def durable(self) -> asyncio.Future[None]:
-        """A future that resolves once everything recorded so far is committed."""
+    def durable(self, value: T = None) -> asyncio.Future[T]:  # type: ignore[assignment]
+        """A future of `value` that resolves once everything recorded so far is committed
+        (or fails with `StoreFailed`)."""
         assert self._loop is not None, "Store.start() first"
-        future = self._loop.create_future()
+        future: asyncio.Future[T] = self._loop.create_future()
         with self._lock:
-            self._batch.waiters.append(future)
+            self._batch.waiters.append((future, value))
         self._recorded()
         return future
 
     def then(self, effect: Callable[[], None]) -> None:
-        """Run `effect` on the loop once everything recorded so far is committed."""
-
-        def run(future: asyncio.Future[None]) -> None:
-            if future.exception() is None:
-                effect()
-
-        self.durable().add_done_callback(run)
+        """Run `effect` on the loop once everything recorded so far is committed (as the
+        writer's answer is read: a message to a robot leaves without another turn of the
+        loop); never if it is not."""
+        with self._lock:
+            self._batch.effects.append(effect)
+        self._recorded()
 
     def pending(self) -> int:
         """Rows recorded and not yet committed (back-pressure and /health use it)."""
@@ -222,13 +224,18 @@ class Store:
             else:
                 self.last_error = error
                 log.error("database write failed; %d rows are not durable", batch.size())
-            for future in batch.waiters:
+            for future, value in batch.waiters:
                 if future.done():
                     continue
                 if error is None:
-                    future.set_result(None)
+                    future.set_result(value)
                 else:
                     future.set_exception(StoreFailed(f"not written: {error}"))
+            for effect in batch.effects if error is None else ():
+                try:
+                    effect()
+                except Exception:
+                    log.exception("an effect of a committed batch failed")
         self._send()
 
     # ------------------------------------------------------------ the writer process
@@ -260,10 +267,13 @@ class Store:
             child.close()
         self.writer_pid = process.pid
         try:
-            reader, writer = await asyncio.open_unix_connection(sock=parent)
+            loop = asyncio.get_running_loop()
+            transport, link = await loop.create_unix_connection(
+                lambda: _WriterLink(self, loop.create_future()), sock=parent
+            )
             # The URL goes over the socket, not the command line (it may hold a password).
-            writer.write(frame((self.database_url, self.sqlite_synchronous, self.retry_s)))
-            await self._read(reader, writer)
+            transport.write(frame((self.database_url, self.sqlite_synchronous, self.retry_s)))
+            await link.closed
         finally:
             if self._stopping:  # it ends once it has written what it was sent
                 with contextlib.suppress(TimeoutError):
@@ -272,23 +282,47 @@ class Store:
                 process.kill()
             await process.wait()
 
-    async def _read(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
-        while True:
-            try:
-                head = await reader.readexactly(LENGTH.size)
-                kind, text = pickle.loads(await reader.readexactly(LENGTH.unpack(head)[0]))
-            except asyncio.IncompleteReadError:
+    def _answer(self, kind: str, text: str | None, transport: asyncio.Transport) -> None:
+        """What the writer said: ready, retrying (the database is away) or a batch's end."""
+        if kind == "ready":
+            self._writer = transport
+            if self._ready is not None and not self._ready.done():
+                self._ready.set_result(None)
+            self._send()
+        elif kind == "retrying":
+            self.last_error = text
+            log.warning("database write failed (%s); retrying", text)
+        else:
+            self._done(text if kind == "failed" else None)
+
+
+class _WriterLink(asyncio.Protocol):
+    """The store's end of the writer's socket: each answer is handled as it is read."""
+
+    def __init__(self, store: Store, closed: asyncio.Future[None]) -> None:
+        self.store = store
+        self.closed = closed  # resolves when the writer's end is gone
+        self.buffer = bytearray()
+        self.transport: asyncio.Transport | None = None
+
+    def connection_made(self, transport: asyncio.BaseTransport) -> None:
+        self.transport = transport  # type: ignore[assignment]
+
+    def data_received(self, data: bytes) -> None:
+        self.buffer += data
+        while len(self.buffer) >= LENGTH.size:
+            (size,) = LENGTH.unpack_from(self.buffer)
+            end = LENGTH.size + size
+            if len(self.buffer) < end:
                 return
-            if kind == "ready":
-                self._writer = writer
-                if self._ready is not None and not self._ready.done():
-                    self._ready.set_result(None)
-                self._send()
-            elif kind == "retrying":
-                self.last_error = text
-                log.warning("database write failed (%s); retrying", text)
-            else:
-                self._done(text if kind == "failed" else None)
+            kind, text = pickle.loads(self.buffer[LENGTH.size : end])
+            del self.buffer[:end]
+            assert self.transport is not None
+            self.store._answer(kind, text, self.transport)
+
+    def connection_lost(self, exc: Exception | None) -> None:
+        if not self.closed.done():
+            self.closed.set_result(None)
 
 
 def _on_thread_of(loop: asyncio.AbstractEventLoop) -> bool:

@@ -167,3 +167,27 @@ def test_a_killed_writer_process_is_started_again_and_the_next_batches_are_writt
     run(scenario())
     with sessions() as session:
         assert {1, 3} <= set(session.scalars(select(JobRow.id)))
+
+
+def test_effects_run_once_their_batch_is_committed_and_never_for_a_failed_one(database) -> None:
+    url, _, sessions = database
+    seen: list[tuple[str, bool]] = []
+
+    def written(job_id: int) -> bool:
+        with sessions() as session:
+            return session.get(JobRow, job_id) is not None
+
+    async def scenario() -> None:
+        store = Store(url)
+        await store.start()
+        store.insert(JobRow.__table__, job_row(1))
+        store.then(lambda: seen.append(("first", written(1))))
+        assert await store.durable("answer") == "answer"
+        store.insert(JobRow.__table__, job_row(1))  # the same id again: this batch fails
+        store.then(lambda: seen.append(("second", True)))
+        with pytest.raises(StoreFailed):
+            await store.durable()
+        await store.stop()
+
+    run(scenario())
+    assert seen == [("first", True)]
