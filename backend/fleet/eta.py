@@ -43,6 +43,7 @@ only when it moves by more than `eta_min_change_s`.
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import heapq
 import itertools
@@ -531,7 +532,7 @@ class EtaEstimator:
         for robot in robots:
             if robot.available and robot.id not in busy and robot.charger is not None:
                 agenda.free(0.0, robot, robot.node or robot.charger, robot.battery_percent)
-        waiting = iter(queue)
+        waiting = collections.deque(queue)
         while agenda.heap:
             t, event = agenda.pop()
             if isinstance(event, _Walk):
@@ -539,16 +540,18 @@ class EtaEstimator:
                 self._walk(event, agenda, out)
                 continue
             robot, here, battery = event
-            job = next(waiting, None)
-            if job is None:
+            if not waiting:
                 continue  # nothing left for this robot; the others may still ride
             charger = robot.charger
             assert charger is not None
-            if battery < self.model.min_battery_percent:  # the dispatcher's filter
-                t += self.duration_s(
-                    Step("charging", percent=self.model.min_battery_percent - battery)
-                )
-                battery = self.model.min_battery_percent
+            if battery < self.model.min_battery_percent:
+                # The dispatcher passes it over (its filter) until it has charged that far;
+                # a robot free meanwhile takes the job.
+                least = self.model.min_battery_percent
+                charged = t + self.duration_s(Step("charging", percent=least - battery))
+                agenda.free(charged, robot, here, least)
+                continue
+            job = waiting.popleft()
             try:
                 steps, left = self.transport(here, battery, job.source, job.destination, charger)
             except NoRoute:

@@ -291,6 +291,25 @@ def test_a_robot_below_the_dispatch_minimum_charges_to_it_first(router: Router) 
     assert eta.pickup_s == pytest.approx(300.0 + 30.0)
 
 
+def test_a_robot_below_the_dispatch_minimum_is_passed_over_while_another_comes_free(
+    router: Router,
+) -> None:
+    est = estimator(router, min_battery_percent=20.0)
+    low = robot("1A", battery=15.0)  # 5 % to charge first: 300 s
+    busy = robot("2B", battery=90.0)
+    running = JobPlan(1, S, D, "2B", "to_source")
+    # 2B: drive 20 + grasp 10 + drive 20 + place 10 = 60, home d-ch 40 + dock 20: free at
+    # 120, before 1A has charged; the dispatcher gives it job 2: 120 + 30 = 150, 180.
+    eta = est.estimate([low, busy], [running], [JobPlan(2, S, D)])[2]
+    assert (eta.pickup_s, eta.delivery_s) == pytest.approx((150.0, 180.0))
+    # 2B is free again at 240, still before 1A has charged: job 3 is its as well.
+    etas = est.estimate([low, busy], [running], [JobPlan(2, S, D), JobPlan(3, S, D)])
+    assert etas[3].pickup_s == pytest.approx(240.0 + 30.0)
+    # Three jobs: 2B is free at 360 only; 1A, charged at 300, takes the third: 330.
+    etas = est.estimate([low, busy], [running], [JobPlan(n, S, D) for n in (2, 3, 4)])
+    assert etas[4].pickup_s == pytest.approx(300.0 + 30.0)
+
+
 def test_no_robot_no_estimate(router: Router) -> None:
     est = estimator(router)
     away = RobotPlan("1A", False, 90.0, CH, CH)
