@@ -18,17 +18,20 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import multiprocessing
 import pickle
 import socket
-import sys
 import threading
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, TypeVar
 
 from sqlalchemy import Table
+from sqlalchemy.engine import make_url
 
 from backend.fleet.writer import LENGTH, PRIMARY_KEY, Tables, frame
+from backend.fleet.writer import main as writer_main
 
 log = logging.getLogger(__name__)
 
@@ -36,6 +39,10 @@ Row = dict[str, Any]
 T = TypeVar("T")
 START_TIMEOUT_S = 30.0
 RESTART_DELAY_S = 0.5
+# Writers are forked from a server process that imported them once (a fresh interpreter,
+# no threads): a writer starts in milliseconds, not the half second of its imports.
+WRITERS = multiprocessing.get_context("forkserver")
+WRITERS.set_forkserver_preload(["backend.fleet.writer"])
 
 
 @dataclass
@@ -72,7 +79,7 @@ class Store:
     def __init__(
         self, database_url: str, sqlite_synchronous: str = "FULL", retry_s: float = 0.5
     ) -> None:
-        self.database_url = database_url
+        self.database_url = _absolute(database_url)
         self.sqlite_synchronous = sqlite_synchronous
         self.retry_s = retry_s
         self._batch = Batch()
@@ -96,8 +103,13 @@ class Store:
         self._loop = asyncio.get_running_loop()
         self._ready = self._loop.create_future()
         self._task = asyncio.create_task(self._run_forever(), name="fleet-store")
-        async with asyncio.timeout(START_TIMEOUT_S):
-            await asyncio.shield(self._ready)
+        try:
+            async with asyncio.timeout(START_TIMEOUT_S):
+                await asyncio.shield(self._ready)
+        except BaseException:  # not started (or the start was cancelled): no writer left
+            self._stopping = True
+            self._task.cancel()
+            raise
 
     async def stop(self) -> None:
         """Write what is recorded, then end the writer process."""
@@ -255,14 +267,10 @@ class Store:
 
     async def _run_once(self) -> None:
         parent, child = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
+        process = WRITERS.Process(target=writer_main, args=(child,), name="fleet-writer")
+        process.daemon = True  # ended with this process (and it ends at its socket's end)
         try:
-            process = await asyncio.create_subprocess_exec(
-                sys.executable,
-                "-m",
-                "backend.fleet.writer",
-                str(child.fileno()),
-                pass_fds=(child.fileno(),),
-            )
+            await asyncio.to_thread(process.start)  # the first one starts the fork server
         finally:
             child.close()
         self.writer_pid = process.pid
@@ -276,11 +284,10 @@ class Store:
             await link.closed
         finally:
             if self._stopping:  # it ends once it has written what it was sent
-                with contextlib.suppress(TimeoutError):
-                    await asyncio.wait_for(process.wait(), 10.0)
-            with contextlib.suppress(ProcessLookupError):
+                await asyncio.to_thread(process.join, 10.0)
+            if process.exitcode is None:
                 process.kill()
-            await process.wait()
+            await asyncio.to_thread(process.join)
 
     def _answer(self, kind: str, text: str | None, transport: asyncio.Transport) -> None:
         """What the writer said: ready, retrying (the database is away) or a batch's end."""
@@ -323,6 +330,15 @@ class _WriterLink(asyncio.Protocol):
     def connection_lost(self, exc: Exception | None) -> None:
         if not self.closed.done():
             self.closed.set_result(None)
+
+
+def _absolute(database_url: str) -> str:
+    """The URL with a SQLite file's path made absolute here: the writer runs in the fork
+    server's working directory, which need not be this process's now."""
+    url = make_url(database_url)
+    if url.get_backend_name() != "sqlite" or url.database in (None, "", ":memory:"):
+        return database_url
+    return url.set(database=str(Path(url.database).resolve())).render_as_string(hide_password=False)
 
 
 def _on_thread_of(loop: asyncio.AbstractEventLoop) -> bool:

@@ -1,7 +1,7 @@
 """The fleet database writer process: writes the store's batches, one transaction each.
 
-`Store` (backend/fleet/store.py) runs this module as a child process (`python -m
-backend.fleet.writer FD`) and talks to it over a socket pair. The writer has a GIL of its
+`Store` (backend/fleet/store.py) runs `main` in a child process (forked from a server that
+imported this module once) and talks to it over a socket pair. The writer has a GIL of its
 own: a commit no longer waits for the event loop's thread to give up the interpreter after
 every SQLite call, which under 1,000 robots' telemetry made a four-row commit take ten
 times its 0.24 ms (docs/performance.md).
@@ -17,7 +17,6 @@ from __future__ import annotations
 import pickle
 import socket
 import struct
-import sys
 import time
 from typing import Any
 
@@ -130,9 +129,8 @@ def _read_exactly(channel: socket.socket, size: int) -> bytes | None:
     return b"".join(chunks)
 
 
-def main(fd: int) -> None:
-    """Write the batches that arrive on socket `fd` until the parent closes it."""
-    channel = socket.socket(fileno=fd)
+def main(channel: socket.socket) -> None:
+    """Write the batches that arrive on `channel` until the parent closes it."""
     config = _read(channel)
     if config is None:
         return
@@ -157,7 +155,3 @@ def main(fd: int) -> None:
                 break
         channel.sendall(frame(reply))
     engine.dispose()
-
-
-if __name__ == "__main__":
-    main(int(sys.argv[1]))
