@@ -15,6 +15,7 @@ kept and written once it is back) and then `("done", None)` or `("failed", error
 from __future__ import annotations
 
 import pickle
+import signal
 import socket
 import struct
 import time
@@ -131,6 +132,9 @@ def _read_exactly(channel: socket.socket, size: int) -> bytes | None:
 
 def main(channel: socket.socket) -> None:
     """Write the batches that arrive on `channel` until the parent closes it."""
+    # A Ctrl-C reaches the whole process group: the server stops, and it ends this writer
+    # (by closing its end) once what it recorded is written.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     config = _read(channel)
     if config is None:
         return

@@ -191,3 +191,23 @@ def test_effects_run_once_their_batch_is_committed_and_never_for_a_failed_one(da
 
     run(scenario())
     assert seen == [("first", True)]
+
+
+def test_a_ctrl_c_to_the_process_group_does_not_end_the_writer(database) -> None:
+    url, _, sessions = database
+
+    async def scenario() -> None:
+        store = Store(url)
+        await store.start()
+        writer = store.writer_pid
+        assert writer is not None
+        os.kill(writer, signal.SIGINT)  # the server stops on its own, and ends the writer
+        await asyncio.sleep(0.2)
+        store.insert(JobRow.__table__, job_row(1))
+        await asyncio.wait_for(store.durable(), 10.0)
+        assert store.writer_pid == writer
+        await store.stop()
+
+    run(scenario())
+    with sessions() as session:
+        assert session.get(JobRow, 1) is not None
