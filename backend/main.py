@@ -175,8 +175,8 @@ async def _start_fleet(app: FastAPI, settings: Settings, fleet: contextlib.Async
 
     sender = WebhookSender(settings, sessions, hub.store, hub.outbox, webhook_failing)
     hub.outbox.on_recorded = lambda: hub.store.then(sender.wake)
-    await sender.start()
     fleet.push_async_callback(sender.stop)  # before the hub and its store stop
+    await sender.start()  # (stopped even if this start is cancelled: a takeover cut short)
     app.state.webhooks = sender
     app.state.vda5050 = None
     if settings.vda5050_broker_url:  # VDA 5050 vehicles as robots of this hub (issue 22)

@@ -154,10 +154,18 @@ class WebhookSender:
         self._thread = threading.Thread(target=self._thread_main, name="webhook-sender")
         self._thread.daemon = True
         self._thread.start()
-        await asyncio.wrap_future(self._started)
+        # Shielded: a cancelled start must not cancel `_started` under the thread's feet.
+        await asyncio.shield(asyncio.wrap_future(self._started))
 
     async def stop(self) -> None:
-        """Stop sending (attempts in flight are cut off; they are retried after a restart)."""
+        """Stop sending (attempts in flight are cut off; they are retried after a restart).
+
+        Also right after a `start()` that was cancelled: the thread's start is waited for,
+        so no sender is left running."""
+        if self._thread is None:
+            return
+        # A start that failed ended its thread; one under way is waited for.
+        await asyncio.to_thread(concurrent.futures.wait, [self._started], 10.0)
         loop, task = self._loop, self._task
         if loop is not None and task is not None and not loop.is_closed():
             with contextlib.suppress(RuntimeError):
