@@ -36,6 +36,11 @@ class NoRoute(LookupError):
         super().__init__(message)
 
 
+def polyline_length(points: list[tuple[float, float]]) -> float:
+    """Metres along `points` in order."""
+    return sum(math.dist(a, b) for a, b in itertools.pairwise(points))
+
+
 @dataclass(frozen=True, slots=True)
 class DriveLeg:
     """Drive along `nodes` of one floor; `points` are the nodes in the building frame."""
@@ -46,7 +51,7 @@ class DriveLeg:
 
     @property
     def length_m(self) -> float:
-        return sum(math.dist(a, b) for a, b in zip(self.points, self.points[1:], strict=False))
+        return polyline_length(self.points)
 
 
 @dataclass(frozen=True, slots=True)

@@ -46,7 +46,6 @@ from __future__ import annotations
 import collections
 import contextlib
 import heapq
-import itertools
 import math
 import time
 from collections.abc import Callable, Iterable
@@ -55,7 +54,7 @@ from datetime import UTC, datetime, timedelta
 from typing import TYPE_CHECKING, Literal
 
 from backend.states import JobStatus, RobotStatus
-from maps.routing import DriveLeg, NoRoute, RideLeg, Router, nearest_node
+from maps.routing import DriveLeg, NoRoute, RideLeg, Router, nearest_node, polyline_length
 
 if TYPE_CHECKING:
     from backend.fleet.jobs import JobRecord
@@ -236,10 +235,6 @@ class Eta:
     delivery_s: float | None
 
 
-def _length(points: list[tuple[float, float]]) -> float:
-    return sum(math.dist(a, b) for a, b in itertools.pairwise(points))
-
-
 # ---------------------------------------------------------------- the estimator
 
 
@@ -304,8 +299,10 @@ class EtaEstimator:
             # holding the car (robot_agent.itms `_drive`): so do their seconds and metres.
             into = k + 1 < len(route.legs) and isinstance(route.legs[k + 1], RideLeg)
             out_of = k > 0 and isinstance(route.legs[k - 1], RideLeg)
-            tail = _length(leg.points[-3:]) if into and leg_m > 0 else 0.0
-            head = min(_length(leg.points[:2]), leg_m - tail) if out_of and leg_m > 0 else 0.0
+            tail = polyline_length(leg.points[-3:]) if into and leg_m > 0 else 0.0
+            head = (
+                min(polyline_length(leg.points[:2]), leg_m - tail) if out_of and leg_m > 0 else 0.0
+            )
             per_m = leg_s / leg_m if leg_m > 0 else 0.0
             if out_of and head > 0:
                 ride = steps[-1]

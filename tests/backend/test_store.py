@@ -9,6 +9,7 @@ import signal
 import sqlite3
 import threading
 import time
+from collections.abc import AsyncIterator
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -53,24 +54,33 @@ def run(coroutine):
     return asyncio.run(coroutine)
 
 
+@contextlib.asynccontextmanager
+async def running_store(url: str, retry_s: float = 0.5) -> AsyncIterator[Store]:
+    """A started store on `url`, stopped (its writer ended) when the block ends."""
+    store = Store(url, retry_s=retry_s)
+    await store.start()
+    try:
+        yield store
+    finally:
+        await store.stop()
+
+
 def test_rows_are_written_in_order_and_updates_coalesce(database) -> None:
     url, _, sessions = database
 
     async def scenario() -> None:
-        store = Store(url)
-        await store.start()
-        store.insert(
-            RobotRow.__table__, {"id": "1A", "name": "1A", "token_hash": "h", "batteries": []}
-        )
-        store.insert(JobRow.__table__, job_row(1, robot_id="1A"))
-        store.update(JobRow.__table__, {"id": 1, "status": "assigned"})
-        store.update(JobRow.__table__, {"id": 1, "status": "running", "phase": "to_source"})
-        store.insert(
-            JobEventRow.__table__,
-            {"job_id": 1, "seq": 1, "kind": "created", "detail": "", "ts": NOW},
-        )
-        await store.durable()
-        await store.stop()
+        async with running_store(url) as store:
+            store.insert(
+                RobotRow.__table__, {"id": "1A", "name": "1A", "token_hash": "h", "batteries": []}
+            )
+            store.insert(JobRow.__table__, job_row(1, robot_id="1A"))
+            store.update(JobRow.__table__, {"id": 1, "status": "assigned"})
+            store.update(JobRow.__table__, {"id": 1, "status": "running", "phase": "to_source"})
+            store.insert(
+                JobEventRow.__table__,
+                {"job_id": 1, "seq": 1, "kind": "created", "detail": "", "ts": NOW},
+            )
+            await store.durable()
 
     run(scenario())
     with sessions() as session:
@@ -84,14 +94,12 @@ def test_puts_replace_and_delete_rows(database) -> None:
     lease = {"elevator_id": "E1", "holder": "1A", "job_id": None, "since": NOW, "occupants": []}
 
     async def scenario() -> None:
-        store = Store(url)
-        await store.start()
-        store.put(LeaseRow.__table__, "E1", lease)
-        await store.durable()
-        store.put(LeaseRow.__table__, "E1", None)
-        store.put(LeaseRow.__table__, "E1", {**lease, "holder": "2B"})  # latest wins
-        await store.durable()
-        await store.stop()
+        async with running_store(url) as store:
+            store.put(LeaseRow.__table__, "E1", lease)
+            await store.durable()
+            store.put(LeaseRow.__table__, "E1", None)
+            store.put(LeaseRow.__table__, "E1", {**lease, "holder": "2B"})  # latest wins
+            await store.durable()
 
     run(scenario())
     with sessions() as session:
@@ -103,15 +111,13 @@ def test_a_locked_database_delays_the_write_and_loses_nothing(database) -> None:
     blocker = sqlite3.connect(url.removeprefix("sqlite:///"), check_same_thread=False)
 
     async def scenario() -> float:
-        store = Store(url, retry_s=0.05)
-        await store.start()
-        blocker.execute("BEGIN EXCLUSIVE")
-        threading.Timer(0.6, blocker.commit).start()  # another process holds the lock 0.6 s
-        started = time.monotonic()
-        store.insert(JobRow.__table__, job_row(1))
-        await store.durable()
-        waited = time.monotonic() - started
-        await store.stop()
+        async with running_store(url, retry_s=0.05) as store:
+            blocker.execute("BEGIN EXCLUSIVE")
+            threading.Timer(0.6, blocker.commit).start()  # another process holds the lock 0.6 s
+            started = time.monotonic()
+            store.insert(JobRow.__table__, job_row(1))
+            await store.durable()
+            waited = time.monotonic() - started
         return waited
 
     waited = run(scenario())
@@ -125,16 +131,14 @@ def test_a_batch_that_cannot_be_written_fails_its_waiters(database) -> None:
     url, _, sessions = database
 
     async def scenario() -> None:
-        store = Store(url)
-        await store.start()
-        store.insert(JobRow.__table__, job_row(1))
-        await store.durable()
-        store.insert(JobRow.__table__, job_row(1))  # the same id again: a bug upstream
-        with pytest.raises(StoreFailed):
+        async with running_store(url) as store:
+            store.insert(JobRow.__table__, job_row(1))
             await store.durable()
-        store.insert(JobRow.__table__, job_row(2))  # the writer goes on
-        await store.durable()
-        await store.stop()
+            store.insert(JobRow.__table__, job_row(1))  # the same id again: a bug upstream
+            with pytest.raises(StoreFailed):
+                await store.durable()
+            store.insert(JobRow.__table__, job_row(2))  # the writer goes on
+            await store.durable()
 
     run(scenario())
     with sessions() as session:
@@ -147,22 +151,20 @@ def test_a_killed_writer_process_is_started_again_and_the_next_batches_are_writt
     url, _, sessions = database
 
     async def scenario() -> None:
-        store = Store(url)
-        await store.start()
-        store.insert(JobRow.__table__, job_row(1))
-        await store.durable()
-        first = store.writer_pid
-        assert first is not None
-        os.kill(first, signal.SIGKILL)
-        store.insert(JobRow.__table__, job_row(2))
-        # Sent to a dead writer or to its successor: either failed (not known to be
-        # written) or written, never left waiting.
-        with contextlib.suppress(StoreFailed):
+        async with running_store(url) as store:
+            store.insert(JobRow.__table__, job_row(1))
+            await store.durable()
+            first = store.writer_pid
+            assert first is not None
+            os.kill(first, signal.SIGKILL)
+            store.insert(JobRow.__table__, job_row(2))
+            # Sent to a dead writer or to its successor: either failed (not known to be
+            # written) or written, never left waiting.
+            with contextlib.suppress(StoreFailed):
+                await asyncio.wait_for(store.durable(), 10.0)
+            store.insert(JobRow.__table__, job_row(3))
             await asyncio.wait_for(store.durable(), 10.0)
-        store.insert(JobRow.__table__, job_row(3))
-        await asyncio.wait_for(store.durable(), 10.0)
-        assert store.writer_pid not in (None, first)
-        await store.stop()
+            assert store.writer_pid not in (None, first)
 
     run(scenario())
     with sessions() as session:
@@ -178,16 +180,14 @@ def test_effects_run_once_their_batch_is_committed_and_never_for_a_failed_one(da
             return session.get(JobRow, job_id) is not None
 
     async def scenario() -> None:
-        store = Store(url)
-        await store.start()
-        store.insert(JobRow.__table__, job_row(1))
-        store.then(lambda: seen.append(("first", written(1))))
-        assert await store.durable("answer") == "answer"
-        store.insert(JobRow.__table__, job_row(1))  # the same id again: this batch fails
-        store.then(lambda: seen.append(("second", True)))
-        with pytest.raises(StoreFailed):
-            await store.durable()
-        await store.stop()
+        async with running_store(url) as store:
+            store.insert(JobRow.__table__, job_row(1))
+            store.then(lambda: seen.append(("first", written(1))))
+            assert await store.durable("answer") == "answer"
+            store.insert(JobRow.__table__, job_row(1))  # the same id again: this batch fails
+            store.then(lambda: seen.append(("second", True)))
+            with pytest.raises(StoreFailed):
+                await store.durable()
 
     run(scenario())
     assert seen == [("first", True)]
@@ -197,16 +197,14 @@ def test_a_ctrl_c_to_the_process_group_does_not_end_the_writer(database) -> None
     url, _, sessions = database
 
     async def scenario() -> None:
-        store = Store(url)
-        await store.start()
-        writer = store.writer_pid
-        assert writer is not None
-        os.kill(writer, signal.SIGINT)  # the server stops on its own, and ends the writer
-        await asyncio.sleep(0.2)
-        store.insert(JobRow.__table__, job_row(1))
-        await asyncio.wait_for(store.durable(), 10.0)
-        assert store.writer_pid == writer
-        await store.stop()
+        async with running_store(url) as store:
+            writer = store.writer_pid
+            assert writer is not None
+            os.kill(writer, signal.SIGINT)  # the server stops on its own, and ends the writer
+            await asyncio.sleep(0.2)
+            store.insert(JobRow.__table__, job_row(1))
+            await asyncio.wait_for(store.durable(), 10.0)
+            assert store.writer_pid == writer
 
     run(scenario())
     with sessions() as session:

@@ -16,11 +16,10 @@ from standardwebhooks import Webhook
 from backend.db.migrate import upgrade_head
 from backend.db.models import JobRow, WebhookDeliveryRow
 from backend.db.session import make_engine, make_session_factory
-from backend.fleet.store import Store
 from backend.webhooks import signing
 from backend.webhooks.outbox import DELIVERIES, Outbox, Subscription
 from backend.webhooks.sender import backoff_s
-from tests.backend.test_store import job_row
+from tests.backend.test_store import job_row, running_store
 
 
 @pytest.fixture
@@ -34,21 +33,21 @@ def test_records_inside_atomic_commit_in_one_transaction(database) -> None:
     url, sessions = database
 
     async def scenario() -> None:
-        store = Store(url)
-        await store.start()
-        outbox = Outbox(store)
-        outbox.subscriptions = {
-            1: Subscription(1, "http://x/", frozenset({"job.created"}), None, signing.new_secret())
-        }
-        with store.atomic():
-            store.insert(JobRow.__table__, job_row(1))
-            # The loop runs meanwhile (a block must not wait; this one does, to prove that
-            # no half of it is sent): the job row alone must not be committed.
-            await asyncio.sleep(0.2)
-            outbox.record(1, "job.created", 1, "{}", datetime.now(UTC))
-        await store.durable()
-        assert store.committed_batches == 1
-        await store.stop()
+        async with running_store(url) as store:
+            outbox = Outbox(store)
+            outbox.subscriptions = {
+                1: Subscription(
+                    1, "http://x/", frozenset({"job.created"}), None, signing.new_secret()
+                )
+            }
+            with store.atomic():
+                store.insert(JobRow.__table__, job_row(1))
+                # The loop runs meanwhile (a block must not wait; this one does, to prove that
+                # no half of it is sent): the job row alone must not be committed.
+                await asyncio.sleep(0.2)
+                outbox.record(1, "job.created", 1, "{}", datetime.now(UTC))
+            await store.durable()
+            assert store.committed_batches == 1
 
     asyncio.run(scenario())
     with sessions() as session:
