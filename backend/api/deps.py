@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 from collections.abc import Callable, Iterator
 from typing import Annotated
 
@@ -15,6 +16,7 @@ from backend.api.principals import Principal, Principals
 from backend.api.tickets import Tickets
 from backend.db.models import RobotRow
 from backend.fleet.hub import FleetHub
+from backend.fleet.store import StoreFailed
 from backend.gateway.rules import CLOSE_FORBIDDEN, bearer_token, is_foreign_origin
 from backend.security import sha256_hex
 from backend.settings import Settings
@@ -42,7 +44,24 @@ async def get_settings(request: Request) -> Settings:
     return request.app.state.settings
 
 
+# A database that is behind longer than this is read as it is (the read stays answered).
+SETTLE_WAIT_S = 2.0
+
+
+async def settle(request: Request) -> None:
+    """Wait until everything the hub has recorded is committed: a read of the database then
+    shows every change a client could already have seen (an event on the stream, a message
+    to a robot, another route's answer), not the state of one batch before it."""
+    try:
+        async with asyncio.timeout(SETTLE_WAIT_S):
+            await request.app.state.hub.store.durable()
+    except (TimeoutError, StoreFailed):
+        pass
+
+
 SessionDep = Annotated[Session, Depends(get_session)]
+# For routes that read what the hub writes (alerts, job lists, event logs, deliveries).
+Settled = Annotated[None, Depends(settle)]
 HubDep = Annotated[FleetHub, Depends(get_hub)]
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 

@@ -373,8 +373,16 @@ def test_a_silent_robot_is_disconnected_with_an_alert_cleared_on_return(
     robot = FakeRobot(client, "1A", token)
     try:
         robot.connect()
-        alerts = client.get("/api/v1/alerts?active=true", headers=headers).json()
-        assert [a for a in alerts if a["kind"] == "robot_offline"] == []
+        # The hub clears it as the robot says hello; the list is read from the database,
+        # which has it once the hub's next batch is committed.
+        eventually(
+            lambda: not [
+                a
+                for a in client.get("/api/v1/alerts?active=true", headers=headers).json()
+                if a["kind"] == "robot_offline"
+            ],
+            timeout=5,
+        )
     finally:
         robot.close()
 

@@ -176,8 +176,17 @@ def test_a_failing_receiver_is_retried_in_order_marked_failing_and_alerted(
             lambda: client.get(f"/api/v1/webhooks/{hook['id']}", headers=headers).json()["failing"]
         )
         assert failing
-        alerts = client.get("/api/v1/alerts?active=true", headers=headers).json()
-        alert = next(a for a in alerts if a["kind"] == "webhook_failing")
+        # The sender marks it failing, then asks the hub to raise the alert.
+        alert = eventually(
+            lambda: next(
+                (
+                    a
+                    for a in client.get("/api/v1/alerts?active=true", headers=headers).json()
+                    if a["kind"] == "webhook_failing"
+                ),
+                None,
+            )
+        )
         assert f"webhook {hook['id']}" in alert["message"] and "HTTP 503" in alert["message"]
         pending = deliveries(client, hook["id"])[-1]
         assert pending["status"] == "pending" and pending["attempts"] >= 3

@@ -6,7 +6,7 @@ from fastapi import APIRouter, HTTPException, Query, Request, status
 from sqlalchemy import select
 from starlette.concurrency import run_in_threadpool
 
-from backend.api.deps import CurrentUser, HubDep, Operator, SessionDep
+from backend.api.deps import CurrentUser, HubDep, Operator, SessionDep, Settled
 from backend.api.params import Id, comma_list
 from backend.api.responses import errors
 from backend.db.models import AlertRow
@@ -19,6 +19,7 @@ router = APIRouter(prefix="/alerts", tags=["alerts"])
 
 @router.get("", response_model=list[Alert])
 def list_alerts(
+    _settled: Settled,
     session: SessionDep,
     _: CurrentUser,
     active: bool = False,

@@ -25,7 +25,7 @@ from sqlalchemy import ColumnElement, Select, or_, select
 from sqlalchemy.orm import selectinload
 from starlette.concurrency import run_in_threadpool
 
-from backend.api.deps import CurrentUser, HubDep, Operator, SessionDep
+from backend.api.deps import CurrentUser, HubDep, Operator, SessionDep, Settled
 from backend.api.params import INT64_MAX, Id, Offset, Timestamp, comma_list
 from backend.api.responses import errors
 from backend.db.models import JobEventRow, JobRow
@@ -216,6 +216,7 @@ JobFilterDep = Annotated[JobFilter, Depends(job_filter)]
     },
 )
 def list_jobs(
+    _settled: Settled,
     session: SessionDep,
     hub: HubDep,
     _: CurrentUser,

@@ -5,7 +5,7 @@ from typing import Annotated, Any
 from fastapi import APIRouter, HTTPException, Query, status
 from sqlalchemy import select
 
-from backend.api.deps import Admin, CurrentUser, HubDep, Operator, SessionDep, SettingsDep
+from backend.api.deps import Admin, CurrentUser, HubDep, Operator, SessionDep, SettingsDep, Settled
 from backend.api.responses import errors
 from backend.db.models import JobEventRow
 from backend.fleet.hub import Conflict, NotFound
@@ -69,6 +69,7 @@ async def create_robot(
 @router.get("/{robot_id}/events", response_model=list[JobEvent], responses=errors(404))
 def robot_events(
     robot_id: str,
+    _settled: Settled,
     session: SessionDep,
     hub: HubDep,
     _: CurrentUser,

@@ -12,7 +12,7 @@ from sqlalchemy import delete, select
 from sqlalchemy.orm import Session
 from starlette.concurrency import run_in_threadpool
 
-from backend.api.deps import Admin, HubDep, SessionDep
+from backend.api.deps import Admin, HubDep, SessionDep, Settled
 from backend.api.params import Id
 from backend.api.responses import errors
 from backend.db.models import WebhookDeliveryRow, WebhookRow
@@ -54,7 +54,7 @@ def _require(session: Session, webhook_id: int) -> WebhookRow:
 
 
 @router.get("", response_model=list[Webhook])
-def list_webhooks(session: SessionDep, _: Admin) -> list[Webhook]:
+def list_webhooks(_settled: Settled, session: SessionDep, _: Admin) -> list[Webhook]:
     rows = session.scalars(select(WebhookRow).order_by(WebhookRow.id))
     return [Webhook.model_validate(row) for row in rows]
 
@@ -86,7 +86,7 @@ def create_webhook(
 
 
 @router.get("/{webhook_id}", response_model=Webhook, responses=errors(404))
-def get_webhook(webhook_id: Id, session: SessionDep, _: Admin) -> Webhook:
+def get_webhook(webhook_id: Id, _settled: Settled, session: SessionDep, _: Admin) -> Webhook:
     return Webhook.model_validate(_require(session, webhook_id))
 
 
@@ -127,6 +127,7 @@ def delete_webhook(webhook_id: Id, request: Request, session: SessionDep, _: Adm
 @router.get("/{webhook_id}/deliveries", response_model=list[WebhookDelivery], responses=errors(404))
 def list_deliveries(
     webhook_id: Id,
+    _settled: Settled,
     session: SessionDep,
     _: Admin,
     status_filter: Annotated[
