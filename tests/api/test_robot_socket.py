@@ -376,11 +376,13 @@ def test_a_silent_robot_is_disconnected_with_an_alert_cleared_on_return(
         # The hub clears it as the robot says hello; the list is read from the database,
         # which has it once the hub's next batch is committed.
         eventually(
-            lambda: not [
-                a
-                for a in client.get("/api/v1/alerts?active=true", headers=headers).json()
-                if a["kind"] == "robot_offline"
-            ],
+            lambda: (
+                not [
+                    a
+                    for a in client.get("/api/v1/alerts?active=true", headers=headers).json()
+                    if a["kind"] == "robot_offline"
+                ]
+            ),
             timeout=5,
         )
     finally:
